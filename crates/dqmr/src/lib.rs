@@ -1,0 +1,25 @@
+//! # dqmr
+//!
+//! Dual-quaternion modelling, feedback linearization and maneuver regulation of fully actuated
+//! multirotors, after "Dual Quaternion Delay Compensating Maneuver Regulation for Fully Actuated
+//! UAVs". Equation numbers in these docs are the paper's; `DESIGN.md` records where the paper
+//! is read differently and why.
+//!
+//! - [`dq`]: quaternion and dual-quaternion algebra (sec. 2).
+//! - [`vehicle`]: tilted multirotors, allocation matrix, presets, feasibility.
+//! - [`allocation`]: wrench to rotor speeds under the rotor limits.
+//! - [`motor`]: first-order motor lag.
+//! - [`dynamics`]: the rigid-body model (11)–(13) and its RK4 integration.
+//! - [`linearize`]: z-coordinates, E(x), D(x) and the linearizing input (20) + (25).
+#![warn(missing_docs)]
+
+pub mod allocation;
+pub mod dq;
+pub mod dynamics;
+pub mod error;
+pub mod linearize;
+pub mod motor;
+pub mod vehicle;
+
+pub use error::{Error, Result};
+pub use vehicle::{Vehicle, VehicleSpec, Wrench};
