@@ -45,6 +45,14 @@ pub enum Error {
     /// The vehicle cannot produce the wrench asked for (e.g. it cannot hover).
     #[error("{0}")]
     Infeasible(String),
+    /// A simulation left the domain where it means anything (NaN, singular attitude, ...).
+    #[error("flight diverged at t = {t:.4} s: {reason}")]
+    Diverged {
+        /// Simulation time of the failure, s.
+        t: f64,
+        /// What happened.
+        reason: String,
+    },
     /// A file could not be read or parsed.
     #[error("{0}")]
     Parse(String),

@@ -11,14 +11,18 @@
 //! - [`motor`]: first-order motor lag.
 //! - [`dynamics`]: the rigid-body model (11)–(13) and its RK4 integration.
 //! - [`linearize`]: z-coordinates, E(x), D(x) and the linearizing input (20) + (25).
+//! - [`control`]: the PD law on the linearized outputs and the controllers built on it.
+//! - [`sim`]: the closed loop and its log.
 #![warn(missing_docs)]
 
 pub mod allocation;
+pub mod control;
 pub mod dq;
 pub mod dynamics;
 pub mod error;
 pub mod linearize;
 pub mod motor;
+pub mod sim;
 pub mod vehicle;
 
 pub use error::{Error, Result};
