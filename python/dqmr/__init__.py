@@ -1,0 +1,34 @@
+"""dqmr: dual-quaternion maneuver regulation for fully actuated multirotors.
+
+The physics and the control laws live in the Rust core (``dqmr._core``); this package gives them
+numpy in and out, a command line (``dqmr``), and plots.
+
+States are ``x = [q_r(4), q_d(4), omega(3), v(3)]``: the pose as a unit dual quaternion
+(scalar first, body to world, ``q_d = 1/2 p ⊗ q_r``), the body rate and the body-frame velocity.
+Wrenches are ``[f; tau]`` for the allocation matrix and ``u = [tau; f]`` for the paper's input (17).
+"""
+
+from ._core import (
+    GRAVITY,
+    Vehicle,
+    fly_pose_hold,
+    linearize,
+    linearizing_input,
+    state_derivative,
+    state_from_pose,
+    z_coordinates,
+)
+from .vehicles import PRESETS, summary
+
+__all__ = [
+    "GRAVITY",
+    "PRESETS",
+    "Vehicle",
+    "fly_pose_hold",
+    "linearize",
+    "linearizing_input",
+    "state_derivative",
+    "state_from_pose",
+    "summary",
+    "z_coordinates",
+]
