@@ -19,6 +19,7 @@ fn value_error(e: dqmr::Error) -> PyErr {
 }
 
 type Arr<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+type MatrixAndVector<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
 
 /// A 1-D float array of exactly `n` finite entries, or a ValueError naming `field`.
 fn vector<const N: usize>(field: &str, a: &Arr) -> PyResult<[f64; N]> {
@@ -291,7 +292,7 @@ fn body(vehicle: &PyVehicle, g: f64) -> PyResult<RigidBody> {
 /// ÿ = D + E (u + [0; f_g]) for u = [τ; f].
 #[pyfunction]
 #[pyo3(signature = (vehicle, x, g = dqmr::vehicle::GRAVITY))]
-fn linearize<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Arr<'py>, g: f64) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+fn linearize<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Arr<'py>, g: f64) -> PyResult<MatrixAndVector<'py>> {
     let l = lin::linearize(&body(vehicle, g)?, &state(&x)?).map_err(value_error)?;
     Ok((matrix(py, 6, 6, |i, k| l.e[(i, k)]), PyArray1::from_slice(py, l.d.as_slice())))
 }

@@ -24,12 +24,9 @@
 //! assert!(!out.saturated && out.error_norm() < 1e-9);
 //! ```
 
-use crate::vehicle::{RotorVector, Vehicle, Wrench, MAX_ROTORS};
-use nalgebra::{DMatrix, SMatrix, Vector6};
+use crate::vehicle::{RotorVector, Vehicle, Wrench};
+use nalgebra::{DMatrix, SMatrix, SVector, Vector6};
 use serde::{Deserialize, Serialize};
-
-type Square = SMatrix<f64, MAX_ROTORS, MAX_ROTORS>;
-type Pinv = SMatrix<f64, MAX_ROTORS, 6>;
 
 /// Relative weights of the force and torque rows in the saturated case.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -73,33 +70,77 @@ impl Allocation {
     }
 }
 
-/// Precomputed allocation for one vehicle. Works in scaled unknowns `s = w² / w_max²`, so every
-/// unknown is of order one whatever the motor.
+/// Precomputed allocation for one vehicle.
+///
+/// The work is done by a kernel whose matrices have the smallest of 4, 6, 8 or 12 columns that
+/// holds the vehicle's rotors (slots past the rotor count are held at zero): a Cholesky
+/// factorization costs about 50 ns at 6×6 and 490 ns at 12×12 here, and the active set needs
+/// one per iteration.
 #[derive(Clone, Debug)]
 pub struct Allocator {
-    n: usize,
-    a: SMatrix<f64, 6, MAX_ROTORS>,
-    pinv: Pinv,
-    scale: RotorVector,
-    lo: RotorVector,
-    hi: RotorVector,
-    weights: Vector6<f64>,
-    hessian: Square,
+    kernel: Kernel,
 }
 
-/// Cap on active-set iterations; each changes the active set by one, and 3n suffices in practice.
-const MAX_ITERATIONS: usize = 4 * MAX_ROTORS;
+// One allocator per vehicle, built once: inline storage beats a pointer chase per step.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug)]
+enum Kernel {
+    R4(BoxLsq<4>),
+    R6(BoxLsq<6>),
+    R8(BoxLsq<8>),
+    R12(BoxLsq<12>),
+}
 
 impl Allocator {
     /// Precomputes `A⁺` and the weighted normal matrix of `vehicle`.
     pub fn new(vehicle: &Vehicle, weights: AllocationWeights) -> Self {
+        let kernel = match vehicle.n_rotors() {
+            0..=4 => Kernel::R4(BoxLsq::new(vehicle, weights)),
+            5..=6 => Kernel::R6(BoxLsq::new(vehicle, weights)),
+            7..=8 => Kernel::R8(BoxLsq::new(vehicle, weights)),
+            _ => Kernel::R12(BoxLsq::new(vehicle, weights)),
+        };
+        Allocator { kernel }
+    }
+
+    /// Rotor speeds for `requested`, within the limits, with a report (see the module docs).
+    pub fn allocate(&self, requested: &Wrench) -> Allocation {
+        match &self.kernel {
+            Kernel::R4(k) => k.allocate(requested),
+            Kernel::R6(k) => k.allocate(requested),
+            Kernel::R8(k) => k.allocate(requested),
+            Kernel::R12(k) => k.allocate(requested),
+        }
+    }
+}
+
+/// The bounded least-squares problem in scaled unknowns `s = w² / w_max²` (each of order one
+/// whatever the motor), on `N` slots.
+#[derive(Clone, Debug)]
+struct BoxLsq<const N: usize> {
+    n: usize,
+    a: SMatrix<f64, 6, N>,
+    pinv: SMatrix<f64, N, 6>,
+    scale: SVector<f64, N>,
+    lo: SVector<f64, N>,
+    hi: SVector<f64, N>,
+    weights: Vector6<f64>,
+    hessian: SMatrix<f64, N, N>,
+}
+
+/// Cap on active-set iterations; each changes the active set by one, and 3n suffices in practice.
+const MAX_ITERATIONS: usize = 48;
+
+impl<const N: usize> BoxLsq<N> {
+    fn new(vehicle: &Vehicle, weights: AllocationWeights) -> Self {
         let n = vehicle.n_rotors();
+        debug_assert!(n <= N);
         let (lo2, hi2) = vehicle.squared_speed_bounds();
         let a_full = vehicle.allocation_matrix();
-        let mut a = SMatrix::<f64, 6, MAX_ROTORS>::zeros();
-        let mut scale = RotorVector::zeros();
-        let mut lo = RotorVector::zeros();
-        let mut hi = RotorVector::zeros();
+        let mut a = SMatrix::<f64, 6, N>::zeros();
+        let mut scale = SVector::<f64, N>::zeros();
+        let mut lo = SVector::<f64, N>::zeros();
+        let mut hi = SVector::<f64, N>::zeros();
         for i in 0..n {
             scale[i] = hi2[i];
             lo[i] = lo2[i] / hi2[i];
@@ -108,32 +149,34 @@ impl Allocator {
         }
         let used = DMatrix::from_fn(6, n, |i, j| a[(i, j)]);
         let pinv_used = used.pseudo_inverse(1e-12).expect("SVD of a 6×n matrix converges");
-        let mut pinv = Pinv::zeros();
+        let mut pinv = SMatrix::<f64, N, 6>::zeros();
         pinv.view_mut((0, 0), (n, 6)).copy_from(&pinv_used);
         let w = Vector6::new(weights.force, weights.force, weights.force, weights.torque, weights.torque, weights.torque);
-        let aw = SMatrix::<f64, 6, MAX_ROTORS>::from_fn(|i, j| a[(i, j)] * w[i]);
+        let aw = SMatrix::<f64, 6, N>::from_fn(|i, j| a[(i, j)] * w[i]);
         let mut hessian = aw.transpose() * aw;
         let eps = 1e-12 * hessian.trace();
         for i in 0..n {
             hessian[(i, i)] += eps;
         }
-        Allocator { n, a, pinv, scale, lo, hi, weights: w.component_mul(&w), hessian }
+        BoxLsq { n, a, pinv, scale, lo, hi, weights: w.component_mul(&w), hessian }
     }
 
-    /// Rotor speeds for `requested`, within the limits, with a report (see the module docs).
-    pub fn allocate(&self, requested: &Wrench) -> Allocation {
+    fn allocate(&self, requested: &Wrench) -> Allocation {
         let target = requested.force_first();
         let exact = self.pinv * target;
         let feasible = (0..self.n).all(|i| exact[i] >= self.lo[i] && exact[i] <= self.hi[i]);
         let (s, iterations) = if feasible {
             (exact, 0)
         } else {
-            let gradient_offset = -(self.a.transpose() * target.component_mul(&self.weights));
-            self.active_set(&gradient_offset, exact)
+            let g = -(self.a.transpose() * target.component_mul(&self.weights));
+            self.active_set(&g, &exact)
         };
-        let squared = s.component_mul(&self.scale);
+        let mut speeds = RotorVector::zeros();
+        for i in 0..self.n {
+            speeds[i] = (s[i] * self.scale[i]).max(0.0).sqrt();
+        }
         Allocation {
-            speeds: squared.map(|x| x.max(0.0).sqrt()),
+            speeds,
             delivered: Wrench::from_force_first(&(self.a * s)),
             requested: *requested,
             saturated: !feasible,
@@ -142,11 +185,11 @@ impl Allocator {
     }
 
     /// Primal active-set method for `min ½ sᵀHs + gᵀs` on the box `[lo, hi]`, from `start`
-    /// clipped into the box. Unused rotor slots stay fixed at zero.
-    fn active_set(&self, g: &RotorVector, start: RotorVector) -> (RotorVector, usize) {
-        // bound[i]: 0 free, -1 held at lo, +1 held at hi; slots past n are held (at 0 = lo = hi).
-        let mut bound = [-1i8; MAX_ROTORS];
-        let mut s = RotorVector::zeros();
+    /// clipped into the box. Slots past the rotor count stay held at zero.
+    fn active_set(&self, g: &SVector<f64, N>, start: &SVector<f64, N>) -> (SVector<f64, N>, usize) {
+        // bound[i]: 0 free, -1 held at lo, +1 held at hi.
+        let mut bound = [-1i8; N];
+        let mut s = SVector::<f64, N>::zeros();
         for i in 0..self.n {
             s[i] = start[i].clamp(self.lo[i], self.hi[i]);
             bound[i] = if start[i] < self.lo[i] {
@@ -197,14 +240,14 @@ impl Allocator {
 
     /// Minimizer over the free unknowns with the held ones fixed: `H_FF s_F = −g_F − H_FB s_B`,
     /// solved as one symmetric positive-definite system with identity rows for held unknowns.
-    fn subproblem(&self, g: &RotorVector, s: &RotorVector, bound: &[i8; MAX_ROTORS]) -> RotorVector {
+    fn subproblem(&self, g: &SVector<f64, N>, s: &SVector<f64, N>, bound: &[i8; N]) -> SVector<f64, N> {
         let mut m = self.hessian;
         let mut rhs = -g;
-        for j in 0..MAX_ROTORS {
+        for j in 0..N {
             if bound[j] == 0 {
                 continue;
             }
-            for i in 0..MAX_ROTORS {
+            for i in 0..N {
                 rhs[i] -= m[(i, j)] * s[j];
             }
             m.column_mut(j).fill(0.0);
@@ -290,6 +333,49 @@ mod tests {
             }
             if !out.saturated {
                 prop_assert!(out.error_norm() < 1e-9 * (1.0 + wrench.force_first().norm()));
+            }
+        }
+    }
+
+    /// A tilted octorotor (eight rotors, canted ±25° about their arms) from a vehicle file.
+    fn octorotor() -> Vehicle {
+        let mut text = String::from("mass = 4.0\ninertia = [0.09, 0.09, 0.17]\nk_f = 1.269e-5\nk_m = 0.016754\nw_max = 1047.2\n");
+        for i in 0..8 {
+            let th = std::f64::consts::TAU * i as f64 / 8.0;
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            let c = 25f64.to_radians();
+            let axis = [sign * c.sin() * th.sin(), -sign * c.sin() * th.cos(), c.cos()];
+            text += &format!(
+                "[[rotors]]\nposition = [{}, {}, 0.0]\naxis = [{}, {}, {}]\nspin = \"{}\"\n",
+                0.3 * th.cos(), 0.3 * th.sin(), axis[0], axis[1], axis[2], if i % 2 == 0 { "ccw" } else { "cw" }
+            );
+        }
+        VehicleSpec::from_toml(&text).unwrap().build().unwrap()
+    }
+
+    #[test]
+    fn eight_rotors_match_clarabel() {
+        let v = octorotor();
+        assert_eq!(v.rank(), 6);
+        let alloc = Allocator::new(&v, AllocationWeights::default());
+        let (_, hi2) = v.squared_speed_bounds();
+        for (fx, fz, tz) in [(3.0, 40.0, 0.1), (20.0, 45.0, -0.8), (-5.0, 120.0, 2.0), (0.0, 5.0, 0.0)] {
+            let wrench = Wrench { force: Vector3::new(fx, -0.3 * fx, fz), torque: Vector3::new(0.05, -0.02, tz) };
+            let out = alloc.allocate(&wrench);
+            // With more rotors than wrench components the optimum is a face, not a point (the
+            // ε term that picks one is below clarabel's tolerance): compare objectives.
+            let reference = reference(&v, AllocationWeights::default(), &wrench);
+            let mut u = RotorVector::zeros();
+            u.as_mut_slice()[..8].copy_from_slice(&reference);
+            let objective = |w: &Wrench| {
+                let e = (wrench - *w).force_first();
+                (e.fixed_rows::<3>(0).norm_squared() + 100.0 * e.fixed_rows::<3>(3).norm_squared()).sqrt()
+            };
+            let ours = objective(&out.delivered);
+            let theirs = objective(&v.wrench(&u));
+            assert!(ours <= theirs + 1e-6 * (1.0 + wrench.force_first().norm()), "{ours} vs {theirs}");
+            for i in 0..8 {
+                assert!(out.speeds[i] * out.speeds[i] <= hi2[i] * (1.0 + 1e-12));
             }
         }
     }

@@ -124,7 +124,11 @@ impl RigidBody {
     /// Gravity in the body frame, `f_g = m Rᵀ [0, 0, −g]`, N.
     #[inline]
     pub fn gravity_body(&self, pose: &DualQuaternion<f64>) -> Vector3<f64> {
-        dq::attitude(pose).inverse_transform_vector(&Vector3::new(0.0, 0.0, -self.mass * self.gravity))
+        // Rᵀ e_z, the third row of R, read off q_r directly (RK4 stages are unit to O(dt²);
+        // dividing by |q_r|² keeps the magnitude exact there too).
+        let q = &pose.real;
+        let up = Vector3::new(2.0 * (q.i * q.k - q.w * q.j), 2.0 * (q.j * q.k + q.w * q.i), q.w * q.w - q.i * q.i - q.j * q.j + q.k * q.k);
+        up * (-self.mass * self.gravity / q.norm_squared())
     }
 
     /// Eq. (11) and (13): the state derivative under the body wrench `u` (gravity added here).
@@ -193,7 +197,7 @@ impl Multirotor {
     pub fn wrench(&self, x: &State, speeds: &RotorVector, env: &Environment) -> Wrench {
         let mut w = self.vehicle.wrench(&speeds.component_mul(speeds));
         let q = x.attitude();
-        let wind_body = q.inverse_transform_vector(&env.wind);
+        let wind_body = if env.wind == Vector3::zeros() { env.wind } else { q.inverse_transform_vector(&env.wind) };
         for (i, r) in self.vehicle.rotors().iter().enumerate() {
             if r.drag == 0.0 {
                 continue;
@@ -205,7 +209,9 @@ impl Multirotor {
             w.force += drag;
             w.torque += r.position.cross(&drag);
         }
-        w.force += q.inverse_transform_vector(&env.force);
+        if env.force != Vector3::zeros() {
+            w.force += q.inverse_transform_vector(&env.force);
+        }
         w.torque += env.torque;
         w
     }
