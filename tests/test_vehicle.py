@@ -51,6 +51,8 @@ def test_allocate_is_exact_inside_and_saturates_outside(tilted):
     out = tilted.allocate(hover + [1.0, -0.5, 2.0, 0.05, -0.02, 0.1])
     assert not out["saturated"]
     assert np.allclose(out["delivered"], hover + [1.0, -0.5, 2.0, 0.05, -0.02, 0.1], atol=1e-9)
+    assert tilted.is_attainable(hover + [1.0, -0.5, 2.0, 0.05, -0.02, 0.1])
+    assert not tilted.is_attainable(hover * 3)
     big = tilted.allocate(hover * 3)
     _, w_max = tilted.speed_limits
     assert big["saturated"] and np.allclose(big["speeds"], w_max)

@@ -251,6 +251,12 @@ impl PyVehicle {
         Ok(d)
     }
 
+    /// Whether the rotors can produce the body wrench [f; τ] exactly within their limits.
+    fn is_attainable(&self, wrench: Arr<'_>) -> PyResult<bool> {
+        let w = Wrench::from_force_first(&Vector6::from(vector::<6>("wrench", &wrench)?));
+        Ok(Allocator::new(&self.inner, AllocationWeights::default()).is_attainable(&w))
+    }
+
     fn __repr__(&self) -> String {
         let v = &self.inner;
         format!(

@@ -103,6 +103,11 @@ impl Allocator {
         Allocator { kernel }
     }
 
+    /// Whether the rotors can produce `wrench` exactly (to 1e-9 of its size) within their limits.
+    pub fn is_attainable(&self, wrench: &Wrench) -> bool {
+        self.allocate(wrench).error_norm() <= 1e-9 * (1.0 + wrench.force_first().norm())
+    }
+
     /// Rotor speeds for `requested`, within the limits, with a report (see the module docs).
     pub fn allocate(&self, requested: &Wrench) -> Allocation {
         match &self.kernel {

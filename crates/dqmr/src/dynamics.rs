@@ -350,6 +350,23 @@ mod tests {
     }
 
     #[test]
+    fn flat_states_are_validated() {
+        let x = State::from_pose(&Vector3::new(1.0, 2.0, 3.0), &UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3), Vector3::x(), Vector3::y());
+        let flat = x.to_vector();
+        assert_eq!(State::from_slice(flat.as_slice()).unwrap(), x);
+        let mut bad = flat;
+        bad[0] *= 1.1;
+        assert!(State::from_slice(bad.as_slice()).unwrap_err().to_string().contains("x[0:4] (q_r)"));
+        let mut bad = flat;
+        bad[5] += 0.1;
+        assert!(State::from_slice(bad.as_slice()).unwrap_err().to_string().contains("x[4:8] (q_d)"));
+        let mut bad = flat;
+        bad[12] = f64::NAN;
+        assert!(State::from_slice(bad.as_slice()).unwrap_err().to_string().contains("finite"));
+        assert!(State::from_slice(&flat.as_slice()[..13]).unwrap_err().to_string().contains("length 14"));
+    }
+
+    #[test]
     fn rotor_drag_opposes_crosswind() {
         let m = Multirotor::new(Vehicle::preset("neo11").unwrap(), 9.81);
         let w = m.vehicle.hover_speeds().unwrap();

@@ -704,10 +704,10 @@ mod tests {
                 let mut w = v.hover_wrench(GRAVITY);
                 w.force.x = scale * f * heading.cos();
                 w.force.y = scale * f * heading.sin();
-                alloc.allocate(&w).error_norm()
+                alloc.is_attainable(&w)
             };
-            assert!(ask(0.999) < 1e-8, "{deg}°: inside the LP optimum should be attainable");
-            assert!(ask(1.01) > 1e-3, "{deg}°: beyond the LP optimum should not be attainable");
+            assert!(ask(0.999), "{deg}°: inside the LP optimum should be attainable");
+            assert!(!ask(1.01), "{deg}°: beyond the LP optimum should not be attainable");
         }
         assert!(Vehicle::preset("hex-coplanar").unwrap().max_lateral_force(12) < 1e-6);
     }
