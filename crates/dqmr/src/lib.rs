@@ -11,6 +11,9 @@
 //! - [`motor`]: first-order motor lag.
 //! - [`dynamics`]: the rigid-body model (11)–(13) and its RK4 integration.
 //! - [`linearize`]: z-coordinates, E(x), D(x) and the linearizing input (20) + (25).
+//! - [`path`]: geometries, attitude profiles, arc length, closest point.
+//! - [`reference`]: time law and the desired trajectory z_d, μ_d.
+//! - [`metrics`]: λ (34), Δ (35) and report statistics.
 //! - [`control`]: the PD law on the linearized outputs and the controllers built on it.
 //! - [`sim`]: the closed loop and its log.
 #![warn(missing_docs)]
@@ -22,6 +25,9 @@ pub mod dynamics;
 pub mod error;
 pub mod linearize;
 pub mod motor;
+pub mod metrics;
+pub mod path;
+pub mod reference;
 pub mod sim;
 pub mod vehicle;
 

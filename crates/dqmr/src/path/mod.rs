@@ -1,0 +1,487 @@
+//! Paths: a geometry `α(s)` and an attitude profile, with derivatives to third order in `s`,
+//! arc length and its inverse, and the geometric closest point (DESIGN §5, §7).
+//!
+//! Derivatives come from automatic differentiation (num-dual): each shape writes `α(s)` once,
+//! generic over the scalar; evaluated on `Dual3` it yields `α, α', α'', α'''` exactly. Tangent
+//! yaw needs `α''''`, which a `Dual` nested in the `Dual3` supplies. A finite-difference test
+//! guards every shape. The spiral, circle, helix and segment have closed-form arc length; the
+//! others integrate |α'| with 5-point Gauss–Legendre on a fine table.
+//!
+//! ```
+//! use dqmr::path::{Path, PathSpec};
+//! let path = Path::from_toml("shape = \"circle\"\nradius = 2.0\nzeta = 0.5\nduration = 10.0").unwrap();
+//! // A circle of radius 2 flown at 0.5 rad/s: 1 m of arc per second.
+//! assert!((path.arc_length(4.0) - 4.0).abs() < 1e-12);
+//! let c = path.closest_global(&nalgebra::Vector3::new(3.0, 0.0, 0.0));
+//! assert!(c.s.abs() < 1e-9 && (c.distance - 1.0).abs() < 1e-9);
+//! ```
+
+mod attitude;
+mod shapes;
+
+pub use attitude::{AttitudeProfile, AttitudeSpec, Sinusoid, Yaw, YawMode};
+pub use shapes::{Circle, Lemniscate, Segment, Shape, Spiral, Spline};
+
+use crate::error::{Error, Result};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use num_dual::{Dual, Dual3, DualNum};
+use serde::{Deserialize, Serialize};
+
+/// Scalars a shape can be evaluated on: `f64` and num-dual's dual numbers over it.
+pub trait Scalar: DualNum<Primitive = f64> + Copy {}
+impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
+
+/// A value and its first three derivatives with respect to the path parameter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Jet<V> {
+    /// f(s).
+    pub value: V,
+    /// f'(s).
+    pub d1: V,
+    /// f''(s).
+    pub d2: V,
+    /// f'''(s).
+    pub d3: V,
+}
+
+/// A point of the path nearest to a query.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Closest {
+    /// Path parameter of the foot point.
+    pub s: f64,
+    /// Distance from the query to it, m.
+    pub distance: f64,
+}
+
+/// A geometry with its attitude profile over `s ∈ [0, duration]`.
+#[derive(Clone, Debug)]
+pub struct Path {
+    shape: Shape,
+    attitude: AttitudeProfile,
+    duration: f64,
+    /// `L(s_i)` on a uniform grid of step `table_step`, for lookups and brackets.
+    table: Vec<f64>,
+    table_step: f64,
+}
+
+/// 5-point Gauss–Legendre nodes and weights on [−1, 1].
+const GL5: [(f64, f64); 5] = [
+    (0.0, 0.568_888_888_888_888_9),
+    (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (-0.906_179_845_938_664, 0.236_926_885_056_189_1),
+    (0.906_179_845_938_664, 0.236_926_885_056_189_1),
+];
+
+impl Path {
+    /// A path over `[0, duration]`; refuses non-positive durations and paths of zero length.
+    pub fn new(shape: Shape, attitude: AttitudeProfile, duration: f64) -> Result<Self> {
+        shapes::validate(&shape)?;
+        crate::error::positive("path.duration", duration)?;
+        if attitude.yaw == Yaw::Waypoints && !matches!(shape, Shape::Spline(_)) {
+            return Err(Error::field("path.attitude.yaw", "\"waypoints\"", "\"constant\" or \"tangent\" for a path without waypoints"));
+        }
+        let steps = ((duration * 16.0).ceil() as usize).clamp(64, 1 << 22);
+        let mut path = Path { shape, attitude, duration, table: Vec::new(), table_step: duration / steps as f64 };
+        let mut table = Vec::with_capacity(steps + 1);
+        table.push(0.0);
+        for i in 0..steps {
+            let (a, b) = (i as f64 * path.table_step, (i + 1) as f64 * path.table_step);
+            table.push(table[i] + path.speed_integral(a, b));
+        }
+        path.table = table;
+        if path.length() < 1e-9 {
+            return Err(Error::field("path", format!("length {:e} m", path.length()), "a path that moves (zero-length path)"));
+        }
+        Ok(path)
+    }
+
+    /// Parses and builds a path from TOML (see [`PathSpec`]).
+    pub fn from_toml(text: &str) -> Result<Self> {
+        let spec: PathSpec = toml::from_str(text).map_err(|e| Error::Parse(format!("path TOML: {e}")))?;
+        spec.build()
+    }
+
+    /// The geometry.
+    pub fn shape(&self) -> &Shape {
+        &self.shape
+    }
+    /// The attitude profile.
+    pub fn attitude_profile(&self) -> &AttitudeProfile {
+        &self.attitude
+    }
+    /// End of the parameter range, s.
+    pub fn duration(&self) -> f64 {
+        self.duration
+    }
+
+    /// `α(s)`, m.
+    #[inline]
+    pub fn position(&self, s: f64) -> Vector3<f64> {
+        Vector3::from(self.shape.position(s))
+    }
+
+    /// `α(s)` and its first three derivatives in `s`.
+    #[inline]
+    pub fn position_jet(&self, s: f64) -> Jet<Vector3<f64>> {
+        let p = self.shape.position(Dual3::from_re(s).derivative());
+        jet(&p)
+    }
+
+    /// |α'(s)|, m per unit of s.
+    #[inline]
+    pub fn speed(&self, s: f64) -> f64 {
+        let p = self.shape.position(Dual::from_re(s).derivative());
+        Vector3::new(p[0].eps, p[1].eps, p[2].eps).norm()
+    }
+
+    fn yaw<T: Scalar>(&self, s: T) -> T {
+        match self.attitude.yaw {
+            Yaw::Constant(y) => T::from(y),
+            Yaw::Tangent(offset) => {
+                let p = self.shape.position(Dual::new(s, T::one()));
+                p[1].eps.atan2(p[0].eps) + offset
+            }
+            Yaw::Waypoints => match &self.shape {
+                Shape::Spline(sp) => sp.yaw(s),
+                _ => unreachable!("checked in Path::new"),
+            },
+        }
+    }
+
+    /// Attitude `[w, x, y, z]` with `w >= 0` (DESIGN §2), generic.
+    #[inline]
+    fn quaternion<T: Scalar>(&self, s: T) -> [T; 4] {
+        let q = self.attitude.quaternion(s, self.yaw(s));
+        if q[0].re() < 0.0 {
+            q.map(|c| -c)
+        } else {
+            q
+        }
+    }
+
+    /// The attitude (body to world) at `s`.
+    pub fn attitude(&self, s: f64) -> UnitQuaternion<f64> {
+        let q = self.quaternion(s);
+        UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+    }
+
+    /// `y_d(s) = [vec q_r; vec q_d]` (18) of the pose (8) at `s`, generic.
+    #[inline]
+    fn output<T: Scalar>(&self, s: T) -> [T; 6] {
+        let [w, x, y, z] = self.quaternion(s);
+        let p = self.shape.position(s);
+        // vec(½ [0, p] ⊗ q_r) = ½ (q_r0 p + p × q_rv)
+        let half = |a: T, b: T, c: T| a * 0.5 * w + b * 0.5 - c * 0.5;
+        [x, y, z, half(p[0], p[1] * z, p[2] * y), half(p[1], p[2] * x, p[0] * z), half(p[2], p[0] * y, p[1] * x)]
+    }
+
+    /// `y_d(s)` and its first three derivatives in `s`.
+    #[inline]
+    pub fn output_jet(&self, s: f64) -> Jet<Vector6<f64>> {
+        let y = self.output(Dual3::from_re(s).derivative());
+        Jet {
+            value: Vector6::from_fn(|i, _| y[i].re),
+            d1: Vector6::from_fn(|i, _| y[i].v1),
+            d2: Vector6::from_fn(|i, _| y[i].v2),
+            d3: Vector6::from_fn(|i, _| y[i].v3),
+        }
+    }
+
+    /// ∫ₐᵇ |α'| by 5-point Gauss–Legendre.
+    fn speed_integral(&self, a: f64, b: f64) -> f64 {
+        let (mid, half) = (0.5 * (a + b), 0.5 * (b - a));
+        GL5.iter().map(|(x, w)| w * self.speed(mid + half * x)).sum::<f64>() * half
+    }
+
+    /// Total arc length, m.
+    pub fn length(&self) -> f64 {
+        self.arc_length(self.duration)
+    }
+
+    /// Arc length `L(s)` from s = 0, m (closed form where the shape has one).
+    pub fn arc_length(&self, s: f64) -> f64 {
+        if let Some(l) = self.shape.closed_form_arc_length(s) {
+            return l;
+        }
+        let i = ((s / self.table_step).floor().max(0.0) as usize).min(self.table.len() - 2);
+        self.table[i] + self.speed_integral(i as f64 * self.table_step, s)
+    }
+
+    /// `L⁻¹(l)`: the parameter at arc length `l`, clamped to `[0, duration]`.
+    pub fn parameter_at_length(&self, l: f64) -> f64 {
+        if l <= 0.0 {
+            return 0.0;
+        }
+        if l >= self.length() {
+            return self.duration;
+        }
+        // Bracket from the table (L is monotone), then Newton with L' = |α'|, kept in the bracket.
+        let i = self.table.partition_point(|&x| x <= l).clamp(1, self.table.len() - 1);
+        let (mut lo, mut hi) = ((i - 1) as f64 * self.table_step, (i as f64 * self.table_step).min(self.duration));
+        let mut s = lo + (hi - lo) * (l - self.table[i - 1]) / (self.table[i] - self.table[i - 1]).max(f64::MIN_POSITIVE);
+        for _ in 0..50 {
+            let f = self.arc_length(s) - l;
+            if f.abs() < 1e-12 * (1.0 + l) {
+                break;
+            }
+            if f > 0.0 {
+                hi = s;
+            } else {
+                lo = s;
+            }
+            let v = self.speed(s);
+            let next = s - f / v;
+            s = if v > 0.0 && next > lo && next < hi { next } else { 0.5 * (lo + hi) };
+        }
+        s
+    }
+
+    /// `|α(s) − p|²` and its first two derivatives in s.
+    #[inline]
+    fn squared_distance(&self, s: f64, p: &Vector3<f64>) -> (f64, f64, f64) {
+        let j = self.position_jet(s);
+        let r = j.value - p;
+        (r.norm_squared(), 2.0 * r.dot(&j.d1), 2.0 * (j.d1.norm_squared() + r.dot(&j.d2)))
+    }
+
+    /// The nearest point on `[lo, hi]`: a grid of `n` intervals, then safeguarded Newton on
+    /// `(α − p)·α' = 0` inside the best grid point's neighbourhood.
+    fn closest_in(&self, p: &Vector3<f64>, lo: f64, hi: f64, n: usize) -> Closest {
+        let step = (hi - lo) / n as f64;
+        let (mut best, mut best_d2) = (lo, f64::INFINITY);
+        for k in 0..=n {
+            let s = lo + k as f64 * step;
+            let d2 = (self.position(s) - p).norm_squared();
+            if d2 < best_d2 {
+                (best, best_d2) = (s, d2);
+            }
+        }
+        let (a, b) = ((best - step).max(lo), (best + step).min(hi));
+        let mut s = best;
+        for _ in 0..20 {
+            let (_, g, h) = self.squared_distance(s, p);
+            let next = if h > 0.0 { s - g / h } else if g > 0.0 { a } else { b };
+            let next = next.clamp(a, b);
+            if (next - s).abs() < 1e-13 * (1.0 + s.abs()) {
+                s = next;
+                break;
+            }
+            s = next;
+        }
+        let d2 = (self.position(s) - p).norm_squared();
+        if d2 > best_d2 {
+            (s, best_d2) = (best, best_d2);
+        } else {
+            best_d2 = d2;
+        }
+        Closest { s, distance: best_d2.sqrt() }
+    }
+
+    /// The nearest point of the whole path: a grid about every 2 cm of arc (at least 256
+    /// points), then Newton. Cost grows with the path's length; use a [`ClosestTracker`] along
+    /// a flight.
+    pub fn closest_global(&self, p: &Vector3<f64>) -> Closest {
+        let n = ((self.length() / 0.02).ceil() as usize).clamp(256, 1 << 24);
+        self.closest_in(p, 0.0, self.duration, n)
+    }
+
+    /// The nearest local minimum of the distance within `window` of `hint` (grid of 8, Newton).
+    pub fn closest_near(&self, p: &Vector3<f64>, hint: f64, window: f64) -> Closest {
+        let lo = (hint - window).max(0.0);
+        let hi = (hint + window).min(self.duration);
+        self.closest_in(p, lo, hi.max(lo), 8)
+    }
+}
+
+fn jet(p: &[Dual3<f64>; 3]) -> Jet<Vector3<f64>> {
+    Jet {
+        value: Vector3::new(p[0].re, p[1].re, p[2].re),
+        d1: Vector3::new(p[0].v1, p[1].v1, p[2].v1),
+        d2: Vector3::new(p[0].v2, p[1].v2, p[2].v2),
+        d3: Vector3::new(p[0].v3, p[1].v3, p[2].v3),
+    }
+}
+
+/// The foot point followed along a flight: each query searches a window around the previous
+/// answer and slides the window while the minimum sits on its edge, so the foot point moves
+/// continuously along the path and the cost does not grow with the path's length. Only the
+/// first query searches globally.
+///
+/// Where a path comes back near itself (the loops of a spiral are `2π r κ/ζ` apart, 0.63 m for
+/// r = 1, κ = 0.05, ζ = 0.5), the tracked foot point stays on the branch it was following even
+/// when the query point comes closer to another branch: λ is then the distance to the
+/// followed branch, and Δ does not jump by a loop. The window (default 1 s of path parameter)
+/// must stay below half the parameter spacing of the branches, 2π/ζ for the spiral.
+#[derive(Clone, Debug)]
+pub struct ClosestTracker {
+    window: f64,
+    last: Option<f64>,
+}
+
+/// Slides of the window before the tracker gives up and searches globally.
+const MAX_SLIDES: usize = 64;
+
+impl ClosestTracker {
+    /// A tracker whose window is `window` units of s on each side.
+    pub fn new(window: f64) -> Result<Self> {
+        crate::error::positive("closest.window", window)?;
+        Ok(ClosestTracker { window, last: None })
+    }
+
+    /// The foot point of `p`.
+    pub fn update(&mut self, path: &Path, p: &Vector3<f64>) -> Closest {
+        let c = match self.last {
+            None => path.closest_global(p),
+            Some(mut hint) => {
+                let mut found = None;
+                for _ in 0..MAX_SLIDES {
+                    let c = path.closest_near(p, hint, self.window);
+                    let at_edge = (c.s - (hint - self.window)).abs() < 1e-9 * self.window
+                        || (c.s - (hint + self.window)).abs() < 1e-9 * self.window;
+                    if !at_edge {
+                        found = Some(c);
+                        break;
+                    }
+                    hint = c.s;
+                }
+                found.unwrap_or_else(|| path.closest_global(p))
+            }
+        };
+        self.last = Some(c.s);
+        c
+    }
+}
+
+/// A path as written in TOML (the `[path]` table of a scenario). Each shape takes its own keys;
+/// a key that the shape does not use is an error.
+///
+/// ```toml
+/// shape = "spiral"       # spiral | circle | helix | lemniscate | segment | spline
+/// r = 1.0                # spiral: r, kappa, zeta, theta_in_deg, center
+/// kappa = 0.05
+/// zeta = 0.5
+/// center = [0.0, 0.0, 1.0]
+/// duration = 40.0        # s of nominal flight (segment and spline: implied)
+/// [attitude]
+/// roll_amp_deg = 5.0
+/// roll_freq = 0.8
+/// pitch_amp_deg = 5.0
+/// pitch_freq = 0.8
+/// ```
+///
+/// circle and helix: radius, zeta, phase_deg, center, climb (helix); lemniscate: a, zeta,
+/// center; segment: start, end, speed; spline: waypoints = [[t, x, y, z(, yaw_deg)], ...].
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct PathSpec {
+    pub shape: String,
+    pub duration: Option<f64>,
+    pub r: Option<f64>,
+    pub kappa: Option<f64>,
+    pub zeta: Option<f64>,
+    pub theta_in_deg: Option<f64>,
+    pub center: Option<[f64; 3]>,
+    pub radius: Option<f64>,
+    pub phase_deg: Option<f64>,
+    pub climb: Option<f64>,
+    pub a: Option<f64>,
+    pub start: Option<[f64; 3]>,
+    pub end: Option<[f64; 3]>,
+    pub speed: Option<f64>,
+    pub waypoints: Option<Vec<Vec<f64>>>,
+    #[serde(default)]
+    pub attitude: AttitudeSpec,
+}
+
+impl PathSpec {
+    /// Builds the path, naming any missing, extra or invalid field.
+    pub fn build(&self) -> Result<Path> {
+        let allowed: &[&str] = match self.shape.as_str() {
+            "spiral" => &["r", "kappa", "zeta", "theta_in_deg", "center", "duration"],
+            "circle" => &["radius", "zeta", "phase_deg", "center", "duration"],
+            "helix" => &["radius", "zeta", "phase_deg", "center", "climb", "duration"],
+            "lemniscate" => &["a", "zeta", "center", "duration"],
+            "segment" => &["start", "end", "speed"],
+            "spline" => &["waypoints"],
+            other => {
+                return Err(Error::field("path.shape", other, "one of spiral, circle, helix, lemniscate, segment, spline"))
+            }
+        };
+        let given = [
+            ("duration", self.duration.is_some()),
+            ("r", self.r.is_some()),
+            ("kappa", self.kappa.is_some()),
+            ("zeta", self.zeta.is_some()),
+            ("theta_in_deg", self.theta_in_deg.is_some()),
+            ("center", self.center.is_some()),
+            ("radius", self.radius.is_some()),
+            ("phase_deg", self.phase_deg.is_some()),
+            ("climb", self.climb.is_some()),
+            ("a", self.a.is_some()),
+            ("start", self.start.is_some()),
+            ("end", self.end.is_some()),
+            ("speed", self.speed.is_some()),
+            ("waypoints", self.waypoints.is_some()),
+        ];
+        if let Some((key, _)) = given.iter().find(|(k, g)| *g && !allowed.contains(k)) {
+            return Err(Error::field(format!("path.{key}"), "given", format!("no `{key}` for shape '{}' (it takes {})", self.shape, allowed.join(", "))));
+        }
+        let need = |v: Option<f64>, key: &str| v.ok_or_else(|| Error::field(format!("path.{key}"), "missing", format!("a value for shape '{}'", self.shape)));
+        let center = self.center.unwrap_or([0.0; 3]);
+        let (shape, duration) = match self.shape.as_str() {
+            "spiral" => (
+                Shape::Spiral(Spiral {
+                    r: need(self.r, "r")?,
+                    kappa: need(self.kappa, "kappa")?,
+                    zeta: need(self.zeta, "zeta")?,
+                    theta_in: self.theta_in_deg.unwrap_or(0.0).to_radians(),
+                    center,
+                }),
+                need(self.duration, "duration")?,
+            ),
+            "circle" | "helix" => (
+                Shape::Circle(Circle {
+                    radius: need(self.radius, "radius")?,
+                    zeta: need(self.zeta, "zeta")?,
+                    phase: self.phase_deg.unwrap_or(0.0).to_radians(),
+                    center,
+                    climb: if self.shape == "helix" { need(self.climb, "climb")? } else { 0.0 },
+                }),
+                need(self.duration, "duration")?,
+            ),
+            "lemniscate" => (Shape::Lemniscate(Lemniscate { a: need(self.a, "a")?, zeta: need(self.zeta, "zeta")?, center }), need(self.duration, "duration")?),
+            "segment" => {
+                let missing = |key: &str| Error::field(format!("path.{key}"), "missing", "a point [x, y, z] in m");
+                let g = Segment {
+                    start: self.start.ok_or_else(|| missing("start"))?,
+                    end: self.end.ok_or_else(|| missing("end"))?,
+                    speed: need(self.speed, "speed")?,
+                };
+                shapes::validate(&Shape::Segment(g.clone()))?;
+                let len = (Vector3::from(g.end) - Vector3::from(g.start)).norm();
+                let duration = len / g.speed;
+                (Shape::Segment(g), duration)
+            }
+            _ => {
+                let rows = self.waypoints.as_ref().ok_or_else(|| Error::field("path.waypoints", "missing", "rows [t, x, y, z] or [t, x, y, z, yaw_deg]"))?;
+                let width = rows.first().map_or(4, Vec::len);
+                if let Some(i) = rows.iter().position(|r| r.len() != width || !(width == 4 || width == 5)) {
+                    return Err(Error::field(format!("path.waypoints[{i}]"), format!("{:?}", rows[i]), "all rows [t, x, y, z] or all [t, x, y, z, yaw_deg]"));
+                }
+                let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+                let points: Vec<[f64; 3]> = rows.iter().map(|r| [r[1], r[2], r[3]]).collect();
+                let yaw: Option<Vec<f64>> = (width == 5).then(|| rows.iter().map(|r| r[4].to_radians()).collect());
+                let sp = Spline::new(&times, &points, yaw.as_deref())?;
+                let duration = sp.duration();
+                (Shape::Spline(sp), duration)
+            }
+        };
+        let has_yaw = matches!(&self.waypoints, Some(r) if r.first().is_some_and(|w| w.len() == 5));
+        Path::new(shape, self.attitude.build(has_yaw)?, duration)
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests;

@@ -1,0 +1,255 @@
+//! Path geometries. Each writes its position `α(s)` once, generic over the scalar, so that
+//! evaluating it on num-dual's `Dual3` gives the first three derivatives exactly (and nesting a
+//! `Dual` inside gives the fourth, which tangent-following yaw needs).
+//!
+//! The parameter `s` is in seconds of nominal flight for every shape: the nominal trajectory is
+//! `α(s)` with `s = t − t0` once the time law's ramp is over (speed factor 1).
+
+use super::Scalar;
+use crate::error::{finite, positive, Error, Result};
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+/// Eq. (33): the outward spiral `r (1 + κ s) [cos(ζ s + θ_in), sin(ζ s + θ_in)] + p0`, z = z0.
+/// `p0` is the spiral's centre (the paper's text calls it the start, which it is not).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spiral {
+    /// Initial radius r, m.
+    pub r: f64,
+    /// Spiral rate κ, 1/s.
+    pub kappa: f64,
+    /// Angular rate ζ, rad/s (negative: clockwise).
+    pub zeta: f64,
+    /// Initial angle θ_in, rad.
+    pub theta_in: f64,
+    /// Centre p0, m.
+    pub center: [f64; 3],
+}
+
+/// A horizontal circle, or a helix when `climb != 0`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Circle {
+    /// Radius, m.
+    pub radius: f64,
+    /// Angular rate, rad/s.
+    pub zeta: f64,
+    /// Angle at s = 0, rad.
+    pub phase: f64,
+    /// Centre, m.
+    pub center: [f64; 3],
+    /// Vertical speed, m/s (0: circle).
+    pub climb: f64,
+}
+
+/// Lemniscate of Gerono, a figure eight: `a [sin ζs, sin ζs cos ζs]` about the centre.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Lemniscate {
+    /// Half width along x, m.
+    pub a: f64,
+    /// Angular rate, rad/s (one eight takes 2π/ζ).
+    pub zeta: f64,
+    /// Centre, m.
+    pub center: [f64; 3],
+}
+
+/// A straight segment flown at constant speed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Segment {
+    /// Start, m.
+    pub start: [f64; 3],
+    /// End, m.
+    pub end: [f64; 3],
+    /// Speed, m/s.
+    pub speed: f64,
+}
+
+/// A C² cubic spline through timed waypoints (natural end conditions: zero second derivative
+/// at both ends, so the path starts and ends with a non-zero tangent), with yaw splined the
+/// same way. Knot times are shifted so that s = 0 at the first waypoint.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Spline {
+    knots: Vec<f64>,
+    /// Per segment, per channel (x, y, z, yaw): coefficients of `c0 + c1 h + c2 h² + c3 h³`.
+    coefficients: Vec<[[f64; 4]; 4]>,
+}
+
+impl Spline {
+    /// Through `points` at `times` (strictly increasing), with optional `yaw` (rad) per point.
+    pub fn new(times: &[f64], points: &[[f64; 3]], yaw: Option<&[f64]>) -> Result<Self> {
+        if times.len() < 2 {
+            return Err(Error::field("path.waypoints", format!("{} waypoint(s)", times.len()), "at least 2 waypoints"));
+        }
+        if points.len() != times.len() || yaw.is_some_and(|y| y.len() != times.len()) {
+            return Err(Error::field("path.waypoints", format!("{} times, {} points", times.len(), points.len()), "one time, point (and yaw) per waypoint"));
+        }
+        finite("path.waypoints.t", times)?;
+        finite("path.waypoints.position", &points.iter().flatten().copied().collect::<Vec<_>>())?;
+        if let Some(y) = yaw {
+            finite("path.waypoints.yaw", y)?;
+        }
+        if let Some(i) = (1..times.len()).find(|&i| times[i] <= times[i - 1]) {
+            return Err(Error::field(format!("path.waypoints[{i}].t"), times[i], format!("a time after the previous waypoint's {}", times[i - 1])));
+        }
+        let knots: Vec<f64> = times.iter().map(|t| t - times[0]).collect();
+        let channels: Vec<Vec<f64>> = (0..4)
+            .map(|c| (0..times.len()).map(|i| if c < 3 { points[i][c] } else { yaw.map_or(0.0, |y| y[i]) }).collect())
+            .collect();
+        let per_channel: Vec<Vec<[f64; 4]>> = channels.iter().map(|v| natural_cubic(&knots, v)).collect();
+        let coefficients = (0..knots.len() - 1).map(|k| [per_channel[0][k], per_channel[1][k], per_channel[2][k], per_channel[3][k]]).collect();
+        Ok(Spline { knots, coefficients })
+    }
+
+    /// Duration of the spline in s.
+    pub fn duration(&self) -> f64 {
+        *self.knots.last().expect("at least two knots")
+    }
+
+    /// Channel `c` (0..3 position, 3 yaw) at `s`, extrapolating the end cubics outside.
+    fn channel<T: Scalar>(&self, c: usize, s: T) -> T {
+        let k = match self.knots.partition_point(|&t| t <= s.re()) {
+            0 => 0,
+            i => (i - 1).min(self.coefficients.len() - 1),
+        };
+        let h = s - self.knots[k];
+        let [c0, c1, c2, c3] = self.coefficients[k][c];
+        ((h * c3 + c2) * h + c1) * h + c0
+    }
+
+    /// Splined yaw, rad.
+    pub fn yaw<T: Scalar>(&self, s: T) -> T {
+        self.channel(3, s)
+    }
+}
+
+/// Natural cubic spline coefficients per interval (dense solve of the second derivatives by
+/// nalgebra's LU: waypoint counts are small and this runs once).
+fn natural_cubic(t: &[f64], y: &[f64]) -> Vec<[f64; 4]> {
+    let n = t.len();
+    let h: Vec<f64> = (0..n - 1).map(|i| t[i + 1] - t[i]).collect();
+    let mut a = DMatrix::<f64>::zeros(n, n);
+    let mut b = DVector::<f64>::zeros(n);
+    a[(0, 0)] = 1.0;
+    a[(n - 1, n - 1)] = 1.0;
+    for i in 1..n - 1 {
+        a[(i, i - 1)] = h[i - 1];
+        a[(i, i)] = 2.0 * (h[i - 1] + h[i]);
+        a[(i, i + 1)] = h[i];
+        b[i] = 6.0 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1]);
+    }
+    let m = a.lu().solve(&b).expect("the natural-spline system is diagonally dominant");
+    (0..n - 1)
+        .map(|i| {
+            let c1 = (y[i + 1] - y[i]) / h[i] - h[i] * (2.0 * m[i] + m[i + 1]) / 6.0;
+            [y[i], c1, m[i] / 2.0, (m[i + 1] - m[i]) / (6.0 * h[i])]
+        })
+        .collect()
+}
+
+/// A validated geometry.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// Eq. (33).
+    Spiral(Spiral),
+    /// Circle or helix.
+    Circle(Circle),
+    /// Figure eight.
+    Lemniscate(Lemniscate),
+    /// Straight line.
+    Segment(Segment),
+    /// Through waypoints.
+    Spline(Spline),
+}
+
+impl Shape {
+    /// `α(s)`, generic so that dual numbers carry its derivatives.
+    #[inline]
+    pub fn position<T: Scalar>(&self, s: T) -> [T; 3] {
+        match self {
+            Shape::Spiral(p) => {
+                let rho = (s * p.kappa + 1.0) * p.r;
+                let (sin, cos) = (s * p.zeta + p.theta_in).sin_cos();
+                [rho * cos + p.center[0], rho * sin + p.center[1], T::from(p.center[2])]
+            }
+            Shape::Circle(c) => {
+                let (sin, cos) = (s * c.zeta + c.phase).sin_cos();
+                [cos * c.radius + c.center[0], sin * c.radius + c.center[1], s * c.climb + c.center[2]]
+            }
+            Shape::Lemniscate(l) => {
+                let (sin, cos) = (s * l.zeta).sin_cos();
+                [sin * l.a + l.center[0], sin * cos * l.a + l.center[1], T::from(l.center[2])]
+            }
+            Shape::Segment(g) => {
+                let len = distance(&g.start, &g.end);
+                let u = s * (g.speed / len);
+                [0, 1, 2].map(|i| u * (g.end[i] - g.start[i]) + g.start[i])
+            }
+            Shape::Spline(sp) => [0, 1, 2].map(|c| sp.channel(c, s)),
+        }
+    }
+
+    /// Closed-form arc length from s = 0, where the shape has one.
+    pub fn closed_form_arc_length(&self, s: f64) -> Option<f64> {
+        match self {
+            Shape::Spiral(p) if p.kappa > 0.0 => {
+                let z = p.zeta.abs();
+                let f = |u: f64| {
+                    let q = (u * u + p.kappa * p.kappa).sqrt();
+                    0.5 * (u * q + p.kappa * p.kappa * (u + q).ln())
+                };
+                Some(p.r / (z * p.kappa) * (f(z * (1.0 + p.kappa * s)) - f(z)))
+            }
+            Shape::Spiral(p) => Some(p.r * p.zeta.abs() * s),
+            Shape::Circle(c) => Some((c.radius * c.radius * c.zeta * c.zeta + c.climb * c.climb).sqrt() * s),
+            Shape::Segment(g) => Some(g.speed * s),
+            Shape::Lemniscate(_) | Shape::Spline(_) => None,
+        }
+    }
+}
+
+fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// Validates the numbers of a shape, naming fields under `path.`.
+pub(super) fn validate(shape: &Shape) -> Result<()> {
+    match shape {
+        Shape::Spiral(p) => {
+            positive("path.r", p.r)?;
+            if !(p.kappa.is_finite() && p.kappa >= 0.0) {
+                return Err(Error::field("path.kappa", p.kappa, "a finite number >= 0 (outward spiral)"));
+            }
+            nonzero("path.zeta", p.zeta)?;
+            finite("path.theta_in", &[p.theta_in])?;
+            finite("path.center", &p.center)
+        }
+        Shape::Circle(c) => {
+            positive("path.radius", c.radius)?;
+            nonzero("path.zeta", c.zeta)?;
+            finite("path.phase", &[c.phase])?;
+            finite("path.climb", &[c.climb])?;
+            finite("path.center", &c.center)
+        }
+        Shape::Lemniscate(l) => {
+            positive("path.a", l.a)?;
+            nonzero("path.zeta", l.zeta)?;
+            finite("path.center", &l.center)
+        }
+        Shape::Segment(g) => {
+            finite("path.start", &g.start)?;
+            finite("path.end", &g.end)?;
+            if distance(&g.start, &g.end) < 1e-9 {
+                return Err(Error::field("path.end", format!("{:?}", g.end), "a point other than path.start (zero-length path)"));
+            }
+            positive("path.speed", g.speed).map(|_| ())
+        }
+        Shape::Spline(_) => Ok(()),
+    }
+}
+
+fn nonzero(field: &str, x: f64) -> Result<()> {
+    if x.is_finite() && x != 0.0 {
+        Ok(())
+    } else {
+        Err(Error::field(field, x, "a finite, non-zero rate in rad/s"))
+    }
+}

@@ -1,0 +1,175 @@
+use super::*;
+use crate::dq;
+
+/// The paper's spiral as DESIGN §6 uses it: r = 1, κ = 0.05, ζ = 0.5, 5° roll/pitch at 0.8 rad/s.
+pub(crate) fn paper_spiral(duration: f64) -> Path {
+    Path::from_toml(&format!(
+        "shape = \"spiral\"\nr = 1.0\nkappa = 0.05\nzeta = 0.5\ncenter = [0.0, 0.0, 1.0]\nduration = {duration}\n\
+         [attitude]\nroll_amp_deg = 5.0\nroll_freq = 0.8\npitch_amp_deg = 5.0\npitch_freq = 0.8\npitch_phase_deg = 30.0\n"
+    ))
+    .unwrap()
+}
+
+fn all_shapes() -> Vec<(&'static str, Path)> {
+    let spline = "shape = \"spline\"\nwaypoints = [[0, 0, 0, 1, 0], [2, 1, 0.5, 1.2, 20], [4, 2, 2, 1.0, 60], [7, 0, 3, 1.5, 90], [9, -1, 1, 1, 45]]\n\
+                  [attitude]\nyaw = \"waypoints\"\nroll_amp_deg = 3.0\nroll_freq = 1.1\n";
+    vec![
+        ("spiral", paper_spiral(40.0)),
+        ("circle", Path::from_toml("shape = \"circle\"\nradius = 1.5\nzeta = -0.7\nphase_deg = 40\nduration = 20\n[attitude]\nyaw = \"tangent\"").unwrap()),
+        ("helix", Path::from_toml("shape = \"helix\"\nradius = 1.0\nzeta = 0.9\nclimb = 0.2\nduration = 20\n[attitude]\npitch_amp_deg = 4\npitch_freq = 2.0").unwrap()),
+        ("lemniscate", Path::from_toml("shape = \"lemniscate\"\na = 2.0\nzeta = 0.4\ncenter = [1, 2, 3]\nduration = 30\n[attitude]\nyaw = \"tangent\"\nyaw_deg = 10").unwrap()),
+        ("segment", Path::from_toml("shape = \"segment\"\nstart = [0, 0, 1]\nend = [3, 4, 1]\nspeed = 0.5").unwrap()),
+        ("spline", Path::from_toml(spline).unwrap()),
+    ]
+}
+
+/// Central differences of a vector function at `s`: first, second and third derivatives.
+fn finite_differences<const N: usize>(f: impl Fn(f64) -> nalgebra::SVector<f64, N>, s: f64) -> [nalgebra::SVector<f64, N>; 3] {
+    let d1 = (f(s + 1e-5) - f(s - 1e-5)) / 2e-5;
+    let h = 1e-3;
+    let d2 = (f(s + h) - f(s) * 2.0 + f(s - h)) / (h * h);
+    let h = 5e-3;
+    let d3 = (f(s + 2.0 * h) - f(s + h) * 2.0 + f(s - h) * 2.0 - f(s - 2.0 * h)) / (2.0 * h * h * h);
+    [d1, d2, d3]
+}
+
+#[test]
+fn derivatives_match_finite_differences() {
+    for (name, path) in all_shapes() {
+        for k in 1..20 {
+            // Avoid the spline's knots, where the third derivative jumps.
+            let s = path.duration() * (k as f64 + 0.37) / 21.0;
+            if let Shape::Spline(_) = path.shape() {
+                if [2.0, 4.0, 7.0].iter().any(|t: &f64| (t - s).abs() < 0.02) {
+                    continue;
+                }
+            }
+            let p = path.position_jet(s);
+            let fd = finite_differences(|s| path.position(s), s);
+            let y = path.output_jet(s);
+            let fy = finite_differences(|s| path.output_jet(s).value, s);
+            for (i, (tol, a, b)) in [(1e-8, p.d1, fd[0]), (1e-6, p.d2, fd[1]), (2e-4, p.d3, fd[2])].into_iter().enumerate() {
+                assert!((a - b).norm() <= tol * (1.0 + b.norm()), "{name} s={s} position d{}: {a:?} vs {b:?}", i + 1);
+            }
+            for (i, (tol, a, b)) in [(1e-8, y.d1, fy[0]), (1e-6, y.d2, fy[1]), (2e-4, y.d3, fy[2])].into_iter().enumerate() {
+                assert!((a - b).norm() <= tol * (1.0 + b.norm()), "{name} s={s} output d{}: {a:?} vs {b:?}", i + 1);
+            }
+        }
+    }
+}
+
+#[test]
+fn output_is_the_pose_of_position_and_attitude() {
+    for (name, path) in all_shapes() {
+        for k in 0..10 {
+            let s = path.duration() * k as f64 / 9.0;
+            let pose = dq::renormalize(&dq::from_pose(&path.position(s), &path.attitude(s)));
+            let y = crate::linearize::output(&pose);
+            assert!((path.output_jet(s).value - y).norm() < 1e-12, "{name} at s={s}");
+        }
+    }
+}
+
+#[test]
+fn attitude_profile_is_the_zyx_sinusoid() {
+    let path = paper_spiral(40.0);
+    for s in [0.0, 1.3, 7.7, 22.1] {
+        let (roll, pitch, yaw) = path.attitude(s).euler_angles();
+        assert!((roll - 5f64.to_radians() * (0.8 * s).sin()).abs() < 1e-12);
+        assert!((pitch - 5f64.to_radians() * (0.8 * s + 30f64.to_radians()).sin()).abs() < 1e-12);
+        assert!(yaw.abs() < 1e-12);
+    }
+    // Tangent yaw: the body x axis points along α'.
+    let circle = &all_shapes()[1].1;
+    let t = circle.position_jet(3.0).d1.normalize();
+    assert!((circle.attitude(3.0) * Vector3::x() - t).norm() < 1e-12);
+}
+
+/// Composite Simpson on |α'| with α' by central differences: an independent arc length.
+fn simpson_length(path: &Path, s: f64) -> f64 {
+    let n = 20_000;
+    let h = s / n as f64;
+    let speed = |u: f64| ((path.position(u + 1e-5) - path.position(u - 1e-5)) / 2e-5).norm();
+    let mut acc = speed(0.0) + speed(s);
+    for k in 1..n {
+        acc += speed(k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
+    }
+    acc * h / 3.0
+}
+
+#[test]
+fn arc_length_against_quadrature_and_its_inverse() {
+    for (name, path) in all_shapes() {
+        for frac in [0.13, 0.5, 0.91, 1.0] {
+            let s = path.duration() * frac;
+            let l = path.arc_length(s);
+            let reference = simpson_length(&path, s);
+            assert!((l - reference).abs() < 1e-7 * (1.0 + reference), "{name}: L({s}) = {l} vs {reference}");
+            assert!((path.parameter_at_length(l) - s).abs() < 1e-9, "{name}: L⁻¹(L({s}))");
+        }
+    }
+    // The spiral's closed form against the table the other shapes use (same GL5 rule).
+    let spiral = paper_spiral(40.0);
+    let table_value: f64 = (0..400).map(|i| spiral.speed_integral(i as f64 * 0.1, (i + 1) as f64 * 0.1)).sum();
+    assert!((spiral.arc_length(40.0) - table_value).abs() < 1e-9);
+}
+
+#[test]
+fn closest_point_of_points_displaced_along_normals() {
+    let path = paper_spiral(40.0);
+    let mut tracker = ClosestTracker::new(1.0).unwrap();
+    for k in 0..400 {
+        let s = 0.1 * k as f64;
+        let j = path.position_jet(s);
+        // In-plane normal, 0.1 m outward (the loops are 0.63 m apart: well inside the basin).
+        let n = Vector3::z().cross(&j.d1).normalize();
+        let inplane = tracker.update(&path, &(j.value - n * 0.1));
+        assert!((inplane.s - s).abs() < 1e-8 && (inplane.distance - 0.1).abs() < 1e-10, "s={s}: {inplane:?}");
+        // Straight above the plane of the spiral, 2 m up: same foot point, exactly 2 m away.
+        let above = path.closest_global(&(j.value + Vector3::z() * 2.0));
+        assert!((above.s - s).abs() < 1e-6 && (above.distance - 2.0).abs() < 1e-10, "s={s}: {above:?}");
+    }
+    // Beyond the ends along the tangent: the foot point is the end itself.
+    let end = path.position_jet(40.0);
+    let c = path.closest_global(&(end.value + end.d1.normalize() * 0.2));
+    assert!((c.s - 40.0).abs() < 1e-12 && (c.distance - 0.2).abs() < 1e-12);
+    let start = path.position_jet(0.0);
+    let c = path.closest_global(&(start.value - start.d1.normalize() * 0.05));
+    assert!(c.s == 0.0 && (c.distance - 0.05).abs() < 1e-12);
+}
+
+#[test]
+fn tracker_stays_on_its_loop_and_follows_jumps() {
+    let path = paper_spiral(40.0);
+    // Between two loops (at s = 20 and s = 20 + 4π) but nearer the outer one: the tracker that
+    // has been following the inner loop stays on it; a global search picks the outer loop.
+    let inner = path.position(20.0);
+    let outer = path.position(20.0 + 4.0 * std::f64::consts::PI);
+    let p = inner + (outer - inner) * 0.6;
+    let mut t = ClosestTracker::new(1.0).unwrap();
+    t.update(&path, &inner);
+    let followed = t.update(&path, &p);
+    assert!((followed.s - 20.0).abs() < 0.5, "{followed:?}");
+    assert!((path.closest_global(&p).s - (20.0 + 4.0 * std::f64::consts::PI)).abs() < 0.5);
+    // A query 3 s further along the same loop (the distance falls all the way there): the
+    // window slides to it.
+    t.update(&path, &inner);
+    let far = t.update(&path, &path.position(23.0));
+    assert!((far.s - 23.0).abs() < 1e-9 && far.distance < 1e-9, "{far:?}");
+}
+
+#[test]
+fn bad_paths_are_refused_with_the_field_named() {
+    let err = |t: &str| Path::from_toml(t).unwrap_err().to_string();
+    assert!(err("shape = \"segment\"\nstart = [1, 2, 3]\nend = [1, 2, 3]\nspeed = 1").contains("zero-length path"));
+    assert!(err("shape = \"spline\"\nwaypoints = [[0, 1, 2, 3]]").contains("at least 2 waypoints"));
+    assert!(err("shape = \"spline\"\nwaypoints = [[0, 1, 2, 3], [0, 2, 2, 3]]").contains("path.waypoints[1].t = 0"));
+    assert!(err("shape = \"spiral\"\nr = nan\nkappa = 0.1\nzeta = 0.5\nduration = 3").contains("path.r = NaN"));
+    assert!(err("shape = \"spiral\"\nr = 1\nkappa = 0.1\nzeta = 0.5").contains("path.duration = missing"));
+    assert!(err("shape = \"circle\"\nradius = 1\nzeta = 0.5\nkappa = 0.1\nduration = 3").contains("no `kappa` for shape 'circle'"));
+    assert!(err("shape = \"square\"").contains("path.shape = square"));
+    assert!(err("shape = \"circle\"\nradius = 1\nzeta = 0\nduration = 3").contains("path.zeta = 0"));
+    assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = -3").contains("path.duration = -3"));
+    assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = 3\n[attitude]\nyaw = \"waypoints\"").contains("path.attitude.yaw"));
+    assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = 3\n[attitude]\nroll = 3").contains("unknown field `roll`"));
+}
