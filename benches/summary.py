@@ -4,25 +4,28 @@ import json
 import sys
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent / "target" / "criterion" / "step"
-BASELINE = "baseline_rigid_body_rk4"
+ROOT = Path(__file__).resolve().parent.parent / "target" / "criterion"
+BASELINE = "step/baseline_rigid_body_rk4"
 
 
-def median_ns(name: str) -> float:
-    return json.loads((ROOT / name / "new" / "estimates.json").read_text())["median"]["point_estimate"]
+def medians() -> dict[str, float]:
+    out = {}
+    for est in sorted(ROOT.glob("*/*/new/estimates.json")):
+        name = f"{est.parent.parent.parent.name}/{est.parent.parent.name}"
+        out[name] = json.loads(est.read_text())["median"]["point_estimate"]
+    return out
 
 
 def main() -> int:
-    names = sorted(p.name for p in ROOT.iterdir() if (p / "new" / "estimates.json").exists())
-    if BASELINE not in names:
+    m = medians()
+    if BASELINE not in m:
         print(f"no baseline under {ROOT}; run `cargo bench -p dqmr --bench core` first", file=sys.stderr)
         return 1
-    base = median_ns(BASELINE)
+    base = m[BASELINE]
     print(f"| benchmark | median | ratio to {BASELINE} |")
     print("| --- | ---: | ---: |")
-    for name in [BASELINE] + [n for n in names if n != BASELINE]:
-        m = median_ns(name)
-        print(f"| {name} | {m / 1000:.3f} µs | {m / base:.2f} |")
+    for name in [BASELINE] + [n for n in m if n != BASELINE]:
+        print(f"| {name} | {m[name] / 1000:.3f} µs | {m[name] / base:.2f} |")
     return 0
 
 

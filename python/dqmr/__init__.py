@@ -18,12 +18,26 @@ from ._core import (
     state_from_pose,
     z_coordinates,
 )
+from .metrics import path_errors, settling_time, window_stats
+from .trajectories import Circle, Helix, Lemniscate, Path, Reference, Segment, Spiral, Spline, TimeLaw
 from .vehicles import PRESETS, summary
 
 __all__ = [
     "GRAVITY",
     "PRESETS",
+    "Circle",
+    "Helix",
+    "Lemniscate",
+    "Path",
+    "Reference",
+    "Segment",
+    "Spiral",
+    "Spline",
+    "TimeLaw",
     "Vehicle",
+    "path_errors",
+    "settling_time",
+    "window_stats",
     "fly_pose_hold",
     "linearize",
     "linearizing_input",

@@ -9,7 +9,11 @@ use dqmr::linearize as lin;
 use dqmr::{dq, Vehicle, VehicleSpec, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use numpy::ndarray::Array2;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArrayLike1};
+use dqmr::metrics;
+use dqmr::path::{ClosestTracker, Path, PathSpec};
+use dqmr::reference::{Reference, TimeLaw};
+use numpy::ndarray::Array3;
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -20,6 +24,7 @@ fn value_error(e: dqmr::Error) -> PyErr {
 
 type Arr<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 type MatrixAndVector<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
+type VectorPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 /// A 1-D float array of exactly `n` finite entries, or a ValueError naming `field`.
 fn vector<const N: usize>(field: &str, a: &Arr) -> PyResult<[f64; N]> {
@@ -44,6 +49,30 @@ fn matrix<'py>(py: Python<'py>, rows: usize, cols: usize, f: impl Fn(usize, usiz
 }
 
 /// Python object → TOML value, so keyword overrides go through the same validation as files.
+type Arr2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
+
+/// The rows of an (N, 3) array as points, or a ValueError naming `field`.
+fn points(field: &str, a: &Arr2) -> PyResult<Vec<Vector3<f64>>> {
+    let a = a.as_array();
+    if a.ncols() != 3 {
+        return Err(PyValueError::new_err(format!("{field}: expected an (N, 3) array, got shape {:?}", a.shape())));
+    }
+    let pts: Vec<Vector3<f64>> = a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect();
+    if let Some(i) = pts.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
+        return Err(PyValueError::new_err(format!("{field}[{i}] = {:?}: expected finite coordinates", pts[i].as_slice())));
+    }
+    Ok(pts)
+}
+
+/// A 1-D array of finite numbers, or a ValueError naming `field`.
+fn values<'a>(field: &str, a: &'a Arr) -> PyResult<&'a [f64]> {
+    let s = a.as_slice().map_err(|_| PyValueError::new_err(format!("{field}: expected a contiguous 1-D array")))?;
+    if let Some(i) = s.iter().position(|x| !x.is_finite()) {
+        return Err(PyValueError::new_err(format!("{field}[{i}] = {}: expected finite numbers", s[i])));
+    }
+    Ok(s)
+}
+
 fn to_toml(field: &str, obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if obj.is_instance_of::<PyBool>() {
         return Ok(toml::Value::Boolean(obj.extract()?));
@@ -98,13 +127,7 @@ impl PyVehicle {
     #[staticmethod]
     #[pyo3(signature = (name, **overrides))]
     fn preset(name: &str, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
-        let mut t = match overrides {
-            Some(d) => match to_toml("vehicle", d.as_any())? {
-                toml::Value::Table(t) => t,
-                _ => unreachable!("a dict converts to a table"),
-            },
-            None => toml::Table::new(),
-        };
+        let mut t = overrides.map(|d| table(d, "vehicle")).transpose()?.unwrap_or_default();
         if t.contains_key("preset") {
             return Err(PyValueError::new_err("vehicle.preset: give the preset as the first argument only"));
         }
@@ -128,10 +151,7 @@ impl PyVehicle {
     /// A vehicle from a dict with the fields of a vehicle file.
     #[staticmethod]
     fn from_dict(spec: &Bound<'_, PyDict>) -> PyResult<Self> {
-        match to_toml("vehicle", spec.as_any())? {
-            toml::Value::Table(t) => Self::from_spec(spec_from_table(t)?),
-            _ => unreachable!("a dict converts to a table"),
-        }
+        Self::from_spec(spec_from_table(table(spec, "vehicle")?)?)
     }
 
     #[getter]
@@ -393,10 +413,214 @@ fn fly_pose_hold<'py>(
     Ok(d)
 }
 
+fn table(d: &Bound<'_, PyDict>, field: &str) -> PyResult<toml::Table> {
+    match to_toml(field, d.as_any())? {
+        toml::Value::Table(t) => Ok(t),
+        _ => unreachable!("a dict converts to a table"),
+    }
+}
+
+/// A path: geometry α(s) and attitude profile over s ∈ [0, duration]. Vectorized in s.
+#[pyclass(name = "Path", module = "dqmr", frozen)]
+struct PyPath {
+    inner: Path,
+}
+
+#[pymethods]
+impl PyPath {
+    /// From a dict with the keys of a `[path]` table (see docs/paths.md).
+    #[staticmethod]
+    fn from_dict(spec: &Bound<'_, PyDict>) -> PyResult<Self> {
+        Self::from_toml_str(&table(spec, "path")?.to_string())
+    }
+
+    /// From the text of a `[path]` table.
+    #[staticmethod]
+    fn from_toml_str(text: &str) -> PyResult<Self> {
+        let spec: PathSpec = toml::from_str(text).map_err(|e| PyValueError::new_err(format!("path: {e}")))?;
+        Ok(PyPath { inner: spec.build().map_err(value_error)? })
+    }
+
+    /// End of the parameter range (seconds of nominal flight).
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.duration()
+    }
+
+    /// Total arc length, m.
+    #[getter]
+    fn length(&self) -> f64 {
+        self.inner.length()
+    }
+
+    /// α(s), (N, 3).
+    fn position<'py>(&self, py: Python<'py>, s: Arr<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = values("s", &s)?;
+        Ok(matrix(py, s.len(), 3, |i, k| self.inner.position(s[i])[k]))
+    }
+
+    /// α and its first three derivatives in s, (N, 4, 3).
+    fn position_derivatives<'py>(&self, py: Python<'py>, s: Arr<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let s = values("s", &s)?;
+        let jets: Vec<_> = s.iter().map(|&u| self.inner.position_jet(u)).collect();
+        Ok(Array3::from_shape_fn((s.len(), 4, 3), |(i, d, k)| [jets[i].value, jets[i].d1, jets[i].d2, jets[i].d3][d][k]).into_pyarray(py))
+    }
+
+    /// Attitude [w, x, y, z] (body to world, w >= 0), (N, 4).
+    fn attitude<'py>(&self, py: Python<'py>, s: Arr<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let s = values("s", &s)?;
+        let q: Vec<_> = s.iter().map(|&u| *self.inner.attitude(u).quaternion()).collect();
+        Ok(matrix(py, s.len(), 4, |i, k| [q[i].w, q[i].i, q[i].j, q[i].k][k]))
+    }
+
+    /// y_d(s) = [vec q_r; vec q_d] and its first three derivatives in s, (N, 4, 6).
+    fn output_derivatives<'py>(&self, py: Python<'py>, s: Arr<'py>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+        let s = values("s", &s)?;
+        let jets: Vec<_> = s.iter().map(|&u| self.inner.output_jet(u)).collect();
+        Ok(Array3::from_shape_fn((s.len(), 4, 6), |(i, d, k)| [jets[i].value, jets[i].d1, jets[i].d2, jets[i].d3][d][k]).into_pyarray(py))
+    }
+
+    /// Arc length L(s) from s = 0, m.
+    fn arc_length<'py>(&self, py: Python<'py>, s: Arr<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let s = values("s", &s)?;
+        Ok(PyArray1::from_vec(py, s.iter().map(|&u| self.inner.arc_length(u)).collect()))
+    }
+
+    /// L⁻¹(l), clamped to [0, duration].
+    fn parameter_at_length<'py>(&self, py: Python<'py>, l: Arr<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let l = values("l", &l)?;
+        Ok(PyArray1::from_vec(py, l.iter().map(|&x| self.inner.parameter_at_length(x)).collect()))
+    }
+
+    /// Foot points of a sequence of points (N, 3), followed continuously (a window of `window`
+    /// units of s around the previous one; global search for the first). Returns (s, distance).
+    #[pyo3(signature = (points, window = 1.0))]
+    fn closest<'py>(&self, py: Python<'py>, points: Arr2<'py>, window: f64) -> PyResult<VectorPair<'py>> {
+        let pts = self::points("points", &points)?;
+        let mut tracker = ClosestTracker::new(window).map_err(value_error)?;
+        let c: Vec<_> = pts.iter().map(|p| tracker.update(&self.inner, p)).collect();
+        Ok((PyArray1::from_vec(py, c.iter().map(|c| c.s).collect()), PyArray1::from_vec(py, c.iter().map(|c| c.distance).collect())))
+    }
+
+    /// Foot points of each point (N, 3) over the whole path, independently. Returns (s, distance).
+    fn closest_global<'py>(&self, py: Python<'py>, points: Arr2<'py>) -> PyResult<VectorPair<'py>> {
+        let pts = self::points("points", &points)?;
+        let c: Vec<_> = pts.iter().map(|p| self.inner.closest_global(p)).collect();
+        Ok((PyArray1::from_vec(py, c.iter().map(|c| c.s).collect()), PyArray1::from_vec(py, c.iter().map(|c| c.distance).collect())))
+    }
+}
+
+/// The schedule s = σ(t): hover until t0, ramp for `ramp` s to `speed`, cruise, ramp down, hold.
+#[pyclass(name = "TimeLaw", module = "dqmr", frozen)]
+struct PyTimeLaw {
+    inner: TimeLaw,
+}
+
+#[pymethods]
+impl PyTimeLaw {
+    #[new]
+    #[pyo3(signature = (t0, ramp, speed, s_end))]
+    fn new(t0: f64, ramp: f64, speed: f64, s_end: f64) -> PyResult<Self> {
+        Ok(PyTimeLaw { inner: TimeLaw::new(t0, ramp, speed, s_end).map_err(value_error)? })
+    }
+
+    /// When the path's end is reached, s.
+    #[getter]
+    fn end_time(&self) -> f64 {
+        self.inner.end_time()
+    }
+
+    /// [σ, σ', σ''] at each time, (N, 3).
+    fn at<'py>(&self, py: Python<'py>, t: Arr<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let t = values("t", &t)?;
+        let v: Vec<_> = t.iter().map(|&u| self.inner.at(u)).collect();
+        Ok(matrix(py, t.len(), 3, |i, k| [v[i].s, v[i].ds, v[i].dds][k]))
+    }
+}
+
+/// A path flown on a time law: z_d(τ), μ_d(τ) and the jerk y⃛_d(τ).
+#[pyclass(name = "Reference", module = "dqmr", frozen)]
+struct PyReference {
+    inner: Reference,
+}
+
+#[pymethods]
+impl PyReference {
+    #[new]
+    fn new(path: &PyPath, time_law: &PyTimeLaw) -> Self {
+        PyReference { inner: Reference::new(path.inner.clone(), time_law.inner) }
+    }
+
+    /// dict of `s` (N), `z` (N, 12), `mu` (N, 6) and `jerk` (N, 6) at times `tau`.
+    fn at<'py>(&self, py: Python<'py>, tau: Arr<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let tau = values("tau", &tau)?;
+        let r: Vec<_> = tau.iter().map(|&u| self.inner.at(u)).collect();
+        let d = PyDict::new(py);
+        d.set_item("s", PyArray1::from_vec(py, r.iter().map(|r| r.s).collect()))?;
+        d.set_item("z", matrix(py, r.len(), 12, |i, k| r[i].z[k]))?;
+        d.set_item("mu", matrix(py, r.len(), 6, |i, k| r[i].mu[k]))?;
+        d.set_item("jerk", matrix(py, r.len(), 6, |i, k| r[i].jerk[k]))?;
+        Ok(d)
+    }
+}
+
+/// λ (34) and Δ (35) of positions (N, 3) against the scheduled parameters s_desired (N):
+/// dict of `lambda`, `delta` and `s_closest`.
+#[pyfunction]
+#[pyo3(signature = (path, positions, s_desired, window = 1.0))]
+fn path_errors<'py>(py: Python<'py>, path: &PyPath, positions: Arr2<'py>, s_desired: Arr<'py>, window: f64) -> PyResult<Bound<'py, PyDict>> {
+    let pts = points("positions", &positions)?;
+    let s_d = values("s_desired", &s_desired)?;
+    let e = metrics::path_errors(&path.inner, &pts, s_d, window).map_err(value_error)?;
+    let d = PyDict::new(py);
+    d.set_item("lambda", PyArray1::from_vec(py, e.lambda))?;
+    d.set_item("delta", PyArray1::from_vec(py, e.delta))?;
+    d.set_item("s_closest", PyArray1::from_vec(py, e.s_closest))?;
+    Ok(d)
+}
+
+fn same_length<'a>(t: &'a Arr, x: &'a Arr) -> PyResult<(&'a [f64], &'a [f64])> {
+    let (t, x) = (values("t", t)?, values("x", x)?);
+    if t.len() != x.len() {
+        return Err(PyValueError::new_err(format!("x: expected {} values, one per time, got {}", t.len(), x.len())));
+    }
+    Ok((t, x))
+}
+
+/// First time at or after `after` from which |x| stays below `threshold`; None if never.
+#[pyfunction]
+#[pyo3(signature = (t, x, threshold, after = 0.0))]
+fn settling_time(t: Arr<'_>, x: Arr<'_>, threshold: f64, after: f64) -> PyResult<Option<f64>> {
+    let (t, x) = same_length(&t, &x)?;
+    Ok(metrics::settling_time(t, x, threshold, after))
+}
+
+/// dict of rms, max_abs, mean and samples of x over from <= t <= to; None if empty.
+#[pyfunction]
+fn window_stats<'py>(py: Python<'py>, t: Arr<'py>, x: Arr<'py>, from: f64, to: f64) -> PyResult<Option<Bound<'py, PyDict>>> {
+    let (t, x) = same_length(&t, &x)?;
+    metrics::window_stats(t, x, from, to)
+        .map(|s| {
+            let d = PyDict::new(py);
+            d.set_item("rms", s.rms)?;
+            d.set_item("max_abs", s.max_abs)?;
+            d.set_item("mean", s.mean)?;
+            d.set_item("samples", s.samples)?;
+            Ok(d)
+        })
+        .transpose()
+}
+
 /// The compiled core of dqmr.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyVehicle>()?;
+    m.add_class::<PyPath>()?;
+    m.add_class::<PyTimeLaw>()?;
+    m.add_class::<PyReference>()?;
+    m.add_function(wrap_pyfunction!(path_errors, m)?)?;
+    m.add_function(wrap_pyfunction!(settling_time, m)?)?;
+    m.add_function(wrap_pyfunction!(window_stats, m)?)?;
     m.add_function(wrap_pyfunction!(linearize, m)?)?;
     m.add_function(wrap_pyfunction!(linearizing_input, m)?)?;
     m.add_function(wrap_pyfunction!(state_derivative, m)?)?;

@@ -6,6 +6,8 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use dqmr::allocation::{AllocationWeights, Allocator};
 use dqmr::control::{Controller, Gains, PoseHold};
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
+use dqmr::path::{ClosestTracker, Path};
+use dqmr::reference::{Reference, TimeLaw};
 use dqmr::{linearize, Vehicle, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use std::hint::black_box;
@@ -44,5 +46,40 @@ fn benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(core, benches);
+fn spiral(duration: f64) -> Path {
+    Path::from_toml(&format!(
+        "shape = \"spiral\"\nr = 1.0\nkappa = 0.05\nzeta = 0.5\nduration = {duration}\n\
+         [attitude]\nroll_amp_deg = 5.0\nroll_freq = 0.8\npitch_amp_deg = 5.0\npitch_freq = 0.8\n"
+    ))
+    .unwrap()
+}
+
+/// Reference evaluation and a warm-started closest-point query on the paper's spiral and on
+/// one 100 times longer: neither cost may depend on the length.
+fn path_benches(c: &mut Criterion) {
+    let mut g = c.benchmark_group("path");
+    for (name, duration) in [("40s", 40.0), ("4000s", 4000.0)] {
+        let path = spiral(duration);
+        let reference = Reference::new(path.clone(), TimeLaw::new(5.0, 2.0, 1.0, duration).unwrap());
+        let tau = 0.6 * duration;
+        g.bench_function(format!("reference_at_{name}"), |b| b.iter(|| reference.at(black_box(tau))));
+        let s0 = 0.6 * duration;
+        let p = path.position(s0) + Vector3::new(0.05, -0.03, 0.1);
+        let mut tracker = ClosestTracker::new(1.0).unwrap();
+        tracker.update(&path, &p);
+        // Each query moves 1 ms of flight along the path, as a 1 kHz log would.
+        let mut k = 0u64;
+        g.bench_function(format!("closest_tracked_{name}"), |b| {
+            b.iter(|| {
+                k += 1;
+                let s = s0 + 1e-3 * (k % 1000) as f64;
+                tracker.update(&path, black_box(&(path.position(s) + Vector3::new(0.05, -0.03, 0.1))))
+            })
+        });
+        g.bench_function(format!("arc_length_{name}"), |b| b.iter(|| path.arc_length(black_box(s0))));
+    }
+    g.finish();
+}
+
+criterion_group!(core, benches, path_benches);
 criterion_main!(core);

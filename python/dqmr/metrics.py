@@ -1,0 +1,26 @@
+"""The paper's metrics λ (34) and Δ (35), and report statistics, computed by the core."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import _core
+from .trajectories import Path
+
+
+def path_errors(path: Path, positions, s_desired, window: float = 1.0) -> dict:
+    """λ, Δ (positive when behind) and foot points of positions (N, 3) against the scheduled
+    path parameters s_desired (N)."""
+    pts = np.atleast_2d(np.asarray(positions, dtype=float))
+    s = np.ascontiguousarray(np.atleast_1d(np.asarray(s_desired, dtype=float)))
+    return _core.path_errors(path._core, pts, s, window)
+
+
+def settling_time(t, x, threshold: float, after: float = 0.0):
+    """First time at or after ``after`` from which |x| stays below ``threshold``; None if never."""
+    return _core.settling_time(np.asarray(t, dtype=float), np.asarray(x, dtype=float), threshold, after)
+
+
+def window_stats(t, x, start: float, end: float):
+    """rms, max_abs, mean and samples of x over start <= t <= end; None if no sample is in it."""
+    return _core.window_stats(np.asarray(t, dtype=float), np.asarray(x, dtype=float), start, end)

@@ -1,0 +1,193 @@
+"""Paths to fly: a geometry α(s) with an attitude profile, and the schedule s = σ(t).
+
+Every shape's parameter s is in seconds of nominal flight. Methods take a scalar or an array of
+s and return arrays shaped like the input with the trailing dimensions of the quantity.
+
+>>> from dqmr.trajectories import Spiral
+>>> p = Spiral(r=1.0, kappa=0.05, zeta=0.5, duration=40.0, attitude={"roll_amp_deg": 5, "roll_freq": 0.8})
+>>> p.position(0.0).round(6).tolist()
+[1.0, 0.0, 0.0]
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path as FilePath
+from typing import Sequence
+
+import numpy as np
+
+from . import _core
+
+
+def _vectorized(fn, x):
+    x = np.asarray(x, dtype=float)
+    out = fn(np.ascontiguousarray(x.reshape(-1)))
+    return out.reshape(x.shape + out.shape[1:])
+
+
+class Path:
+    """A geometry with its attitude profile, built from a dict with the keys of a ``[path]``
+    table (see ``docs/paths.md``)."""
+
+    def __init__(self, spec: dict):
+        self.spec = dict(spec)
+        self._core = _core.Path.from_dict(self.spec)
+
+    @classmethod
+    def from_toml(cls, file: str | FilePath) -> "Path":
+        """A path from a TOML file holding a ``[path]`` table (or only the path's keys)."""
+        import tomllib
+
+        data = tomllib.loads(FilePath(file).read_text())
+        return cls(data.get("path", data))
+
+    @property
+    def duration(self) -> float:
+        """End of the parameter range, s."""
+        return self._core.duration
+
+    @property
+    def length(self) -> float:
+        """Total arc length, m."""
+        return self._core.length
+
+    def position(self, s):
+        """α(s), shape (..., 3)."""
+        return _vectorized(self._core.position, s)
+
+    def position_derivatives(self, s):
+        """[α, α', α'', α'''] in s, shape (..., 4, 3)."""
+        return _vectorized(self._core.position_derivatives, s)
+
+    def attitude(self, s):
+        """Attitude quaternion [w, x, y, z] (body to world), shape (..., 4)."""
+        return _vectorized(self._core.attitude, s)
+
+    def output_derivatives(self, s):
+        """[y_d, y_d', y_d'', y_d'''] with y_d = [vec q_r; vec q_d], shape (..., 4, 6)."""
+        return _vectorized(self._core.output_derivatives, s)
+
+    def arc_length(self, s):
+        """L(s) from s = 0, m."""
+        return _vectorized(self._core.arc_length, s)
+
+    def parameter_at_length(self, length):
+        """L⁻¹, clamped to [0, duration]."""
+        return _vectorized(self._core.parameter_at_length, length)
+
+    def closest(self, points, window: float = 1.0):
+        """Foot points (s, distance) of a sequence of points (N, 3), followed continuously."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        return self._core.closest(pts, window)
+
+    def closest_global(self, points):
+        """Foot points (s, distance) of points (N, 3) over the whole path, each independently."""
+        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        return self._core.closest_global(pts)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.spec})"
+
+
+def _attitude(attitude: dict | None) -> dict:
+    return dict(attitude or {})
+
+
+class Spiral(Path):
+    """Eq. (33): r (1 + κ s) [cos(ζ s + θ_in), sin(ζ s + θ_in)] about ``center``."""
+
+    def __init__(self, r=1.0, kappa=0.05, zeta=0.5, theta_in_deg=0.0, center=(0.0, 0.0, 0.0),
+                 duration=40.0, attitude=None):
+        super().__init__(dict(shape="spiral", r=r, kappa=kappa, zeta=zeta, theta_in_deg=theta_in_deg,
+                              center=list(center), duration=duration, attitude=_attitude(attitude)))
+
+
+class Circle(Path):
+    """A horizontal circle flown at ζ rad/s."""
+
+    def __init__(self, radius=1.0, zeta=0.5, phase_deg=0.0, center=(0.0, 0.0, 0.0), duration=20.0, attitude=None):
+        super().__init__(dict(shape="circle", radius=radius, zeta=zeta, phase_deg=phase_deg, center=list(center),
+                              duration=duration, attitude=_attitude(attitude)))
+
+
+class Helix(Path):
+    """A circle climbing at ``climb`` m/s."""
+
+    def __init__(self, radius=1.0, zeta=0.5, climb=0.1, phase_deg=0.0, center=(0.0, 0.0, 0.0), duration=20.0,
+                 attitude=None):
+        super().__init__(dict(shape="helix", radius=radius, zeta=zeta, climb=climb, phase_deg=phase_deg,
+                              center=list(center), duration=duration, attitude=_attitude(attitude)))
+
+
+class Lemniscate(Path):
+    """A figure eight (Gerono): a [sin ζs, sin ζs cos ζs] about ``center``."""
+
+    def __init__(self, a=1.0, zeta=0.5, center=(0.0, 0.0, 0.0), duration=25.0, attitude=None):
+        super().__init__(dict(shape="lemniscate", a=a, zeta=zeta, center=list(center), duration=duration,
+                              attitude=_attitude(attitude)))
+
+
+class Segment(Path):
+    """A straight line from ``start`` to ``end`` at ``speed`` m/s."""
+
+    def __init__(self, start, end, speed=0.5, attitude=None):
+        super().__init__(dict(shape="segment", start=list(start), end=list(end), speed=speed,
+                              attitude=_attitude(attitude)))
+
+
+class Spline(Path):
+    """A C² cubic spline through waypoints at the given times, with optional yaw (degrees);
+    ``attitude={"yaw": "waypoints"}`` flies the splined yaw."""
+
+    def __init__(self, times: Sequence[float], points, yaw_deg: Sequence[float] | None = None, attitude=None):
+        t = np.asarray(times, dtype=float).reshape(-1, 1)
+        p = np.asarray(points, dtype=float).reshape(len(t), 3)
+        cols = [t, p] if yaw_deg is None else [t, p, np.asarray(yaw_deg, dtype=float).reshape(-1, 1)]
+        rows = np.hstack(cols).tolist()
+        super().__init__(dict(shape="spline", waypoints=rows, attitude=_attitude(attitude)))
+
+    @classmethod
+    def from_csv(cls, file: str | FilePath, attitude=None) -> "Spline":
+        """Waypoints from a CSV with a header: t, x, y, z and optionally yaw_deg."""
+        with open(file, newline="") as f:
+            reader = csv.DictReader(f)
+            missing = {"t", "x", "y", "z"} - set(reader.fieldnames or [])
+            if missing:
+                raise ValueError(f"{file}: waypoint CSV needs columns t, x, y, z (missing {sorted(missing)})")
+            rows = list(reader)
+        try:
+            times = [float(r["t"]) for r in rows]
+            points = [[float(r["x"]), float(r["y"]), float(r["z"])] for r in rows]
+            yaw = [float(r["yaw_deg"]) for r in rows] if "yaw_deg" in reader.fieldnames else None
+        except ValueError as err:
+            raise ValueError(f"{file}: {err}") from None
+        return cls(times, points, yaw, attitude)
+
+
+class TimeLaw:
+    """s = σ(t): hover until ``t0``, ramp for ``ramp`` s to ``speed``, cruise, ramp down, hold."""
+
+    def __init__(self, t0: float, ramp: float, speed: float, s_end: float):
+        self._core = _core.TimeLaw(t0, ramp, speed, s_end)
+
+    @property
+    def end_time(self) -> float:
+        return self._core.end_time
+
+    def at(self, t):
+        """[σ, σ', σ''], shape (..., 3)."""
+        return _vectorized(self._core.at, t)
+
+
+class Reference:
+    """A path flown on a time law: the desired trajectory in the linear coordinates."""
+
+    def __init__(self, path: Path, time_law: TimeLaw):
+        self.path = path
+        self.time_law = time_law
+        self._core = _core.Reference(path._core, time_law._core)
+
+    def at(self, tau) -> dict:
+        """dict of s (N), z = [y_d; ẏ_d] (N, 12), mu = ÿ_d (N, 6), jerk (N, 6)."""
+        return self._core.at(np.ascontiguousarray(np.atleast_1d(np.asarray(tau, dtype=float))))
