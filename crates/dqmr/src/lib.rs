@@ -20,6 +20,7 @@
 
 pub mod allocation;
 pub mod control;
+pub mod disturbance;
 pub mod dq;
 pub mod dynamics;
 pub mod error;
@@ -28,6 +29,7 @@ pub mod motor;
 pub mod metrics;
 pub mod path;
 pub mod reference;
+pub mod scenario;
 pub mod sim;
 pub mod vehicle;
 

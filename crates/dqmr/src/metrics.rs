@@ -16,6 +16,9 @@
 
 use crate::error::{Error, Result};
 use crate::path::{ClosestTracker, Path};
+use crate::reference::TimeLaw;
+use crate::sim::Log;
+use crate::vehicle::Vehicle;
 use nalgebra::Vector3;
 
 /// λ, Δ and the foot points along a flight.
@@ -87,6 +90,68 @@ pub fn settling_time(t: &[f64], x: &[f64], threshold: f64, after: f64) -> Option
         None => t.iter().position(|t| *t >= after)?,
     };
     t.get(first).copied()
+}
+
+/// A foot point within this arc length of the end, λ under [`ON_PATH`], completes the path.
+pub const END_TOLERANCE: f64 = 0.05;
+/// λ under which the vehicle counts as on the path, m.
+pub const ON_PATH: f64 = 0.1;
+/// |Δ| under which the vehicle counts as back on schedule, m.
+pub const ON_SCHEDULE: f64 = 0.1;
+
+/// The numbers a report gives for one flight.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FlightMetrics {
+    /// Largest λ after the last release (after t0 when nothing is held), m.
+    pub lambda_max_after_release_m: f64,
+    /// RMS of λ from t0 on, m.
+    pub lambda_rms_m: f64,
+    /// Largest λ of the flight, m.
+    pub lambda_max_m: f64,
+    /// Δ at the end of the log, m.
+    pub delta_final_m: f64,
+    /// Largest Δ, m.
+    pub delta_max_m: f64,
+    /// From the last release until |Δ| stays below [`ON_SCHEDULE`], s.
+    pub delta_recovery_time_s: Option<f64>,
+    /// When the foot point reaches the path's end with the vehicle on the path, s.
+    pub completion_time_s: Option<f64>,
+    /// Fraction of control steps whose allocation was saturated.
+    pub saturated_fraction: f64,
+    /// Mean of the total rotor thrust Σ k_f w², N: a proxy of the energy spent.
+    pub mean_total_thrust_n: f64,
+    /// Slowest rotor speed met, rad/s.
+    pub rotor_speed_min_rad_s: f64,
+    /// Fastest rotor speed met, rad/s.
+    pub rotor_speed_max_rad_s: f64,
+}
+
+impl FlightMetrics {
+    /// Metrics of a logged flight with its path errors.
+    pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle) -> Self {
+        let release = holds.iter().map(|h| h.1).fold(law.t0(), f64::max);
+        let t = &log.t;
+        let max_from = |x: &[f64], from: f64| t.iter().zip(x).filter(|(t, _)| **t >= from).map(|(_, x)| *x).fold(0.0, f64::max);
+        let length = path.length();
+        let completion = (0..t.len()).find(|&i| length - path.arc_length(errors.s_closest[i]) < END_TOLERANCE && errors.lambda[i] < ON_PATH).map(|i| t[i]);
+        let n = vehicle.n_rotors();
+        let thrust: Vec<f64> = log.speeds.iter().map(|w| vehicle.rotors().iter().enumerate().map(|(i, r)| r.k_f * w[i] * w[i]).sum()).collect();
+        let speeds = log.speeds.iter().flat_map(|w| w.iter().take(n).copied());
+        let (lo, hi) = speeds.fold((f64::INFINITY, 0.0f64), |(lo, hi), w| (lo.min(w), hi.max(w)));
+        FlightMetrics {
+            lambda_max_after_release_m: max_from(&errors.lambda, release),
+            lambda_rms_m: window_stats(t, &errors.lambda, law.t0(), f64::INFINITY).map_or(0.0, |s| s.rms),
+            lambda_max_m: max_from(&errors.lambda, f64::NEG_INFINITY),
+            delta_final_m: errors.delta.last().copied().unwrap_or(0.0),
+            delta_max_m: errors.delta.iter().copied().fold(0.0, f64::max),
+            delta_recovery_time_s: settling_time(t, &errors.delta, ON_SCHEDULE, release).map(|s| s - release),
+            completion_time_s: completion,
+            saturated_fraction: if log.is_empty() { 0.0 } else { log.saturated.iter().filter(|s| **s).count() as f64 / log.len() as f64 },
+            mean_total_thrust_n: if thrust.is_empty() { 0.0 } else { thrust.iter().sum::<f64>() / thrust.len() as f64 },
+            rotor_speed_min_rad_s: if lo.is_finite() { lo } else { 0.0 },
+            rotor_speed_max_rad_s: hi,
+        }
+    }
 }
 
 #[cfg(test)]

@@ -15,10 +15,11 @@
 //! assert!((law.at(law.end_time()).s - 40.0).abs() < 1e-12);
 //! ```
 
+use crate::dq;
 use crate::error::{positive, Error, Result};
 use crate::linearize::ZVector;
 use crate::path::Path;
-use nalgebra::Vector6;
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
 
 /// `σ` and its derivatives at one time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -121,6 +122,24 @@ impl ReferenceSample {
     }
 }
 
+/// The desired motion at one time in the usual rigid-body terms, for controllers that do not
+/// work in the dual-quaternion outputs (the PID baseline).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DesiredMotion {
+    /// Position, world, m.
+    pub position: Vector3<f64>,
+    /// Velocity, world, m/s.
+    pub velocity: Vector3<f64>,
+    /// Acceleration, world, m/s².
+    pub acceleration: Vector3<f64>,
+    /// Attitude, body to world.
+    pub attitude: UnitQuaternion<f64>,
+    /// Angular rate in the desired body frame, rad/s.
+    pub omega: Vector3<f64>,
+    /// Its derivative, rad/s².
+    pub omega_dot: Vector3<f64>,
+}
+
 /// A path flown on a schedule.
 #[derive(Clone, Debug)]
 pub struct Reference {
@@ -158,6 +177,28 @@ impl Reference {
             z,
             mu: y.d2 * (t.ds * t.ds) + y.d1 * t.dds,
             jerk: y.d3 * (t.ds * t.ds * t.ds) + y.d2 * (3.0 * t.ds * t.dds),
+        }
+    }
+
+    /// Position, velocity, acceleration, attitude and body rate the schedule asks for at `tau`.
+    /// The rate comes from `ẏ_r = ½ G(q_r) ω` and its derivative from
+    /// `ÿ_r = −¼|ω|² vec q_r + ½ G(q_r) ω̇` (DESIGN §4).
+    pub fn motion(&self, tau: f64) -> DesiredMotion {
+        let t = self.law.at(tau);
+        let p = self.path.position_jet(t.s);
+        let sample = self.at(tau);
+        let q = self.path.attitude(t.s);
+        let gr_inv = dq::g_matrix_inverse(q.quaternion());
+        let omega: Vector3<f64> = gr_inv * sample.z.fixed_rows::<3>(6) * 2.0;
+        let ydd_r: Vector3<f64> = sample.mu.fixed_rows::<3>(0).into();
+        let omega_dot = gr_inv * (ydd_r + q.quaternion().imag() * (0.25 * omega.norm_squared())) * 2.0;
+        DesiredMotion {
+            position: p.value,
+            velocity: p.d1 * t.ds,
+            acceleration: p.d2 * (t.ds * t.ds) + p.d1 * t.dds,
+            attitude: q,
+            omega,
+            omega_dot,
         }
     }
 }
@@ -231,6 +272,22 @@ mod tests {
         }
         assert_eq!(r.at(2.0).z.fixed_rows::<6>(6).norm(), 0.0);
         assert_eq!(r.at(100.0).s, 40.0);
+    }
+
+    #[test]
+    fn desired_motion_is_consistent_with_the_pose() {
+        let r = spiral_reference();
+        let h = 1e-5;
+        for tau in [6.0, 12.0, 30.0] {
+            let (m, lo, hi) = (r.motion(tau), r.motion(tau - h), r.motion(tau + h));
+            assert!((m.velocity - (hi.position - lo.position) / (2.0 * h)).norm() < 1e-8);
+            assert!((m.acceleration - (hi.velocity - lo.velocity) / (2.0 * h)).norm() < 1e-7);
+            // q̇ = ½ q ⊗ [0, ω] against a finite difference of the attitude.
+            let qdot = (hi.attitude.quaternion() - lo.attitude.quaternion()) / (2.0 * h);
+            let expected = m.attitude.quaternion() * dq::pure(&m.omega) * 0.5;
+            assert!((qdot - expected).norm() < 1e-8);
+            assert!((m.omega_dot - (hi.omega - lo.omega) / (2.0 * h)).norm() < 1e-7);
+        }
     }
 
     #[test]

@@ -1,22 +1,17 @@
-//! The closed loop: controller at the control rate, motors and rigid body at the physics rate,
-//! and a log of everything (DESIGN §9).
+//! The closed loop: controller at the control rate on the (possibly noisy) state estimate,
+//! motors, disturbances and rigid body at the physics rate, and a log of everything (DESIGN §9).
 //!
-//! ```
-//! use dqmr::{control::{Gains, PoseHold}, dynamics::State, sim::{self, Rates}, Vehicle};
-//! use nalgebra::{UnitQuaternion, Vector3};
-//! let v = Vehicle::preset("neo11-tilted").unwrap();
-//! let mut c = PoseHold::new(&v, 9.81, Gains::uniform(4.0, 4.0).unwrap(), &Vector3::zeros(), &UnitQuaternion::identity()).unwrap();
-//! let x0 = State::at_rest(Vector3::new(0.3, 0.0, 0.0));
-//! let flight = sim::fly(&v, 9.81, x0, &mut c, &Rates::default(), 5.0);
-//! assert!(flight.outcome.is_ok());
-//! assert!(flight.log.states.last().unwrap().position().norm() < 0.01);
-//! ```
+//! A hold freezes the pose and zeroes the twist for its window while the controller and the
+//! motors keep running, as in the paper's experiment; on release the vehicle starts from rest
+//! where it was held.
 
 use crate::control::Controller;
-use crate::dynamics::{Environment, Multirotor, State};
+use crate::disturbance::Disturbances;
+use crate::dynamics::{Multirotor, State};
 use crate::error::{positive, Error, Result};
 use crate::motor::Motors;
-use crate::vehicle::{RotorVector, Vehicle};
+use crate::vehicle::{RotorVector, Vehicle, Wrench};
+use nalgebra::Vector6;
 
 /// Physics and control rates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -43,6 +38,22 @@ impl Rates {
         }
         Ok(Rates { physics_dt, physics_per_control })
     }
+
+    /// From rates in Hz; the control rate must divide the physics rate.
+    pub fn from_hz(physics_hz: f64, control_hz: f64) -> Result<Self> {
+        positive("rates.physics_hz", physics_hz)?;
+        positive("rates.control_hz", control_hz)?;
+        let ratio = physics_hz / control_hz;
+        if ratio < 1.0 - 1e-9 || (ratio - ratio.round()).abs() > 1e-9 {
+            return Err(Error::field("rates.control_hz", control_hz, format!("a divisor of physics_hz = {physics_hz}")));
+        }
+        Self::new(1.0 / physics_hz, ratio.round() as usize)
+    }
+
+    /// Control period, s.
+    pub fn control_dt(&self) -> f64 {
+        self.physics_dt * self.physics_per_control as f64
+    }
 }
 
 /// One row per control step.
@@ -50,7 +61,7 @@ impl Rates {
 pub struct Log {
     /// Time, s.
     pub t: Vec<f64>,
-    /// State at the start of the control step.
+    /// True state at the start of the control step.
     pub states: Vec<State>,
     /// Actual rotor speeds then, rad/s.
     pub speeds: Vec<RotorVector>,
@@ -58,6 +69,31 @@ pub struct Log {
     pub commands: Vec<RotorVector>,
     /// Whether the allocation hit a rotor limit.
     pub saturated: Vec<bool>,
+    /// μ applied (NaN for the PID).
+    pub mu: Vec<Vector6<f64>>,
+    /// Reference time used (t, τ* or τ_ref).
+    pub tau: Vec<f64>,
+    /// τ* (NaN without maneuver regulation).
+    pub tau_star: Vec<f64>,
+    /// ρ (NaN without recovery).
+    pub rho: Vec<f64>,
+    /// Wrench the controller asked for.
+    pub requested: Vec<Wrench>,
+    /// Wrench the commanded speeds give (`A w_cmd²`).
+    pub delivered: Vec<Wrench>,
+    /// Whether the vehicle was held.
+    pub held: Vec<bool>,
+}
+
+impl Log {
+    /// Number of rows.
+    pub fn len(&self) -> usize {
+        self.t.len()
+    }
+    /// Whether nothing was logged.
+    pub fn is_empty(&self) -> bool {
+        self.t.is_empty()
+    }
 }
 
 /// A finished (or stopped) flight: the log up to the end or the failure, and why it stopped.
@@ -70,17 +106,26 @@ pub struct Flight {
 }
 
 /// Flies `controller` from `x0` for `duration` seconds, motors starting at the hover speeds.
-pub fn fly(vehicle: &Vehicle, gravity: f64, x0: State, controller: &mut dyn Controller, rates: &Rates, duration: f64) -> Flight {
+pub fn fly(
+    vehicle: &Vehicle,
+    gravity: f64,
+    x0: State,
+    controller: &mut dyn Controller,
+    rates: &Rates,
+    duration: f64,
+    disturbances: &mut Disturbances,
+) -> Flight {
     let plant = Multirotor::new(vehicle.clone(), gravity);
     let mut motors = Motors::at(vehicle.hover_speeds_with_gravity(gravity).unwrap_or_else(|_| RotorVector::zeros()));
-    let env = Environment::default();
-    let dt_control = rates.physics_dt * rates.physics_per_control as f64;
+    let dt_control = rates.control_dt();
     let steps = (duration / dt_control).round() as usize;
     let mut log = Log::default();
     let mut x = x0;
+    let mut frozen = None;
     for k in 0..steps {
         let t = k as f64 * dt_control;
-        let cmd = match controller.command(t, &x) {
+        let estimate = disturbances.measure(&x);
+        let cmd = match controller.command(t, &estimate) {
             Ok(c) => c,
             Err(e) => return Flight { log, outcome: Err(Error::Diverged { t, reason: e.to_string() }) },
         };
@@ -89,9 +134,24 @@ pub fn fly(vehicle: &Vehicle, gravity: f64, x0: State, controller: &mut dyn Cont
         log.speeds.push(*motors.speeds());
         log.commands.push(cmd.speeds);
         log.saturated.push(cmd.allocation.saturated);
-        for _ in 0..rates.physics_per_control {
+        log.mu.push(cmd.mu);
+        log.tau.push(cmd.tau);
+        log.tau_star.push(cmd.tau_star);
+        log.rho.push(cmd.rho);
+        log.requested.push(cmd.allocation.requested);
+        log.delivered.push(cmd.allocation.delivered);
+        log.held.push(disturbances.held(t));
+        for j in 0..rates.physics_per_control {
+            let tp = t + j as f64 * rates.physics_dt;
+            let env = disturbances.environment(tp);
             motors.step(vehicle, &cmd.speeds, rates.physics_dt);
-            x = plant.step(&x, motors.speeds(), &env, rates.physics_dt);
+            if disturbances.held(tp) {
+                let pose = *frozen.get_or_insert(x.pose);
+                x = State { pose, omega: Default::default(), v: Default::default() };
+            } else {
+                frozen = None;
+                x = plant.step(&x, motors.speeds(), &env, rates.physics_dt);
+            }
         }
         if !x.to_vector().iter().all(|v| v.is_finite()) {
             return Flight { log, outcome: Err(Error::Diverged { t: t + dt_control, reason: "state is not finite".into() }) };
@@ -103,61 +163,99 @@ pub fn fly(vehicle: &Vehicle, gravity: f64, x0: State, controller: &mut dyn Cont
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{Gains, PoseHold};
+    use crate::allocation::AllocationWeights;
+    use crate::control::{Command, Gains, Pid, PidGains, Regulation, RegulationOptions, Tracking};
+    use crate::disturbance::{Disturbance, SensorNoise};
     use crate::linearize;
+    use crate::path::Path;
+    use crate::reference::{Reference, TimeLaw};
     use crate::vehicle::VehicleSpec;
     use nalgebra::{UnitQuaternion, Vector3};
 
-    /// Closed-form solution of ë + k_d ė + k_p e = 0 from (e0, 0), critically damped at k_d = 2√k_p.
-    fn critically_damped(e0: f64, kp: f64, t: f64) -> f64 {
-        let w = kp.sqrt();
-        e0 * (1.0 + w * t) * (-w * t).exp()
+    /// Hover at `p` with yaw `yaw` for as long as any test flies (the motion starts at 1e6 s).
+    fn hover_reference(p: [f64; 3], yaw_deg: f64) -> Reference {
+        let text = format!("shape = \"segment\"\nstart = {p:?}\nend = [{}, {}, {}]\nspeed = 1.0\n[attitude]\nyaw_deg = {yaw_deg}", p[0] + 1.0, p[1], p[2]);
+        Reference::new(Path::from_toml(&text).unwrap(), TimeLaw::new(1e6, 1.0, 1.0, 1.0).unwrap())
+    }
+
+    fn tracking(v: &Vehicle, r: Reference) -> Tracking {
+        Tracking::new(v, 9.81, AllocationWeights::default(), Gains::uniform(4.0, 4.0).unwrap(), r).unwrap()
     }
 
     #[test]
     fn ideal_plant_follows_the_designed_error_dynamics() {
-        // No motor lag, no limits, no rotor drag: the output error must obey the linear design.
+        // No motor lag, no limits within reach, no rotor drag: the output error obeys
+        // ë + k_d ė + k_p e = 0, from rest e(t) = e0 (1 + √k_p t) e^{−√k_p t} (k_d = 2√k_p).
         let spec = VehicleSpec {
             preset: Some("neo11-tilted".into()),
             motor: crate::vehicle::MotorSpec { tau_up: Some(0.0), tau_down: Some(0.0), drag: Some(0.0), w_max: Some(1e5), ..Default::default() },
             ..Default::default()
         };
         let v = spec.build().unwrap();
-        let (kp, kd) = (4.0, 4.0);
-        let target = UnitQuaternion::from_euler_angles(0.05, -0.03, 0.2);
-        let mut c = PoseHold::new(&v, 9.81, Gains::uniform(kp, kd).unwrap(), &Vector3::zeros(), &target).unwrap();
+        let r = hover_reference([0.0, 0.0, 0.0], 12.0);
+        let y_d = r.at(0.0).z.fixed_rows::<6>(0).into_owned();
+        let mut c = tracking(&v, r);
         let x0 = State::at_rest(Vector3::new(0.4, -0.2, 0.1));
-        let flight = fly(&v, 9.81, x0, &mut c, &Rates { physics_dt: 1e-4, physics_per_control: 1 }, 3.0);
+        let rates = Rates { physics_dt: 1e-4, physics_per_control: 1 };
+        let flight = fly(&v, 9.81, x0, &mut c, &rates, 3.0, &mut Disturbances::none());
         flight.outcome.unwrap();
-        let y_d = linearize::output(&crate::dq::renormalize(&crate::dq::from_pose(&Vector3::zeros(), &target)));
+        assert!(!flight.log.saturated.iter().any(|s| *s));
         let e0 = linearize::output(&x0.pose) - y_d;
         let mut worst: f64 = 0.0;
         for (t, x) in flight.log.t.iter().zip(&flight.log.states) {
             let e = linearize::output(&x.pose) - y_d;
-            for i in 0..6 {
-                worst = worst.max((e[i] - critically_damped(e0[i], kp, *t)).abs());
-            }
+            let decay = (1.0 + 2.0 * t) * (-2.0 * t).exp();
+            worst = worst.max((e - e0 * decay).amax());
         }
-        // Zero-order hold of μ over 0.1 ms bounds the mismatch to O(dt) of the error scale.
+        // The zero-order hold of μ over 0.1 ms bounds the mismatch to O(dt) of the error scale.
         assert!(worst < 1e-4 * e0.amax(), "worst deviation {worst:e} of {:e}", e0.amax());
     }
 
     #[test]
     fn zero_error_hover_commands_the_hover_speeds() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
-        let mut c = PoseHold::new(&v, 9.81, Gains::uniform(4.0, 4.0).unwrap(), &Vector3::zeros(), &UnitQuaternion::identity()).unwrap();
-        let cmd = c.command(0.0, &State::at_rest(Vector3::zeros())).unwrap();
-        assert!((cmd.speeds - v.hover_speeds().unwrap()).amax() < 1e-9);
+        let hover = State::at_rest(Vector3::zeros());
+        let w = v.hover_speeds().unwrap();
+        let r = hover_reference([0.0, 0.0, 0.0], 0.0);
+        let mut controllers: Vec<Box<dyn Controller>> = vec![
+            Box::new(tracking(&v, r.clone())),
+            Box::new(Regulation::new(&v, 9.81, AllocationWeights::default(), Gains::uniform(4.0, 4.0).unwrap(), r.clone(), RegulationOptions::default(), None).unwrap()),
+            Box::new(Pid::new(&v, 9.81, AllocationWeights::default(), PidGains::default(), r).unwrap()),
+        ];
+        for c in &mut controllers {
+            let cmd = c.command(0.0, &hover).unwrap();
+            assert!((cmd.speeds - w).amax() < 1e-9, "{:?}", cmd.speeds);
+        }
+    }
+
+    #[test]
+    fn hold_freezes_the_pose_while_the_controller_runs() {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        let mut c = tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0));
+        let x0 = State::at_rest(Vector3::new(0.3, 0.0, 0.0));
+        let mut d = Disturbances::new(vec![Disturbance::Hold { start: 0.5, duration: 1.0 }], SensorNoise::default(), 3.0, 1e-3, 0).unwrap();
+        let flight = fly(&v, 9.81, x0, &mut c, &Rates::default(), 3.0, &mut d);
+        let log = &flight.log;
+        let during: Vec<usize> = (0..log.len()).filter(|&i| log.t[i] > 0.51 && log.t[i] < 1.49).collect();
+        let frozen = log.states[during[0]];
+        for &i in &during {
+            assert!(log.held[i]);
+            assert_eq!(log.states[i].pose, frozen.pose);
+            assert_eq!((log.states[i].omega, log.states[i].v), (Vector3::zeros(), Vector3::zeros()));
+            assert!(log.commands[i] != log.commands[during[0] - 30], "the controller keeps commanding");
+        }
+        // Released, it flies on to the target.
+        assert!(log.states.last().unwrap().position().norm() < 0.05);
     }
 
     /// Flies like `inner` until `t_fail`, then reports the attitude singularity.
     struct FailsAt {
-        inner: PoseHold,
+        inner: Tracking,
         t_fail: f64,
     }
 
     impl Controller for FailsAt {
-        fn command(&mut self, t: f64, x: &State) -> Result<crate::control::Command> {
+        fn command(&mut self, t: f64, x: &State) -> Result<Command> {
             if t >= self.t_fail {
                 return Err(Error::Singular { q_r0: 0.0, limit: linearize::MIN_QR0 });
             }
@@ -168,29 +266,55 @@ mod tests {
     #[test]
     fn a_failing_controller_stops_the_flight_and_keeps_the_log() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
-        let inner = PoseHold::new(&v, 9.81, Gains::uniform(4.0, 4.0).unwrap(), &Vector3::zeros(), &UnitQuaternion::identity()).unwrap();
-        let mut c = FailsAt { inner, t_fail: 0.5 };
-        let flight = fly(&v, 9.81, State::at_rest(Vector3::zeros()), &mut c, &Rates { physics_dt: 1e-3, physics_per_control: 1 }, 1.0);
+        let mut c = FailsAt { inner: tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0)), t_fail: 0.5 };
+        let rates = Rates { physics_dt: 1e-3, physics_per_control: 1 };
+        let flight = fly(&v, 9.81, State::at_rest(Vector3::zeros()), &mut c, &rates, 1.0, &mut Disturbances::none());
         let err = flight.outcome.unwrap_err().to_string();
         assert!(err.contains("t = 0.5000") && err.contains("singularity"), "{err}");
-        assert_eq!(flight.log.t.len(), 500);
+        assert_eq!(flight.log.len(), 500);
     }
 
     #[test]
     fn starting_at_the_singularity_is_refused_at_once() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
-        let mut c = PoseHold::new(&v, 9.81, Gains::uniform(4.0, 4.0).unwrap(), &Vector3::zeros(), &UnitQuaternion::identity()).unwrap();
+        let mut c = tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0));
         let q = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI - 1e-3);
-        let flight = fly(&v, 9.81, State::from_pose(&Vector3::zeros(), &q, Vector3::zeros(), Vector3::zeros()), &mut c, &Rates::default(), 1.0);
+        let x0 = State::from_pose(&Vector3::zeros(), &q, Vector3::zeros(), Vector3::zeros());
+        let flight = fly(&v, 9.81, x0, &mut c, &Rates::default(), 1.0, &mut Disturbances::none());
         assert!(flight.outcome.unwrap_err().to_string().contains("t = 0.0000"));
-        assert!(flight.log.t.is_empty());
+        assert!(flight.log.is_empty());
     }
 
     #[test]
-    fn coplanar_vehicle_is_refused() {
-        let v = Vehicle::preset("hex-coplanar").unwrap();
-        let err = PoseHold::new(&v, 9.81, Gains::uniform(4.0, 4.0).unwrap(), &Vector3::zeros(), &UnitQuaternion::identity()).unwrap_err();
-        assert!(err.to_string().contains("not fully actuated"));
-        assert!(Gains::uniform(-1.0, 2.0).unwrap_err().to_string().contains("gains.kp[0] = -1"));
+    fn controllers_refuse_what_they_cannot_fly() {
+        let flat = Vehicle::preset("hex-coplanar").unwrap();
+        let r = hover_reference([0.0, 0.0, 0.0], 0.0);
+        let g = Gains::uniform(4.0, 4.0).unwrap();
+        let w = AllocationWeights::default();
+        let msg = |e: Error| e.to_string();
+        assert!(msg(Tracking::new(&flat, 9.81, w, g, r.clone()).unwrap_err()).contains("not fully actuated"));
+        assert!(msg(Regulation::new(&flat, 9.81, w, g, r.clone(), RegulationOptions::default(), None).unwrap_err()).contains("maneuver regulation"));
+        assert!(msg(Pid::new(&flat, 9.81, w, PidGains::default(), r.clone()).unwrap_err()).contains("PID"));
+        assert!(msg(Gains::uniform(-1.0, 2.0).unwrap_err()).contains("gains.kp[0] = -1"));
+        let unstable = PidGains { position: [4.0, 20.0, 4.0], ..Default::default() };
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        assert!(msg(Pid::new(&v, 9.81, w, unstable, r).unwrap_err()).contains("pid.position.ki = 20"));
+        assert!(Rates::from_hz(1000.0, 300.0).unwrap_err().to_string().contains("rates.control_hz = 300"));
+    }
+
+    #[test]
+    fn sensor_noise_reaches_the_controller_only() {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        let noise = SensorNoise { position: 0.01, ..Default::default() };
+        let run = |seed| {
+            let mut c = tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0));
+            let mut d = Disturbances::new(vec![], noise, 2.0, 1e-3, seed).unwrap();
+            fly(&v, 9.81, State::at_rest(Vector3::zeros()), &mut c, &Rates::default(), 2.0, &mut d).log
+        };
+        let (a, b, c) = (run(1), run(1), run(2));
+        assert_eq!(a.states.last().unwrap().position(), b.states.last().unwrap().position());
+        assert!(a.states.last().unwrap().position() != c.states.last().unwrap().position());
+        // The true state moves a little (the controller reacts to noise), but stays near.
+        assert!(a.states.iter().all(|x| x.position().norm() < 0.05));
     }
 }

@@ -402,7 +402,7 @@ mod neo11 {
 }
 
 /// Inertia as given in a file: the diagonal `[Jxx, Jyy, Jzz]` or the full matrix.
-#[derive(Clone, Debug, Deserialize, Serialize)]
+#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
 #[serde(untagged)]
 pub enum InertiaSpec {
     /// Principal moments.
@@ -421,7 +421,7 @@ impl InertiaSpec {
 }
 
 /// One rotor in a vehicle file. Motor constants left out fall back to the vehicle-level ones.
-#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]
 pub struct RotorSpec {
@@ -433,7 +433,7 @@ pub struct RotorSpec {
 }
 
 /// Rotor and motor constants, each optional so that a file can give them once for all rotors.
-#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]
 pub struct MotorSpec {
@@ -489,7 +489,7 @@ impl MotorSpec {
 /// about 10.7° of roll or pitch at hover (18.6% of its weight sideways in every direction),
 /// twice the 5° attitude profile of the paper's experiment, while hovering costs only 6% more
 /// thrust than a flat hexarotor (1/cos 20°) and the thrust-to-weight ratio stays above 2.3.
-#[derive(Clone, Debug, Default, Deserialize, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 #[allow(missing_docs)]
 pub struct VehicleSpec {

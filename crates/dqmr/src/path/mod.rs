@@ -305,14 +305,18 @@ fn jet(p: &[Dual3<f64>; 3]) -> Jet<Vector3<f64>> {
 
 /// The foot point followed along a flight: each query searches a window around the previous
 /// answer and slides the window while the minimum sits on its edge, so the foot point moves
-/// continuously along the path and the cost does not grow with the path's length. Only the
+/// continuously along the path and, on the path, the cost does not grow with its length. The
 /// first query searches globally.
 ///
 /// Where a path comes back near itself (the loops of a spiral are `2π r κ/ζ` apart, 0.63 m for
-/// r = 1, κ = 0.05, ζ = 0.5), the tracked foot point stays on the branch it was following even
-/// when the query point comes closer to another branch: λ is then the distance to the
-/// followed branch, and Δ does not jump by a loop. The window (default 1 s of path parameter)
-/// must stay below half the parameter spacing of the branches, 2π/ζ for the spiral.
+/// r = 1, κ = 0.05, ζ = 0.5), a vehicle pushed off the path can come nearer to another branch
+/// than to the one it was following. The tracker keeps the followed branch (so Δ does not jump
+/// by a loop while the vehicle is between branches) until another branch is clearly nearer:
+/// while the tracked distance exceeds [`REACQUIRE_ABOVE`], a global search runs too, and its
+/// answer replaces the tracked one when it is less than [`REACQUIRE_RATIO`] times as far. A
+/// vehicle that cuts across loops and lands on a later one is thus measured on the loop it
+/// flies. The window (default 1 s of path parameter) must stay below half the parameter
+/// spacing of the branches, 2π/ζ for the spiral.
 #[derive(Clone, Debug)]
 pub struct ClosestTracker {
     window: f64,
@@ -321,6 +325,10 @@ pub struct ClosestTracker {
 
 /// Slides of the window before the tracker gives up and searches globally.
 const MAX_SLIDES: usize = 64;
+/// Tracked distance (m) above which [`ClosestTracker`] also looks at the whole path.
+pub const REACQUIRE_ABOVE: f64 = 0.05;
+/// Another branch replaces the tracked one when it is this many times as near, or nearer.
+pub const REACQUIRE_RATIO: f64 = 0.5;
 
 impl ClosestTracker {
     /// A tracker whose window is `window` units of s on each side.
@@ -345,9 +353,20 @@ impl ClosestTracker {
                     }
                     hint = c.s;
                 }
-                found.unwrap_or_else(|| path.closest_global(p))
+                let c = found.unwrap_or_else(|| path.closest_global(p));
+                if c.distance > REACQUIRE_ABOVE {
+                    let g = path.closest_global(p);
+                    if g.distance < REACQUIRE_RATIO * c.distance {
+                        return self.set(g);
+                    }
+                }
+                c
             }
         };
+        self.set(c)
+    }
+
+    fn set(&mut self, c: Closest) -> Closest {
         self.last = Some(c.s);
         c
     }

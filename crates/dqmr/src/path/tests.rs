@@ -151,6 +151,9 @@ fn tracker_stays_on_its_loop_and_follows_jumps() {
     let followed = t.update(&path, &p);
     assert!((followed.s - 20.0).abs() < 0.5, "{followed:?}");
     assert!((path.closest_global(&p).s - (20.0 + 4.0 * std::f64::consts::PI)).abs() < 0.5);
+    // Nine tenths of the way out the outer loop is clearly nearer: the tracker re-acquires it.
+    let landed = t.update(&path, &(inner + (outer - inner) * 0.9));
+    assert!((landed.s - (20.0 + 4.0 * std::f64::consts::PI)).abs() < 0.5, "{landed:?}");
     // A query 3 s further along the same loop (the distance falls all the way there): the
     // window slides to it.
     t.update(&path, &inner);

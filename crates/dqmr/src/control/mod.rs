@@ -1,0 +1,147 @@
+//! Controllers: state estimate and time in, rotor-speed commands out (DESIGN §6).
+//!
+//! The feedback-linearizing ones share the linear law `μ = μ_d − K_p e_y − K_d ė_y`
+//! (`e = z − z_d`, diagonal gains, the sign convention `A_c = A − BK`, so each channel obeys
+//! `ë + k_d ė + k_p e = 0`, stable exactly when `k_p, k_d > 0`) and the tail μ → wrench (20) +
+//! (25) → allocation. They differ in the reference time:
+//!
+//! - [`Tracking`]: `τ = t` (Observation 1);
+//! - [`Regulation`]: `τ = τ*`, the minimizer (28) of `‖z − z_d(τ)‖²_P`, with μ_d (29) or
+//!   without (30); optionally with a [`Recovery`] term (31)–(32) that moves the reference time
+//!   from τ* toward t;
+//! - [`Pid`]: the cascaded PID baseline, reference at `τ = t`, no linearization.
+
+mod pid;
+mod regulation;
+
+pub use pid::{Pid, PidGains};
+pub use regulation::{lyapunov_p, LyapunovP, Recovery, RecoveryVariant, Regulation, RegulationOptions};
+
+use crate::allocation::{Allocation, AllocationWeights, Allocator};
+use crate::dynamics::{RigidBody, State};
+use crate::error::{Error, Result};
+use crate::linearize::{self, ZVector};
+use crate::reference::{Reference, ReferenceSample};
+use crate::vehicle::{RotorVector, Vehicle, Wrench};
+use nalgebra::Vector6;
+
+/// Diagonal PD gains on the six output channels `[vec q_r; vec q_d]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gains {
+    /// K_p, 1/s².
+    pub kp: Vector6<f64>,
+    /// K_d, 1/s.
+    pub kd: Vector6<f64>,
+}
+
+impl Gains {
+    /// The same `k_p`, `k_d` on every channel; refused unless both are finite and positive.
+    pub fn uniform(kp: f64, kd: f64) -> Result<Self> {
+        Self::new(Vector6::repeat(kp), Vector6::repeat(kd))
+    }
+
+    /// Per-channel gains; refused unless every closed-loop channel is stable (k_p, k_d > 0).
+    pub fn new(kp: Vector6<f64>, kd: Vector6<f64>) -> Result<Self> {
+        for i in 0..6 {
+            if !(kp[i].is_finite() && kp[i] > 0.0) {
+                return Err(Error::field(format!("gains.kp[{i}]"), kp[i], "a finite number > 0 (s² + k_d s + k_p is stable only then)"));
+            }
+            if !(kd[i].is_finite() && kd[i] > 0.0) {
+                return Err(Error::field(format!("gains.kd[{i}]"), kd[i], "a finite number > 0 (s² + k_d s + k_p is stable only then)"));
+            }
+        }
+        Ok(Gains { kp, kd })
+    }
+
+    /// The linear law `μ = μ_d − K_p e_y − K_d ė_y` against a reference sample.
+    #[inline]
+    pub fn mu(&self, z: &ZVector, r: &ReferenceSample, feedforward: bool) -> Vector6<f64> {
+        let e = z - r.z;
+        let ff = if feedforward { r.mu } else { Vector6::zeros() };
+        ff - self.kp.component_mul(&e.fixed_rows::<6>(0)) - self.kd.component_mul(&e.fixed_rows::<6>(6))
+    }
+}
+
+/// What a controller returns each control step, with what a researcher wants to log.
+#[derive(Clone, Copy, Debug)]
+pub struct Command {
+    /// Rotor speed commands, rad/s.
+    pub speeds: RotorVector,
+    /// The new input μ applied (NaN for the PID, which has none).
+    pub mu: Vector6<f64>,
+    /// The allocation that turned the wrench into speeds.
+    pub allocation: Allocation,
+    /// Reference time used for the error: t, τ* or τ_ref.
+    pub tau: f64,
+    /// τ* of (28), NaN for controllers without it.
+    pub tau_star: f64,
+    /// ρ of (32), NaN without recovery.
+    pub rho: f64,
+}
+
+/// Anything that flies the vehicle.
+pub trait Controller: Send {
+    /// Rotor speed commands for state estimate `x` at time `t`.
+    fn command(&mut self, t: f64, x: &State) -> Result<Command>;
+}
+
+/// The common tail of the feedback-linearizing controllers: μ → wrench (20) + (25) → speeds.
+#[derive(Clone, Debug)]
+pub struct Linearizing {
+    body: RigidBody,
+    allocator: Allocator,
+}
+
+impl Linearizing {
+    /// For `vehicle` under gravity `g`; refused unless the vehicle is fully actuated.
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, needed_by: &str) -> Result<Self> {
+        vehicle.require_full_actuation(needed_by)?;
+        Ok(Linearizing { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights) })
+    }
+
+    /// The rigid body it linearizes.
+    pub fn body(&self) -> &RigidBody {
+        &self.body
+    }
+
+    /// The linearizing wrench for `mu` at `x`.
+    #[inline]
+    pub fn wrench(&self, x: &State, mu: &Vector6<f64>) -> Result<Wrench> {
+        linearize::linearizing_input(&self.body, x, mu)
+    }
+
+    /// Whether `mu` can be delivered exactly at `x` within the rotor limits.
+    pub fn is_attainable(&self, x: &State, mu: &Vector6<f64>) -> Result<bool> {
+        Ok(self.allocator.is_attainable(&self.wrench(x, mu)?))
+    }
+
+    /// Speeds that realize `mu` at `x` as closely as the rotors allow.
+    #[inline]
+    pub fn command(&self, x: &State, mu: Vector6<f64>, tau: f64) -> Result<Command> {
+        let allocation = self.allocator.allocate(&self.wrench(x, &mu)?);
+        Ok(Command { speeds: allocation.speeds, mu, allocation, tau, tau_star: f64::NAN, rho: f64::NAN })
+    }
+}
+
+/// Observation 1: PD trajectory tracking with feedforward, reference at `τ = t`.
+#[derive(Clone, Debug)]
+pub struct Tracking {
+    tail: Linearizing,
+    gains: Gains,
+    reference: Reference,
+}
+
+impl Tracking {
+    /// Tracks `reference` on `vehicle` (refused unless fully actuated).
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, reference: Reference) -> Result<Self> {
+        Ok(Tracking { tail: Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, reference })
+    }
+}
+
+impl Controller for Tracking {
+    #[inline]
+    fn command(&mut self, t: f64, x: &State) -> Result<Command> {
+        let r = self.reference.at(t);
+        self.tail.command(x, self.gains.mu(&linearize::z_coordinates(x), &r, true), t)
+    }
+}

@@ -1,0 +1,364 @@
+//! Maneuver regulation (28)–(30) and the delay-recovery term (31)–(32).
+//!
+//! Each control step finds `τ* = argmin_τ φ(τ)`, `φ(τ) = ‖z − z_d(τ)‖²_P` (28), by Newton steps
+//! from the previous τ* (`φ' = −2 eᵀ P ż_d`, `φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d)`), kept in a
+//! window around it and in the moving part of the schedule `[t0⁺, t_end]` (in the hover stretch
+//! every τ is a minimizer). Where `φ'' <= 0` a 16-point grid on the window takes over. The work
+//! per step is a few reference samples: it does not grow with the path's length.
+//!
+//! Staying local is also what keeps τ* on the right loop of a spiral: a global minimization of
+//! (28) can jump to the neighbouring loop when the vehicle is pushed off the path.
+//!
+//! Recovery (31): the reference time becomes `τ_ref = τ* + ρ (t − τ*)`.
+//! - [`RecoveryVariant::Paper`], (32) as printed: `ρ = k_rc | ‖μ‖ − μ_max |`, μ from the MR law
+//!   at τ*. With ‖μ‖ small, ρ ≈ k_rc μ_max at once, and the absolute value makes ρ grow again
+//!   when ‖μ‖ exceeds μ_max: it speeds up exactly when saturated (docs/control.md).
+//! - [`RecoveryVariant::SaturationAware`], the default: the target `clamp(k_rc · max(0, μ_max −
+//!   ‖μ_prev‖), 0, 1)`, `μ_prev` the μ applied at the previous control step, reached by ρ through
+//!   a first-order lag of time constant `rho_time_constant` (0.2 s by default); and
+//!   `max(0, t − τ*)`, so `τ_ref ∈ [τ*, t]`: ρ = 0 is pure maneuver regulation, ρ = 1 tracking.
+//!   Without the lag (DESIGN §6 as written) ρ flips between 0 and its target every control step
+//!   once `t − τ*` is a few seconds: a small ρ then moves τ_ref far ahead, ‖μ‖ jumps above μ_max
+//!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
+
+use super::{Command, Controller, Gains, Linearizing};
+use crate::allocation::AllocationWeights;
+use crate::dq;
+use crate::dynamics::State;
+use crate::error::{Error, Result};
+use crate::linearize::{self, ZVector};
+use crate::reference::Reference;
+use crate::vehicle::Vehicle;
+use nalgebra::{DualQuaternion, Quaternion, SMatrix, Vector3, Vector6};
+
+/// The Lyapunov matrix of `A_c = A − BK`, `A_cᵀ P + P A_c = −I`, which for diagonal gains and
+/// `z = [y; ẏ]` is one 2×2 block per channel (DESIGN §6):
+/// `P2 = [[(1+k_p)/(2k_d) + k_d/(2k_p), 1/(2k_p)], [1/(2k_p), (1+k_p)/(2 k_p k_d)]]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LyapunovP {
+    /// `P[y_i, y_i]`.
+    pub a: Vector6<f64>,
+    /// `P[y_i, ẏ_i]`.
+    pub b: Vector6<f64>,
+    /// `P[ẏ_i, ẏ_i]`.
+    pub c: Vector6<f64>,
+}
+
+/// The closed-form P of `gains` (see [`LyapunovP`]).
+pub fn lyapunov_p(gains: &Gains) -> LyapunovP {
+    let (kp, kd) = (gains.kp, gains.kd);
+    LyapunovP {
+        a: Vector6::from_fn(|i, _| (1.0 + kp[i]) / (2.0 * kd[i]) + kd[i] / (2.0 * kp[i])),
+        b: Vector6::from_fn(|i, _| 1.0 / (2.0 * kp[i])),
+        c: Vector6::from_fn(|i, _| (1.0 + kp[i]) / (2.0 * kp[i] * kd[i])),
+    }
+}
+
+impl LyapunovP {
+    /// The full 12×12 matrix.
+    pub fn matrix(&self) -> SMatrix<f64, 12, 12> {
+        let mut p = SMatrix::<f64, 12, 12>::zeros();
+        for i in 0..6 {
+            p[(i, i)] = self.a[i];
+            p[(i, i + 6)] = self.b[i];
+            p[(i + 6, i)] = self.b[i];
+            p[(i + 6, i + 6)] = self.c[i];
+        }
+        p
+    }
+
+    /// `uᵀ P v`.
+    #[inline]
+    pub fn dot(&self, u: &ZVector, v: &ZVector) -> f64 {
+        (0..6)
+            .map(|i| self.a[i] * u[i] * v[i] + self.b[i] * (u[i] * v[i + 6] + u[i + 6] * v[i]) + self.c[i] * u[i + 6] * v[i + 6])
+            .sum()
+    }
+}
+
+/// Which recovery law (32).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RecoveryVariant {
+    /// (32) as printed.
+    Paper,
+    /// ρ from the previously applied μ, clamped to [0, 1] (module docs).
+    SaturationAware,
+}
+
+/// The recovery term's parameters.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Recovery {
+    /// Which law.
+    pub variant: RecoveryVariant,
+    /// Recovery gain k_rc, per unit of ‖μ‖.
+    pub k_rc: f64,
+    /// μ_max, in the units of μ (see [`Regulation::default_mu_max`]).
+    pub mu_max: f64,
+    /// Time constant of the lag through which the saturation-aware ρ follows its target, s.
+    pub rho_time_constant: f64,
+}
+
+impl Recovery {
+    /// Validated parameters.
+    pub fn new(variant: RecoveryVariant, k_rc: f64, mu_max: f64, rho_time_constant: f64) -> Result<Self> {
+        if !(k_rc.is_finite() && k_rc >= 0.0) {
+            return Err(Error::field("recovery.k_rc", k_rc, "a finite number >= 0"));
+        }
+        crate::error::positive("recovery.mu_max", mu_max)?;
+        crate::error::non_negative("recovery.rho_time_constant", rho_time_constant)?;
+        Ok(Recovery { variant, k_rc, mu_max, rho_time_constant })
+    }
+}
+
+/// How τ* is searched and which law (29) or (30) is applied.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RegulationOptions {
+    /// `true`: (29) with the feedforward μ_d(τ*); `false`: (30), without (a vehicle at rest on
+    /// the path then never starts).
+    pub feedforward: bool,
+    /// Half width of the τ* search window around the previous τ*, s.
+    pub window: f64,
+    /// Newton steps per control step.
+    pub newton_steps: usize,
+}
+
+impl Default for RegulationOptions {
+    fn default() -> Self {
+        RegulationOptions { feedforward: true, window: 0.5, newton_steps: 3 }
+    }
+}
+
+/// τ* is kept this far past t0, inside the ramp where σ'' > 0: at t0 itself μ_d = 0 and a
+/// vehicle at rest would stay there.
+const START_OFFSET: f64 = 1e-6;
+
+/// Maneuver regulation, with or without recovery.
+#[derive(Clone, Debug)]
+pub struct Regulation {
+    tail: Linearizing,
+    gains: Gains,
+    p: LyapunovP,
+    reference: Reference,
+    options: RegulationOptions,
+    recovery: Option<Recovery>,
+    tau_star: Option<f64>,
+    last_mu_norm: f64,
+    /// (time, ρ) of the previous step, for the saturation-aware lag.
+    last_rho: Option<(f64, f64)>,
+}
+
+impl Regulation {
+    /// Maneuver regulation of `reference`, refused unless the vehicle is fully actuated.
+    pub fn new(
+        vehicle: &Vehicle,
+        gravity: f64,
+        weights: AllocationWeights,
+        gains: Gains,
+        reference: Reference,
+        options: RegulationOptions,
+        recovery: Option<Recovery>,
+    ) -> Result<Self> {
+        crate::error::positive("regulation.window", options.window)?;
+        if options.newton_steps == 0 {
+            return Err(Error::field("regulation.newton_steps", 0, "at least 1"));
+        }
+        let needed_by = if recovery.is_some() { "maneuver regulation with recovery" } else { "maneuver regulation" };
+        Ok(Regulation {
+            tail: Linearizing::new(vehicle, gravity, weights, needed_by)?,
+            gains,
+            p: lyapunov_p(&gains),
+            reference,
+            options,
+            recovery,
+            tau_star: None,
+            last_mu_norm: 0.0,
+            last_rho: None,
+        })
+    }
+
+    /// φ(τ) = ‖z − z_d(τ)‖²_P.
+    fn cost(&self, z: &ZVector, tau: f64) -> f64 {
+        let e = z - self.reference.at(tau).z;
+        self.p.dot(&e, &e)
+    }
+
+    /// Eq. (28), warm-started (module docs). Before t0 the reference is the hover: τ* = t.
+    pub fn search(&mut self, t: f64, z: &ZVector) -> f64 {
+        let law = self.reference.time_law();
+        if t < law.t0() {
+            self.tau_star = Some(t);
+            return t;
+        }
+        let (lo_bound, hi_bound) = (law.t0() + START_OFFSET, law.end_time());
+        let prev = self.tau_star.unwrap_or(t).clamp(lo_bound, hi_bound);
+        let w = self.options.window;
+        let (lo, hi) = ((prev - w).max(lo_bound), (prev + w).min(hi_bound));
+        let mut tau = prev;
+        for _ in 0..self.options.newton_steps {
+            let r = self.reference.at(tau);
+            let e = z - r.z;
+            let (zd, zdd) = (r.z_rate(), r.z_accel());
+            let g = -2.0 * self.p.dot(&e, &zd);
+            let h = 2.0 * (self.p.dot(&zd, &zd) - self.p.dot(&e, &zdd));
+            if !(h > 0.0) {
+                tau = self.grid(z, lo, hi);
+                break;
+            }
+            let next = (tau - g / h).clamp(lo, hi);
+            let done = (next - tau).abs() < 1e-12;
+            tau = next;
+            if done {
+                break;
+            }
+        }
+        self.tau_star = Some(tau);
+        tau
+    }
+
+    fn grid(&self, z: &ZVector, lo: f64, hi: f64) -> f64 {
+        (0..=16).map(|k| lo + (hi - lo) * k as f64 / 16.0).map(|tau| (tau, self.cost(z, tau))).fold((lo, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b }).0
+    }
+
+    /// A default μ_max from the rotor limits around the nominal trajectory: along the schedule
+    /// every 0.5 s, at the state the reference describes, the radius of the largest ball of μ
+    /// (centred at 0) that the rotors can deliver exactly, probed along the 12 axis directions
+    /// and the 60 diagonal ones `(±e_i ± e_j)/√2` by bisection; the smallest radius met.
+    pub fn default_mu_max(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, reference: &Reference) -> Result<f64> {
+        let tail = Linearizing::new(vehicle, gravity, weights, "the default μ_max")?;
+        let mut directions: Vec<Vector6<f64>> = Vec::with_capacity(72);
+        for i in 0..6 {
+            for si in [1.0, -1.0] {
+                directions.push(Vector6::ith(i, si));
+                for j in i + 1..6 {
+                    for sj in [1.0, -1.0] {
+                        directions.push((Vector6::ith(i, si) + Vector6::ith(j, sj)) / 2f64.sqrt());
+                    }
+                }
+            }
+        }
+        let law = reference.time_law();
+        let samples = ((law.end_time() - law.t0()) / 0.5).ceil() as usize;
+        let mut radius = f64::INFINITY;
+        for k in 0..=samples {
+            let r = reference.at(law.t0() + START_OFFSET + 0.5 * k as f64);
+            let x = state_of(&r.z)?;
+            for d in &directions {
+                radius = radius.min(reach(&tail, &x, d, radius)?);
+            }
+        }
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(Error::Infeasible(format!("the rotors cannot deliver any μ around the nominal trajectory (radius {radius})")));
+        }
+        Ok(radius)
+    }
+}
+
+/// The state a reference sample describes: pose from `y_d` (q_r0 >= 0, q_d ⟂ q_r), twist from `ẏ_d`.
+fn state_of(z: &ZVector) -> Result<State> {
+    let qv = Vector3::new(z[0], z[1], z[2]);
+    let dv = Vector3::new(z[3], z[4], z[5]);
+    let q0 = (1.0 - qv.norm_squared()).max(0.0).sqrt();
+    let pose = DualQuaternion::from_real_and_dual(Quaternion::from_parts(q0, qv), Quaternion::from_parts(-dv.dot(&qv) / q0, dv));
+    let (omega, v) = linearize::twist_from_output_rate(&pose, &z.fixed_rows::<6>(6).into())?;
+    Ok(State { pose: dq::renormalize(&pose), omega, v })
+}
+
+/// Largest c <= cap (doubling, then 30 bisections) with `c d` attainable at `x`.
+fn reach(tail: &Linearizing, x: &State, d: &Vector6<f64>, cap: f64) -> Result<f64> {
+    let ok = |c: f64| tail.is_attainable(x, &(d * c));
+    let (mut lo, mut hi) = (0.0, 0.5f64.min(cap));
+    while ok(hi)? {
+        if hi >= cap {
+            return Ok(cap);
+        }
+        lo = hi;
+        hi = (hi * 2.0).min(cap);
+        if hi > 1e6 {
+            return Ok(hi);
+        }
+    }
+    for _ in 0..30 {
+        let mid = 0.5 * (lo + hi);
+        if ok(mid)? {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(lo)
+}
+
+impl Controller for Regulation {
+    fn command(&mut self, t: f64, x: &State) -> Result<Command> {
+        let z = linearize::z_coordinates(x);
+        let tau_star = self.search(t, &z);
+        let ff = self.options.feedforward;
+        let (tau, rho) = match self.recovery {
+            None => (tau_star, f64::NAN),
+            Some(rc) => {
+                let lag = t - tau_star;
+                match rc.variant {
+                    RecoveryVariant::Paper => {
+                        let mu_mr = self.gains.mu(&z, &self.reference.at(tau_star), ff);
+                        let rho = rc.k_rc * (mu_mr.norm() - rc.mu_max).abs();
+                        (tau_star + rho * lag, rho)
+                    }
+                    RecoveryVariant::SaturationAware => {
+                        let target = (rc.k_rc * (rc.mu_max - self.last_mu_norm).max(0.0)).clamp(0.0, 1.0);
+                        let rho = match self.last_rho {
+                            Some((t_prev, rho_prev)) if rc.rho_time_constant > 0.0 => {
+                                rho_prev + (target - rho_prev) * -(-(t - t_prev) / rc.rho_time_constant).exp_m1()
+                            }
+                            _ => target,
+                        };
+                        self.last_rho = Some((t, rho));
+                        (tau_star + rho * lag.max(0.0), rho)
+                    }
+                }
+            }
+        };
+        let mu = self.gains.mu(&z, &self.reference.at(tau), ff);
+        self.last_mu_norm = mu.norm();
+        let mut cmd = self.tail.command(x, mu, tau)?;
+        cmd.tau_star = tau_star;
+        cmd.rho = rho;
+        Ok(cmd)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::DMatrix;
+
+    #[test]
+    fn closed_form_p_solves_the_lyapunov_equation() {
+        let gains = Gains::new(Vector6::new(4.0, 5.0, 6.0, 2.0, 3.0, 9.0), Vector6::new(4.0, 3.0, 2.5, 1.5, 6.0, 7.0)).unwrap();
+        let p = lyapunov_p(&gains).matrix();
+        let mut ac = SMatrix::<f64, 12, 12>::zeros();
+        for i in 0..6 {
+            ac[(i, i + 6)] = 1.0;
+            ac[(i + 6, i)] = -gains.kp[i];
+            ac[(i + 6, i + 6)] = -gains.kd[i];
+        }
+        let residual = ac.transpose() * p + p * ac + SMatrix::<f64, 12, 12>::identity();
+        assert!(residual.norm() < 1e-12);
+        // Independent: the general solve (I ⊗ A_cᵀ + A_cᵀ ⊗ I) vec P = −vec I, 144 unknowns.
+        let a = DMatrix::from_fn(12, 12, |i, j| ac[(i, j)]);
+        let id = DMatrix::<f64>::identity(12, 12);
+        let big = id.kronecker(&a.transpose()) + a.transpose().kronecker(&id);
+        let rhs = -DMatrix::<f64>::identity(12, 12).reshape_generic(nalgebra::Dyn(144), nalgebra::Const::<1>);
+        let vec_p = big.lu().solve(&rhs).unwrap();
+        let general = DMatrix::from_column_slice(12, 12, vec_p.as_slice());
+        assert!((general - DMatrix::from_fn(12, 12, |i, j| p[(i, j)])).norm() < 1e-10);
+        assert!(p.cholesky().is_some(), "P must be positive definite");
+        let e = ZVector::from_fn(|i, _| (i as f64 * 0.37).sin());
+        assert!((lyapunov_p(&gains).dot(&e, &e) - (e.transpose() * p * e)[0]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_recovery_parameters_are_refused() {
+        assert!(Recovery::new(RecoveryVariant::SaturationAware, 1.0, 0.0, 0.2).unwrap_err().to_string().contains("recovery.mu_max = 0"));
+        assert!(Recovery::new(RecoveryVariant::Paper, -1.0, 1.0, 0.0).unwrap_err().to_string().contains("recovery.k_rc = -1"));
+    }
+}

@@ -1,0 +1,334 @@
+//! What happens to the vehicle besides its controller: the forced stop of the paper's experiment,
+//! wind, gusts, turbulence, force and torque pulses, and sensor noise. All random draws come
+//! from one seeded ChaCha8 stream, so a scenario and its seed give the same flight everywhere.
+
+use crate::dq;
+use crate::dynamics::{Environment, State};
+use crate::error::{finite, non_negative, positive, Error, Result};
+use nalgebra::{Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3};
+use rand_chacha::rand_core::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// One disturbance, as written in a scenario's `[[disturbances]]` list.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Disturbance {
+    /// The vehicle is held still (pose frozen, twist zero) over `[start, start + duration)`,
+    /// its controller running; then released.
+    Hold {
+        /// s.
+        start: f64,
+        /// s.
+        duration: f64,
+    },
+    /// Constant wind, world frame, m/s (acts through rotor drag).
+    Wind {
+        /// m/s.
+        velocity: [f64; 3],
+    },
+    /// A `1 − cos` gust: `peak/2 (1 − cos(2π (t − start)/duration))` over the window, m/s.
+    Gust {
+        /// s.
+        start: f64,
+        /// s.
+        duration: f64,
+        /// Peak wind, world frame, m/s.
+        peak: [f64; 3],
+    },
+    /// Dryden turbulence (MIL-F-8785C forms) on the world axes, intensity `sigma` (m/s), scale
+    /// `length` (m), at the reference airspeed `airspeed` (m/s) that sets its time scale L/V.
+    Turbulence {
+        /// m/s, RMS per axis.
+        sigma: f64,
+        /// m.
+        length: f64,
+        /// m/s.
+        airspeed: f64,
+    },
+    /// A force (world frame, at the CoM) and torque (body frame) over a window.
+    Pulse {
+        /// s.
+        start: f64,
+        /// s.
+        duration: f64,
+        /// N.
+        #[serde(default)]
+        force: [f64; 3],
+        /// N m.
+        #[serde(default)]
+        torque: [f64; 3],
+    },
+}
+
+/// Gaussian noise on the controller's state estimate (zero: exact state).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorNoise {
+    /// Position, m (per axis).
+    pub position: f64,
+    /// Attitude, rad (per axis of a small rotation).
+    pub attitude: f64,
+    /// World velocity, m/s (per axis).
+    pub velocity: f64,
+    /// Body rate, rad/s (per axis).
+    pub rate: f64,
+}
+
+impl Disturbance {
+    /// Checks the numbers, naming the field as `disturbances[i].…`.
+    pub fn validate(&self, i: usize, flight_duration: f64) -> Result<()> {
+        let f = |name: &str| format!("disturbances[{i}].{name}");
+        let window = |start: f64, duration: f64| -> Result<()> {
+            non_negative(&f("start"), start)?;
+            positive(&f("duration"), duration)?;
+            if start >= flight_duration {
+                return Err(Error::field(f("start"), start, format!("a time inside the flight (duration {flight_duration} s)")));
+            }
+            Ok(())
+        };
+        match self {
+            Disturbance::Hold { start, duration } => {
+                window(*start, *duration)?;
+                if start + duration > flight_duration {
+                    return Err(Error::field(f("duration"), duration, format!("a hold that ends inside the flight (start {start} s + duration <= {flight_duration} s)")));
+                }
+                Ok(())
+            }
+            Disturbance::Wind { velocity } => finite(&f("velocity"), velocity),
+            Disturbance::Gust { start, duration, peak } => {
+                window(*start, *duration)?;
+                finite(&f("peak"), peak)
+            }
+            Disturbance::Turbulence { sigma, length, airspeed } => {
+                non_negative(&f("sigma"), *sigma)?;
+                positive(&f("length"), *length)?;
+                positive(&f("airspeed"), *airspeed).map(|_| ())
+            }
+            Disturbance::Pulse { start, duration, force, torque } => {
+                window(*start, *duration)?;
+                finite(&f("force"), force)?;
+                finite(&f("torque"), torque)
+            }
+        }
+    }
+}
+
+/// A Dryden shaping filter for one axis, discretized exactly for a fixed step: the state
+/// transition by the matrix exponential, the noise covariance by Van Loan's method.
+#[derive(Clone, Debug)]
+struct ShapingFilter {
+    phi: Matrix2<f64>,
+    /// Cholesky factor of the per-step noise covariance.
+    noise: Matrix2<f64>,
+    c: Vector2<f64>,
+    x: Vector2<f64>,
+}
+
+/// Cholesky factor of a 2×2 covariance that may be singular (the longitudinal filter uses one
+/// of its two states only).
+fn factor(p: &Matrix2<f64>) -> Matrix2<f64> {
+    let p = (p + p.transpose()) * 0.5;
+    p.cholesky().map(|c| c.l()).unwrap_or_else(|| Matrix2::from_diagonal(&p.diagonal().map(|v| v.max(0.0).sqrt())))
+}
+
+impl ShapingFilter {
+    /// Longitudinal: `σ √(2T) / (1 + T s)`; lateral and vertical: `σ √T (1 + √3 T s)/(1 + T s)²`;
+    /// T = L/V, driven by unit white noise, so the output variance is σ². The state starts in
+    /// its stationary distribution.
+    fn new(lateral: bool, sigma: f64, t: f64, dt: f64, rng: &mut ChaCha8Rng) -> Self {
+        let (a, b, c) = if lateral {
+            (Matrix2::new(0.0, 1.0, -1.0 / (t * t), -2.0 / t), Vector2::new(0.0, 1.0), Vector2::new(1.0, 3f64.sqrt() * t) * (sigma * t.sqrt() / (t * t)))
+        } else {
+            (Matrix2::new(-1.0 / t, 0.0, 0.0, -1.0 / t), Vector2::new(1.0, 0.0), Vector2::new(sigma * (2.0 * t).sqrt() / t, 0.0))
+        };
+        // Van Loan: exp([[−A, BBᵀ], [0, Aᵀ]] dt) = [[·, Φ⁻¹Q], [0, Φᵀ]].
+        let mut m = Matrix4::zeros();
+        m.fixed_view_mut::<2, 2>(0, 0).copy_from(&(-a * dt));
+        m.fixed_view_mut::<2, 2>(0, 2).copy_from(&(b * b.transpose() * dt));
+        m.fixed_view_mut::<2, 2>(2, 2).copy_from(&(a.transpose() * dt));
+        let e = m.exp();
+        let phi: Matrix2<f64> = e.fixed_view::<2, 2>(2, 2).transpose();
+        let q: Matrix2<f64> = phi * e.fixed_view::<2, 2>(0, 2);
+        // Stationary covariance P = Σ Φᵏ Q Φᵀᵏ.
+        let (mut p, mut term) = (q, q);
+        while term.norm() > 1e-16 * p.norm() {
+            term = phi * term * phi.transpose();
+            p += term;
+        }
+        let x = factor(&p) * normal2(rng);
+        ShapingFilter { phi, noise: factor(&q), c, x }
+    }
+
+    fn step(&mut self, rng: &mut ChaCha8Rng) -> f64 {
+        let out = self.c.dot(&self.x);
+        self.x = self.phi * self.x + self.noise * normal2(rng);
+        out
+    }
+}
+
+fn normal2(rng: &mut ChaCha8Rng) -> Vector2<f64> {
+    Vector2::new(StandardNormal.sample(rng), StandardNormal.sample(rng))
+}
+
+fn normal3(rng: &mut ChaCha8Rng) -> Vector3<f64> {
+    Vector3::new(StandardNormal.sample(rng), StandardNormal.sample(rng), StandardNormal.sample(rng))
+}
+
+/// Runtime state of a scenario's disturbances, stepped once per physics step of `dt`.
+#[derive(Clone, Debug)]
+pub struct Disturbances {
+    list: Vec<Disturbance>,
+    noise: SensorNoise,
+    rng: ChaCha8Rng,
+    turbulence: Vec<[ShapingFilter; 3]>,
+}
+
+impl Disturbances {
+    /// Validated disturbances for a flight of `duration` s with physics step `dt` and `seed`.
+    pub fn new(list: Vec<Disturbance>, noise: SensorNoise, duration: f64, dt: f64, seed: u64) -> Result<Self> {
+        for (i, d) in list.iter().enumerate() {
+            d.validate(i, duration)?;
+        }
+        finite("sensor_noise", &[noise.position, noise.attitude, noise.velocity, noise.rate])?;
+        for (name, v) in [("position", noise.position), ("attitude", noise.attitude), ("velocity", noise.velocity), ("rate", noise.rate)] {
+            non_negative(&format!("sensor_noise.{name}"), v)?;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let turbulence = list
+            .iter()
+            .filter_map(|d| match d {
+                Disturbance::Turbulence { sigma, length, airspeed } => Some((*sigma, length / airspeed)),
+                _ => None,
+            })
+            .map(|(sigma, t)| [false, true, true].map(|lateral| ShapingFilter::new(lateral, sigma, t, dt, &mut rng)))
+            .collect();
+        Ok(Disturbances { list, noise, rng, turbulence })
+    }
+
+    /// No disturbance at all.
+    pub fn none() -> Self {
+        Disturbances { list: Vec::new(), noise: SensorNoise::default(), rng: ChaCha8Rng::seed_from_u64(0), turbulence: Vec::new() }
+    }
+
+    /// Whether the vehicle is held at time `t`.
+    pub fn held(&self, t: f64) -> bool {
+        self.list.iter().any(|d| matches!(d, Disturbance::Hold { start, duration } if t >= *start && t < start + duration))
+    }
+
+    /// The hold windows `(start, end)`.
+    pub fn hold_windows(&self) -> Vec<(f64, f64)> {
+        self.list
+            .iter()
+            .filter_map(|d| match d {
+                Disturbance::Hold { start, duration } => Some((*start, start + duration)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Wind, force and torque acting over the physics step starting at `t` (advances the
+    /// turbulence by one step).
+    pub fn environment(&mut self, t: f64) -> Environment {
+        let mut env = Environment::default();
+        for d in &self.list {
+            match d {
+                Disturbance::Wind { velocity } => env.wind += Vector3::from(*velocity),
+                Disturbance::Gust { start, duration, peak } if t >= *start && t < start + duration => {
+                    let phase = std::f64::consts::TAU * (t - start) / duration;
+                    env.wind += Vector3::from(*peak) * (0.5 * (1.0 - phase.cos()));
+                }
+                Disturbance::Pulse { start, duration, force, torque } if t >= *start && t < start + duration => {
+                    env.force += Vector3::from(*force);
+                    env.torque += Vector3::from(*torque);
+                }
+                _ => {}
+            }
+        }
+        for axes in &mut self.turbulence {
+            env.wind += Vector3::new(axes[0].step(&mut self.rng), axes[1].step(&mut self.rng), axes[2].step(&mut self.rng));
+        }
+        env
+    }
+
+    /// The state as the controller's sensors report it.
+    pub fn measure(&mut self, x: &State) -> State {
+        let n = self.noise;
+        if n == SensorNoise::default() {
+            return *x;
+        }
+        let q = x.attitude();
+        let p = x.position() + normal3(&mut self.rng) * n.position;
+        let q_meas = q * UnitQuaternion::from_scaled_axis(normal3(&mut self.rng) * n.attitude);
+        let v_world = x.velocity_world() + normal3(&mut self.rng) * n.velocity;
+        let omega = x.omega + normal3(&mut self.rng) * n.rate;
+        State { pose: dq::renormalize(&dq::from_pose(&p, &q_meas)), omega, v: q_meas.inverse_transform_vector(&v_world) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dryden_has_the_asked_variance_and_time_scale() {
+        let (sigma, length, airspeed, dt) = (1.5, 20.0, 4.0, 0.01);
+        let mut d = Disturbances::new(vec![Disturbance::Turbulence { sigma, length, airspeed }], SensorNoise::default(), 1e9, dt, 7).unwrap();
+        let n = 400_000;
+        let w: Vec<Vector3<f64>> = (0..n).map(|k| d.environment(k as f64 * dt).wind).collect();
+        let t = length / airspeed;
+        for axis in 0..3 {
+            let var = w.iter().map(|v| v[axis] * v[axis]).sum::<f64>() / n as f64;
+            // 4000 s of a process with a 5 s time scale: about 400 independent samples.
+            assert!((var / (sigma * sigma) - 1.0).abs() < 0.15, "axis {axis}: variance {var}");
+        }
+        // Longitudinal autocorrelation at lag T is e⁻¹ for the first-order form.
+        let lag = (t / dt) as usize;
+        let r = (0..n - lag).map(|k| w[k].x * w[k + lag].x).sum::<f64>() / ((n - lag) as f64 * sigma * sigma);
+        assert!((r - (-1f64).exp()).abs() < 0.1, "autocorrelation {r}");
+        // Lateral: R(τ) = σ² (1 − τ/(2T)) e^{−τ/T}, so R(T) = e⁻¹/2.
+        let r = (0..n - lag).map(|k| w[k].y * w[k + lag].y).sum::<f64>() / ((n - lag) as f64 * sigma * sigma);
+        assert!((r - 0.5 * (-1f64).exp()).abs() < 0.1, "lateral autocorrelation {r}");
+    }
+
+    #[test]
+    fn same_seed_same_turbulence() {
+        let make = |seed| Disturbances::new(vec![Disturbance::Turbulence { sigma: 1.0, length: 10.0, airspeed: 2.0 }], SensorNoise::default(), 10.0, 1e-3, seed).unwrap();
+        let (mut a, mut b, mut c) = (make(3), make(3), make(4));
+        let wa: Vec<_> = (0..100).map(|k| a.environment(k as f64 * 1e-3).wind).collect();
+        let wb: Vec<_> = (0..100).map(|k| b.environment(k as f64 * 1e-3).wind).collect();
+        let wc: Vec<_> = (0..100).map(|k| c.environment(k as f64 * 1e-3).wind).collect();
+        assert_eq!(wa, wb);
+        assert_ne!(wa, wc);
+    }
+
+    #[test]
+    fn gusts_pulses_and_holds_act_in_their_windows() {
+        let list = vec![
+            Disturbance::Gust { start: 1.0, duration: 2.0, peak: [4.0, 0.0, 0.0] },
+            Disturbance::Pulse { start: 5.0, duration: 0.5, force: [0.0, 3.0, 0.0], torque: [0.0, 0.0, 0.1] },
+            Disturbance::Hold { start: 6.0, duration: 1.0 },
+        ];
+        let mut d = Disturbances::new(list, SensorNoise::default(), 10.0, 1e-3, 0).unwrap();
+        assert_eq!(d.environment(0.5).wind, Vector3::zeros());
+        assert!((d.environment(2.0).wind.x - 4.0).abs() < 1e-12); // the peak, mid-gust
+        assert!((d.environment(1.5).wind.x - 2.0).abs() < 1e-12);
+        assert_eq!(d.environment(5.2).force, Vector3::new(0.0, 3.0, 0.0));
+        assert_eq!(d.environment(5.6).force, Vector3::zeros());
+        assert!(!d.held(5.99) && d.held(6.0) && d.held(6.99) && !d.held(7.0));
+        assert_eq!(d.hold_windows(), vec![(6.0, 7.0)]);
+    }
+
+    #[test]
+    fn bad_disturbances_are_refused() {
+        let err = |d: Disturbance| Disturbances::new(vec![d], SensorNoise::default(), 30.0, 1e-3, 0).unwrap_err().to_string();
+        assert!(err(Disturbance::Hold { start: 25.0, duration: 7.0 }).contains("disturbances[0].duration = 7"));
+        assert!(err(Disturbance::Hold { start: 40.0, duration: 1.0 }).contains("disturbances[0].start = 40"));
+        assert!(err(Disturbance::Gust { start: 1.0, duration: 0.0, peak: [1.0, 0.0, 0.0] }).contains("disturbances[0].duration = 0"));
+        assert!(err(Disturbance::Wind { velocity: [f64::NAN, 0.0, 0.0] }).contains("disturbances[0].velocity"));
+        assert!(err(Disturbance::Turbulence { sigma: 1.0, length: -2.0, airspeed: 1.0 }).contains("disturbances[0].length = -2"));
+        let noise = SensorNoise { position: -0.1, ..Default::default() };
+        assert!(Disturbances::new(vec![], noise, 30.0, 1e-3, 0).unwrap_err().to_string().contains("sensor_noise.position"));
+    }
+}

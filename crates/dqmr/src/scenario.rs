@@ -1,0 +1,399 @@
+//! A whole experiment in one TOML file: vehicle, path, schedule, controllers and their
+//! parameters, disturbances, rates, duration and seed (DESIGN §8, §11). Every field is validated
+//! before a run, with errors that name it.
+//!
+//! ```
+//! let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+//! let scenario = dqmr::scenario::Scenario::from_toml(&text).unwrap();
+//! assert_eq!(scenario.controllers().len(), 5);
+//! ```
+
+use crate::allocation::AllocationWeights;
+use crate::control::{Controller, Gains, Pid, PidGains, Recovery, RecoveryVariant, Regulation, RegulationOptions, Tracking};
+use crate::disturbance::{Disturbance, Disturbances, SensorNoise};
+use crate::dynamics::State;
+use crate::error::{finite, positive, Error, Result};
+use crate::metrics::{self, FlightMetrics, PathErrors};
+use crate::path::PathSpec;
+use crate::reference::{Reference, TimeLaw};
+use crate::sim::{self, Flight, Rates};
+use crate::vehicle::{Vehicle, VehicleSpec, GRAVITY};
+use nalgebra::{Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+
+/// The controllers a scenario can fly, by name.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum ControllerKind {
+    /// PD trajectory tracking (Observation 1).
+    #[serde(rename = "tracking")]
+    Tracking,
+    /// Cascaded PID baseline.
+    #[serde(rename = "pid")]
+    Pid,
+    /// Maneuver regulation (29), with μ_d.
+    #[serde(rename = "regulation")]
+    Regulation,
+    /// Maneuver regulation (30), without μ_d.
+    #[serde(rename = "regulation-30")]
+    RegulationNoFeedforward,
+    /// Maneuver regulation with the saturation-aware recovery term.
+    #[serde(rename = "recovery")]
+    Recovery,
+    /// Maneuver regulation with recovery (32) as printed.
+    #[serde(rename = "recovery-paper")]
+    RecoveryPaper,
+}
+
+impl ControllerKind {
+    /// Every kind, in the order reports list them.
+    pub const ALL: [ControllerKind; 6] = [
+        ControllerKind::Tracking,
+        ControllerKind::Pid,
+        ControllerKind::Regulation,
+        ControllerKind::RegulationNoFeedforward,
+        ControllerKind::Recovery,
+        ControllerKind::RecoveryPaper,
+    ];
+
+    /// The name used in files, logs and plots.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Tracking => "tracking",
+            ControllerKind::Pid => "pid",
+            ControllerKind::Regulation => "regulation",
+            ControllerKind::RegulationNoFeedforward => "regulation-30",
+            ControllerKind::Recovery => "recovery",
+            ControllerKind::RecoveryPaper => "recovery-paper",
+        }
+    }
+
+    /// The kind of a name.
+    pub fn from_name(name: &str) -> Result<Self> {
+        Self::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
+            Error::field("controllers", name, format!("one of {}", Self::ALL.map(|k| k.name()).join(", ")))
+        })
+    }
+}
+
+/// Scalar or per-channel gain.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+#[allow(missing_docs)]
+pub enum GainSpec {
+    Uniform(f64),
+    PerChannel([f64; 6]),
+}
+
+impl GainSpec {
+    fn vector(&self) -> Vector6<f64> {
+        match self {
+            GainSpec::Uniform(k) => Vector6::repeat(*k),
+            GainSpec::PerChannel(k) => Vector6::from(*k),
+        }
+    }
+}
+
+/// `[gains]`: the PD gains of the linearizing controllers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct GainsSpec {
+    pub kp: GainSpec,
+    pub kd: GainSpec,
+}
+
+/// `[timing]`: the schedule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct TimingSpec {
+    pub t0: f64,
+    pub ramp: f64,
+    #[serde(default = "one")]
+    pub speed: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// `[rates]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct RatesSpec {
+    pub physics_hz: f64,
+    pub control_hz: f64,
+}
+
+/// `[regulation]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct RegulationSpec {
+    pub window: f64,
+    pub newton_steps: usize,
+}
+
+impl Default for RegulationSpec {
+    fn default() -> Self {
+        let d = RegulationOptions::default();
+        RegulationSpec { window: d.window, newton_steps: d.newton_steps }
+    }
+}
+
+/// `[recovery]`: k_rc, and μ_max (derived from the rotor limits when left out).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct RecoverySpec {
+    pub k_rc: f64,
+    #[serde(default)]
+    pub k_rc_paper: Option<f64>,
+    #[serde(default)]
+    pub mu_max: Option<f64>,
+    #[serde(default = "rho_time_constant")]
+    pub rho_time_constant: f64,
+}
+
+fn rho_time_constant() -> f64 {
+    0.2
+}
+
+/// `[pid]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct PidSpec {
+    pub position: [f64; 3],
+    pub attitude: [f64; 3],
+    pub position_integral_limit: f64,
+    pub attitude_integral_limit: f64,
+}
+
+impl Default for PidSpec {
+    fn default() -> Self {
+        let g = PidGains::default();
+        PidSpec { position: g.position, attitude: g.attitude, position_integral_limit: g.position_integral_limit, attitude_integral_limit: g.attitude_integral_limit }
+    }
+}
+
+/// `[allocation]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct AllocationSpec {
+    pub force_weight: f64,
+    pub torque_weight: f64,
+}
+
+impl Default for AllocationSpec {
+    fn default() -> Self {
+        let w = AllocationWeights::default();
+        AllocationSpec { force_weight: w.force, torque_weight: w.torque }
+    }
+}
+
+/// A scenario file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+#[allow(missing_docs)]
+pub struct ScenarioSpec {
+    #[serde(default)]
+    pub name: Option<String>,
+    #[serde(default)]
+    pub description: Option<String>,
+    pub duration: f64,
+    #[serde(default)]
+    pub seed: u64,
+    #[serde(default = "gravity")]
+    pub gravity: f64,
+    pub controllers: Vec<String>,
+    /// Start this far from the path's first point, m (default: on it).
+    #[serde(default)]
+    pub start_offset: [f64; 3],
+    pub vehicle: VehicleSpec,
+    pub path: PathSpec,
+    pub timing: TimingSpec,
+    pub rates: RatesSpec,
+    pub gains: GainsSpec,
+    #[serde(default)]
+    pub regulation: RegulationSpec,
+    #[serde(default)]
+    pub recovery: Option<RecoverySpec>,
+    #[serde(default)]
+    pub pid: PidSpec,
+    #[serde(default)]
+    pub allocation: AllocationSpec,
+    #[serde(default)]
+    pub disturbances: Vec<Disturbance>,
+    #[serde(default)]
+    pub sensor_noise: SensorNoise,
+}
+
+fn gravity() -> f64 {
+    GRAVITY
+}
+
+/// A validated scenario, ready to fly.
+#[derive(Clone, Debug)]
+pub struct Scenario {
+    spec: ScenarioSpec,
+    vehicle: Vehicle,
+    reference: Reference,
+    gains: Gains,
+    rates: Rates,
+    weights: AllocationWeights,
+    pid: PidGains,
+    regulation: RegulationOptions,
+    controllers: Vec<ControllerKind>,
+    mu_max: Option<f64>,
+}
+
+/// One controller's flight with its path errors and metrics.
+#[derive(Clone, Debug)]
+pub struct FlightResult {
+    /// Which controller.
+    pub controller: ControllerKind,
+    /// The log and how it ended.
+    pub flight: Flight,
+    /// σ(t) of each log row.
+    pub s_desired: Vec<f64>,
+    /// λ, Δ, foot points.
+    pub errors: PathErrors,
+    /// The report's numbers.
+    pub metrics: FlightMetrics,
+}
+
+impl Scenario {
+    /// Parses and validates a scenario.
+    pub fn from_toml(text: &str) -> Result<Self> {
+        let spec: ScenarioSpec = toml::from_str(text).map_err(|e| Error::Parse(format!("scenario TOML: {e}")))?;
+        Self::new(spec)
+    }
+
+    /// Validates a parsed scenario.
+    pub fn new(spec: ScenarioSpec) -> Result<Self> {
+        positive("duration", spec.duration)?;
+        positive("gravity", spec.gravity)?;
+        finite("start_offset", &spec.start_offset)?;
+        let vehicle = spec.vehicle.build()?;
+        let path = spec.path.build()?;
+        let law = TimeLaw::new(spec.timing.t0, spec.timing.ramp, spec.timing.speed, path.duration())?;
+        if law.t0() >= spec.duration {
+            return Err(Error::field("timing.t0", law.t0(), format!("a start before the end of the flight ({} s)", spec.duration)));
+        }
+        let reference = Reference::new(path, law);
+        let gains = Gains::new(spec.gains.kp.vector(), spec.gains.kd.vector())?;
+        let rates = Rates::from_hz(spec.rates.physics_hz, spec.rates.control_hz)?;
+        let weights = AllocationWeights { force: positive("allocation.force_weight", spec.allocation.force_weight)?, torque: positive("allocation.torque_weight", spec.allocation.torque_weight)? };
+        let pid = PidGains { position: spec.pid.position, attitude: spec.pid.attitude, position_integral_limit: spec.pid.position_integral_limit, attitude_integral_limit: spec.pid.attitude_integral_limit };
+        pid.validate()?;
+        let regulation = RegulationOptions { feedforward: true, window: spec.regulation.window, newton_steps: spec.regulation.newton_steps };
+        if spec.controllers.is_empty() {
+            return Err(Error::field("controllers", "[]", "at least one controller"));
+        }
+        let controllers = spec.controllers.iter().map(|n| ControllerKind::from_name(n)).collect::<Result<Vec<_>>>()?;
+        let needs_recovery = controllers.iter().any(|k| matches!(k, ControllerKind::Recovery | ControllerKind::RecoveryPaper));
+        let mu_max = match &spec.recovery {
+            None if needs_recovery => return Err(Error::field("recovery", "missing", "a [recovery] table with k_rc for the recovery controllers")),
+            None => None,
+            Some(r) => {
+                Recovery::new(RecoveryVariant::SaturationAware, r.k_rc, r.mu_max.unwrap_or(1.0), r.rho_time_constant)?;
+                if let Some(k) = r.k_rc_paper {
+                    Recovery::new(RecoveryVariant::Paper, k, 1.0, 0.0).map_err(|_| Error::field("recovery.k_rc_paper", k, "a finite number >= 0"))?;
+                }
+                match r.mu_max {
+                    Some(m) => Some(m),
+                    None if needs_recovery => Some(Regulation::default_mu_max(&vehicle, spec.gravity, weights, &reference)?),
+                    None => None,
+                }
+            }
+        };
+        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max };
+        Disturbances::new(spec.disturbances.clone(), spec.sensor_noise, spec.duration, s.rates.physics_dt, spec.seed)?;
+        for k in &s.controllers {
+            s.controller(*k)?;
+        }
+        Ok(s)
+    }
+
+    /// The parsed file.
+    pub fn spec(&self) -> &ScenarioSpec {
+        &self.spec
+    }
+    /// The vehicle.
+    pub fn vehicle(&self) -> &Vehicle {
+        &self.vehicle
+    }
+    /// Path and schedule.
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+    /// Controllers to fly, in order.
+    pub fn controllers(&self) -> &[ControllerKind] {
+        &self.controllers
+    }
+    /// μ_max in use (given, or derived from the rotor limits), if any controller needs it.
+    pub fn mu_max(&self) -> Option<f64> {
+        self.mu_max
+    }
+    /// Rates.
+    pub fn rates(&self) -> &Rates {
+        &self.rates
+    }
+    /// Hold windows `(start, end)`.
+    pub fn hold_windows(&self) -> Vec<(f64, f64)> {
+        self.disturbances().hold_windows()
+    }
+
+    fn disturbances(&self) -> Disturbances {
+        Disturbances::new(self.spec.disturbances.clone(), self.spec.sensor_noise, self.spec.duration, self.rates.physics_dt, self.spec.seed)
+            .expect("validated in Scenario::new")
+    }
+
+    /// A fresh controller of `kind`.
+    pub fn controller(&self, kind: ControllerKind) -> Result<Box<dyn Controller>> {
+        let (v, g, w, r) = (&self.vehicle, self.spec.gravity, self.weights, self.reference.clone());
+        let rc = self.spec.recovery.as_ref();
+        let lag = rc.map_or(0.0, |r| r.rho_time_constant);
+        let recovery = |variant, k_rc: f64| {
+            let lag = if variant == RecoveryVariant::Paper { 0.0 } else { lag };
+            Recovery::new(variant, k_rc, self.mu_max.expect("μ_max is set whenever a recovery controller is flown"), lag)
+        };
+        Ok(match kind {
+            ControllerKind::Tracking => Box::new(Tracking::new(v, g, w, self.gains, r)?),
+            ControllerKind::Pid => Box::new(Pid::new(v, g, w, self.pid, r)?),
+            ControllerKind::Regulation => Box::new(Regulation::new(v, g, w, self.gains, r, self.regulation, None)?),
+            ControllerKind::RegulationNoFeedforward => Box::new(Regulation::new(v, g, w, self.gains, r, RegulationOptions { feedforward: false, ..self.regulation }, None)?),
+            ControllerKind::Recovery => {
+                let k = rc.map(|r| r.k_rc).unwrap_or_default();
+                Box::new(Regulation::new(v, g, w, self.gains, r, self.regulation, Some(recovery(RecoveryVariant::SaturationAware, k)?))?)
+            }
+            ControllerKind::RecoveryPaper => {
+                let k = rc.map(|r| r.k_rc_paper.unwrap_or(r.k_rc)).unwrap_or_default();
+                Box::new(Regulation::new(v, g, w, self.gains, r, self.regulation, Some(recovery(RecoveryVariant::Paper, k)?))?)
+            }
+        })
+    }
+
+    /// The start: hovering at the path's first pose, plus `start_offset`.
+    pub fn initial_state(&self) -> State {
+        let path = self.reference.path();
+        State::from_pose(&(path.position(0.0) + Vector3::from(self.spec.start_offset)), &path.attitude(0.0), Vector3::zeros(), Vector3::zeros())
+    }
+
+    /// Flies `kind` over the whole scenario and measures it.
+    pub fn fly(&self, kind: ControllerKind) -> Result<FlightResult> {
+        let mut controller = self.controller(kind)?;
+        let mut disturbances = self.disturbances();
+        let flight = sim::fly(&self.vehicle, self.spec.gravity, self.initial_state(), controller.as_mut(), &self.rates, self.spec.duration, &mut disturbances);
+        let law = self.reference.time_law();
+        let s_desired: Vec<f64> = flight.log.t.iter().map(|t| law.at(*t).s).collect();
+        let positions: Vec<Vector3<f64>> = flight.log.states.iter().map(State::position).collect();
+        let errors = metrics::path_errors(self.reference.path(), &positions, &s_desired, 1.0)?;
+        let metrics = FlightMetrics::compute(&flight.log, &errors, self.reference.path(), law, &self.hold_windows(), &self.vehicle);
+        Ok(FlightResult { controller: kind, flight, s_desired, errors, metrics })
+    }
+}
+
