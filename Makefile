@@ -20,7 +20,7 @@ $(STAMP): $(PY) pyproject.toml Cargo.toml $(shell find crates python -name '*.rs
 install: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/dqmr demo --out out/demo
+	$(VENV)/bin/dqmr paper --out out/paper
 
 test: test-rust test-python
 

@@ -22,10 +22,15 @@ def main() -> int:
         print(f"no baseline under {ROOT}; run `cargo bench -p dqmr --bench core` first", file=sys.stderr)
         return 1
     base = m[BASELINE]
-    print(f"| benchmark | median | ratio to {BASELINE} |")
-    print("| --- | ---: | ---: |")
+    print(f"| benchmark | median | ratio to {BASELINE} | |")
+    print("| --- | ---: | ---: | --- |")
     for name in [BASELINE] + [n for n in m if n != BASELINE]:
-        print(f"| {name} | {m[name] / 1000:.3f} µs | {m[name] / base:.2f} |")
+        group = name.split("/")[0]
+        note = ""
+        if group.startswith("closed_loop_") and group.endswith("s"):
+            simulated = float(group[len("closed_loop_"):-1])
+            note = f"{simulated / (m[name] * 1e-9):.0f}× real time"
+        print(f"| {name} | {m[name] / 1000:.3f} µs | {m[name] / base:.2f} | {note} |")
     return 0
 
 

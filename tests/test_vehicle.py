@@ -15,8 +15,6 @@ def test_ranks_and_refusal():
     assert dqmr.Vehicle.preset("neo11-tilted").is_fully_actuated
     flat = dqmr.Vehicle.preset("hex-coplanar")
     assert flat.rank == 4 and not flat.is_fully_actuated
-    with pytest.raises(ValueError, match="not fully actuated"):
-        dqmr.fly_pose_hold(flat, dqmr.state_from_pose([0, 0, 0], [1, 0, 0, 0]), [0, 0, 0], [1, 0, 0, 0])
 
 
 @pytest.mark.parametrize("name", dqmr.PRESETS)
@@ -134,8 +132,6 @@ def test_bad_states_and_inputs(tilted):
         dqmr.state_from_pose([0, 0, 0], [1, 1, 0, 0])
     with pytest.raises(ValueError, match="mu = .*finite"):
         dqmr.linearizing_input(tilted, x, [0, 0, np.inf, 0, 0, 0])
-    with pytest.raises(ValueError, match=r"gains.kd\[0\] = -1"):
-        dqmr.fly_pose_hold(tilted, x, [0, 0, 0], [1, 0, 0, 0], kd=-1.0)
 
 
 def test_cli_vehicle_summary():

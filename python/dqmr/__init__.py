@@ -11,13 +11,13 @@ Wrenches are ``[f; tau]`` for the allocation matrix and ``u = [tau; f]`` for the
 from ._core import (
     GRAVITY,
     Vehicle,
-    fly_pose_hold,
     linearize,
     linearizing_input,
     state_derivative,
     state_from_pose,
     z_coordinates,
 )
+from .scenario import Scenario
 from .metrics import path_errors, settling_time, window_stats
 from .trajectories import Circle, Helix, Lemniscate, Path, Reference, Segment, Spiral, Spline, TimeLaw
 from .vehicles import PRESETS, summary
@@ -30,6 +30,7 @@ __all__ = [
     "Lemniscate",
     "Path",
     "Reference",
+    "Scenario",
     "Segment",
     "Spiral",
     "Spline",
@@ -38,7 +39,6 @@ __all__ = [
     "path_errors",
     "settling_time",
     "window_stats",
-    "fly_pose_hold",
     "linearize",
     "linearizing_input",
     "state_derivative",

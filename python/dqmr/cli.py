@@ -1,4 +1,4 @@
-"""The ``dqmr`` command."""
+"""The ``dqmr`` command: fly scenarios, reproduce the paper, inspect vehicles."""
 
 from __future__ import annotations
 
@@ -19,25 +19,47 @@ def _vehicle(spec: str, cant_deg: float | None) -> Vehicle:
     return Vehicle.from_toml(spec)
 
 
+def _progress(name: str, i: int, n: int, seconds: float | None) -> None:
+    if seconds is None:
+        print(f"[{i + 1}/{n}] flying {name} ...", end="", flush=True, file=sys.stderr)
+    else:
+        print(f" {seconds:.2f} s", file=sys.stderr)
+
+
+def _fly(scenario, out: Path, controllers: list[str] | None) -> int:
+    from . import report
+
+    if scenario.mu_max is not None:
+        print(f"{scenario.name}: μ_max = {scenario.mu_max:.4g}", file=sys.stderr)
+    flights = scenario.run(controllers, progress=_progress)
+    written = report.write(flights, scenario, out)
+    print(report.table(flights))
+    print(f"\nwrote {len(written)} files to {out}/ (metrics.json, one CSV per controller, fig2_paths, fig3_metrics, rotor_speeds)")
+    return 0 if all(f["error"] is None for f in flights.values()) else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="dqmr", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help="fly the demo (pose hold of the tilted hexarotor) and write its log and figure")
-    demo.add_argument("--out", type=Path, default=Path("out/demo"), help="output folder (default: out/demo)")
-    demo.add_argument("--duration", type=float, default=6.0, help="seconds of flight (default: 6)")
+    run = sub.add_parser("run", help="fly a scenario file and write its metrics, logs and figures")
+    run.add_argument("scenario", type=Path, help="scenario TOML file")
+    run.add_argument("--out", type=Path, required=True, help="output folder")
+    run.add_argument("--controllers", nargs="+", help="fly only these (default: the scenario's list)")
+    paper = sub.add_parser("paper", help="reproduce the paper's experiment (the bundled scenario)")
+    paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default: out/paper)")
+    paper.add_argument("--controllers", nargs="+", help="fly only these")
     veh = sub.add_parser("vehicle", help="print a vehicle's actuation summary as JSON")
     veh.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     veh.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
     args = parser.parse_args(argv)
 
-    try:
-        if args.command == "demo":
-            from . import demo as demo_mod
+    from .scenario import Scenario
 
-            result = demo_mod.run(args.out, args.duration)
-            print(json.dumps(result, indent=2))
-            print(f"wrote {result['csv']} and {result['figure']}")
-            return 0 if result["error"] is None else 1
+    try:
+        if args.command == "run":
+            return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers)
+        if args.command == "paper":
+            return _fly(Scenario.paper(), args.out, args.controllers)
         if args.command == "vehicle":
             print(json.dumps(summary(_vehicle(args.spec, args.cant_deg)), indent=2))
             return 0

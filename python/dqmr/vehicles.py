@@ -1,10 +1,12 @@
-"""Vehicle presets and a readable summary of a vehicle's actuation."""
+"""Vehicles: presets, files, and a readable summary of a vehicle's actuation."""
 
 from __future__ import annotations
 
 import math
 
 from ._core import GRAVITY, Vehicle
+
+__all__ = ["PRESETS", "Vehicle", "summary"]
 
 #: Names accepted by :meth:`Vehicle.preset`.
 PRESETS = ("neo11", "neo11-tilted", "hex-coplanar")

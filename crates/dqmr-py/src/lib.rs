@@ -2,9 +2,8 @@
 //! `ValueError` with the core's message (which names the field). No physics lives here.
 
 use dqmr::allocation::{AllocationWeights, Allocator};
-use dqmr::control::{Gains, PoseHold};
 use dqmr::dynamics::{RigidBody, State};
-use dqmr::sim::{self, Rates};
+use dqmr::scenario::{ControllerKind, FlightResult, Scenario};
 use dqmr::linearize as lin;
 use dqmr::{dq, Vehicle, VehicleSpec, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
@@ -369,50 +368,6 @@ fn state_from_pose<'py>(py: Python<'py>, position: Arr<'py>, attitude_wxyz: Arr<
     Ok(PyArray1::from_slice(py, State::from_pose(&p, &q, w, v).to_vector().as_slice()))
 }
 
-/// Flies the vehicle from x0 to hold a pose with the feedback-linearizing PD law, motors and
-/// rotor limits included. Returns the log as numpy arrays and `error` (None, or why it stopped).
-#[pyfunction]
-#[pyo3(signature = (vehicle, x0, position, attitude_wxyz, kp = 4.0, kd = 4.0, duration = 5.0, physics_dt = 1e-3, physics_per_control = 2, g = dqmr::vehicle::GRAVITY))]
-#[allow(clippy::too_many_arguments)]
-fn fly_pose_hold<'py>(
-    py: Python<'py>,
-    vehicle: &PyVehicle,
-    x0: Arr<'py>,
-    position: Arr<'py>,
-    attitude_wxyz: Arr<'py>,
-    kp: f64,
-    kd: f64,
-    duration: f64,
-    physics_dt: f64,
-    physics_per_control: usize,
-    g: f64,
-) -> PyResult<Bound<'py, PyDict>> {
-    let x0 = state(&x0)?;
-    let p = Vector3::from(vector::<3>("position", &position)?);
-    let q = attitude("attitude_wxyz", &attitude_wxyz)?;
-    if !(duration.is_finite() && duration > 0.0) {
-        return Err(PyValueError::new_err(format!("duration = {duration}: expected a finite number of seconds > 0")));
-    }
-    let rates = Rates::new(physics_dt, physics_per_control).map_err(value_error)?;
-    body(vehicle, g)?;
-    let gains = Gains::uniform(kp, kd).map_err(value_error)?;
-    let mut c = PoseHold::new(&vehicle.inner, g, gains, &p, &q).map_err(value_error)?;
-    let flight = py.detach(|| sim::fly(&vehicle.inner, g, x0, &mut c, &rates, duration));
-    let n = vehicle.inner.n_rotors();
-    let log = &flight.log;
-    let rows = log.t.len();
-    let d = PyDict::new(py);
-    d.set_item("t", PyArray1::from_slice(py, &log.t))?;
-    let xs: Vec<_> = log.states.iter().map(State::to_vector).collect();
-    d.set_item("x", matrix(py, rows, 14, |i, k| xs[i][k]))?;
-    d.set_item("position", matrix(py, rows, 3, |i, k| log.states[i].position()[k]))?;
-    d.set_item("rotor_speeds", matrix(py, rows, n, |i, k| log.speeds[i][k]))?;
-    d.set_item("rotor_commands", matrix(py, rows, n, |i, k| log.commands[i][k]))?;
-    d.set_item("saturated", PyArray1::from_vec(py, log.saturated.iter().map(|s| *s as u8 as f64).collect()))?;
-    d.set_item("error", flight.outcome.err().map(|e| e.to_string()))?;
-    Ok(d)
-}
-
 fn table(d: &Bound<'_, PyDict>, field: &str) -> PyResult<toml::Table> {
     match to_toml(field, d.as_any())? {
         toml::Value::Table(t) => Ok(t),
@@ -611,6 +566,131 @@ fn window_stats<'py>(py: Python<'py>, t: Arr<'py>, x: Arr<'py>, from: f64, to: f
         .transpose()
 }
 
+/// A validated experiment: vehicle, path, schedule, controllers, disturbances.
+#[pyclass(name = "Scenario", module = "dqmr", frozen)]
+struct PyScenario {
+    inner: Scenario,
+}
+
+fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult<Bound<'py, PyDict>> {
+    let log = &r.flight.log;
+    let n = s.vehicle().n_rotors();
+    let rows = log.len();
+    let d = PyDict::new(py);
+    d.set_item("controller", r.controller.name())?;
+    d.set_item("error", r.flight.outcome.as_ref().err().map(|e| e.to_string()))?;
+    d.set_item("t", PyArray1::from_slice(py, &log.t))?;
+    d.set_item("position", matrix(py, rows, 3, |i, k| log.states[i].position()[k]))?;
+    d.set_item("attitude", matrix(py, rows, 4, |i, k| {
+        let q = log.states[i].attitude();
+        [q.w, q.i, q.j, q.k][k]
+    }))?;
+    d.set_item("velocity", matrix(py, rows, 3, |i, k| log.states[i].velocity_world()[k]))?;
+    d.set_item("omega", matrix(py, rows, 3, |i, k| log.states[i].omega[k]))?;
+    d.set_item("x", matrix(py, rows, 14, |i, k| log.states[i].to_vector()[k]))?;
+    d.set_item("tau", PyArray1::from_slice(py, &log.tau))?;
+    d.set_item("tau_star", PyArray1::from_slice(py, &log.tau_star))?;
+    d.set_item("rho", PyArray1::from_slice(py, &log.rho))?;
+    d.set_item("mu", matrix(py, rows, 6, |i, k| log.mu[i][k]))?;
+    d.set_item("wrench_requested", matrix(py, rows, 6, |i, k| log.requested[i].force_first()[k]))?;
+    d.set_item("wrench_delivered", matrix(py, rows, 6, |i, k| log.delivered[i].force_first()[k]))?;
+    d.set_item("rotor_speeds", matrix(py, rows, n, |i, k| log.speeds[i][k]))?;
+    d.set_item("rotor_commands", matrix(py, rows, n, |i, k| log.commands[i][k]))?;
+    d.set_item("saturated", PyArray1::from_vec(py, log.saturated.clone()))?;
+    d.set_item("held", PyArray1::from_vec(py, log.held.clone()))?;
+    d.set_item("s_desired", PyArray1::from_slice(py, &r.s_desired))?;
+    d.set_item("s_closest", PyArray1::from_slice(py, &r.errors.s_closest))?;
+    d.set_item("lambda", PyArray1::from_slice(py, &r.errors.lambda))?;
+    d.set_item("delta", PyArray1::from_slice(py, &r.errors.delta))?;
+    let m = &r.metrics;
+    let md = PyDict::new(py);
+    md.set_item("lambda_max_after_release_m", m.lambda_max_after_release_m)?;
+    md.set_item("lambda_rms_m", m.lambda_rms_m)?;
+    md.set_item("lambda_max_m", m.lambda_max_m)?;
+    md.set_item("delta_final_m", m.delta_final_m)?;
+    md.set_item("delta_max_m", m.delta_max_m)?;
+    md.set_item("delta_recovery_time_s", m.delta_recovery_time_s)?;
+    md.set_item("completion_time_s", m.completion_time_s)?;
+    md.set_item("saturated_fraction", m.saturated_fraction)?;
+    md.set_item("mean_total_thrust_n", m.mean_total_thrust_n)?;
+    md.set_item("rotor_speed_min_rad_s", m.rotor_speed_min_rad_s)?;
+    md.set_item("rotor_speed_max_rad_s", m.rotor_speed_max_rad_s)?;
+    md.set_item("error", r.flight.outcome.as_ref().err().map(|e| e.to_string()))?;
+    d.set_item("metrics", md)?;
+    Ok(d)
+}
+
+#[pymethods]
+impl PyScenario {
+    /// From the text of a scenario TOML file.
+    #[staticmethod]
+    fn from_toml_str(text: &str) -> PyResult<Self> {
+        Ok(PyScenario { inner: Scenario::from_toml(text).map_err(value_error)? })
+    }
+
+    /// From a dict with the structure of a scenario file.
+    #[staticmethod]
+    fn from_dict(spec: &Bound<'_, PyDict>) -> PyResult<Self> {
+        Self::from_toml_str(&table(spec, "scenario")?.to_string())
+    }
+
+    /// Names of the controllers to fly, in order.
+    #[getter]
+    fn controllers(&self) -> Vec<&'static str> {
+        self.inner.controllers().iter().map(|k| k.name()).collect()
+    }
+
+    /// μ_max in use (given or derived from the rotor limits), None without recovery.
+    #[getter]
+    fn mu_max(&self) -> Option<f64> {
+        self.inner.mu_max()
+    }
+
+    /// Flight duration, s.
+    #[getter]
+    fn duration(&self) -> f64 {
+        self.inner.spec().duration
+    }
+
+    /// When the schedule reaches the path's end, s.
+    #[getter]
+    fn nominal_end_time(&self) -> f64 {
+        self.inner.reference().time_law().end_time()
+    }
+
+    /// Start of motion t0, s.
+    #[getter]
+    fn t0(&self) -> f64 {
+        self.inner.reference().time_law().t0()
+    }
+
+    /// Hold windows [(start, end)], s.
+    #[getter]
+    fn hold_windows(&self) -> Vec<(f64, f64)> {
+        self.inner.hold_windows()
+    }
+
+    /// The scenario's path.
+    #[getter]
+    fn path(&self) -> PyPath {
+        PyPath { inner: self.inner.reference().path().clone() }
+    }
+
+    /// The scenario's vehicle.
+    #[getter]
+    fn vehicle(&self) -> PyVehicle {
+        PyVehicle { inner: self.inner.vehicle().clone() }
+    }
+
+    /// Flies one controller by name; the log as numpy arrays, `metrics`, and `error` (None, or
+    /// why the flight stopped: the log then ends there).
+    fn fly<'py>(&self, py: Python<'py>, controller: &str) -> PyResult<Bound<'py, PyDict>> {
+        let kind = ControllerKind::from_name(controller).map_err(value_error)?;
+        let result = py.detach(|| self.inner.fly(kind)).map_err(value_error)?;
+        flight_dict(py, &self.inner, &result)
+    }
+}
+
 /// The compiled core of dqmr.
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -618,6 +698,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyPath>()?;
     m.add_class::<PyTimeLaw>()?;
     m.add_class::<PyReference>()?;
+    m.add_class::<PyScenario>()?;
     m.add_function(wrap_pyfunction!(path_errors, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(window_stats, m)?)?;
@@ -626,7 +707,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(state_derivative, m)?)?;
     m.add_function(wrap_pyfunction!(z_coordinates, m)?)?;
     m.add_function(wrap_pyfunction!(state_from_pose, m)?)?;
-    m.add_function(wrap_pyfunction!(fly_pose_hold, m)?)?;
     m.add("GRAVITY", dqmr::vehicle::GRAVITY)?;
     Ok(())
 }

@@ -4,8 +4,9 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dqmr::allocation::{AllocationWeights, Allocator};
-use dqmr::control::{Controller, Gains, PoseHold};
+use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
+use dqmr::control::Controller;
 use dqmr::path::{ClosestTracker, Path};
 use dqmr::reference::{Reference, TimeLaw};
 use dqmr::{linearize, Vehicle, Wrench};
@@ -41,8 +42,48 @@ fn benches(c: &mut Criterion) {
     g.bench_function("linearizing_input", |b| b.iter(|| linearize::linearizing_input(&body, black_box(&x), black_box(&mu))));
     g.bench_function("allocation_unsaturated", |b| b.iter(|| alloc.allocate(black_box(&wrench))));
     g.bench_function("allocation_saturated", |b| b.iter(|| alloc.allocate(black_box(&saturating))));
-    let mut hold = PoseHold::new(&vehicle, 9.81, Gains::uniform(4.0, 4.0).unwrap(), &Vector3::zeros(), &UnitQuaternion::identity()).unwrap();
-    g.bench_function("pose_hold_control_step", |b| b.iter(|| hold.command(0.0, black_box(&x))));
+    g.finish();
+}
+
+fn paper() -> Scenario {
+    Scenario::from_toml(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap()).unwrap()
+}
+
+/// One control step of each controller at t = 20 s of the paper's flight, from a state 5 cm
+/// and 2° off the reference, after 100 warm-up steps along the schedule (τ* warm).
+fn controller_benches(c: &mut Criterion) {
+    let s = paper();
+    let mut g = c.benchmark_group("controller");
+    for kind in [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Regulation, ControllerKind::Recovery] {
+        let mut ctl = s.controller(kind).unwrap();
+        let r = s.reference();
+        let state_at = |t: f64| {
+            let m = r.motion(t);
+            let q = m.attitude * UnitQuaternion::from_euler_angles(0.02, -0.03, 0.01);
+            State::from_pose(&(m.position + Vector3::new(0.05, -0.02, 0.01)), &q, m.omega, q.inverse() * m.velocity)
+        };
+        for k in 0..100 {
+            let t = 19.8 + 0.002 * k as f64;
+            ctl.command(t, &state_at(t)).unwrap();
+        }
+        let x = state_at(20.0);
+        g.bench_function(kind.name(), |b| b.iter(|| ctl.command(black_box(20.0), black_box(&x))));
+    }
+    g.finish();
+}
+
+/// The native closed loop: the first 10 s of the paper's flight without the hold (1 kHz physics,
+/// 500 Hz control), λ and Δ included. `make bench` turns the medians into times real time.
+fn closed_loop_benches(c: &mut Criterion) {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+    let text = text.replace("duration = 60.0\n", "duration = 10.0\n");
+    let text = &text[..text.find("[[disturbances]]").unwrap()];
+    let s = Scenario::from_toml(text).unwrap();
+    let mut g = c.benchmark_group("closed_loop_10s");
+    g.sample_size(10);
+    for kind in [ControllerKind::Tracking, ControllerKind::Regulation, ControllerKind::Recovery] {
+        g.bench_function(kind.name(), |b| b.iter(|| s.fly(black_box(kind)).unwrap()));
+    }
     g.finish();
 }
 
@@ -81,5 +122,5 @@ fn path_benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(core, benches, path_benches);
+criterion_group!(core, benches, path_benches, controller_benches, closed_loop_benches);
 criterion_main!(core);

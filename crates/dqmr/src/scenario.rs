@@ -280,9 +280,6 @@ impl Scenario {
         let vehicle = spec.vehicle.build()?;
         let path = spec.path.build()?;
         let law = TimeLaw::new(spec.timing.t0, spec.timing.ramp, spec.timing.speed, path.duration())?;
-        if law.t0() >= spec.duration {
-            return Err(Error::field("timing.t0", law.t0(), format!("a start before the end of the flight ({} s)", spec.duration)));
-        }
         let reference = Reference::new(path, law);
         let gains = Gains::new(spec.gains.kp.vector(), spec.gains.kd.vector())?;
         let rates = Rates::from_hz(spec.rates.physics_hz, spec.rates.control_hz)?;

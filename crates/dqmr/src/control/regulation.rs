@@ -200,7 +200,7 @@ impl Regulation {
             let (zd, zdd) = (r.z_rate(), r.z_accel());
             let g = -2.0 * self.p.dot(&e, &zd);
             let h = 2.0 * (self.p.dot(&zd, &zd) - self.p.dot(&e, &zdd));
-            if !(h > 0.0) {
+            if h.is_nan() || h <= 0.0 {
                 tau = self.grid(z, lo, hi);
                 break;
             }

@@ -1,0 +1,129 @@
+"""Scenarios and the CLI end to end, from Python."""
+
+import copy
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import dqmr
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return dqmr.Scenario.paper()
+
+
+def variant(scenario, **changes):
+    spec = copy.deepcopy(scenario.spec)
+    for key, value in changes.items():
+        table, _, field = key.partition("__")
+        if field:
+            spec.setdefault(table, {})[field] = value
+        else:
+            spec[table] = value
+    return dqmr.Scenario(spec)
+
+
+def test_ideal_plant_follows_the_linear_design(paper):
+    # Hover only (the motion starts after the flight), from 0.3 m off, on an ideal plant: each
+    # output error must be e0 (1 + 2t) exp(-2t) for k_p = k_d = 4 (critically damped).
+    s = variant(paper, controllers=["tracking"], duration=4.0, start_offset=[0.3, -0.2, 0.1], disturbances=[],
+                timing={"t0": 100.0, "ramp": 2.0}, rates={"physics_hz": 10000.0, "control_hz": 10000.0},
+                vehicle__drag=0.0, vehicle__tau_up=0.0, vehicle__tau_down=0.0)
+    f = s.fly("tracking")
+    assert f["error"] is None and not f["saturated"].any()
+    z = np.array([dqmr.z_coordinates(x) for x in f["x"]])
+    y_d = s.path.output_derivatives(0.0)[0]
+    e = z[:, :6] - y_d
+    t = f["t"]
+    expected = e[0] * ((1 + 2 * t) * np.exp(-2 * t))[:, None]
+    assert np.abs(e - expected).max() < 1e-4 * np.abs(e[0]).max()
+
+
+def test_flight_log_shapes_and_metrics(paper):
+    f = paper.fly("regulation")
+    n = len(f["t"])
+    assert n == 30_000 and f["error"] is None
+    for key, shape in [("position", (n, 3)), ("attitude", (n, 4)), ("x", (n, 14)), ("mu", (n, 6)),
+                       ("rotor_speeds", (n, 6)), ("wrench_requested", (n, 6))]:
+        assert f[key].shape == shape, key
+    # λ and Δ from the log equal those recomputed by the metrics function on the same positions.
+    e = dqmr.path_errors(paper.path, f["position"], f["s_desired"])
+    assert np.allclose(e["lambda"], f["lambda"]) and np.allclose(e["delta"], f["delta"])
+    # Held: pose frozen, and the schedule runs on.
+    held = f["held"]
+    assert held.sum() == 3500 and np.ptp(f["position"][held], axis=0).max() == 0.0
+    m = f["metrics"]
+    assert m["completion_time_s"] > paper.nominal_end_time + 7.0
+    assert m["lambda_max_after_release_m"] == pytest.approx(f["lambda"][f["t"] >= 16.0].max())
+
+
+def test_same_seed_same_flight(paper):
+    windy = [{"kind": "hold", "start": 9.0, "duration": 7.0},
+             {"kind": "turbulence", "sigma": 0.5, "length": 10.0, "airspeed": 2.0}]
+    a = variant(paper, disturbances=windy, controllers=["recovery"], duration=20.0).fly("recovery")
+    b = variant(paper, disturbances=windy, controllers=["recovery"], duration=20.0).fly("recovery")
+    c = variant(paper, disturbances=windy, controllers=["recovery"], duration=20.0, seed=2).fly("recovery")
+    assert np.array_equal(a["position"], b["position"])
+    assert not np.array_equal(a["position"], c["position"])
+
+
+def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
+    kick = paper.spec["disturbances"] + [{"kind": "pulse", "start": 6.0, "duration": 0.3, "torque": [30.0, 0, 0]}]
+    f = variant(paper, disturbances=kick, controllers=["tracking"]).fly("tracking")
+    assert "diverged" in f["error"] and "singularity" in f["error"]
+    assert 3000 < len(f["t"]) < 30_000 and f["t"][-1] > 6.0
+    assert f["metrics"]["error"] == f["error"]
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"controllers": ["tracking", "lqr"]}, "controllers = lqr"),
+        ({"vehicle": {"preset": "hex-coplanar"}}, "not fully actuated"),
+        ({"gains": {"kp": 4.0, "kd": -1.0}}, r"gains.kd\[0\] = -1"),
+        ({"recovery": {"k_rc": 1.0, "mu_max": 0.0}}, "recovery.mu_max = 0"),
+        ({"disturbances": [{"kind": "hold", "start": 55.0, "duration": 7.0}]}, r"disturbances\[0\].duration = 7"),
+        ({"disturbances": [{"kind": "hold", "start": 70.0, "duration": 1.0}]}, r"disturbances\[0\].start = 70"),
+        ({"rates": {"physics_hz": 1000.0, "control_hz": 300.0}}, "rates.control_hz = 300"),
+        ({"timing": {"t0": 5.0, "ramp": 2.0, "speed": -1.0}}, "timing.speed = -1"),
+        ({"vehicle__mass": -3.0}, "vehicle.mass = -3"),
+        ({"duration": float("nan")}, "duration = NaN"),
+        ({"pid": {"position": [4.0, 50.0, 4.0]}}, r"pid.position.ki = 50"),
+        ({"colour": "red"}, "unknown field `colour`"),
+    ],
+)
+def test_bad_scenarios_name_the_field(paper, changes, message):
+    with pytest.raises(ValueError, match=message):
+        variant(paper, **changes)
+
+
+def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
+    out = tmp_path / "paper"
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "paper", "--out", str(out), "--controllers", "tracking", "regulation"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "λ max after release" in run.stdout and "[2/2] flying regulation" in run.stderr
+    metrics = json.loads((out / "metrics.json").read_text())
+    for name in ["tracking", "regulation"]:
+        m = metrics[name]
+        for key in ["lambda_max_after_release_m", "lambda_rms_m", "delta_final_m", "delta_max_m", "completion_time_s",
+                    "saturated_fraction"]:
+            assert key in m
+        rows = list(csv.DictReader((out / f"{name}.csv").open()))
+        assert len(rows) == 30_000 and float(rows[-1]["t_s"]) == pytest.approx(59.998)
+    assert metrics["tracking"]["lambda_max_after_release_m"] > 10 * metrics["regulation"]["lambda_max_after_release_m"]
+    for fig in ["fig2_paths", "fig3_metrics", "rotor_speeds"]:
+        assert (out / f"{fig}.png").stat().st_size > 20_000 and (out / f"{fig}.pdf").exists()
+
+
+def test_cli_run_reports_bad_files(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("duration = 10\n")
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "run", str(bad), "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True)
+    assert run.returncode == 2 and "missing field" in run.stderr
