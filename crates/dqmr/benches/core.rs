@@ -6,7 +6,6 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use dqmr::allocation::{AllocationWeights, Allocator};
 use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
-use dqmr::control::Controller;
 use dqmr::path::{ClosestTracker, Path};
 use dqmr::reference::{Reference, TimeLaw};
 use dqmr::{linearize, Vehicle, Wrench};
@@ -105,18 +104,22 @@ fn path_benches(c: &mut Criterion) {
         let tau = 0.6 * duration;
         g.bench_function(format!("reference_at_{name}"), |b| b.iter(|| reference.at(black_box(tau))));
         let s0 = 0.6 * duration;
-        let p = path.position(s0) + Vector3::new(0.05, -0.03, 0.1);
-        let mut tracker = ClosestTracker::new(1.0).unwrap();
-        tracker.update(&path, &p);
-        // Each query moves 1 ms of flight along the path, as a 1 kHz log would.
-        let mut k = 0u64;
-        g.bench_function(format!("closest_tracked_{name}"), |b| {
-            b.iter(|| {
-                k += 1;
-                let s = s0 + 1e-3 * (k % 1000) as f64;
-                tracker.update(&path, black_box(&(path.position(s) + Vector3::new(0.05, -0.03, 0.1))))
-            })
-        });
+        // Each query moves 1 ms of flight along the path, as a 1 kHz log would: 3 cm off the path
+        // (on it, the warm-started window search), and 30 cm off (the re-acquire check runs too).
+        for (label, offset) in [("closest_tracked", Vector3::new(0.02, -0.01, 0.02)), ("closest_off_path", Vector3::new(0.2, -0.1, 0.2))] {
+            let mut tracker = ClosestTracker::new(1.0).unwrap();
+            tracker.update(&path, &(path.position(s0) + offset));
+            let mut k = 0u64;
+            g.bench_function(format!("{label}_{name}"), |b| {
+                b.iter(|| {
+                    k += 1;
+                    let s = s0 + 1e-3 * (k % 1000) as f64;
+                    tracker.update(&path, black_box(&(path.position(s) + offset)))
+                })
+            });
+        }
+        let far = path.position(s0) + Vector3::new(0.3, 0.2, 1.0);
+        g.bench_function(format!("closest_global_{name}"), |b| b.iter(|| path.closest_global(black_box(&far))));
         g.bench_function(format!("arc_length_{name}"), |b| b.iter(|| path.arc_length(black_box(s0))));
     }
     g.finish();

@@ -25,7 +25,13 @@ pub use shapes::{Circle, Lemniscate, Segment, Shape, Spiral, Spline};
 use crate::error::{Error, Result};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use num_dual::{Dual, Dual3, DualNum};
+use rstar::primitives::GeomWithData;
+use rstar::RTree;
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// A point of the path and its parameter, for the spatial index.
+type Sample = GeomWithData<[f64; 3], f64>;
 
 /// Scalars a shape can be evaluated on: `f64` and num-dual's dual numbers over it.
 pub trait Scalar: DualNum<Primitive = f64> + Copy {}
@@ -62,7 +68,16 @@ pub struct Path {
     /// `L(s_i)` on a uniform grid of step `table_step`, for lookups and brackets.
     table: Vec<f64>,
     table_step: f64,
+    /// Samples of α along the path in an R*-tree, for global closest-point queries in
+    /// logarithmic time; shared by clones.
+    index: Arc<RTree<Sample>>,
+    /// Parameter step between samples, and the largest distance between neighbours, m.
+    sample_step: f64,
+    sample_spacing: f64,
 }
+
+/// At most this many samples in the spatial index (a 40 s spiral needs 2000).
+const MAX_SAMPLES: usize = 200_000;
 
 /// 5-point Gauss–Legendre nodes and weights on [−1, 1].
 const GL5: [(f64, f64); 5] = [
@@ -82,7 +97,16 @@ impl Path {
             return Err(Error::field("path.attitude.yaw", "\"waypoints\"", "\"constant\" or \"tangent\" for a path without waypoints"));
         }
         let steps = ((duration * 16.0).ceil() as usize).clamp(64, 1 << 22);
-        let mut path = Path { shape, attitude, duration, table: Vec::new(), table_step: duration / steps as f64 };
+        let mut path = Path {
+            shape,
+            attitude,
+            duration,
+            table: Vec::new(),
+            table_step: duration / steps as f64,
+            index: Arc::new(RTree::new()),
+            sample_step: 0.0,
+            sample_spacing: 0.0,
+        };
         let mut table = Vec::with_capacity(steps + 1);
         table.push(0.0);
         for i in 0..steps {
@@ -93,6 +117,13 @@ impl Path {
         if path.length() < 1e-9 {
             return Err(Error::field("path", format!("length {:e} m", path.length()), "a path that moves (zero-length path)"));
         }
+        // One sample every 2 cm of arc (at least 256, at most MAX_SAMPLES), uniform in s.
+        let n = ((path.length() / 0.02).ceil() as usize).clamp(256, MAX_SAMPLES);
+        path.sample_step = duration / n as f64;
+        let points: Vec<Vector3<f64>> = (0..=n).map(|k| path.position(k as f64 * path.sample_step)).collect();
+        path.sample_spacing = points.windows(2).map(|w| (w[1] - w[0]).norm()).fold(0.0, f64::max);
+        let samples = points.iter().enumerate().map(|(k, p)| Sample::new([p.x, p.y, p.z], k as f64 * path.sample_step)).collect();
+        path.index = Arc::new(RTree::bulk_load(samples));
         Ok(path)
     }
 
@@ -278,12 +309,31 @@ impl Path {
         Closest { s, distance: best_d2.sqrt() }
     }
 
-    /// The nearest point of the whole path: a grid about every 2 cm of arc (at least 256
-    /// points), then Newton. Cost grows with the path's length; use a [`ClosestTracker`] along
-    /// a flight.
+    /// The nearest point of the whole path: the samples nearest to `p` in the R*-tree (one
+    /// every 2 cm of arc), each refined by Newton between its neighbours, until no remaining
+    /// sample can beat the best answer by more than the sample spacing. Logarithmic in the
+    /// path's length.
     pub fn closest_global(&self, p: &Vector3<f64>) -> Closest {
-        let n = ((self.length() / 0.02).ceil() as usize).clamp(256, 1 << 24);
-        self.closest_in(p, 0.0, self.duration, n)
+        let mut best = Closest { s: 0.0, distance: f64::INFINITY };
+        // Refine once per stretch of neighbouring samples (a far query meets many of them).
+        let mut refined: Vec<f64> = Vec::new();
+        for sample in self.index.nearest_neighbor_iter([p.x, p.y, p.z]) {
+            let g = sample.geom();
+            let d = (Vector3::new(g[0], g[1], g[2]) - p).norm();
+            if d > best.distance + self.sample_spacing {
+                break;
+            }
+            let s = sample.data;
+            if refined.iter().any(|r| (r - s).abs() <= 4.0 * self.sample_step) {
+                continue;
+            }
+            refined.push(s);
+            let c = self.closest_in(p, (s - self.sample_step).max(0.0), (s + self.sample_step).min(self.duration), 2);
+            if c.distance < best.distance {
+                best = c;
+            }
+        }
+        best
     }
 
     /// The nearest local minimum of the distance within `window` of `hint` (grid of 8, Newton).
