@@ -28,9 +28,10 @@ use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::{DMatrix, SMatrix, SVector, Vector6};
 use serde::{Deserialize, Serialize};
 
-/// Relative weights of the force and torque rows in the saturated case.
+/// Relative weights of the force and torque rows in the saturated case (the `[allocation]`
+/// table of a scenario).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct AllocationWeights {
     /// Weight of force errors, per N.
     pub force: f64,

@@ -160,40 +160,6 @@ fn rho_time_constant() -> f64 {
     0.2
 }
 
-/// `[pid]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-#[allow(missing_docs)]
-pub struct PidSpec {
-    pub position: [f64; 3],
-    pub attitude: [f64; 3],
-    pub position_integral_limit: f64,
-    pub attitude_integral_limit: f64,
-}
-
-impl Default for PidSpec {
-    fn default() -> Self {
-        let g = PidGains::default();
-        PidSpec { position: g.position, attitude: g.attitude, position_integral_limit: g.position_integral_limit, attitude_integral_limit: g.attitude_integral_limit }
-    }
-}
-
-/// `[allocation]`.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-#[allow(missing_docs)]
-pub struct AllocationSpec {
-    pub force_weight: f64,
-    pub torque_weight: f64,
-}
-
-impl Default for AllocationSpec {
-    fn default() -> Self {
-        let w = AllocationWeights::default();
-        AllocationSpec { force_weight: w.force, torque_weight: w.torque }
-    }
-}
-
 /// A scenario file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -222,9 +188,9 @@ pub struct ScenarioSpec {
     #[serde(default)]
     pub recovery: Option<RecoverySpec>,
     #[serde(default)]
-    pub pid: PidSpec,
+    pub pid: PidGains,
     #[serde(default)]
-    pub allocation: AllocationSpec,
+    pub allocation: AllocationWeights,
     #[serde(default)]
     pub disturbances: Vec<Disturbance>,
     #[serde(default)]
@@ -283,8 +249,10 @@ impl Scenario {
         let reference = Reference::new(path, law);
         let gains = Gains::new(spec.gains.kp.vector(), spec.gains.kd.vector())?;
         let rates = Rates::from_hz(spec.rates.physics_hz, spec.rates.control_hz)?;
-        let weights = AllocationWeights { force: positive("allocation.force_weight", spec.allocation.force_weight)?, torque: positive("allocation.torque_weight", spec.allocation.torque_weight)? };
-        let pid = PidGains { position: spec.pid.position, attitude: spec.pid.attitude, position_integral_limit: spec.pid.position_integral_limit, attitude_integral_limit: spec.pid.attitude_integral_limit };
+        let weights = spec.allocation;
+        positive("allocation.force", weights.force)?;
+        positive("allocation.torque", weights.torque)?;
+        let pid = spec.pid;
         pid.validate()?;
         let regulation = RegulationOptions { feedforward: true, window: spec.regulation.window, newton_steps: spec.regulation.newton_steps };
         if spec.controllers.is_empty() {

@@ -15,9 +15,11 @@ use crate::error::{Error, Result};
 use crate::reference::Reference;
 use crate::vehicle::{Vehicle, Wrench};
 use nalgebra::{Vector3, Vector6};
+use serde::{Deserialize, Serialize};
 
-/// Gains of the two loops.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// Gains of the two loops (the `[pid]` table of a scenario; every key optional).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct PidGains {
     /// Position `[k_p, k_i, k_d]`, in 1/s², 1/s³, 1/s.
     pub position: [f64; 3],
