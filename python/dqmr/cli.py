@@ -48,6 +48,10 @@ def main(argv: list[str] | None = None) -> int:
     paper = sub.add_parser("paper", help="reproduce the paper's experiment (the bundled scenario)")
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default: out/paper)")
     paper.add_argument("--controllers", nargs="+", help="fly only these")
+    sw = sub.add_parser("sweep", help="fly every combination of a sweep file, resumable, results in SQLite")
+    sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep.py)")
+    sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
+    sw.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     veh = sub.add_parser("vehicle", help="print a vehicle's actuation summary as JSON")
     veh.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     veh.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
@@ -60,6 +64,18 @@ def main(argv: list[str] | None = None) -> int:
             return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers)
         if args.command == "paper":
             return _fly(Scenario.paper(), args.out, args.controllers)
+        if args.command == "sweep":
+            from . import sweep as sweep_mod
+
+            sw_ = sweep_mod.Sweep.from_toml(args.sweep)
+            results = sweep_mod.run(sw_, args.out, args.workers)
+            rows = results.rows()
+            failed = [r for r in rows if r["status"] != "ok"]
+            sweep_mod.summary_figures(sw_, results, args.out)
+            print(f"{len(rows)} runs in {args.out}/sweep.sqlite ({len(failed)} failed), table in {args.out}/sweep.csv")
+            for r in failed[:10]:
+                print(f"  {r['controller']} {r['params']}: {r['error']}")
+            return 0
         if args.command == "vehicle":
             print(json.dumps(summary(_vehicle(args.spec, args.cant_deg)), indent=2))
             return 0

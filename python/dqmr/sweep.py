@@ -1,0 +1,289 @@
+"""Many flights from one file: a base scenario and the fields to vary.
+
+A sweep file::
+
+    base = "paper"                 # a bundled scenario, or a scenario file next to this one
+    controllers = ["regulation", "recovery"]   # optional: which controllers (default: the base's)
+    seed = 7                       # for the random draws
+
+    [[parameters]]
+    path = "disturbances[0].duration"          # any scenario field, by its path
+    values = [3.0, 5.0, 7.0]                   # a list ...
+
+    [[parameters]]
+    path = "vehicle.cant_deg"
+    grid = { start = 15.0, stop = 30.0, num = 4 }      # ... an evenly spaced grid ...
+
+    [[parameters]]
+    path = "gains.kp"
+    random = { low = 2.0, high = 6.0, count = 3 }      # ... or seeded uniform draws
+
+Every combination of the parameters' values is flown with every controller. Each finished run
+is written at once to ``DIR/sweep.sqlite`` (parameters, metrics, status, error, duration); the
+same command on the same DIR runs only what is missing. A run whose scenario is invalid or
+whose flight fails is recorded with its error and does not stop the sweep.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import itertools
+import json
+import os
+import re
+import sqlite3
+import sys
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .scenario import BUNDLED, Scenario
+
+_TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
+
+
+def _parse_path(path: str) -> list[str | int]:
+    parts = [m.group(1) if m.group(1) is not None else int(m.group(2)) for m in _TOKEN.finditer(path)]
+    if not parts or "".join(f".{p}" if isinstance(p, str) else f"[{p}]" for p in parts).lstrip(".") != path:
+        raise ValueError(f"parameters.path = {path!r}: expected a field path like 'vehicle.cant_deg' or 'disturbances[0].start'")
+    return parts
+
+
+def set_field(spec: dict, path: str, value) -> None:
+    """Sets ``spec[path] = value``; every container on the way must exist (the leaf is checked
+    by the scenario itself, which rejects unknown fields)."""
+    parts = _parse_path(path)
+    node = spec
+    for key in parts[:-1]:
+        try:
+            node = node[key]
+        except (KeyError, IndexError, TypeError):
+            raise ValueError(f"parameters.path = {path!r}: the scenario has no {key!r} there") from None
+    leaf = parts[-1]
+    if isinstance(leaf, int):
+        if not isinstance(node, list) or leaf >= len(node):
+            raise ValueError(f"parameters.path = {path!r}: index {leaf} is out of range")
+    elif not isinstance(node, dict):
+        raise ValueError(f"parameters.path = {path!r}: {leaf!r} is not inside a table")
+    node[leaf] = value
+
+
+@dataclass(frozen=True)
+class Run:
+    """One flight of a sweep."""
+
+    key: str
+    params: dict
+    controller: str
+
+
+@dataclass
+class Sweep:
+    """A parsed sweep file."""
+
+    base: dict
+    controllers: list[str]
+    parameters: list[tuple[str, list]]
+
+    @classmethod
+    def from_toml(cls, file: str | Path) -> "Sweep":
+        file = Path(file)
+        with file.open("rb") as f:
+            try:
+                spec = tomllib.load(f)
+            except tomllib.TOMLDecodeError as err:
+                raise ValueError(f"{file}: {err}") from None
+        return cls.from_dict(spec, file.parent)
+
+    @classmethod
+    def from_dict(cls, spec: dict, folder: Path = Path(".")) -> "Sweep":
+        unknown = set(spec) - {"base", "controllers", "seed", "parameters"}
+        if unknown:
+            raise ValueError(f"sweep: unknown field(s) {sorted(unknown)}: expected base, controllers, seed, parameters")
+        base_name = spec.get("base")
+        if base_name is None:
+            raise ValueError("sweep.base = missing: expected a bundled scenario name or a scenario file")
+        base = Scenario.bundled(base_name) if base_name in BUNDLED else Scenario.from_toml(folder / base_name)
+        rng = np.random.default_rng(spec.get("seed", 0))
+        parameters = []
+        for i, p in enumerate(spec.get("parameters", [])):
+            field = f"parameters[{i}]"
+            if "path" not in p:
+                raise ValueError(f"{field}.path = missing: expected the scenario field to vary")
+            kinds = [k for k in ("values", "grid", "random") if k in p]
+            if len(kinds) != 1:
+                raise ValueError(f"{field}: expected exactly one of values, grid, random (got {kinds or 'none'})")
+            if "values" in p:
+                values = list(p["values"])
+            elif "grid" in p:
+                g = p["grid"]
+                values = np.linspace(g["start"], g["stop"], int(g["num"])).tolist()
+            else:
+                r = p["random"]
+                values = rng.uniform(r["low"], r["high"], int(r["count"])).tolist()
+            if not values:
+                raise ValueError(f"{field} ({p['path']}): empty list of values")
+            _parse_path(p["path"])
+            parameters.append((p["path"], values))
+        controllers = list(spec.get("controllers", base.controllers))
+        sweep = cls(base.spec, controllers, parameters)
+        # Fail early on paths whose containers do not exist (values are checked per run).
+        for run in sweep.runs()[:1]:
+            sweep.spec_of(run)
+        return sweep
+
+    def runs(self) -> list[Run]:
+        """Every combination × every controller, each with a stable key."""
+        paths = [p for p, _ in self.parameters]
+        out = []
+        for combo in itertools.product(*(v for _, v in self.parameters)):
+            params = dict(zip(paths, combo))
+            for c in self.controllers:
+                key = hashlib.sha1(json.dumps([params, c], sort_keys=True).encode()).hexdigest()[:16]
+                out.append(Run(key, params, c))
+        return out
+
+    def spec_of(self, run: Run) -> dict:
+        spec = copy.deepcopy(self.base)
+        spec["controllers"] = [run.controller]
+        for path, value in run.params.items():
+            set_field(spec, path, value)
+        return spec
+
+
+def fly_run(spec: dict, run: Run) -> dict:
+    """One run, in whichever process: metrics or the error, and how long it took."""
+    start = time.perf_counter()
+    try:
+        flight = Scenario(spec).fly(run.controller)
+        return {"status": "ok" if flight["error"] is None else "diverged", "metrics": flight["metrics"],
+                "error": flight["error"], "seconds": time.perf_counter() - start}
+    except ValueError as err:
+        return {"status": "error", "metrics": None, "error": str(err), "seconds": time.perf_counter() - start}
+
+
+def _worker_init() -> None:
+    # One flight per core: BLAS threads would only compete with the other workers.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
+
+
+class Results:
+    """The sweep's SQLite database: one row per finished run, committed as it arrives."""
+
+    def __init__(self, file: Path):
+        self.db = sqlite3.connect(file)
+        self.db.execute(
+            "CREATE TABLE IF NOT EXISTS runs (key TEXT PRIMARY KEY, controller TEXT, params TEXT, status TEXT, "
+            "error TEXT, metrics TEXT, seconds REAL)"
+        )
+        self.db.commit()
+
+    def done(self) -> set[str]:
+        return {k for (k,) in self.db.execute("SELECT key FROM runs")}
+
+    def add(self, run: Run, result: dict) -> None:
+        self.db.execute(
+            "INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?)",
+            (run.key, run.controller, json.dumps(run.params), result["status"], result["error"],
+             json.dumps(result["metrics"]), result["seconds"]),
+        )
+        self.db.commit()
+
+    def rows(self) -> list[dict]:
+        out = []
+        for key, controller, params, status, error, metrics, seconds in self.db.execute(
+                "SELECT key, controller, params, status, error, metrics, seconds FROM runs ORDER BY key"):
+            out.append({"key": key, "controller": controller, "params": json.loads(params), "status": status,
+                        "error": error, "metrics": json.loads(metrics), "seconds": seconds})
+        return out
+
+    def export_csv(self, file: Path) -> None:
+        import csv
+
+        rows = self.rows()
+        params = sorted({p for r in rows for p in r["params"]})
+        metrics = sorted({m for r in rows if r["metrics"] for m in r["metrics"] if m != "error"})
+        with file.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["key", "controller", *params, "status", "error", "seconds", *metrics])
+            for r in rows:
+                m = r["metrics"] or {}
+                w.writerow([r["key"], r["controller"], *(r["params"].get(p) for p in params), r["status"], r["error"] or "",
+                            f"{r['seconds']:.4f}", *("" if m.get(k) is None else m[k] for k in metrics)])
+
+
+def _progress(done: int, total: int, started: float) -> None:
+    elapsed = time.perf_counter() - started
+    rate = done / elapsed if elapsed > 0 else 0.0
+    eta = (total - done) / rate if rate > 0 else float("inf")
+    bar = "#" * int(30 * done / max(total, 1))
+    print(f"\r[{bar:<30}] {done}/{total}  {elapsed:6.1f} s elapsed, ETA {eta:6.1f} s", end="", file=sys.stderr, flush=True)
+
+
+def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True) -> Results:
+    """Flies every run not yet in ``out/sweep.sqlite`` on ``workers`` processes (default: the
+    number of cores); returns the results."""
+    out.mkdir(parents=True, exist_ok=True)
+    results = Results(out / "sweep.sqlite")
+    todo = [r for r in sweep.runs() if r.key not in results.done()]
+    workers = workers or os.cpu_count() or 1
+    started = time.perf_counter()
+    if progress:
+        _progress(0, len(todo), started)
+    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+        futures = {pool.submit(fly_run, sweep.spec_of(r), r): r for r in todo}
+        for i, fut in enumerate(as_completed(futures), 1):
+            results.add(futures[fut], fut.result())
+            if progress:
+                _progress(i, len(todo), started)
+    if progress:
+        print(file=sys.stderr)
+    results.export_csv(out / "sweep.csv")
+    return results
+
+
+def summary_figures(sweep: Sweep, results: Results, out: Path) -> list[Path]:
+    """Final Δ, λ after release and completion time against the first swept parameter, one line
+    per controller; and λ against completion time across all runs (a Pareto view)."""
+    from . import plots
+
+    plt = plots._plt()
+    rows = [r for r in results.rows() if r["metrics"] is not None]
+    written = []
+    if sweep.parameters:
+        first = sweep.parameters[0][0]
+        keys = [("delta_final_m", "final Δ [m]"), ("lambda_max_after_release_m", "λ max after release [m]"),
+                ("completion_time_s", "completion time [s]")]
+        fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), constrained_layout=True)
+        for ax, (key, label) in zip(axes, keys):
+            for c in sweep.controllers:
+                pts = sorted((r["params"][first], r["metrics"][key]) for r in rows
+                             if r["controller"] == c and r["metrics"][key] is not None)
+                if pts:
+                    x, y = zip(*pts)
+                    ax.plot(x, y, "o-", color=plots.COLORS.get(c), label=plots.LABELS.get(c, c), ms=3, lw=1)
+            ax.set_xlabel(first)
+            ax.set_ylabel(label)
+        axes[0].legend(fontsize=7)
+        written += plots._save(fig, out, "sweep_metrics")
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
+    for c in sweep.controllers:
+        pts = [(r["metrics"]["completion_time_s"], r["metrics"]["lambda_max_after_release_m"]) for r in rows
+               if r["controller"] == c and r["metrics"]["completion_time_s"] is not None]
+        if pts:
+            x, y = zip(*pts)
+            ax.scatter(x, y, color=plots.COLORS.get(c), label=plots.LABELS.get(c, c), s=12)
+    ax.set_xlabel("completion time [s]")
+    ax.set_ylabel("λ max after release [m]")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    written += plots._save(fig, out, "sweep_pareto")
+    plt.close(fig)
+    return written
