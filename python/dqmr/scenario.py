@@ -83,9 +83,7 @@ class Scenario:
 
     @property
     def path(self) -> TrajectoryPath:
-        p = TrajectoryPath.__new__(TrajectoryPath)
-        p.spec, p._core = dict(self.spec["path"]), self._core.path
-        return p
+        return TrajectoryPath._wrap(self._core.path, self.spec["path"])
 
     @property
     def vehicle(self) -> Vehicle:

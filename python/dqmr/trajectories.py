@@ -35,6 +35,12 @@ class Path:
         self._core = _core.Path.from_dict(self.spec)
 
     @classmethod
+    def _wrap(cls, core: _core.Path, spec: dict) -> "Path":
+        path = cls.__new__(cls)
+        path.spec, path._core = dict(spec), core
+        return path
+
+    @classmethod
     def from_toml(cls, file: str | FilePath) -> "Path":
         """A path from a TOML file holding a ``[path]`` table (or only the path's keys)."""
         import tomllib

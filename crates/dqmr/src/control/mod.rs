@@ -99,11 +99,6 @@ impl Linearizing {
         Ok(Linearizing { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights) })
     }
 
-    /// The rigid body it linearizes.
-    pub fn body(&self) -> &RigidBody {
-        &self.body
-    }
-
     /// The linearizing wrench for `mu` at `x`.
     #[inline]
     pub fn wrench(&self, x: &State, mu: &Vector6<f64>) -> Result<Wrench> {
