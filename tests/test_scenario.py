@@ -127,3 +127,15 @@ def test_cli_run_reports_bad_files(tmp_path):
     run = subprocess.run([sys.executable, "-m", "dqmr.cli", "run", str(bad), "--out", str(tmp_path / "o")],
                          capture_output=True, text=True)
     assert run.returncode == 2 and "missing field" in run.stderr
+
+
+def test_cli_bench_times_each_controller():
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "bench", "--controllers", "tracking", "recovery"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    rows = [line.split() for line in run.stdout.splitlines() if line.split()[:1] in (["tracking"], ["recovery"])]
+    assert [r[0] for r in rows] == ["tracking", "recovery"]
+    for r in rows:
+        step_us, ratio, factor = float(r[1]), float(r[3]), float(r[6].rstrip("×"))
+        assert step_us > 0 and ratio > 0 and factor > 0
+    assert "baseline: bare RK4 step" in run.stdout

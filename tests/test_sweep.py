@@ -86,3 +86,25 @@ def test_a_bad_value_fails_its_run_only(tmp_path):
 def test_bad_sweeps(tmp_path, body, message):
     with pytest.raises(ValueError, match=message):
         sweep.Sweep.from_toml(write_sweep(tmp_path, body))
+
+
+def test_parquet_export_matches_the_database(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet", reason="pyarrow (the sweep extra) is not installed")
+    f = write_sweep(tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\nvalues = [3.0, 5.0]\n')
+    results = sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=2, progress=False)
+    table = pq.read_table(tmp_path / "out" / "sweep.parquet").to_pylist()
+    by_key = {r["key"]: r for r in results.rows()}
+    assert len(table) == 2
+    for row in table:
+        assert row["gains.kp"] == by_key[row["key"]]["params"]["gains.kp"]
+        assert row["delta_max_m"] == by_key[row["key"]]["metrics"]["delta_max_m"]
+
+
+def test_ray_gives_the_same_results_as_local_processes(tmp_path):
+    pytest.importorskip("ray", reason="Ray (the sweep extra) is not installed")
+    f = write_sweep(tmp_path, 'controllers = ["regulation", "recovery"]\nseed = 3\n[[parameters]]\n'
+                              'path = "disturbances[0].start"\nrandom = { low = 7.0, high = 11.0, count = 2 }\n')
+    sw = sweep.Sweep.from_toml(f)
+    local = {r["key"]: r["metrics"] for r in sweep.run(sw, tmp_path / "local", workers=2, progress=False).rows()}
+    on_ray = {r["key"]: r["metrics"] for r in sweep.run(sw, tmp_path / "ray", workers=2, progress=False, ray_address="local").rows()}
+    assert len(local) == 4 and local == on_ray

@@ -52,6 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep.py)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
     sw.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
+    sw.add_argument("--ray", metavar="ADDRESS", default=None,
+                    help="run on a Ray cluster at ADDRESS, or 'local' to start one here (needs the sweep extra)")
+    bench = sub.add_parser("bench", help="time the controllers and whole flights on this machine")
+    bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
+    bench.add_argument("--controllers", nargs="+", help="time only these")
     veh = sub.add_parser("vehicle", help="print a vehicle's actuation summary as JSON")
     veh.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     veh.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
@@ -68,13 +73,21 @@ def main(argv: list[str] | None = None) -> int:
             from . import sweep as sweep_mod
 
             sw_ = sweep_mod.Sweep.from_toml(args.sweep)
-            results = sweep_mod.run(sw_, args.out, args.workers)
+            results = sweep_mod.run(sw_, args.out, args.workers, ray_address=args.ray)
             rows = results.rows()
             failed = [r for r in rows if r["status"] != "ok"]
             sweep_mod.summary_figures(sw_, results, args.out)
-            print(f"{len(rows)} runs in {args.out}/sweep.sqlite ({len(failed)} failed), table in {args.out}/sweep.csv")
+            tables = "sweep.csv" + (" and sweep.parquet" if (args.out / "sweep.parquet").exists() else "")
+            print(f"{len(rows)} runs in {args.out}/sweep.sqlite ({len(failed)} failed), tables in {args.out}/: {tables}")
             for r in failed[:10]:
                 print(f"  {r['controller']} {r['params']}: {r['error']}")
+            return 0
+        if args.command == "bench":
+            from . import bench as bench_mod
+
+            scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
+            control_hz = scenario.spec["rates"]["control_hz"]
+            print(bench_mod.table(bench_mod.run(scenario, args.controllers), control_hz))
             return 0
         if args.command == "vehicle":
             print(json.dumps(summary(_vehicle(args.spec, args.cant_deg)), indent=2))

@@ -18,16 +18,18 @@ A sweep file::
     path = "gains.kp"
     random = { low = 2.0, high = 6.0, count = 3 }      # ... or seeded uniform draws
 
-Every combination of the parameters' values is flown with every controller. Each finished run
-is written at once to ``DIR/sweep.sqlite`` (parameters, metrics, status, error, duration); the
-same command on the same DIR runs only what is missing. A run whose scenario is invalid or
-whose flight fails is recorded with its error and does not stop the sweep.
+Every combination of the parameters' values is flown with every controller, on local processes
+or on Ray. Each finished run is written at once to ``DIR/sweep.sqlite`` (parameters, metrics,
+status, error, duration); the same command on the same DIR runs only what is missing. A run
+whose scenario is invalid or whose flight fails is recorded with its error and does not stop
+the sweep. The table is exported to ``sweep.csv`` (and ``sweep.parquet`` with pyarrow).
 """
 
 from __future__ import annotations
 
 import copy
 import hashlib
+import importlib.util
 import itertools
 import json
 import os
@@ -203,19 +205,32 @@ class Results:
                         "error": error, "metrics": json.loads(metrics), "seconds": seconds})
         return out
 
-    def export_csv(self, file: Path) -> None:
-        import csv
-
+    def table(self) -> tuple[list[str], list[list]]:
+        """One flat row per run: key, controller, each parameter, status, error, seconds, metrics."""
         rows = self.rows()
         params = sorted({p for r in rows for p in r["params"]})
         metrics = sorted({m for r in rows if r["metrics"] for m in r["metrics"] if m != "error"})
+        header = ["key", "controller", *params, "status", "error", "seconds", *metrics]
+        body = [[r["key"], r["controller"], *(r["params"].get(p) for p in params), r["status"], r["error"], r["seconds"],
+                 *((r["metrics"] or {}).get(k) for k in metrics)] for r in rows]
+        return header, body
+
+    def export_csv(self, file: Path) -> None:
+        import csv
+
+        header, body = self.table()
         with file.open("w", newline="") as f:
             w = csv.writer(f)
-            w.writerow(["key", "controller", *params, "status", "error", "seconds", *metrics])
-            for r in rows:
-                m = r["metrics"] or {}
-                w.writerow([r["key"], r["controller"], *(r["params"].get(p) for p in params), r["status"], r["error"] or "",
-                            f"{r['seconds']:.4f}", *("" if m.get(k) is None else m[k] for k in metrics)])
+            w.writerow(header)
+            w.writerows([["" if v is None else v for v in row] for row in body])
+
+    def export_parquet(self, file: Path) -> None:
+        """The same table as Parquet (needs pyarrow, in the ``sweep`` extra)."""
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        header, body = self.table()
+        pq.write_table(pa.table({h: [row[i] for row in body] for i, h in enumerate(header)}), file)
 
 
 def _progress(done: int, total: int, started: float) -> None:
@@ -226,9 +241,40 @@ def _progress(done: int, total: int, started: float) -> None:
     print(f"\r[{bar:<30}] {done}/{total}  {elapsed:6.1f} s elapsed, ETA {eta:6.1f} s", end="", file=sys.stderr, flush=True)
 
 
-def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True) -> Results:
-    """Flies every run not yet in ``out/sweep.sqlite`` on ``workers`` processes (default: the
-    number of cores); returns the results."""
+def _local(sweep: Sweep, todo: list[Run], workers: int):
+    """(run, result) as each finishes, on a process pool."""
+    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+        futures = {pool.submit(fly_run, sweep.spec_of(r), r): r for r in todo}
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+
+
+def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
+    """(run, result) as each finishes, on Ray: a cluster at ``address`` (dqmr must be installed
+    on its nodes), or ``"local"`` for one started here with ``workers`` CPUs."""
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--ray needs Ray: pip install 'dqmr[sweep]'") from None
+    local = address == "local"
+    threads = {v: "1" for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    ray.init(address=None if local else address, num_cpus=workers if local else None, include_dashboard=False,
+             log_to_driver=False, runtime_env={"env_vars": threads})
+    try:
+        remote = ray.remote(num_cpus=1)(fly_run)
+        pending = {remote.remote(sweep.spec_of(r), r): r for r in todo}
+        while pending:
+            done, _ = ray.wait(list(pending), num_returns=1)
+            for ref in done:
+                yield pending.pop(ref), ray.get(ref)
+    finally:
+        ray.shutdown()
+
+
+def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True,
+        ray_address: str | None = None) -> Results:
+    """Flies every run not yet in ``out/sweep.sqlite`` on ``workers`` local processes (default:
+    the number of cores), or on Ray when ``ray_address`` is given; returns the results."""
     out.mkdir(parents=True, exist_ok=True)
     results = Results(out / "sweep.sqlite")
     todo = [r for r in sweep.runs() if r.key not in results.done()]
@@ -236,15 +282,16 @@ def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = Tr
     started = time.perf_counter()
     if progress:
         _progress(0, len(todo), started)
-    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-        futures = {pool.submit(fly_run, sweep.spec_of(r), r): r for r in todo}
-        for i, fut in enumerate(as_completed(futures), 1):
-            results.add(futures[fut], fut.result())
-            if progress:
-                _progress(i, len(todo), started)
+    flights = _local(sweep, todo, workers) if ray_address is None else _ray(sweep, todo, workers, ray_address)
+    for i, (r, result) in enumerate(flights, 1):
+        results.add(r, result)
+        if progress:
+            _progress(i, len(todo), started)
     if progress:
         print(file=sys.stderr)
     results.export_csv(out / "sweep.csv")
+    if importlib.util.find_spec("pyarrow") is not None:
+        results.export_parquet(out / "sweep.parquet")
     return results
 
 
