@@ -57,6 +57,11 @@ def main(argv: list[str] | None = None) -> int:
     bench = sub.add_parser("bench", help="time the controllers and whole flights on this machine")
     bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
     bench.add_argument("--controllers", nargs="+", help="time only these")
+    mj = sub.add_parser("export-mjcf", help="write a vehicle's MuJoCo model (open it with python -m mujoco.viewer)")
+    mj.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
+    mj.add_argument("--out", type=Path, required=True, help="the .xml file to write")
+    mj.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
+    mj.add_argument("--inertia", type=float, nargs=3, default=None, help="principal moments, kg m² (MuJoCo needs A + B >= C)")
     veh = sub.add_parser("vehicle", help="print a vehicle's actuation summary as JSON")
     veh.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     veh.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
@@ -88,6 +93,17 @@ def main(argv: list[str] | None = None) -> int:
             scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
             control_hz = scenario.spec["rates"]["control_hz"]
             print(bench_mod.table(bench_mod.run(scenario, args.controllers), control_hz))
+            return 0
+        if args.command == "export-mjcf":
+            from .mujoco_backend import mjcf
+
+            vehicle = _vehicle(args.spec, args.cant_deg)
+            if args.inertia is not None:
+                if args.spec not in PRESETS:
+                    raise ValueError("--inertia applies to presets only; put inertia in the vehicle file")
+                vehicle = Vehicle.preset(args.spec, inertia=args.inertia, **({} if args.cant_deg is None else {"cant_deg": args.cant_deg}))
+            args.out.write_text(mjcf(vehicle))
+            print(f"wrote {args.out}")
             return 0
         if args.command == "vehicle":
             print(json.dumps(summary(_vehicle(args.spec, args.cant_deg)), indent=2))

@@ -213,6 +213,24 @@ impl PyVehicle {
         )
     }
 
+    /// Per-rotor (k_f, k_m, tau_up) arrays: thrust coefficient N s², drag ratio m, motor time
+    /// constant s.
+    #[getter]
+    fn rotor_constants<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let r = self.inner.rotors();
+        (
+            PyArray1::from_vec(py, r.iter().map(|r| r.k_f).collect()),
+            PyArray1::from_vec(py, r.iter().map(|r| r.k_m).collect()),
+            PyArray1::from_vec(py, r.iter().map(|r| r.tau_up).collect()),
+        )
+    }
+
+    /// Per-rotor drag coefficient against the air, N/(rad/s · m/s).
+    #[getter]
+    fn rotor_drag<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.inner.rotors().iter().map(|r| r.drag).collect())
+    }
+
     /// The 6×n allocation matrix A, rows [f; τ]: wrench = A @ speeds**2.
     fn allocation_matrix<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let a = self.inner.allocation_matrix();
@@ -670,6 +688,19 @@ impl PyScenario {
         self.inner.hold_windows()
     }
 
+    /// σ(t): the scheduled path parameter at each time.
+    fn time_law_at<'py>(&self, py: Python<'py>, t: Arr<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let law = self.inner.reference().time_law();
+        Ok(PyArray1::from_vec(py, values("t", &t)?.iter().map(|&u| law.at(u).s).collect()))
+    }
+
+    /// The start, as [position (3), attitude wxyz (4)].
+    fn initial_pose<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        let x = self.inner.initial_state();
+        let (p, q) = (x.position(), x.attitude());
+        PyArray1::from_vec(py, vec![p.x, p.y, p.z, q.w, q.i, q.j, q.k])
+    }
+
     /// The scenario's path.
     #[getter]
     fn path(&self) -> PyPath {
@@ -688,6 +719,31 @@ impl PyScenario {
         let kind = ControllerKind::from_name(controller).map_err(value_error)?;
         let result = py.detach(|| self.inner.fly(kind)).map_err(value_error)?;
         flight_dict(py, &self.inner, &result)
+    }
+}
+
+/// One of a scenario's controllers, to be stepped by an outside plant (the MuJoCo backend):
+/// the same Rust controller the native simulator flies.
+#[pyclass(name = "FlightController", module = "dqmr")]
+struct PyController {
+    inner: Box<dyn dqmr::control::Controller>,
+    n: usize,
+}
+
+#[pymethods]
+impl PyController {
+    #[new]
+    fn new(scenario: &PyScenario, controller: &str) -> PyResult<Self> {
+        let kind = ControllerKind::from_name(controller).map_err(value_error)?;
+        Ok(PyController { inner: scenario.inner.controller(kind).map_err(value_error)?, n: scenario.inner.vehicle().n_rotors() })
+    }
+
+    /// Rotor speed commands (rad/s) for state x = [q_r, q_d, ω, v] at time t, with the
+    /// reference time used, τ*, ρ and whether the allocation saturated.
+    fn command<'py>(&mut self, py: Python<'py>, t: f64, x: Arr<'py>) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, f64, f64, bool)> {
+        let x = state(&x)?;
+        let c = self.inner.command(t, &x).map_err(value_error)?;
+        Ok((PyArray1::from_slice(py, &c.speeds.as_slice()[..self.n]), c.tau, c.tau_star, c.rho, c.allocation.saturated))
     }
 }
 
@@ -759,6 +815,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyReference>()?;
     m.add_class::<PyScenario>()?;
     m.add_function(wrap_pyfunction!(bench_controller, m)?)?;
+    m.add_class::<PyController>()?;
     m.add_function(wrap_pyfunction!(path_errors, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(window_stats, m)?)?;

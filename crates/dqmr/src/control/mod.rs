@@ -80,7 +80,7 @@ pub struct Command {
 }
 
 /// Anything that flies the vehicle.
-pub trait Controller: Send {
+pub trait Controller: Send + Sync {
     /// Rotor speed commands for state estimate `x` at time `t`.
     fn command(&mut self, t: f64, x: &State) -> Result<Command>;
 }

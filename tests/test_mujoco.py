@@ -1,0 +1,95 @@
+"""MuJoCo as an independent plant: the generated model, and agreement with the native flights."""
+
+import copy
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import dqmr
+
+mujoco = pytest.importorskip("mujoco", reason="MuJoCo (the mujoco extra) is not installed")
+from dqmr import mujoco_backend as mb  # noqa: E402
+
+PHYSICAL = [0.0609, 0.0688, 0.1297]  # the Neo 11's moments with Izz lowered to A + B (MuJoCo's rule)
+
+
+def vehicle():
+    return dqmr.Vehicle.preset("neo11-tilted", inertia=PHYSICAL)
+
+
+def test_model_has_the_vehicles_mass_inertia_and_hover():
+    v = vehicle()
+    plant = mb.Plant(v, 9.81, 1e-3)
+    assert plant.model.body_mass[1] == pytest.approx(v.mass)
+    assert np.allclose(np.sort(plant.model.body_inertia[1]), np.sort(PHYSICAL))
+    # At the native hover speeds the vehicle stays put for 5 s.
+    w = v.hover_speeds()
+    plant.set_pose([0.1, 0.2, 0.3], [1, 0, 0, 0], w)
+    for _ in range(5000):
+        plant.step(w)
+    assert np.linalg.norm(plant.data.qpos[:3] - [0.1, 0.2, 0.3]) < 1e-6
+
+
+def test_single_rotor_gives_its_allocation_column():
+    v = dqmr.Vehicle.preset("neo11-tilted", inertia=PHYSICAL, tau_up=0.0, tau_down=0.0)
+    plant = mb.Plant(v, 0.0, 1e-3)
+    A = v.allocation_matrix()
+    for i in range(v.n_rotors):
+        w = np.zeros(v.n_rotors)
+        w[i] = 600.0
+        plant.set_pose([0, 0, 0], [1, 0, 0, 0], w)
+        plant.data.ctrl[:] = plant.k_f * w**2
+        mujoco.mj_forward(plant.model, plant.data)
+        # The wrench on the body: actuator forces through the site Jacobian, at the CoM (world = body here).
+        force = plant.data.qfrc_actuator[:3]
+        torque = plant.data.qfrc_actuator[3:6]
+        assert np.allclose(np.concatenate([force, torque]), A[:, i] * 600.0**2, atol=1e-9), i
+
+
+def test_unphysical_inertia_is_refused_clearly():
+    with pytest.raises(ValueError, match="A \\+ B >= C"):
+        mb.mjcf(dqmr.Vehicle.preset("neo11-tilted"))
+
+
+def test_flights_agree_with_the_native_backend():
+    # The paper's experiment (hold and release included) on the physical-inertia vehicle without
+    # rotor drag, which MuJoCo does not model. Differences come from the motor model (MuJoCo
+    # lags the thrust, dqmr the rotor speed) and the soft weld; tolerances 1 cm in position,
+    # 5 mm in λ and 2 cm in Δ over the 60 s.
+    spec = copy.deepcopy(dqmr.Scenario.paper().spec)
+    spec["vehicle"].update(drag=0.0, inertia=PHYSICAL)
+    spec["controllers"] = ["regulation", "recovery"]
+    s = dqmr.Scenario(spec)
+    for name in s.controllers:
+        m, n = mb.fly(s, name), s.fly(name)
+        assert m["error"] is None and len(m["t"]) == len(n["t"])
+        assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < 0.01, name
+        assert np.abs(m["lambda"] - n["lambda"]).max() < 0.005, name
+        assert np.abs(m["delta"] - n["delta"]).max() < 0.02, name
+        # Held in MuJoCo too: the weld keeps the pose to well under a millimetre.
+        held = m["held"]
+        assert np.ptp(m["position"][held], axis=0).max() < 1e-3
+
+
+def test_backend_refuses_what_it_does_not_model():
+    spec = copy.deepcopy(dqmr.Scenario.paper().spec)
+    spec["vehicle"]["inertia"] = PHYSICAL
+    with pytest.raises(ValueError, match="rotor drag"):
+        mb.fly(dqmr.Scenario(spec), "regulation")
+    spec["vehicle"]["drag"] = 0.0
+    spec["disturbances"].append({"kind": "wind", "velocity": [1.0, 0, 0]})
+    with pytest.raises(ValueError, match="only holds"):
+        mb.fly(dqmr.Scenario(spec), "regulation")
+
+
+def test_export_mjcf_command(tmp_path):
+    out = tmp_path / "neo.xml"
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11-tilted", "--inertia", *map(str, PHYSICAL),
+                          "--out", str(out)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert model.nu == 6 and model.nsite == 6
+    bad = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--out", str(out)], capture_output=True, text=True)
+    assert bad.returncode == 2 and "A + B >= C" in bad.stderr
