@@ -93,3 +93,21 @@ def test_export_mjcf_command(tmp_path):
     assert model.nu == 6 and model.nsite == 6
     bad = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--out", str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and "A + B >= C" in bad.stderr
+
+
+def test_cli_paper_flies_on_mujoco(tmp_path):
+    # dqmr run --backend mujoco on the paper scenario made MuJoCo-ready (no drag, physical inertia):
+    # the same outputs as the native run, and metrics close to it.
+    text = open(dqmr.__file__.replace("__init__.py", "scenarios/paper.toml")).read()
+    text = text.replace("cant_deg = 20.0\n", f"cant_deg = 20.0\ndrag = 0.0\ninertia = {PHYSICAL}\n")
+    (tmp_path / "paper_mj.toml").write_text(text)
+    outs = {}
+    for backend in ["mujoco", "native"]:
+        out = tmp_path / backend
+        run = subprocess.run([sys.executable, "-m", "dqmr.cli", "run", str(tmp_path / "paper_mj.toml"), "--out", str(out),
+                              "--controllers", "regulation", "--backend", backend], capture_output=True, text=True)
+        assert run.returncode == 0, run.stderr
+        outs[backend] = __import__("json").loads((out / "metrics.json").read_text())["regulation"]
+        assert (out / "regulation.csv").exists() and (out / "fig3_metrics.png").exists()
+    for key in ["lambda_max_after_release_m", "delta_max_m", "completion_time_s"]:
+        assert outs["mujoco"][key] == pytest.approx(outs["native"][key], abs=0.02), key

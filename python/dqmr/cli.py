@@ -26,12 +26,12 @@ def _progress(name: str, i: int, n: int, seconds: float | None) -> None:
         print(f" {seconds:.2f} s", file=sys.stderr)
 
 
-def _fly(scenario, out: Path, controllers: list[str] | None) -> int:
+def _fly(scenario, out: Path, controllers: list[str] | None, backend: str) -> int:
     from . import report
 
     if scenario.mu_max is not None:
         print(f"{scenario.name}: μ_max = {scenario.mu_max:.4g}", file=sys.stderr)
-    flights = scenario.run(controllers, progress=_progress)
+    flights = scenario.run(controllers, progress=_progress, backend=backend)
     written = report.write(flights, scenario, out)
     print(report.table(flights))
     print(f"\nwrote {len(written)} files to {out}/ (metrics.json, one CSV per controller, fig2_paths, fig3_metrics, rotor_speeds)")
@@ -45,9 +45,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("scenario", type=Path, help="scenario TOML file")
     run.add_argument("--out", type=Path, required=True, help="output folder")
     run.add_argument("--controllers", nargs="+", help="fly only these (default: the scenario's list)")
+    run.add_argument("--backend", choices=["native", "mujoco"], default="native", help="the plant (default: native)")
     paper = sub.add_parser("paper", help="reproduce the paper's experiment (the bundled scenario)")
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default: out/paper)")
     paper.add_argument("--controllers", nargs="+", help="fly only these")
+    paper.add_argument("--backend", choices=["native", "mujoco"], default="native", help="the plant (default: native)")
     sw = sub.add_parser("sweep", help="fly every combination of a sweep file, resumable, results in SQLite")
     sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep.py)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
@@ -71,9 +73,9 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.command == "run":
-            return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers)
+            return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers, args.backend)
         if args.command == "paper":
-            return _fly(Scenario.paper(), args.out, args.controllers)
+            return _fly(Scenario.paper(), args.out, args.controllers, args.backend)
         if args.command == "sweep":
             from . import sweep as sweep_mod
 

@@ -125,47 +125,52 @@ class Plant:
 
 
 def fly(scenario, controller: str) -> dict:
-    """Flies ``controller`` of ``scenario`` with MuJoCo as the plant: the same log keys as the
-    native flight for t, position, attitude, x, rotor_thrusts, held, s_desired, lambda, delta."""
+    """Flies ``controller`` of ``scenario`` with MuJoCo as the plant; the same log keys and
+    metrics as the native flight (rotor speeds are those of the actuators' thrusts)."""
     spec = scenario.spec
     kinds = {d["kind"] for d in spec.get("disturbances", [])}
     if kinds - {"hold"}:
         raise ValueError(f"disturbances = {sorted(kinds - {'hold'})}: the MuJoCo backend models only holds so far")
+    if any(v != 0 for v in spec.get("sensor_noise", {}).values()):
+        raise ValueError("sensor_noise: the MuJoCo backend has no sensor noise yet")
     vehicle = scenario.vehicle
     if np.any(vehicle.rotor_drag != 0):
         raise ValueError("vehicle.drag: the MuJoCo backend has no rotor drag yet; set drag = 0")
+    gravity = spec.get("gravity", 9.81)
     physics_dt = 1.0 / spec["rates"]["physics_hz"]
     per_control = int(round(spec["rates"]["physics_hz"] / spec["rates"]["control_hz"]))
-    plant = Plant(vehicle, spec.get("gravity", 9.81), physics_dt)
+    plant = Plant(vehicle, gravity, physics_dt)
     ctl = _core.FlightController(scenario._core, controller)
     pose = scenario._core.initial_pose()
-    plant.set_pose(pose[:3], pose[3:], vehicle.hover_speeds(spec.get("gravity", 9.81)))
+    plant.set_pose(pose[:3], pose[3:], vehicle.hover_speeds(gravity))
     holds = scenario.hold_windows
     dt = physics_dt * per_control
-    steps = int(round(scenario.duration / dt))
-    log = {k: [] for k in ("t", "x", "position", "thrust", "held")}
+    keys = ("t", "x", "position", "velocity", "omega", "rotor_speeds", "rotor_commands", "held", "mu", "tau",
+            "tau_star", "rho", "saturated", "wrench_requested", "wrench_delivered")
+    log = {k: [] for k in keys}
     error = None
-    for k in range(steps):
+    for k in range(int(round(scenario.duration / dt))):
         t = k * dt
         x = plant.state()
         try:
-            speeds, *_ = ctl.command(t, x)
+            cmd = ctl.command(t, x)
         except ValueError as err:
             error = f"flight diverged at t = {t:.4f} s: {err}"
             break
         held = any(a <= t < b for a, b in holds)
-        log["t"].append(t)
-        log["x"].append(x)
-        log["position"].append(plant.data.qpos[:3].copy())
-        log["thrust"].append(plant.thrusts())
-        log["held"].append(held)
+        for key, value in [("t", t), ("x", x), ("position", plant.data.qpos[:3].copy()), ("velocity", plant.data.qvel[:3].copy()),
+                           ("omega", plant.data.qvel[3:6].copy()), ("rotor_speeds", np.sqrt(np.maximum(plant.thrusts(), 0) / plant.k_f)),
+                           ("rotor_commands", cmd["speeds"]), ("held", held), ("mu", cmd["mu"]), ("tau", cmd["tau"]),
+                           ("tau_star", cmd["tau_star"]), ("rho", cmd["rho"]), ("saturated", cmd["saturated"]),
+                           ("wrench_requested", cmd["requested"]), ("wrench_delivered", cmd["delivered"])]:
+            log[key].append(value)
         plant.hold(held)
-        plant.step(speeds, per_control)
+        plant.step(cmd["speeds"], per_control)
     out = {key: np.array(v) for key, v in log.items()}
     out["attitude"] = out["x"][:, 0:4]
     out["s_desired"] = scenario._core.time_law_at(out["t"])
-    e = path_errors(scenario.path, out["position"], out["s_desired"])
-    out.update(e)
-    out["error"] = error
+    out.update(path_errors(scenario.path, out["position"], out["s_desired"]))
+    out["controller"], out["error"], out["backend"] = controller, error, "mujoco"
+    out["metrics"] = scenario._core.metrics(out["t"], out["rotor_speeds"], out["saturated"].tolist(), out["lambda"],
+                                            out["delta"], out["s_closest"], error)
     return out
-

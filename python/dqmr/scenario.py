@@ -89,13 +89,21 @@ class Scenario:
     def vehicle(self) -> Vehicle:
         return self._core.vehicle
 
-    def fly(self, controller: str) -> dict:
+    def fly(self, controller: str, backend: str = "native") -> dict:
         """One flight: numpy arrays of the log (t, position, attitude, ..., lambda, delta),
-        ``metrics`` and ``error`` (None, or why it stopped early; the log then ends there)."""
-        return self._core.fly(controller)
+        ``metrics`` and ``error`` (None, or why it stopped early; the log then ends there).
+        ``backend``: "native" (the Rust simulator) or "mujoco" (docs/mujoco.md)."""
+        if backend == "native":
+            return self._core.fly(controller)
+        if backend == "mujoco":
+            from . import mujoco_backend
+
+            return mujoco_backend.fly(self, controller)
+        raise ValueError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
 
     def run(self, controllers: Iterable[str] | None = None,
-            progress: Callable[[str, int, int, float | None], None] | None = None) -> dict[str, dict]:
+            progress: Callable[[str, int, int, float | None], None] | None = None,
+            backend: str = "native") -> dict[str, dict]:
         """Flies every controller (or those given), in order; ``progress(name, i, n, seconds)``
         is called before each flight (seconds None) and after it."""
         names = list(controllers) if controllers is not None else self.controllers
@@ -104,7 +112,7 @@ class Scenario:
             if progress:
                 progress(name, i, len(names), None)
             start = time.perf_counter()
-            out[name] = self.fly(name)
+            out[name] = self.fly(name, backend)
             if progress:
                 progress(name, i, len(names), time.perf_counter() - start)
         return out

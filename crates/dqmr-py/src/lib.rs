@@ -24,6 +24,7 @@ fn value_error(e: dqmr::Error) -> PyErr {
 type Arr<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
 type MatrixAndVector<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
 type VectorPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+type VectorTriple<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 /// A 1-D float array of exactly `n` finite entries, or a ValueError naming `field`.
 fn vector<const N: usize>(field: &str, a: &Arr) -> PyResult<[f64; N]> {
@@ -216,7 +217,7 @@ impl PyVehicle {
     /// Per-rotor (k_f, k_m, tau_up) arrays: thrust coefficient N s², drag ratio m, motor time
     /// constant s.
     #[getter]
-    fn rotor_constants<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    fn rotor_constants<'py>(&self, py: Python<'py>) -> VectorTriple<'py> {
         let r = self.inner.rotors();
         (
             PyArray1::from_vec(py, r.iter().map(|r| r.k_f).collect()),
@@ -620,7 +621,13 @@ fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult
     d.set_item("s_closest", PyArray1::from_slice(py, &r.errors.s_closest))?;
     d.set_item("lambda", PyArray1::from_slice(py, &r.errors.lambda))?;
     d.set_item("delta", PyArray1::from_slice(py, &r.errors.delta))?;
-    let m = &r.metrics;
+    let error = r.flight.outcome.as_ref().err().map(|e| e.to_string());
+    let md = metrics_dict(py, &r.metrics, error)?;
+    d.set_item("metrics", md)?;
+    Ok(d)
+}
+
+fn metrics_dict<'py>(py: Python<'py>, m: &dqmr::metrics::FlightMetrics, error: Option<String>) -> PyResult<Bound<'py, PyDict>> {
     let md = PyDict::new(py);
     md.set_item("lambda_max_after_release_m", m.lambda_max_after_release_m)?;
     md.set_item("lambda_rms_m", m.lambda_rms_m)?;
@@ -633,13 +640,50 @@ fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult
     md.set_item("mean_total_thrust_n", m.mean_total_thrust_n)?;
     md.set_item("rotor_speed_min_rad_s", m.rotor_speed_min_rad_s)?;
     md.set_item("rotor_speed_max_rad_s", m.rotor_speed_max_rad_s)?;
-    md.set_item("error", r.flight.outcome.as_ref().err().map(|e| e.to_string()))?;
-    d.set_item("metrics", md)?;
-    Ok(d)
+    md.set_item("error", error)?;
+    Ok(md)
 }
 
 #[pymethods]
 impl PyScenario {
+    /// The report's metrics of a flight flown by another plant: times t (N), rotor speeds
+    /// (N, n), saturation flags, and λ, Δ and foot points from `path_errors`.
+    #[pyo3(signature = (t, rotor_speeds, saturated, lambda_, delta, s_closest, error = None))]
+    #[allow(clippy::too_many_arguments)]
+    fn metrics<'py>(
+        &self,
+        py: Python<'py>,
+        t: Arr<'py>,
+        rotor_speeds: PyArrayLike2<'py, f64, AllowTypeChange>,
+        saturated: Vec<bool>,
+        lambda_: Arr<'py>,
+        delta: Arr<'py>,
+        s_closest: Arr<'py>,
+        error: Option<String>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let s = &self.inner;
+        let t = values("t", &t)?.to_vec();
+        let w = rotor_speeds.as_array();
+        let n = s.vehicle().n_rotors();
+        if w.nrows() != t.len() || w.ncols() != n || saturated.len() != t.len() {
+            return Err(PyValueError::new_err(format!("rotor_speeds, saturated: expected ({}, {n}) and {} rows", t.len(), t.len())));
+        }
+        let speeds = w.rows().into_iter().map(|r| {
+            let mut v = dqmr::vehicle::RotorVector::zeros();
+            for i in 0..n {
+                v[i] = r[i];
+            }
+            v
+        }).collect();
+        let log = dqmr::sim::Log { t, speeds, saturated, ..Default::default() };
+        let errors = dqmr::metrics::PathErrors { lambda: values("lambda", &lambda_)?.to_vec(), delta: values("delta", &delta)?.to_vec(), s_closest: values("s_closest", &s_closest)?.to_vec() };
+        if errors.lambda.len() != log.len() || errors.delta.len() != log.len() || errors.s_closest.len() != log.len() {
+            return Err(PyValueError::new_err("lambda, delta, s_closest: expected one value per time"));
+        }
+        let m = dqmr::metrics::FlightMetrics::compute(&log, &errors, s.reference().path(), s.reference().time_law(), &s.hold_windows(), s.vehicle());
+        metrics_dict(py, &m, error)
+    }
+
     /// From the text of a scenario TOML file.
     #[staticmethod]
     fn from_toml_str(text: &str) -> PyResult<Self> {
@@ -738,12 +782,22 @@ impl PyController {
         Ok(PyController { inner: scenario.inner.controller(kind).map_err(value_error)?, n: scenario.inner.vehicle().n_rotors() })
     }
 
-    /// Rotor speed commands (rad/s) for state x = [q_r, q_d, ω, v] at time t, with the
-    /// reference time used, τ*, ρ and whether the allocation saturated.
-    fn command<'py>(&mut self, py: Python<'py>, t: f64, x: Arr<'py>) -> PyResult<(Bound<'py, PyArray1<f64>>, f64, f64, f64, bool)> {
+    /// The command for state x = [q_r, q_d, ω, v] at time t: a dict of `speeds` (rad/s), `mu`,
+    /// `tau` (reference time used), `tau_star`, `rho`, `saturated`, and the wrenches
+    /// `requested` and `delivered` ([f; τ]).
+    fn command<'py>(&mut self, py: Python<'py>, t: f64, x: Arr<'py>) -> PyResult<Bound<'py, PyDict>> {
         let x = state(&x)?;
         let c = self.inner.command(t, &x).map_err(value_error)?;
-        Ok((PyArray1::from_slice(py, &c.speeds.as_slice()[..self.n]), c.tau, c.tau_star, c.rho, c.allocation.saturated))
+        let d = PyDict::new(py);
+        d.set_item("speeds", PyArray1::from_slice(py, &c.speeds.as_slice()[..self.n]))?;
+        d.set_item("mu", PyArray1::from_slice(py, c.mu.as_slice()))?;
+        d.set_item("tau", c.tau)?;
+        d.set_item("tau_star", c.tau_star)?;
+        d.set_item("rho", c.rho)?;
+        d.set_item("saturated", c.allocation.saturated)?;
+        d.set_item("requested", PyArray1::from_slice(py, c.allocation.requested.force_first().as_slice()))?;
+        d.set_item("delivered", PyArray1::from_slice(py, c.allocation.delivered.force_first().as_slice()))?;
+        Ok(d)
     }
 }
 
