@@ -111,3 +111,33 @@ def test_cli_paper_flies_on_mujoco(tmp_path):
         assert (out / "regulation.csv").exists() and (out / "fig3_metrics.png").exists()
     for key in ["lambda_max_after_release_m", "delta_max_m", "completion_time_s"]:
         assert outs["mujoco"][key] == pytest.approx(outs["native"][key], abs=0.02), key
+
+
+def test_render_writes_the_expected_frames(tmp_path):
+    pytest.importorskip("imageio_ffmpeg", reason="imageio-ffmpeg (the mujoco extra) is not installed")
+    import ctypes.util
+    import os
+
+    if ctypes.util.find_library("EGL") is None:
+        pytest.skip("no libEGL on this machine: offscreen rendering needs it (Debian: libegl1)")
+    out = tmp_path / "flight.mp4"
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "render", "--out", str(out), "--controllers", "tracking", "regulation",
+                          "--fps", "5", "--size", "160", "96", "--until", "3.0"], capture_output=True, text=True, env=env)
+    assert run.returncode == 0, run.stderr
+    import imageio_ffmpeg
+
+    frames, _ = imageio_ffmpeg.count_frames_and_secs(str(out))
+    assert frames == 15  # 3 s at 5 fps
+
+
+def test_render_without_a_gl_backend_says_so(tmp_path):
+    import ctypes.util
+    import os
+
+    if ctypes.util.find_library("OSMesa") is not None:
+        pytest.skip("OSMesa is installed here, so MUJOCO_GL=osmesa works and there is no error to see")
+    env = {**os.environ, "MUJOCO_GL": "osmesa"}
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "render", "--out", str(tmp_path / "x.mp4"), "--controllers", "tracking",
+                          "--until", "1"], capture_output=True, text=True, env=env)
+    assert run.returncode == 2 and "no OpenGL backend" in run.stderr

@@ -59,6 +59,14 @@ def main(argv: list[str] | None = None) -> int:
     bench = sub.add_parser("bench", help="time the controllers and whole flights on this machine")
     bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
     bench.add_argument("--controllers", nargs="+", help="time only these")
+    rd = sub.add_parser("render", help="write an MP4 of a scenario's flights, overlaid (MuJoCo offscreen, MUJOCO_GL=egl)")
+    rd.add_argument("scenario", type=Path, nargs="?", default=None, help="scenario file (default: the paper's)")
+    rd.add_argument("--out", type=Path, required=True, help="the .mp4 to write")
+    rd.add_argument("--controllers", nargs="+", help="render only these")
+    rd.add_argument("--backend", choices=["native", "mujoco"], default="native", help="which plant flies them")
+    rd.add_argument("--fps", type=int, default=30)
+    rd.add_argument("--size", type=int, nargs=2, default=[960, 540], metavar=("W", "H"), help="frame size in pixels")
+    rd.add_argument("--until", type=float, default=None, help="render only the first UNTIL seconds")
     mj = sub.add_parser("export-mjcf", help="write a vehicle's MuJoCo model (open it with python -m mujoco.viewer)")
     mj.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     mj.add_argument("--out", type=Path, required=True, help="the .xml file to write")
@@ -95,6 +103,14 @@ def main(argv: list[str] | None = None) -> int:
             scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
             control_hz = scenario.spec["rates"]["control_hz"]
             print(bench_mod.table(bench_mod.run(scenario, args.controllers), control_hz))
+            return 0
+        if args.command == "render":
+            from . import render as render_mod
+
+            scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
+            flights = scenario.run(args.controllers, progress=_progress, backend=args.backend)
+            frames = render_mod.render(scenario, flights, args.out, fps=args.fps, size=tuple(args.size), duration=args.until)
+            print(f"wrote {args.out} ({frames} frames at {args.fps} fps)")
             return 0
         if args.command == "export-mjcf":
             from .mujoco_backend import mjcf

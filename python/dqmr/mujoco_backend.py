@@ -33,12 +33,7 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3) -> str:
     pos, axes, spins = vehicle.rotor_positions, vehicle.rotor_axes, vehicle.spins
     w_min, w_max = vehicle.speed_limits
     k_f, k_m, tau = vehicle.rotor_constants
-    arms = "\n".join(
-        f'      <geom type="capsule" fromto="0 0 0 {p[0]:.6g} {p[1]:.6g} {p[2]:.6g}" size="0.012" rgba=".3 .3 .3 1" mass="0"/>\n'
-        f'      <site name="rotor{i}" pos="{p[0]:.6g} {p[1]:.6g} {p[2]:.6g}" zaxis="{a[0]:.9g} {a[1]:.9g} {a[2]:.9g}" '
-        f'type="cylinder" size="0.1 0.005" rgba="{".2 .5 .9" if s > 0 else ".9 .4 .2"} .6"/>'
-        for i, (p, a, s) in enumerate(zip(pos, axes, spins))
-    )
+    arms = _airframe(vehicle, ".3 .3 .3 1", sites=True)
     actuators = "\n".join(
         f'    <general name="thrust{i}" site="rotor{i}" gear="0 0 1 0 0 {-s * k_m[i]:.9g}" '
         + (f'dyntype="filter" dynprm="{tau[i]:.9g}" ' if tau[i] > 0 else "")
@@ -55,7 +50,6 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3) -> str:
     <body name="vehicle">
       <freejoint/>
       <inertial pos="0 0 0" mass="{vehicle.mass:.9g}" fullinertia="{J[0, 0]:.9g} {J[1, 1]:.9g} {J[2, 2]:.9g} {J[0, 1]:.9g} {J[0, 2]:.9g} {J[1, 2]:.9g}"/>
-      <geom type="cylinder" size="0.08 0.03" rgba=".2 .2 .2 1" mass="0"/>
 {arms}
     </body>
   </worldbody>
@@ -67,6 +61,21 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3) -> str:
   </actuator>
 </mujoco>
 """
+
+
+def _airframe(vehicle, rgba: str, sites: bool) -> str:
+    """Hub, arms and rotor discs (blue ccw, orange cw); with ``sites`` the discs are the
+    actuators' sites, otherwise plain geoms (for replay)."""
+    parts = [f'      <geom type="cylinder" size="0.08 0.03" rgba="{rgba}" mass="0" contype="0" conaffinity="0"/>']
+    for i, (p, a, s) in enumerate(zip(vehicle.rotor_positions, vehicle.rotor_axes, vehicle.spins)):
+        disc = ".2 .5 .9 .6" if s > 0 else ".9 .4 .2 .6"
+        parts.append(f'      <geom type="capsule" fromto="0 0 0 {p[0]:.6g} {p[1]:.6g} {p[2]:.6g}" size="0.012" rgba="{rgba}" mass="0" contype="0" conaffinity="0"/>')
+        where = f'pos="{p[0]:.6g} {p[1]:.6g} {p[2]:.6g}" zaxis="{a[0]:.9g} {a[1]:.9g} {a[2]:.9g}"'
+        if sites:
+            parts.append(f'      <site name="rotor{i}" {where} type="cylinder" size="0.1 0.005" rgba="{disc}"/>')
+        else:
+            parts.append(f'      <geom {where} type="cylinder" size="0.1 0.005" rgba="{disc}" mass="0" contype="0" conaffinity="0"/>')
+    return "\n".join(parts)
 
 
 class Plant:
