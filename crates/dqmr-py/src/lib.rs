@@ -828,11 +828,7 @@ fn bench_controller<'py>(py: Python<'py>, scenario: &PyScenario, controller: &st
     let kind = ControllerKind::from_name(controller).map_err(value_error)?;
     let mut ctl = s.controller(kind).map_err(value_error)?;
     let r = s.reference();
-    let state_at = |t: f64| {
-        let m = r.motion(t);
-        let q = m.attitude * UnitQuaternion::from_euler_angles(0.02, -0.03, 0.01);
-        State::from_pose(&(m.position + Vector3::new(0.05, -0.02, 0.01)), &q, m.omega, q.inverse() * m.velocity)
-    };
+    let state_at = |t: f64| r.state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);
     for k in 0..100 {
         let t = 19.8 + 0.002 * k as f64;
         ctl.command(t, &state_at(t)).map_err(value_error)?;

@@ -56,11 +56,7 @@ fn controller_benches(c: &mut Criterion) {
     for kind in [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Regulation, ControllerKind::Recovery] {
         let mut ctl = s.controller(kind).unwrap();
         let r = s.reference();
-        let state_at = |t: f64| {
-            let m = r.motion(t);
-            let q = m.attitude * UnitQuaternion::from_euler_angles(0.02, -0.03, 0.01);
-            State::from_pose(&(m.position + Vector3::new(0.05, -0.02, 0.01)), &q, m.omega, q.inverse() * m.velocity)
-        };
+        let state_at = |t: f64| r.state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);
         for k in 0..100 {
             let t = 19.8 + 0.002 * k as f64;
             ctl.command(t, &state_at(t)).unwrap();

@@ -16,6 +16,7 @@
 //! ```
 
 use crate::dq;
+use crate::dynamics::State;
 use crate::error::{positive, Error, Result};
 use crate::linearize::ZVector;
 use crate::path::Path;
@@ -178,6 +179,14 @@ impl Reference {
             mu: y.d2 * (t.ds * t.ds) + y.d1 * t.dds,
             jerk: y.d3 * (t.ds * t.ds * t.ds) + y.d2 * (3.0 * t.ds * t.dds),
         }
+    }
+
+    /// The state the schedule asks for at `tau`, displaced by `offset` (world, m) and turned by
+    /// the body-frame roll, pitch, yaw `tilt` (rad): a state "near the reference", for benchmarks.
+    pub fn state_near(&self, tau: f64, offset: Vector3<f64>, tilt: [f64; 3]) -> State {
+        let m = self.motion(tau);
+        let q = m.attitude * UnitQuaternion::from_euler_angles(tilt[0], tilt[1], tilt[2]);
+        State::from_pose(&(m.position + offset), &q, m.omega, q.inverse() * m.velocity)
     }
 
     /// Position, velocity, acceleration, attitude and body rate the schedule asks for at `tau`.
