@@ -51,9 +51,24 @@ def test_flight_log_shapes_and_metrics(paper):
     for key, shape in [("position", (n, 3)), ("attitude", (n, 4)), ("x", (n, 14)), ("mu", (n, 6)),
                        ("rotor_speeds", (n, 6)), ("wrench_requested", (n, 6))]:
         assert f[key].shape == shape, key
-    # λ and Δ from the log equal those recomputed by the metrics function on the same positions.
-    e = dqmr.path_errors(paper.path, f["position"], f["s_desired"])
-    assert np.allclose(e["lambda"], f["lambda"]) and np.allclose(e["delta"], f["delta"])
+    # λ (34) and Δ (35) rebuilt from their definitions: the distance to α(s⊥), and the arc
+    # length between s⊥ and the schedule by the spiral's closed form (r = 1, κ = 0.05, ζ = 0.5).
+    lam = np.linalg.norm(f["position"] - paper.path.position(f["s_closest"]), axis=1)
+    assert np.allclose(lam, f["lambda"], atol=1e-12)
+    r, k, z = 1.0, 0.05, 0.5
+
+    def arc(s):
+        u = z * (1 + k * s)
+        q = np.sqrt(u * u + k * k)
+        F = 0.5 * (u * q + k * k * np.log(u + q))
+        q0 = np.sqrt(z * z + k * k)
+        return r / (z * k) * (F - 0.5 * (z * q0 + k * k * np.log(z + q0)))
+
+    assert np.allclose(arc(f["s_desired"]) - arc(f["s_closest"]), f["delta"], atol=1e-9)
+    # The foot point is a stationary point of the distance: (α(s⊥) − p)·α'(s⊥) = 0.
+    jets = paper.path.position_derivatives(f["s_closest"])
+    inner = (f["s_closest"] > 0) & (f["s_closest"] < paper.path.duration)
+    assert np.abs(np.sum((jets[:, 0] - f["position"]) * jets[:, 1], axis=1)[inner]).max() < 1e-9
     # Held: pose frozen, and the schedule runs on.
     held = f["held"]
     assert held.sum() == 3500 and np.ptp(f["position"][held], axis=0).max() == 0.0

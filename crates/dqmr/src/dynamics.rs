@@ -350,6 +350,32 @@ mod tests {
     }
 
     #[test]
+    fn derivative_is_the_dual_form_of_eq_13() {
+        // (13): d/dt (ω̂)^S = M⁻¹ (f̂ + f̂_g − ω̂ × M (ω̂)^S), with ω̂ = ω + ε v, f̂ = f + ε τ and
+        // the dual inertia (14) acting as M (a + ε b) = m a + ε J b on pure quaternions.
+        // Built here with the paper's own operators, against the expanded form in `derivative`.
+        let body = RigidBody::new(3.42, Matrix3::new(0.0609, 0.003, -0.002, 0.003, 0.0688, 0.001, -0.002, 0.001, 0.1489), 9.81);
+        let q = UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1);
+        let x = State::from_pose(&Vector3::new(0.5, -1.0, 2.0), &q, Vector3::new(0.4, -0.7, 1.3), Vector3::new(1.2, 0.3, -0.6));
+        let u = Wrench { force: Vector3::new(2.0, -1.0, 30.0), torque: Vector3::new(0.05, -0.02, 0.1) };
+        let twist = DualQuaternion::from_real_and_dual(dq::pure(&x.omega), dq::pure(&x.v));
+        let m = |a: &DualQuaternion<f64>| {
+            DualQuaternion::from_real_and_dual(a.real * body.mass, dq::pure(&(body.inertia * a.dual.imag())))
+        };
+        let m_inv = |a: &DualQuaternion<f64>| {
+            DualQuaternion::from_real_and_dual(a.real / body.mass, dq::pure(&(body.inertia_inv * a.dual.imag())))
+        };
+        let wrench = DualQuaternion::from_real_and_dual(dq::pure(&(u.force + body.gravity_body(&x.pose))), dq::pure(&u.torque));
+        let rhs = m_inv(&(wrench - dq::dual_cross(&twist, &m(&dq::swap(&twist)))));
+        let d = body.derivative(&x, &u);
+        let v_dot: Vector3<f64> = d.fixed_rows::<3>(11).into();
+        let omega_dot: Vector3<f64> = d.fixed_rows::<3>(8).into();
+        // d/dt (ω̂)^S = v̇ + ε ω̇.
+        assert!((rhs.real.imag() - v_dot).norm() < 1e-12 && rhs.real.w.abs() < 1e-15);
+        assert!((rhs.dual.imag() - omega_dot).norm() < 1e-12 && rhs.dual.w.abs() < 1e-15);
+    }
+
+    #[test]
     fn flat_states_are_validated() {
         let x = State::from_pose(&Vector3::new(1.0, 2.0, 3.0), &UnitQuaternion::from_euler_angles(0.1, 0.2, 0.3), Vector3::x(), Vector3::y());
         let flat = x.to_vector();
