@@ -19,33 +19,35 @@ def vehicle():
     return dqmr.Vehicle.preset("neo11-tilted", inertia=PHYSICAL)
 
 
+def model(v, gravity=9.81):
+    m = mujoco.MjModel.from_xml_string(mb.mjcf(v, gravity, 1e-3))
+    return m, mujoco.MjData(m)
+
+
 def test_model_has_the_vehicles_mass_inertia_and_hover():
     v = vehicle()
-    plant = mb.Plant(v, 9.81, 1e-3)
-    assert plant.model.body_mass[1] == pytest.approx(v.mass)
-    assert np.allclose(np.sort(plant.model.body_inertia[1]), np.sort(PHYSICAL))
-    # At the native hover speeds the vehicle stays put for 5 s.
-    w = v.hover_speeds()
-    plant.set_pose([0.1, 0.2, 0.3], [1, 0, 0, 0], w)
-    for _ in range(5000):
-        plant.step(w)
-    assert np.linalg.norm(plant.data.qpos[:3] - [0.1, 0.2, 0.3]) < 1e-6
+    m, d = model(v)
+    assert m.body_mass[1] == pytest.approx(v.mass)
+    assert np.allclose(np.sort(m.body_inertia[1]), np.sort(PHYSICAL))
+    # At the native hover speeds (ctrl = k_f w², the actuator filters already there) it stays put for 5 s.
+    d.qpos[:7] = [0.1, 0.2, 0.3, 1, 0, 0, 0]
+    d.ctrl[:] = d.act[:] = v.rotor_constants[0] * v.hover_speeds() ** 2
+    mujoco.mj_step(m, d, nstep=5000)
+    assert np.linalg.norm(d.qpos[:3] - [0.1, 0.2, 0.3]) < 1e-6
 
 
 def test_single_rotor_gives_its_allocation_column():
     v = dqmr.Vehicle.preset("neo11-tilted", inertia=PHYSICAL, tau_up=0.0, tau_down=0.0)
-    plant = mb.Plant(v, 0.0, 1e-3)
+    m, d = model(v, 0.0)
     A = v.allocation_matrix()
+    d.qpos[3] = 1.0
     for i in range(v.n_rotors):
         w = np.zeros(v.n_rotors)
         w[i] = 600.0
-        plant.set_pose([0, 0, 0], [1, 0, 0, 0], w)
-        plant.data.ctrl[:] = plant.k_f * w**2
-        mujoco.mj_forward(plant.model, plant.data)
+        d.ctrl[:] = v.rotor_constants[0] * w**2
+        mujoco.mj_forward(m, d)
         # The wrench on the body: actuator forces through the site Jacobian, at the CoM (world = body here).
-        force = plant.data.qfrc_actuator[:3]
-        torque = plant.data.qfrc_actuator[3:6]
-        assert np.allclose(np.concatenate([force, torque]), A[:, i] * 600.0**2, atol=1e-9), i
+        assert np.allclose(d.qfrc_actuator[:6], A[:, i] * 600.0**2, atol=1e-9), i
 
 
 def test_unphysical_inertia_is_refused_clearly():
@@ -73,15 +75,49 @@ def test_flights_agree_with_the_native_backend():
         assert np.ptp(m["position"][held], axis=0).max() < 1e-3
 
 
-def test_backend_refuses_what_it_does_not_model():
+def test_disturbances_and_noise_agree_with_the_native_backend():
+    # Rotor drag against wind, a gust, turbulence, a force-and-torque pulse and sensor noise, all
+    # from the same seeded sources: MuJoCo gets them as xfrc_applied (held over each 1 ms step,
+    # where the native RK4 re-evaluates them per stage). The pulse moves both flights by
+    # decimetres; they agree to millimetres (measured 3.3 mm). A stronger pulse (8 N) keeps the
+    # rotors saturated for most of a second, and the noise then makes the allocator's active
+    # sets part ways: 14 mm (docs/mujoco.md).
     spec = copy.deepcopy(dqmr.Scenario.paper().spec)
     spec["vehicle"]["inertia"] = PHYSICAL
-    with pytest.raises(ValueError, match="rotor drag"):
-        mb.fly(dqmr.Scenario(spec), "regulation")
-    spec["vehicle"]["drag"] = 0.0
-    spec["disturbances"].append({"kind": "wind", "velocity": [1.0, 0, 0]})
-    with pytest.raises(ValueError, match="only holds"):
-        mb.fly(dqmr.Scenario(spec), "regulation")
+    spec.update(duration=30.0, controllers=["regulation"])
+    quiet = dqmr.Scenario(copy.deepcopy(spec))
+    spec["disturbances"] += [
+        {"kind": "wind", "velocity": [1.5, -0.5, 0.0]},
+        {"kind": "gust", "start": 20.0, "duration": 1.0, "peak": [0.0, 2.0, 0.0]},
+        {"kind": "turbulence", "sigma": 0.3, "length": 10.0, "airspeed": 2.0},
+        {"kind": "pulse", "start": 25.0, "duration": 0.3, "force": [6.0, 0.0, 0.0], "torque": [0.0, 0.0, 0.2]},
+    ]
+    spec["sensor_noise"] = {"position": 0.002, "attitude": 0.002}
+    s = dqmr.Scenario(spec)
+    m, n, q = mb.fly(s, "regulation"), s.fly("regulation"), mb.fly(quiet, "regulation")
+    assert m["error"] is None and n["error"] is None
+    assert np.linalg.norm(m["position"] - q["position"], axis=1).max() > 0.1
+    assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < 0.01
+    assert np.abs(m["lambda"] - n["lambda"]).max() < 0.005
+
+
+def test_bad_plant_input_is_refused_clearly():
+    s = dqmr.Scenario.paper()
+    with pytest.raises(ValueError, match="integrator = 'rk4'"):
+        mb.Plant(s.vehicle, 9.81, 1e-3, "rk4")
+    spec = copy.deepcopy(s.spec)
+    spec["vehicle"]["inertia"] = PHYSICAL
+    s = dqmr.Scenario(spec)
+    plant = mb.Plant(s.vehicle, 9.81, 2e-3)
+    with pytest.raises(ValueError, match="plant timestep = 0.002 s: expected the scenario's physics step, 0.001 s"):
+        s._core.fly("regulation", plant.core)
+    # A model that is not the vehicle's: no actuators.
+    bare = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body name="vehicle"><freejoint/><geom size=".1"/></body></worldbody>'
+                                          '<equality><weld name="hold" body1="vehicle"/></equality></mujoco>')
+    with pytest.raises(ValueError, match="0 actuators and 0 actuator states, expected 6"):
+        dqmr._core.MujocoPlant(s.vehicle, 9.81, bare, mujoco.MjData(bare), 1)
+    with pytest.raises(ValueError, match="mj_step: a null address"):
+        dqmr._core.MujocoPlant(s.vehicle, 9.81, plant.model, plant.data, 0)
 
 
 def test_export_mjcf_command(tmp_path):

@@ -8,9 +8,11 @@ its torque the rotor's drag torque. **Control = thrust in N**: a rotor-speed com
 ``filter`` dynamics, with the motor time constant, lag the *thrust*, where the native plant
 lags the rotor *speed* (the two agree to first order around a speed; docs/mujoco.md).
 
-Not modelled in MuJoCo yet: rotor drag against the air, wind, gusts, turbulence and pulses.
-Scenarios flown here must have ``drag = 0`` and only hold disturbances. The hold is a weld
-equality, switched on with the pose it must keep.
+The flight runs the core's closed loop (``dqmr::sim::fly_on``) with MuJoCo as its plant: the
+Rust controller, disturbances, sensor noise and log are the native flight's. The core applies
+what the model does not carry, rotor drag against the air and the disturbances' forces and
+torques, as ``xfrc_applied``, and switches the hold, a weld equality whose relpose keeps the
+pose of the moment it begins.
 """
 
 from __future__ import annotations
@@ -18,10 +20,9 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from .metrics import path_errors
 
 
-def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3) -> str:
+def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str = "RK4") -> str:
     """The MJCF text of ``vehicle`` (open it in MuJoCo's viewer with ``python -m mujoco.viewer``)."""
     J = vehicle.inertia
     moments = np.linalg.eigvalsh(J)
@@ -41,7 +42,7 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3) -> str:
         for i, s in enumerate(spins)
     )
     return f"""<mujoco model="{vehicle.name}">
-  <option timestep="{timestep:.9g}" gravity="0 0 {-gravity:.9g}" integrator="RK4" density="0" viscosity="0">
+  <option timestep="{timestep:.9g}" gravity="0 0 {-gravity:.9g}" integrator="{integrator}" density="0" viscosity="0">
     <flag contact="disable"/>
   </option>
   <worldbody>
@@ -78,108 +79,44 @@ def _airframe(vehicle, rgba: str, sites: bool) -> str:
     return "\n".join(parts)
 
 
-class Plant:
-    """A vehicle in MuJoCo, stepped with rotor-speed commands, read as dqmr states."""
+_INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 
-    def __init__(self, vehicle, gravity: float, timestep: float):
+
+def _mj_step_address() -> int:
+    """Address of ``mj_step`` in the MuJoCo library the ``mujoco`` package has loaded (opening
+    it again returns the same loaded copy)."""
+    import ctypes
+    from pathlib import Path
+
+    import mujoco
+
+    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*")) + sorted(Path(mujoco.__file__).parent.glob("*mujoco*.dylib"))
+    if not libs:
+        raise ValueError(f"MuJoCo: no shared library next to {mujoco.__file__}")
+    return ctypes.cast(ctypes.CDLL(str(libs[0])).mj_step, ctypes.c_void_p).value
+
+
+class Plant:
+    """A vehicle in MuJoCo: the generated model and its data, and the core's plant over them
+    (``core``), which the Rust closed loop steps without a Python call per step."""
+
+    def __init__(self, vehicle, gravity: float, timestep: float, integrator: str = "RK4"):
         import mujoco
 
-        self.mujoco = mujoco
+        if integrator not in _INTEGRATORS:
+            raise ValueError(f"integrator = {integrator!r}: expected one of {', '.join(_INTEGRATORS)}")
         self.vehicle = vehicle
-        self.model = mujoco.MjModel.from_xml_string(mjcf(vehicle, gravity, timestep))
+        self.model = mujoco.MjModel.from_xml_string(mjcf(vehicle, gravity, timestep, integrator))
         self.data = mujoco.MjData(self.model)
-        self.k_f = vehicle.rotor_constants[0]
-        self._hold = self.model.equality("hold").id
-
-    def set_pose(self, position, attitude_wxyz, speeds: np.ndarray) -> None:
-        """At rest at a pose, actuator states at the thrusts of ``speeds``."""
-        self.data.qpos[:3], self.data.qpos[3:7] = position, attitude_wxyz
-        self.data.qvel[:] = 0
-        if self.model.na:
-            self.data.act[:] = self.k_f * speeds**2
-        self.mujoco.mj_forward(self.model, self.data)
-
-    def _inverse(self, q):
-        qi = np.zeros(4)
-        self.mujoco.mju_negQuat(qi, q / np.linalg.norm(q))
-        return qi
-
-    def _rotated(self, q, v):
-        out = np.zeros(3)
-        self.mujoco.mju_rotVecQuat(out, np.asarray(v, dtype=float), q)
-        return out
-
-    def state(self) -> np.ndarray:
-        """x = [q_r, q_d, ω, v] (MuJoCo's free joint has the world velocity and the body rate)."""
-        q = self.data.qpos[3:7] / np.linalg.norm(self.data.qpos[3:7])
-        v_body = self._rotated(self._inverse(q), self.data.qvel[:3])
-        return _core.state_from_pose(self.data.qpos[:3].copy(), q, self.data.qvel[3:6].copy(), v_body)
-
-    def hold(self, on: bool) -> None:
-        """Switches the weld on (keeping the current pose: its relpose is the world in the body
-        frame, the inverse of the body pose) or off."""
-        if on and not self.data.eq_active[self._hold]:
-            qi = self._inverse(self.data.qpos[3:7])
-            self.model.eq_data[self._hold][3:6] = self._rotated(qi, -self.data.qpos[:3])
-            self.model.eq_data[self._hold][6:10] = qi
-            self.data.qvel[:] = 0
-        self.data.eq_active[self._hold] = 1 if on else 0
-
-    def step(self, speeds: np.ndarray, n: int = 1) -> None:
-        self.data.ctrl[:] = self.k_f * np.asarray(speeds) ** 2
-        self.mujoco.mj_step(self.model, self.data, nstep=n)
-
-    def thrusts(self) -> np.ndarray:
-        return self.data.actuator_force.copy()
+        self.core = _core.MujocoPlant(vehicle, gravity, self.model, self.data, _mj_step_address())
 
 
-def fly(scenario, controller: str) -> dict:
-    """Flies ``controller`` of ``scenario`` with MuJoCo as the plant; the same log keys and
-    metrics as the native flight (rotor speeds are those of the actuators' thrusts)."""
-    spec = scenario.spec
-    kinds = {d["kind"] for d in spec.get("disturbances", [])}
-    if kinds - {"hold"}:
-        raise ValueError(f"disturbances = {sorted(kinds - {'hold'})}: the MuJoCo backend models only holds so far")
-    if any(v != 0 for v in spec.get("sensor_noise", {}).values()):
-        raise ValueError("sensor_noise: the MuJoCo backend has no sensor noise yet")
-    vehicle = scenario.vehicle
-    if np.any(vehicle.rotor_drag != 0):
-        raise ValueError("vehicle.drag: the MuJoCo backend has no rotor drag yet; set drag = 0")
-    gravity = spec.get("gravity", 9.81)
-    physics_dt = 1.0 / spec["rates"]["physics_hz"]
-    per_control = int(round(spec["rates"]["physics_hz"] / spec["rates"]["control_hz"]))
-    plant = Plant(vehicle, gravity, physics_dt)
-    ctl = _core.FlightController(scenario._core, controller)
-    pose = scenario._core.initial_pose()
-    plant.set_pose(pose[:3], pose[3:], vehicle.hover_speeds(gravity))
-    holds = scenario.hold_windows
-    dt = physics_dt * per_control
-    keys = ("t", "x", "position", "velocity", "omega", "rotor_speeds", "rotor_commands", "held", "mu", "tau",
-            "tau_star", "rho", "saturated", "wrench_requested", "wrench_delivered")
-    log = {k: [] for k in keys}
-    error = None
-    for k in range(int(round(scenario.duration / dt))):
-        t = k * dt
-        x = plant.state()
-        try:
-            cmd = ctl.command(t, x)
-        except ValueError as err:
-            error = f"flight diverged at t = {t:.4f} s: {err}"
-            break
-        held = any(a <= t < b for a, b in holds)
-        for key, value in [("t", t), ("x", x), ("position", plant.data.qpos[:3].copy()), ("velocity", plant.data.qvel[:3].copy()),
-                           ("omega", plant.data.qvel[3:6].copy()), ("rotor_speeds", np.sqrt(np.maximum(plant.thrusts(), 0) / plant.k_f)),
-                           ("rotor_commands", cmd["speeds"]), ("held", held), ("mu", cmd["mu"]), ("tau", cmd["tau"]),
-                           ("tau_star", cmd["tau_star"]), ("rho", cmd["rho"]), ("saturated", cmd["saturated"]),
-                           ("wrench_requested", cmd["requested"]), ("wrench_delivered", cmd["delivered"])]:
-            log[key].append(value)
-        plant.hold(held)
-        plant.step(cmd["speeds"], per_control)
-    out = {key: np.array(v) for key, v in log.items()}
-    out["attitude"] = out["x"][:, 0:4]
-    out["s_desired"] = scenario._core.time_law_at(out["t"])
-    out.update(path_errors(scenario.path, out["position"], out["s_desired"]))
-    out["controller"], out["error"], out["backend"] = controller, error, "mujoco"
-    out["metrics"] = scenario._core.metrics(out["t"], out["rotor_speeds"], out["saturated"].tolist(), out["lambda"],
-                                            out["delta"], out["s_closest"], error)
+def fly(scenario, controller: str, integrator: str = "RK4") -> dict:
+    """Flies ``controller`` of ``scenario`` with MuJoCo as the plant: the core's closed loop,
+    disturbances, noise and hold, so the same log keys and metrics as the native flight
+    (rotor speeds are those of the actuators' thrusts)."""
+    rates = scenario.spec["rates"]
+    plant = Plant(scenario.vehicle, scenario.spec.get("gravity", 9.81), 1.0 / rates["physics_hz"], integrator)
+    out = scenario._core.fly(controller, plant.core)
+    out["backend"] = "mujoco"
     return out

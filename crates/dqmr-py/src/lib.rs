@@ -15,6 +15,8 @@ use numpy::ndarray::Array3;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
+mod mujoco;
+
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 fn value_error(e: dqmr::Error) -> PyErr {
@@ -757,12 +759,28 @@ impl PyScenario {
         PyVehicle { inner: self.inner.vehicle().clone() }
     }
 
-    /// Flies one controller by name; the log as numpy arrays, `metrics`, and `error` (None, or
-    /// why the flight stopped: the log then ends there).
-    fn fly<'py>(&self, py: Python<'py>, controller: &str) -> PyResult<Bound<'py, PyDict>> {
+    /// Flies one controller by name on the native plant, or on `plant` (a `MujocoPlant`); the
+    /// log as numpy arrays, `metrics`, and `error` (None, or why the flight stopped: the log then
+    /// ends there).
+    #[pyo3(signature = (controller, plant = None))]
+    fn fly<'py>(&self, py: Python<'py>, controller: &str, plant: Option<PyRefMut<'py, mujoco::MujocoPlant>>) -> PyResult<Bound<'py, PyDict>> {
         let kind = ControllerKind::from_name(controller).map_err(value_error)?;
-        let result = py.detach(|| self.inner.fly(kind)).map_err(value_error)?;
-        flight_dict(py, &self.inner, &result)
+        let s = &self.inner;
+        let result = match plant {
+            // MuJoCo's buffers stay with this thread, so the GIL stays held.
+            Some(mut p) => {
+                let dt = s.rates().physics_dt;
+                if (p.timestep - dt).abs() > 1e-12 * dt {
+                    return Err(PyValueError::new_err(format!("plant timestep = {} s: expected the scenario's physics step, {dt} s", p.timestep)));
+                }
+                let hover = s.vehicle().hover_speeds_with_gravity(s.spec().gravity).map_err(value_error)?;
+                p.reset(&s.initial_state(), &hover);
+                s.fly_on(kind, &mut *p)
+            }
+            None => py.detach(|| s.fly(kind)),
+        }
+        .map_err(value_error)?;
+        flight_dict(py, s, &result)
     }
 }
 
@@ -866,6 +884,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyScenario>()?;
     m.add_function(wrap_pyfunction!(bench_controller, m)?)?;
     m.add_class::<PyController>()?;
+    m.add_class::<mujoco::MujocoPlant>()?;
     m.add_function(wrap_pyfunction!(path_errors, m)?)?;
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(window_stats, m)?)?;

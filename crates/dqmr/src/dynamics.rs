@@ -195,7 +195,15 @@ impl Multirotor {
     /// Total body wrench of the rotors at `speeds` (rad/s) and of `env` on state `x`.
     #[inline]
     pub fn wrench(&self, x: &State, speeds: &RotorVector, env: &Environment) -> Wrench {
-        let mut w = self.vehicle.wrench(&speeds.component_mul(speeds));
+        self.vehicle.wrench(&speeds.component_mul(speeds)) + self.air_and_external(x, speeds, env)
+    }
+
+    /// Everything but the rotors' thrust and drag torque: rotor drag against the air and `env`'s
+    /// force and torque, as a body wrench. An outside engine that models the rotors itself (the
+    /// MuJoCo backend) applies this part.
+    #[inline]
+    pub fn air_and_external(&self, x: &State, speeds: &RotorVector, env: &Environment) -> Wrench {
+        let mut w = Wrench::default();
         let q = x.attitude();
         let wind_body = if env.wind == Vector3::zeros() { env.wind } else { q.inverse_transform_vector(&env.wind) };
         for (i, r) in self.vehicle.rotors().iter().enumerate() {

@@ -16,7 +16,7 @@ use crate::error::{finite, positive, Error, Result};
 use crate::metrics::{self, FlightMetrics, PathErrors};
 use crate::path::PathSpec;
 use crate::reference::{Reference, TimeLaw};
-use crate::sim::{self, Flight, Rates};
+use crate::sim::{self, Flight, NativePlant, Plant, Rates};
 use crate::vehicle::{Vehicle, VehicleSpec, GRAVITY};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -348,11 +348,17 @@ impl Scenario {
         State::from_pose(&(path.position(0.0) + Vector3::from(self.spec.start_offset)), &path.attitude(0.0), Vector3::zeros(), Vector3::zeros())
     }
 
-    /// Flies `kind` over the whole scenario and measures it.
+    /// Flies `kind` over the whole scenario on the native plant and measures it.
     pub fn fly(&self, kind: ControllerKind) -> Result<FlightResult> {
+        self.fly_on(kind, &mut NativePlant::new(&self.vehicle, self.spec.gravity, self.initial_state()))
+    }
+
+    /// Flies `kind` over the whole scenario on `plant` (which must start at
+    /// [`Scenario::initial_state`]) and measures it.
+    pub fn fly_on(&self, kind: ControllerKind, plant: &mut dyn Plant) -> Result<FlightResult> {
         let mut controller = self.controller(kind)?;
         let mut disturbances = self.disturbances();
-        let flight = sim::fly(&self.vehicle, self.spec.gravity, self.initial_state(), controller.as_mut(), &self.rates, self.spec.duration, &mut disturbances);
+        let flight = sim::fly_on(plant, controller.as_mut(), &self.rates, self.spec.duration, &mut disturbances);
         let law = self.reference.time_law();
         let s_desired: Vec<f64> = flight.log.t.iter().map(|t| law.at(*t).s).collect();
         let positions: Vec<Vector3<f64>> = flight.log.states.iter().map(State::position).collect();

@@ -1,5 +1,7 @@
 //! The closed loop: controller at the control rate on the (possibly noisy) state estimate,
 //! motors, disturbances and rigid body at the physics rate, and a log of everything (DESIGN §9).
+//! The loop is written once over a [`Plant`]: the native model here, MuJoCo in the Python
+//! package's backend.
 //!
 //! A hold freezes the pose and zeroes the twist for its window while the controller and the
 //! motors keep running, as in the paper's experiment; on release the vehicle starts from rest
@@ -7,7 +9,8 @@
 
 use crate::control::Controller;
 use crate::disturbance::Disturbances;
-use crate::dynamics::{Multirotor, State};
+use crate::dq::DualQuaternion;
+use crate::dynamics::{Environment, Multirotor, State};
 use crate::error::{positive, Error, Result};
 use crate::motor::Motors;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
@@ -105,7 +108,59 @@ pub struct Flight {
     pub outcome: Result<()>,
 }
 
-/// Flies `controller` from `x0` for `duration` seconds, motors starting at the hover speeds.
+/// What the closed loop flies: a vehicle's true state and rotors, stepped at the physics rate.
+/// The native model is [`NativePlant`]; the MuJoCo backend is another implementation, so both
+/// share this loop, its disturbances, noise, hold and log.
+pub trait Plant {
+    /// The true state now.
+    fn state(&self) -> State;
+    /// The actual rotor speeds now, rad/s.
+    fn speeds(&self) -> RotorVector;
+    /// Advances by `dt` with the rotors commanded to `command` (rad/s) under `env`. While
+    /// `held`, the pose stays where it was when the hold began and the twist is zero.
+    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64);
+}
+
+/// The native plant: [`Multirotor`] integrated by RK4, behind first-order [`Motors`].
+#[derive(Clone, Debug)]
+pub struct NativePlant {
+    model: Multirotor,
+    motors: Motors,
+    x: State,
+    frozen: Option<DualQuaternion<f64>>,
+}
+
+impl NativePlant {
+    /// `vehicle` at `x0`, motors at the hover speeds (zero if it cannot hover).
+    pub fn new(vehicle: &Vehicle, gravity: f64, x0: State) -> Self {
+        let motors = Motors::at(vehicle.hover_speeds_with_gravity(gravity).unwrap_or_else(|_| RotorVector::zeros()));
+        NativePlant { model: Multirotor::new(vehicle.clone(), gravity), motors, x: x0, frozen: None }
+    }
+}
+
+impl Plant for NativePlant {
+    fn state(&self) -> State {
+        self.x
+    }
+
+    fn speeds(&self) -> RotorVector {
+        *self.motors.speeds()
+    }
+
+    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64) {
+        self.motors.step(&self.model.vehicle, command, dt);
+        if held {
+            let pose = *self.frozen.get_or_insert(self.x.pose);
+            self.x = State { pose, omega: Default::default(), v: Default::default() };
+        } else {
+            self.frozen = None;
+            self.x = self.model.step(&self.x, self.motors.speeds(), env, dt);
+        }
+    }
+}
+
+/// Flies `controller` on the native plant from `x0` for `duration` seconds, motors starting at
+/// the hover speeds.
 pub fn fly(
     vehicle: &Vehicle,
     gravity: f64,
@@ -115,15 +170,18 @@ pub fn fly(
     duration: f64,
     disturbances: &mut Disturbances,
 ) -> Flight {
-    let plant = Multirotor::new(vehicle.clone(), gravity);
-    let mut motors = Motors::at(vehicle.hover_speeds_with_gravity(gravity).unwrap_or_else(|_| RotorVector::zeros()));
+    fly_on(&mut NativePlant::new(vehicle, gravity, x0), controller, rates, duration, disturbances)
+}
+
+/// Flies `controller` on `plant` for `duration` seconds: the controller at the control rate on
+/// the measured state, the plant at the physics rate under the disturbances.
+pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Rates, duration: f64, disturbances: &mut Disturbances) -> Flight {
     let dt_control = rates.control_dt();
     let steps = (duration / dt_control).round() as usize;
     let mut log = Log::default();
-    let mut x = x0;
-    let mut frozen = None;
     for k in 0..steps {
         let t = k as f64 * dt_control;
+        let x = plant.state();
         let estimate = disturbances.measure(&x);
         let cmd = match controller.command(t, &estimate) {
             Ok(c) => c,
@@ -131,7 +189,7 @@ pub fn fly(
         };
         log.t.push(t);
         log.states.push(x);
-        log.speeds.push(*motors.speeds());
+        log.speeds.push(plant.speeds());
         log.commands.push(cmd.speeds);
         log.saturated.push(cmd.allocation.saturated);
         log.mu.push(cmd.mu);
@@ -144,16 +202,9 @@ pub fn fly(
         for j in 0..rates.physics_per_control {
             let tp = t + j as f64 * rates.physics_dt;
             let env = disturbances.environment(tp);
-            motors.step(vehicle, &cmd.speeds, rates.physics_dt);
-            if disturbances.held(tp) {
-                let pose = *frozen.get_or_insert(x.pose);
-                x = State { pose, omega: Default::default(), v: Default::default() };
-            } else {
-                frozen = None;
-                x = plant.step(&x, motors.speeds(), &env, rates.physics_dt);
-            }
+            plant.step(&cmd.speeds, &env, disturbances.held(tp), rates.physics_dt);
         }
-        if !x.to_vector().iter().all(|v| v.is_finite()) {
+        if !plant.state().to_vector().iter().all(|v| v.is_finite()) {
             return Flight { log, outcome: Err(Error::Diverged { t: t + dt_control, reason: "state is not finite".into() }) };
         }
     }
