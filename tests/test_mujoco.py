@@ -1,6 +1,8 @@
 """MuJoCo as an independent plant: the generated model, and agreement with the native flights."""
 
 import copy
+import ctypes.util
+import os
 import subprocess
 import sys
 
@@ -9,6 +11,9 @@ import pytest
 
 import dqmr
 
+HAVE_EGL = ctypes.util.find_library("EGL") is not None
+if HAVE_EGL:  # MuJoCo picks its GL backend when imported, so before the import
+    os.environ.setdefault("MUJOCO_GL", "egl")
 mujoco = pytest.importorskip("mujoco", reason="MuJoCo (the mujoco extra) is not installed")
 from dqmr import mujoco_backend as mb  # noqa: E402
 
@@ -151,15 +156,12 @@ def test_cli_paper_flies_on_mujoco(tmp_path):
 
 def test_render_writes_the_expected_frames(tmp_path):
     pytest.importorskip("imageio_ffmpeg", reason="imageio-ffmpeg (the mujoco extra) is not installed")
-    import ctypes.util
-    import os
-
-    if ctypes.util.find_library("EGL") is None:
+    if not HAVE_EGL:
         pytest.skip("no libEGL on this machine: offscreen rendering needs it (Debian: libegl1)")
     out = tmp_path / "flight.mp4"
     env = {**os.environ, "MUJOCO_GL": "egl"}
     run = subprocess.run([sys.executable, "-m", "dqmr.cli", "render", "--out", str(out), "--controllers", "tracking", "regulation",
-                          "--fps", "5", "--size", "160", "96", "--until", "3.0"], capture_output=True, text=True, env=env)
+                          "--fps", "5", "--size", "160", "96", "--until", "3.0", "--layout", "side-by-side"], capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     import imageio_ffmpeg
 
@@ -168,12 +170,31 @@ def test_render_writes_the_expected_frames(tmp_path):
 
 
 def test_render_without_a_gl_backend_says_so(tmp_path):
-    import ctypes.util
-    import os
-
     if ctypes.util.find_library("OSMesa") is not None:
         pytest.skip("OSMesa is installed here, so MUJOCO_GL=osmesa works and there is no error to see")
     env = {**os.environ, "MUJOCO_GL": "osmesa"}
     run = subprocess.run([sys.executable, "-m", "dqmr.cli", "render", "--out", str(tmp_path / "x.mp4"), "--controllers", "tracking",
                           "--until", "1"], capture_output=True, text=True, env=env)
     assert run.returncode == 2 and "no OpenGL backend" in run.stderr
+
+
+def test_side_by_side_panels_are_each_flight_alone():
+    # Each panel of the side-by-side view is the overlay view of that flight alone (same camera,
+    # same panel size), which the frames are rendered from independently; the panels differ.
+    if not HAVE_EGL or os.environ["MUJOCO_GL"] != "egl":
+        pytest.skip("no libEGL on this machine (or MUJOCO_GL set otherwise): offscreen rendering needs it (Debian: libegl1)")
+    from dqmr import render
+
+    s = dqmr.Scenario.paper()
+    flights = s.run(["tracking", "regulation"])
+    t = np.array([20.0])
+    (both,) = render.frames(s, flights, t, (320, 120), "side-by-side")
+    assert both.shape == (120, 320, 3)
+    body = slice(0, 120 - max(120 // 18, 10))  # above the time stamp, which only the first panel has
+    panels = [both[body, :160], both[body, 160:]]
+    for name, panel in zip(flights, panels):
+        (alone,) = render.frames(s, {name: flights[name]}, t, (160, 120), "overlay")
+        assert np.abs(alone[body].astype(int) - panel).max() <= 2, name
+    assert np.abs(panels[0].astype(int) - panels[1]).mean() > 0.5
+    with pytest.raises(ValueError, match="layout = 'grid'"):
+        next(render.frames(s, flights, t, (320, 120), "grid"))

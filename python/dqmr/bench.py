@@ -40,7 +40,41 @@ def run(scenario: Scenario, controllers: list[str] | None = None, samples: int =
     return rows
 
 
-def table(rows: list[dict], control_hz: float | None = None) -> str:
+def mujoco_steps(scenario: Scenario, controller: str, flights: int = 3) -> dict | None:
+    """µs per closed-loop control step of whole flights of ``controller``, native and in MuJoCo
+    with each integrator, timed in turn in this process (medians of ``flights``), and µs per bare
+    ``mj_step`` of the model (MuJoCo's own loop); None when MuJoCo is not installed."""
+    if importlib.util.find_spec("mujoco") is None:
+        return None
+    import mujoco
+
+    from . import mujoco_backend
+
+    def per_step(fly) -> float:
+        times = []
+        for _ in range(flights):
+            start = time.perf_counter()
+            log = fly()
+            times.append(time.perf_counter() - start)
+        return 1e6 * sorted(times)[len(times) // 2] / len(log["t"])
+
+    rates = scenario.spec["rates"]
+    out = {"controller": controller, "physics_per_control": rates["physics_hz"] / rates["control_hz"],
+           "native_us": per_step(lambda: scenario.fly(controller))}
+    for integrator in ("RK4", "Euler"):
+        out[f"mujoco_{integrator}_us"] = per_step(lambda: scenario.fly(controller, "mujoco", integrator))
+        plant = mujoco_backend.Plant(scenario.vehicle, scenario.spec.get("gravity", 9.81), 1.0 / rates["physics_hz"], integrator)
+        thrusts = scenario.vehicle.rotor_constants[0] * scenario.vehicle.hover_speeds(scenario.spec.get("gravity", 9.81)) ** 2
+        plant.data.ctrl[:] = plant.data.act[:] = thrusts  # hovering, as in flight
+        mujoco.mj_step(plant.model, plant.data, nstep=100)
+        n = 20000
+        start = time.perf_counter()
+        mujoco.mj_step(plant.model, plant.data, nstep=n)
+        out[f"mj_step_{integrator}_us"] = 1e6 * (time.perf_counter() - start) / n
+    return out
+
+
+def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | None = None) -> str:
     lines = [
         f"{'controller':16} {'step median':>12} {'× RK4 step':>11} {'flight':>9} {'× real time':>12}",
         "-" * 64,
@@ -51,7 +85,16 @@ def table(rows: list[dict], control_hz: float | None = None) -> str:
     base = sorted(r["baseline_rk4_ns"] for r in rows)[len(rows) // 2]
     lines.append(f"baseline: bare RK4 step of the rigid body, median {base / 1000:.3f} µs")
     lines.append("flights: the whole scenario at its own rates, λ and Δ included")
-    lines.append("MuJoCo backend: not available yet")
+    if mujoco is None:
+        lines.append("MuJoCo: not installed, no backend comparison (pip install 'dqmr[mujoco]')")
+    else:
+        m, k = mujoco, mujoco["physics_per_control"]
+        lines.append(f"closed-loop control step of {m['controller']} ({k:.0f} physics steps each), λ and Δ included:")
+        lines.append(f"  native             {m['native_us']:>7.2f} µs   1.00×")
+        for integrator in ("RK4", "Euler"):
+            us = m[f"mujoco_{integrator}_us"]
+            lines.append(f"  MuJoCo {integrator:<11} {us:>7.2f} µs {us / m['native_us']:>6.2f}×   "
+                         f"(bare mj_step {m[f'mj_step_{integrator}_us']:.2f} µs, ×{k:.0f} = {k * m[f'mj_step_{integrator}_us']:.2f} µs)")
     rotorpy = rotorpy_real_time_factor(control_hz) if control_hz else None
     if rotorpy is None:
         lines.append("RotorPy: not installed, no side-by-side run (pip install rotorpy to add it)")

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ._core import Vehicle
+from .mujoco_backend import INTEGRATORS
 from .vehicles import PRESETS, summary
 
 
@@ -26,16 +27,22 @@ def _progress(name: str, i: int, n: int, seconds: float | None) -> None:
         print(f" {seconds:.2f} s", file=sys.stderr)
 
 
-def _fly(scenario, out: Path, controllers: list[str] | None, backend: str) -> int:
+def _fly(scenario, out: Path, controllers: list[str] | None, backend: str, integrator: str) -> int:
     from . import report
 
     if scenario.mu_max is not None:
         print(f"{scenario.name}: μ_max = {scenario.mu_max:.4g}", file=sys.stderr)
-    flights = scenario.run(controllers, progress=_progress, backend=backend)
+    flights = scenario.run(controllers, progress=_progress, backend=backend, integrator=integrator)
     written = report.write(flights, scenario, out)
     print(report.table(flights))
     print(f"\nwrote {len(written)} files to {out}/ (metrics.json, one CSV per controller, fig2_paths, fig3_metrics, rotor_speeds)")
     return 0 if all(f["error"] is None for f in flights.values()) else 1
+
+
+def _backend_options(parser, help_text: str) -> None:
+    parser.add_argument("--backend", choices=["native", "mujoco"], default="native", help=help_text)
+    parser.add_argument("--integrator", choices=INTEGRATORS, default="RK4",
+                        help="MuJoCo's integrator with --backend mujoco (default: RK4, as native)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -45,11 +52,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("scenario", type=Path, help="scenario TOML file")
     run.add_argument("--out", type=Path, required=True, help="output folder")
     run.add_argument("--controllers", nargs="+", help="fly only these (default: the scenario's list)")
-    run.add_argument("--backend", choices=["native", "mujoco"], default="native", help="the plant (default: native)")
+    _backend_options(run, "the plant (default: native)")
     paper = sub.add_parser("paper", help="reproduce the paper's experiment (the bundled scenario)")
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default: out/paper)")
     paper.add_argument("--controllers", nargs="+", help="fly only these")
-    paper.add_argument("--backend", choices=["native", "mujoco"], default="native", help="the plant (default: native)")
+    _backend_options(paper, "the plant (default: native); mujoco flies the bundled paper-mujoco, the same with a rigid body's inertia")
     sw = sub.add_parser("sweep", help="fly every combination of a sweep file, resumable, results in SQLite")
     sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep.py)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
@@ -59,14 +66,16 @@ def main(argv: list[str] | None = None) -> int:
     bench = sub.add_parser("bench", help="time the controllers and whole flights on this machine")
     bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
     bench.add_argument("--controllers", nargs="+", help="time only these")
-    rd = sub.add_parser("render", help="write an MP4 of a scenario's flights, overlaid (MuJoCo offscreen, MUJOCO_GL=egl)")
+    rd = sub.add_parser("render", help="write an MP4 of a scenario's flights, overlaid or side by side (MuJoCo offscreen, MUJOCO_GL=egl)")
     rd.add_argument("scenario", type=Path, nargs="?", default=None, help="scenario file (default: the paper's)")
     rd.add_argument("--out", type=Path, required=True, help="the .mp4 to write")
     rd.add_argument("--controllers", nargs="+", help="render only these")
-    rd.add_argument("--backend", choices=["native", "mujoco"], default="native", help="which plant flies them")
+    _backend_options(rd, "which plant flies them")
     rd.add_argument("--fps", type=int, default=30)
     rd.add_argument("--size", type=int, nargs=2, default=[960, 540], metavar=("W", "H"), help="frame size in pixels")
     rd.add_argument("--until", type=float, default=None, help="render only the first UNTIL seconds")
+    rd.add_argument("--layout", choices=["overlay", "side-by-side"], default="overlay",
+                    help="all vehicles in one view, or one panel per controller (default: overlay)")
     mj = sub.add_parser("export-mjcf", help="write a vehicle's MuJoCo model (open it with python -m mujoco.viewer)")
     mj.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     mj.add_argument("--out", type=Path, required=True, help="the .xml file to write")
@@ -81,9 +90,13 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.command == "run":
-            return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers, args.backend)
+            return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers, args.backend, args.integrator)
         if args.command == "paper":
-            return _fly(Scenario.paper(), args.out, args.controllers, args.backend)
+            if args.backend == "mujoco":
+                print("MuJoCo: flying paper-mujoco, the paper's scenario with Izz = Ixx + Iyy "
+                      "(RotorS' inertia is not a rigid body's; docs/mujoco.md)", file=sys.stderr)
+            scenario = Scenario.bundled("paper-mujoco") if args.backend == "mujoco" else Scenario.paper()
+            return _fly(scenario, args.out, args.controllers, args.backend, args.integrator)
         if args.command == "sweep":
             from . import sweep as sweep_mod
 
@@ -102,14 +115,19 @@ def main(argv: list[str] | None = None) -> int:
 
             scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
             control_hz = scenario.spec["rates"]["control_hz"]
-            print(bench_mod.table(bench_mod.run(scenario, args.controllers), control_hz))
+            rows = bench_mod.run(scenario, args.controllers)
+            # MuJoCo needs a rigid body's inertia: the paper's own is flown as paper-mujoco.
+            mj_scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.bundled("paper-mujoco")
+            mj = bench_mod.mujoco_steps(mj_scenario, (args.controllers or ["recovery"])[0])
+            print(bench_mod.table(rows, control_hz, mj))
             return 0
         if args.command == "render":
             from . import render as render_mod
 
             scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
-            flights = scenario.run(args.controllers, progress=_progress, backend=args.backend)
-            frames = render_mod.render(scenario, flights, args.out, fps=args.fps, size=tuple(args.size), duration=args.until)
+            flights = scenario.run(args.controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
+            frames = render_mod.render(scenario, flights, args.out, fps=args.fps, size=tuple(args.size), duration=args.until,
+                                       layout=args.layout)
             print(f"wrote {args.out} ({frames} frames at {args.fps} fps)")
             return 0
         if args.command == "export-mjcf":

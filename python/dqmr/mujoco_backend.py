@@ -79,7 +79,8 @@ def _airframe(vehicle, rgba: str, sites: bool) -> str:
     return "\n".join(parts)
 
 
-_INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+#: MuJoCo integrators the backend offers (RK4 matches the native integrator; docs/mujoco.md).
+INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 
 
 def _mj_step_address() -> int:
@@ -103,8 +104,8 @@ class Plant:
     def __init__(self, vehicle, gravity: float, timestep: float, integrator: str = "RK4"):
         import mujoco
 
-        if integrator not in _INTEGRATORS:
-            raise ValueError(f"integrator = {integrator!r}: expected one of {', '.join(_INTEGRATORS)}")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator = {integrator!r}: expected one of {', '.join(INTEGRATORS)}")
         self.vehicle = vehicle
         self.model = mujoco.MjModel.from_xml_string(mjcf(vehicle, gravity, timestep, integrator))
         self.data = mujoco.MjData(self.model)

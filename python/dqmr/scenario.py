@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import copy
 import time
 import tomllib
 from importlib import resources
@@ -19,7 +20,38 @@ from .trajectories import Path as TrajectoryPath
 from .vehicles import Vehicle
 
 #: Scenarios shipped with the package, by name.
-BUNDLED = ("paper",)
+BUNDLED = ("paper", "paper-mujoco")
+
+
+def _merged(base: dict, over: dict) -> dict:
+    """``over`` on top of ``base``: tables merge key by key, anything else (lists included) replaces."""
+    out = copy.deepcopy(base)
+    for key, value in over.items():
+        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else copy.deepcopy(value)
+    return out
+
+
+def load_spec(file: str | Path) -> dict:
+    """The dict of a scenario file. A file with ``base = NAME`` (a bundled scenario, or a file
+    next to it) holds only what differs from that base."""
+    file = Path(file)
+    with file.open("rb") as f:
+        try:
+            spec = tomllib.load(f)
+        except tomllib.TOMLDecodeError as err:
+            raise ValueError(f"{file}: {err}") from None
+    base = spec.pop("base", None)
+    return spec if base is None else _merged(base_spec(base, file.parent), spec)
+
+
+def base_spec(name: str, folder: Path) -> dict:
+    """The spec of a bundled scenario by name, or of the file ``folder / name``."""
+    if name in BUNDLED:
+        with resources.as_file(resources.files("dqmr") / "scenarios" / f"{name}.toml") as p:
+            return load_spec(p)
+    if not (folder / name).is_file():
+        raise ValueError(f"base = {name!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file in {folder}")
+    return load_spec(folder / name)
 
 
 class Scenario:
@@ -31,21 +63,15 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, file: str | Path) -> "Scenario":
-        """A scenario from a TOML file."""
-        with open(file, "rb") as f:
-            try:
-                spec = tomllib.load(f)
-            except tomllib.TOMLDecodeError as err:
-                raise ValueError(f"{file}: {err}") from None
-        return cls(spec)
+        """A scenario from a TOML file (see :func:`load_spec` for ``base``)."""
+        return cls(load_spec(file))
 
     @classmethod
     def bundled(cls, name: str) -> "Scenario":
         """One of the scenarios shipped with dqmr (see ``BUNDLED``)."""
         if name not in BUNDLED:
             raise ValueError(f"scenario = {name!r}: expected one of {', '.join(BUNDLED)}")
-        with resources.as_file(resources.files("dqmr") / "scenarios" / f"{name}.toml") as p:
-            return cls.from_toml(p)
+        return cls(base_spec(name, Path(".")))
 
     @classmethod
     def paper(cls) -> "Scenario":
@@ -89,21 +115,22 @@ class Scenario:
     def vehicle(self) -> Vehicle:
         return self._core.vehicle
 
-    def fly(self, controller: str, backend: str = "native") -> dict:
+    def fly(self, controller: str, backend: str = "native", integrator: str = "RK4") -> dict:
         """One flight: numpy arrays of the log (t, position, attitude, ..., lambda, delta),
         ``metrics`` and ``error`` (None, or why it stopped early; the log then ends there).
-        ``backend``: "native" (the Rust simulator) or "mujoco" (docs/mujoco.md)."""
+        ``backend``: "native" (the Rust simulator) or "mujoco" (docs/mujoco.md), stepped by
+        MuJoCo's ``integrator``."""
         if backend == "native":
-            return self._core.fly(controller)
+            return {**self._core.fly(controller), "backend": "native"}
         if backend == "mujoco":
             from . import mujoco_backend
 
-            return mujoco_backend.fly(self, controller)
+            return mujoco_backend.fly(self, controller, integrator)
         raise ValueError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
 
     def run(self, controllers: Iterable[str] | None = None,
             progress: Callable[[str, int, int, float | None], None] | None = None,
-            backend: str = "native") -> dict[str, dict]:
+            backend: str = "native", integrator: str = "RK4") -> dict[str, dict]:
         """Flies every controller (or those given), in order; ``progress(name, i, n, seconds)``
         is called before each flight (seconds None) and after it."""
         names = list(controllers) if controllers is not None else self.controllers
@@ -112,7 +139,7 @@ class Scenario:
             if progress:
                 progress(name, i, len(names), None)
             start = time.perf_counter()
-            out[name] = self.fly(name, backend)
+            out[name] = self.fly(name, backend, integrator)
             if progress:
                 progress(name, i, len(names), time.perf_counter() - start)
         return out

@@ -44,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .scenario import BUNDLED, Scenario
+from .scenario import Scenario, base_spec
 
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
@@ -110,7 +110,7 @@ class Sweep:
         base_name = spec.get("base")
         if base_name is None:
             raise ValueError("sweep.base = missing: expected a bundled scenario name or a scenario file")
-        base = Scenario.bundled(base_name) if base_name in BUNDLED else Scenario.from_toml(folder / base_name)
+        base = Scenario(base_spec(base_name, folder))
         rng = np.random.default_rng(spec.get("seed", 0))
         parameters = []
         for i, p in enumerate(spec.get("parameters", [])):
