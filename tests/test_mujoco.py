@@ -116,6 +116,8 @@ def test_bad_plant_input_is_refused_clearly():
     plant = mb.Plant(s.vehicle, 9.81, 2e-3)
     with pytest.raises(ValueError, match="plant timestep = 0.002 s: expected the scenario's physics step, 0.001 s"):
         s._core.fly("regulation", plant.core)
+    with pytest.raises(ValueError, match="plant: built for another vehicle or gravity than the scenario's"):
+        s._core.fly("regulation", mb.Plant(s.vehicle, 9.7, 1e-3).core)
     # A model that is not the vehicle's: no actuators.
     bare = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body name="vehicle"><freejoint/><geom size=".1"/></body></worldbody>'
                                           '<equality><weld name="hold" body1="vehicle"/></equality></mujoco>')
@@ -137,19 +139,19 @@ def test_export_mjcf_command(tmp_path):
 
 
 def test_cli_paper_flies_on_mujoco(tmp_path):
-    # dqmr run --backend mujoco on the paper scenario made MuJoCo-ready (no drag, physical inertia):
-    # the same outputs as the native run, and metrics close to it.
-    text = open(dqmr.__file__.replace("__init__.py", "scenarios/paper.toml")).read()
-    text = text.replace("cant_deg = 20.0\n", f"cant_deg = 20.0\ndrag = 0.0\ninertia = {PHYSICAL}\n")
-    (tmp_path / "paper_mj.toml").write_text(text)
+    # dqmr paper --backend mujoco flies the bundled paper-mujoco (the paper with a rigid body's
+    # inertia); the same scenario flown natively gives the same outputs and metrics close to it.
+    bundled = dqmr.__file__.replace("__init__.py", "scenarios/paper-mujoco.toml")
+    commands = {"mujoco": ["paper", "--backend", "mujoco"], "native": ["run", bundled]}
     outs = {}
-    for backend in ["mujoco", "native"]:
+    for backend, command in commands.items():
         out = tmp_path / backend
-        run = subprocess.run([sys.executable, "-m", "dqmr.cli", "run", str(tmp_path / "paper_mj.toml"), "--out", str(out),
-                              "--controllers", "regulation", "--backend", backend], capture_output=True, text=True)
+        run = subprocess.run([sys.executable, "-m", "dqmr.cli", *command, "--out", str(out), "--controllers", "regulation"],
+                             capture_output=True, text=True)
         assert run.returncode == 0, run.stderr
         outs[backend] = __import__("json").loads((out / "metrics.json").read_text())["regulation"]
         assert (out / "regulation.csv").exists() and (out / "fig3_metrics.png").exists()
+        assert ("flying paper-mujoco" in run.stderr) == (backend == "mujoco")
     for key in ["lambda_max_after_release_m", "delta_max_m", "completion_time_s"]:
         assert outs["mujoco"][key] == pytest.approx(outs["native"][key], abs=0.02), key
 

@@ -154,3 +154,20 @@ def test_cli_bench_times_each_controller():
         step_us, ratio, factor = float(r[1]), float(r[3]), float(r[6].rstrip("×"))
         assert step_us > 0 and ratio > 0 and factor > 0
     assert "baseline: bare RK4 step" in run.stdout
+
+
+def test_a_scenario_file_can_extend_another(tmp_path):
+    # base = NAME: tables merge key by key, lists replace; a file next to it works as a base too.
+    (tmp_path / "mine.toml").write_text('base = "paper"\nduration = 20.0\n[vehicle]\ncant_deg = 25.0\n'
+                                        '[[disturbances]]\nkind = "hold"\nstart = 10.0\nduration = 2.0\n')
+    (tmp_path / "child.toml").write_text('base = "mine.toml"\nname = "child"\n')
+    paper = dqmr.Scenario.paper().spec
+    s = dqmr.Scenario.from_toml(tmp_path / "child.toml")
+    assert s.name == "child" and s.duration == 20.0 and s.hold_windows == [(10.0, 12.0)]
+    assert s.spec["vehicle"] == {**paper["vehicle"], "cant_deg": 25.0}
+    assert s.spec["path"] == paper["path"] and "base" not in s.spec
+    bundled = dqmr.Scenario.bundled("paper-mujoco").spec
+    assert bundled["vehicle"]["inertia"] == [0.0609, 0.0688, 0.1297] and bundled["gains"] == paper["gains"]
+    (tmp_path / "bad.toml").write_text('base = "nope.toml"\n')
+    with pytest.raises(ValueError, match="base = 'nope.toml': expected a bundled scenario"):
+        dqmr.Scenario.from_toml(tmp_path / "bad.toml")

@@ -769,6 +769,9 @@ impl PyScenario {
         let result = match plant {
             // MuJoCo's buffers stay with this thread, so the GIL stays held.
             Some(mut p) => {
+                if !p.is_for(s.vehicle(), s.spec().gravity) {
+                    return Err(PyValueError::new_err("plant: built for another vehicle or gravity than the scenario's"));
+                }
                 let dt = s.rates().physics_dt;
                 if (p.timestep - dt).abs() > 1e-12 * dt {
                     return Err(PyValueError::new_err(format!("plant timestep = {} s: expected the scenario's physics step, {dt} s", p.timestep)));

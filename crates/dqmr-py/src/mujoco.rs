@@ -61,7 +61,8 @@ fn buffer<T: numpy::Element>(owner: &Bound<'_, PyAny>, name: &str, row: Option<u
 #[pymethods]
 impl MujocoPlant {
     /// `model` and `data` of the model `mujoco_backend.mjcf(vehicle)` generated, and the address
-    /// of MuJoCo's `mj_step` in the library that `mujoco` loaded.
+    /// of MuJoCo's `mj_step` in the library that `mujoco` loaded. Internal: build it through
+    /// `mujoco_backend.Plant`, which passes the right address (any other is undefined behaviour).
     #[new]
     fn new(vehicle: &crate::PyVehicle, gravity: f64, model: Bound<'_, PyAny>, data: Bound<'_, PyAny>, mj_step: usize) -> PyResult<Self> {
         let v: &Vehicle = &vehicle.inner;
@@ -99,6 +100,12 @@ impl MujocoPlant {
 }
 
 impl MujocoPlant {
+    /// Whether this plant was built for `vehicle` under `gravity`.
+    pub fn is_for(&self, vehicle: &Vehicle, gravity: f64) -> bool {
+        let own = &self.air.vehicle;
+        own.mass() == vehicle.mass() && own.inertia() == vehicle.inertia() && own.rotors() == vehicle.rotors() && self.air.body.gravity == gravity
+    }
+
     /// At rest at `x`, actuator states at the thrusts of `speeds`, no hold.
     pub fn reset(&mut self, x: &State, speeds: &RotorVector) {
         let (p, q) = (x.position(), x.attitude());
