@@ -136,6 +136,16 @@ def test_export_mjcf_command(tmp_path):
     assert model.nu == 6 and model.nsite == 6
     bad = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--out", str(out)], capture_output=True, text=True)
     assert bad.returncode == 2 and "A + B >= C" in bad.stderr
+    # A scenario's model: its path drawn, the vehicle starting at the path's first pose.
+    s = dqmr.Scenario.bundled("paper-mujoco")
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "--scenario", "paper-mujoco", "--out", str(out)],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    model = mujoco.MjModel.from_xml_path(str(out))
+    assert np.allclose(model.qpos0[:7], s._core.initial_pose()) and model.ngeom > 300 and model.opt.timestep == 1e-3
+    both = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--scenario", "paper", "--out", str(out)],
+                          capture_output=True, text=True)
+    assert both.returncode == 2 and "not both" in both.stderr
 
 
 def test_cli_paper_flies_on_mujoco(tmp_path):
@@ -154,6 +164,21 @@ def test_cli_paper_flies_on_mujoco(tmp_path):
         assert ("flying paper-mujoco" in run.stderr) == (backend == "mujoco")
     for key in ["lambda_max_after_release_m", "delta_max_m", "completion_time_s"]:
         assert outs["mujoco"][key] == pytest.approx(outs["native"][key], abs=0.02), key
+
+
+def test_compare_command_reports_the_backends_apart(tmp_path):
+    # dqmr compare flies both plants; its numbers are those of the flights it flew, rebuilt here
+    # from the same scenario flown through the Python API.
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "compare", "--out", str(tmp_path), "--controllers", "regulation"],
+                         capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    d = __import__("json").loads((tmp_path / "compare.json").read_text())["regulation"]
+    s = dqmr.Scenario.bundled("paper-mujoco")
+    n, m = s.fly("regulation"), s.fly("regulation", "mujoco")
+    assert d["position_m"] == pytest.approx(np.linalg.norm(n["position"] - m["position"], axis=1).max(), rel=1e-9)
+    assert 1e-5 < d["position_m"] < 0.01 and d["errors"] == [None, None]
+    assert d["completion_time_s"] == pytest.approx(m["metrics"]["completion_time_s"] - n["metrics"]["completion_time_s"], abs=1e-9)
+    assert (tmp_path / "backends.png").exists() and "regulation" in run.stdout
 
 
 def test_render_writes_the_expected_frames(tmp_path):

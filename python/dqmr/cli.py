@@ -63,6 +63,11 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
     sw.add_argument("--ray", metavar="ADDRESS", default=None,
                     help="run on a Ray cluster at ADDRESS, or 'local' to start one here (needs the sweep extra)")
+    cmp_ = sub.add_parser("compare", help="fly a scenario on both plants, native and MuJoCo, and report how far apart the flights are")
+    cmp_.add_argument("scenario", nargs="?", default="paper-mujoco", help="scenario file or bundled name (default: paper-mujoco)")
+    cmp_.add_argument("--out", type=Path, required=True, help="output folder (compare.json, backends.png/pdf)")
+    cmp_.add_argument("--controllers", nargs="+", help="compare only these")
+    cmp_.add_argument("--integrator", choices=INTEGRATORS, default="RK4", help="MuJoCo's integrator (default: RK4)")
     bench = sub.add_parser("bench", help="time the controllers and whole flights on this machine")
     bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
     bench.add_argument("--controllers", nargs="+", help="time only these")
@@ -77,7 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     rd.add_argument("--layout", choices=["overlay", "side-by-side"], default="overlay",
                     help="all vehicles in one view, or one panel per controller (default: overlay)")
     mj = sub.add_parser("export-mjcf", help="write a vehicle's MuJoCo model (open it with python -m mujoco.viewer)")
-    mj.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
+    mj.add_argument("spec", nargs="?", default=None, help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
+    mj.add_argument("--scenario", default=None,
+                    help="instead, a scenario file or bundled name: its vehicle, gravity and physics step, its path drawn, the vehicle at its start")
     mj.add_argument("--out", type=Path, required=True, help="the .xml file to write")
     mj.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
     mj.add_argument("--inertia", type=float, nargs=3, default=None, help="principal moments, kg m² (MuJoCo needs A + B >= C)")
@@ -110,6 +117,16 @@ def main(argv: list[str] | None = None) -> int:
             for r in failed[:10]:
                 print(f"  {r['controller']} {r['params']}: {r['error']}")
             return 0
+        if args.command == "compare":
+            from . import compare
+            from .scenario import BUNDLED
+
+            scenario = Scenario.bundled(args.scenario) if args.scenario in BUNDLED else Scenario.from_toml(args.scenario)
+            flights, diffs = compare.run(scenario, args.controllers, args.integrator, progress=_progress)
+            written = compare.write(flights, diffs, scenario, args.out)
+            print(compare.table(diffs))
+            print(f"\nwrote {len(written)} files to {args.out}/")
+            return 0 if all(e is None for d in diffs.values() for e in d["errors"]) else 1
         if args.command == "bench":
             from . import bench as bench_mod
 
@@ -132,7 +149,15 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "export-mjcf":
             from .mujoco_backend import mjcf
+            from .scenario import BUNDLED
 
+            if (args.spec is None) == (args.scenario is None):
+                raise ValueError("export-mjcf: give a vehicle (preset or file) or --scenario, not both")
+            if args.scenario is not None:
+                s = Scenario.bundled(args.scenario) if args.scenario in BUNDLED else Scenario.from_toml(args.scenario)
+                args.out.write_text(mjcf(s.vehicle, s.spec.get("gravity", 9.81), 1.0 / s.spec["rates"]["physics_hz"], path=s.path))
+                print(f"wrote {args.out}")
+                return 0
             vehicle = _vehicle(args.spec, args.cant_deg)
             if args.inertia is not None:
                 if args.spec not in PRESETS:

@@ -22,8 +22,9 @@ import numpy as np
 from . import _core
 
 
-def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str = "RK4") -> str:
-    """The MJCF text of ``vehicle`` (open it in MuJoCo's viewer with ``python -m mujoco.viewer``)."""
+def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str = "RK4", path=None) -> str:
+    """The MJCF text of ``vehicle`` (open it in MuJoCo's viewer with ``python -m mujoco.viewer``);
+    with a ``path``, the path is drawn and the vehicle starts at its first pose."""
     J = vehicle.inertia
     moments = np.linalg.eigvalsh(J)
     if moments[0] + moments[1] < moments[2] * (1 - 1e-9):
@@ -41,14 +42,20 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str
         + f'ctrlrange="{k_f[i] * w_min[i] ** 2:.9g} {k_f[i] * w_max[i] ** 2:.9g}" ctrllimited="true"/>'
         for i, s in enumerate(spins)
     )
+    start, trace, ground = "", "", -1.5
+    if path is not None:
+        p0, q0 = np.reshape(path.position([0.0]), 3), np.reshape(path.attitude([0.0]), 4)
+        start = f' pos="{p0[0]:.9g} {p0[1]:.9g} {p0[2]:.9g}" quat="{q0[0]:.9g} {q0[1]:.9g} {q0[2]:.9g} {q0[3]:.9g}"'
+        trace, ground = path_trace(path)
     return f"""<mujoco model="{vehicle.name}">
   <option timestep="{timestep:.9g}" gravity="0 0 {-gravity:.9g}" integrator="{integrator}" density="0" viscosity="0">
     <flag contact="disable"/>
   </option>
   <worldbody>
     <light pos="0 0 6" dir="0 0 -1"/>
-    <geom type="plane" size="10 10 0.01" pos="0 0 -1.5" rgba=".9 .9 .9 1" contype="0" conaffinity="0"/>
-    <body name="vehicle">
+    <geom name="ground" type="plane" size="20 20 0.01" pos="0 0 {ground:.4f}" rgba=".93 .93 .93 1" contype="0" conaffinity="0"/>
+{trace}
+    <body name="vehicle"{start}>
       <freejoint/>
       <inertial pos="0 0 0" mass="{vehicle.mass:.9g}" fullinertia="{J[0, 0]:.9g} {J[1, 1]:.9g} {J[2, 2]:.9g} {J[0, 1]:.9g} {J[0, 2]:.9g} {J[1, 2]:.9g}"/>
 {arms}
@@ -62,6 +69,17 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str
   </actuator>
 </mujoco>
 """
+
+
+def path_trace(path, samples: int = 400) -> tuple[str, float]:
+    """The path as a chain of thin capsules (MJCF geoms), and a ground height 1 m below it."""
+    p = path.position(np.linspace(0, path.duration, samples))
+    geoms = "\n".join(
+        f'    <geom type="capsule" fromto="{a[0]:.4f} {a[1]:.4f} {a[2]:.4f} {b[0]:.4f} {b[1]:.4f} {b[2]:.4f}" '
+        f'size="0.006" rgba="0 0 0 .5" contype="0" conaffinity="0"/>'
+        for a, b in zip(p[:-1], p[1:]) if np.linalg.norm(b - a) > 1e-9
+    )
+    return geoms, p[:, 2].min() - 1.0
 
 
 def _airframe(vehicle, rgba: str, sites: bool) -> str:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from . import plots
-from .mujoco_backend import _airframe
+from .mujoco_backend import _airframe, path_trace
 
 
 def _rgba(hex_color: str, alpha: float = 1.0) -> str:
@@ -24,14 +24,7 @@ def _rgba(hex_color: str, alpha: float = 1.0) -> str:
 
 def scene(scenario, names: list[str], size: tuple[int, int] = (1280, 720)) -> str:
     """MJCF of the replay scene: the path as a chain of thin capsules, one mocap body per flight."""
-    path = scenario.path
-    p = path.position(np.linspace(0, path.duration, 400))
-    segments = "\n".join(
-        f'    <geom type="capsule" fromto="{a[0]:.4f} {a[1]:.4f} {a[2]:.4f} {b[0]:.4f} {b[1]:.4f} {b[2]:.4f}" '
-        f'size="0.006" rgba="0 0 0 .5" contype="0" conaffinity="0"/>'
-        for a, b in zip(p[:-1], p[1:]) if np.linalg.norm(b - a) > 1e-9
-    )
-    low = p[:, 2].min() - 1.0
+    segments, low = path_trace(scenario.path)
     bodies = "\n".join(
         f'    <body name="{n}" mocap="true">\n{_airframe(scenario.vehicle, _rgba(plots.COLORS.get(n, "#333333")), sites=False)}\n    </body>'
         for n in names
