@@ -31,15 +31,20 @@ def _merged(base: dict, over: dict) -> dict:
     return out
 
 
+def read_toml(file: str | Path) -> dict:
+    """A TOML file as a dict; a syntax error names the file."""
+    with Path(file).open("rb") as f:
+        try:
+            return tomllib.load(f)
+        except tomllib.TOMLDecodeError as err:
+            raise ValueError(f"{file}: {err}") from None
+
+
 def load_spec(file: str | Path) -> dict:
     """The dict of a scenario file. A file with ``base = NAME`` (a bundled scenario, or a file
     next to it) holds only what differs from that base."""
     file = Path(file)
-    with file.open("rb") as f:
-        try:
-            spec = tomllib.load(f)
-        except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"{file}: {err}") from None
+    spec = read_toml(file)
     base = spec.pop("base", None)
     return spec if base is None else _merged(base_spec(base, file.parent), spec)
 

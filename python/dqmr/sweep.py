@@ -37,14 +37,13 @@ import re
 import sqlite3
 import sys
 import time
-import tomllib
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .scenario import Scenario, base_spec
+from .scenario import Scenario, base_spec, read_toml
 
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
@@ -94,13 +93,7 @@ class Sweep:
 
     @classmethod
     def from_toml(cls, file: str | Path) -> "Sweep":
-        file = Path(file)
-        with file.open("rb") as f:
-            try:
-                spec = tomllib.load(f)
-            except tomllib.TOMLDecodeError as err:
-                raise ValueError(f"{file}: {err}") from None
-        return cls.from_dict(spec, file.parent)
+        return cls.from_dict(read_toml(file), Path(file).parent)
 
     @classmethod
     def from_dict(cls, spec: dict, folder: Path = Path(".")) -> "Sweep":

@@ -353,6 +353,53 @@ mod tests {
         assert!(Rates::from_hz(1000.0, 300.0).unwrap_err().to_string().contains("rates.control_hz = 300"));
     }
 
+    /// The native plant, recording what the loop asks of it.
+    struct Recording {
+        inner: NativePlant,
+        calls: Vec<(bool, Vector3<f64>, f64)>,
+    }
+
+    impl Plant for Recording {
+        fn state(&self) -> State {
+            self.inner.state()
+        }
+        fn speeds(&self) -> RotorVector {
+            self.inner.speeds()
+        }
+        fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64) {
+            self.calls.push((held, env.force, dt));
+            self.inner.step(command, env, held, dt);
+        }
+    }
+
+    #[test]
+    fn any_plant_gets_every_physics_step_with_its_hold_and_forces() {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        let list = vec![
+            Disturbance::Hold { start: 0.5, duration: 0.25 },
+            Disturbance::Pulse { start: 1.0, duration: 0.1, force: [2.0, 0.0, 0.0], torque: [0.0; 3] },
+        ];
+        let rates = Rates { physics_dt: 1e-3, physics_per_control: 4 };
+        let x0 = State::at_rest(Vector3::new(0.1, 0.0, 0.0));
+        let run = |plant: &mut dyn Plant| {
+            let mut c = tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0));
+            let mut d = Disturbances::new(list.clone(), SensorNoise::default(), 2.0, rates.physics_dt, 0).unwrap();
+            fly_on(plant, &mut c, &rates, 2.0, &mut d)
+        };
+        let mut rec = Recording { inner: NativePlant::new(&v, 9.81, x0), calls: vec![] };
+        let recorded = run(&mut rec);
+        assert_eq!(rec.calls.len(), 2000);
+        for (k, (held, force, dt)) in rec.calls.iter().enumerate() {
+            let t = k as f64 * 1e-3;
+            assert_eq!(*held, (0.5..0.75).contains(&(t + 1e-9)), "t = {t}");
+            assert_eq!(force.x != 0.0, (1.0..1.1).contains(&(t + 1e-9)), "t = {t}");
+            assert_eq!(*dt, 1e-3);
+        }
+        // Recording changes nothing: the same flight as the native plant alone.
+        let plain = run(&mut NativePlant::new(&v, 9.81, x0));
+        assert_eq!(recorded.log.states, plain.log.states);
+    }
+
     #[test]
     fn sensor_noise_reaches_the_controller_only() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
