@@ -28,6 +28,8 @@ struct Buffers {
     xfrc: *mut f64,
     eq_active: *mut bool,
     eq_data: *mut f64,
+    /// MuJoCo's count of "NaN, Inf or huge value in QACC": it then resets the simulation.
+    bad_qacc: *const i32,
 }
 
 /// A vehicle in MuJoCo. Holds the Python model and data (and so MuJoCo's buffers) alive.
@@ -58,6 +60,16 @@ fn buffer<T: numpy::Element>(owner: &Bound<'_, PyAny>, name: &str, row: Option<u
     Ok(a.data())
 }
 
+/// Where MuJoCo counts the warning `name` (`data.warning.number` is a strided view).
+fn warning_count(data: &Bound<'_, PyAny>, name: &str) -> PyResult<*const i32> {
+    let index: usize = data.py().import("mujoco")?.getattr("mjtWarning")?.getattr(name)?.extract()?;
+    let numbers = data.getattr("warning")?.getattr("number")?.cast_into::<PyArray1<i32>>().map_err(|e| PyValueError::new_err(format!("MuJoCo warning.number: {e}")))?;
+    if numbers.len() <= index {
+        return Err(PyValueError::new_err(format!("MuJoCo warning.number: {} entries, expected more than {index}", numbers.len())));
+    }
+    Ok(numbers.data().cast::<u8>().wrapping_offset(numbers.strides()[0] * index as isize).cast::<i32>())
+}
+
 #[pymethods]
 impl MujocoPlant {
     /// `model` and `data` of the model `mujoco_backend.mjcf(vehicle)` generated, and the address
@@ -85,6 +97,7 @@ impl MujocoPlant {
             xfrc: buffer(&data, "xfrc_applied", Some(body), 6)?,
             eq_active: buffer::<bool>(&data, "eq_active", None, hold + 1)?.wrapping_add(hold),
             eq_data: buffer(&model, "eq_data", Some(hold), 10)?,
+            bad_qacc: warning_count(&data, "mjWARN_BADQACC")?,
         };
         let model_ptr = model.getattr("_address")?.extract::<usize>()? as *const c_void;
         let data_ptr = data.getattr("_address")?.extract::<usize>()? as *mut c_void;
@@ -180,7 +193,7 @@ impl Plant for MujocoPlant {
 
     /// Rotor drag and `env` are evaluated once per step, at its start (MuJoCo holds
     /// `xfrc_applied` over a step; the native RK4 re-evaluates them at each stage).
-    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, _dt: f64) {
+    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, _dt: f64) -> dqmr::Result<()> {
         self.hold(held);
         let x = self.state();
         let extra = self.air.air_and_external(&x, &self.speeds(), env);
@@ -194,7 +207,12 @@ impl Plant for MujocoPlant {
             for (k, value) in [f.x, f.y, f.z, tau.x, tau.y, tau.z].into_iter().enumerate() {
                 *self.buf.xfrc.add(k) = value;
             }
+            let bad = *self.buf.bad_qacc;
             (self.mj_step)(self.model, self.data);
+            if *self.buf.bad_qacc != bad {
+                return Err(dqmr::Error::Diverged { t: f64::NAN, reason: "MuJoCo found NaN, Inf or a huge value in the accelerations and reset its simulation".into() });
+            }
         }
+        Ok(())
     }
 }

@@ -117,8 +117,10 @@ pub trait Plant {
     /// The actual rotor speeds now, rad/s.
     fn speeds(&self) -> RotorVector;
     /// Advances by `dt` with the rotors commanded to `command` (rad/s) under `env`. While
-    /// `held`, the pose stays where it was when the hold began and the twist is zero.
-    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64);
+    /// `held`, the pose stays where it was when the hold began and the twist is zero. An error
+    /// says why the plant cannot go on: the flight stops there, keeping its log, as
+    /// [`Error::Diverged`] at the step's time (the loop stamps it).
+    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64) -> Result<()>;
 }
 
 /// The native plant: [`Multirotor`] integrated by RK4, behind first-order [`Motors`].
@@ -147,7 +149,7 @@ impl Plant for NativePlant {
         *self.motors.speeds()
     }
 
-    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64) {
+    fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64) -> Result<()> {
         self.motors.step(&self.model.vehicle, command, dt);
         if held {
             let pose = *self.frozen.get_or_insert(self.x.pose);
@@ -156,6 +158,7 @@ impl Plant for NativePlant {
             self.frozen = None;
             self.x = self.model.step(&self.x, self.motors.speeds(), env, dt);
         }
+        Ok(())
     }
 }
 
@@ -202,7 +205,13 @@ pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Ra
         for j in 0..rates.physics_per_control {
             let tp = t + j as f64 * rates.physics_dt;
             let env = disturbances.environment(tp);
-            plant.step(&cmd.speeds, &env, disturbances.held(tp), rates.physics_dt);
+            if let Err(e) = plant.step(&cmd.speeds, &env, disturbances.held(tp), rates.physics_dt) {
+                let reason = match e {
+                    Error::Diverged { reason, .. } => reason,
+                    other => other.to_string(),
+                };
+                return Flight { log, outcome: Err(Error::Diverged { t: tp, reason }) };
+            }
         }
         if !plant.state().to_vector().iter().all(|v| v.is_finite()) {
             return Flight { log, outcome: Err(Error::Diverged { t: t + dt_control, reason: "state is not finite".into() }) };
@@ -366,9 +375,9 @@ mod tests {
         fn speeds(&self) -> RotorVector {
             self.inner.speeds()
         }
-        fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64) {
+        fn step(&mut self, command: &RotorVector, env: &Environment, held: bool, dt: f64) -> Result<()> {
             self.calls.push((held, env.force, dt));
-            self.inner.step(command, env, held, dt);
+            self.inner.step(command, env, held, dt)
         }
     }
 
