@@ -42,6 +42,28 @@ def test_sweep_equals_the_same_runs_one_by_one(tmp_path):
     assert (tmp_path / "out" / "sweep.csv").read_text().count("\n") == 5
 
 
+def test_a_sweep_can_fly_both_plants(tmp_path):
+    # backend as a parameter: each run on native and on MuJoCo, equal to the flights flown one by
+    # one on each; and a whole sweep on MuJoCo keys its runs apart from the native ones.
+    pytest.importorskip("mujoco", reason="MuJoCo (the mujoco extra) is not installed")
+    f = tmp_path / "sweep.toml"
+    f.write_text('base = "paper-mujoco"\ncontrollers = ["regulation"]\n'
+                 '[[parameters]]\npath = "duration"\nvalues = [20.0]\n'
+                 '[[parameters]]\npath = "backend"\nvalues = ["native", "mujoco"]\n')
+    sw = sweep.Sweep.from_toml(f)
+    rows = sweep.run(sw, tmp_path / "out", workers=2, progress=False).rows()
+    by = {r["params"]["backend"]: r["metrics"] for r in rows}
+    assert sorted(by) == ["mujoco", "native"]
+    spec = sw.spec_of(sweep.Run("", rows[0]["params"], "regulation"))
+    assert "backend" not in spec
+    for backend, metrics in by.items():
+        assert metrics == dqmr.Scenario(spec).fly("regulation", backend)["metrics"]
+    assert by["mujoco"]["delta_max_m"] == pytest.approx(by["native"]["delta_max_m"], abs=0.02)
+    f.write_text('base = "paper-mujoco"\nbackend = "mujoco"\ncontrollers = ["regulation"]\n')
+    native = sweep.Sweep.from_dict({"base": "paper-mujoco", "controllers": ["regulation"]})
+    assert sweep.Sweep.from_toml(f).runs()[0].key != native.runs()[0].key
+
+
 def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     f = write_sweep(tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\n'
                               'grid = { start = 2.0, stop = 6.0, num = 8 }\n')
@@ -81,6 +103,7 @@ def test_a_bad_value_fails_its_run_only(tmp_path):
         ('[[parameters]]\npath = "disturbances[3].start"\nvalues = [1.0]\n', "no 3"),
         ('[[parameters]]\npath = "gains.kp"\nvalues = [1.0]\ngrid = { start = 1, stop = 2, num = 2 }\n', "exactly one"),
         ('colour = "red"\n', "unknown field"),
+        ('backend = "gazebo"\n', "sweep.backend = 'gazebo'"),
     ],
 )
 def test_bad_sweeps(tmp_path, body, message):

@@ -18,6 +18,9 @@ A sweep file::
     path = "gains.kp"
     random = { low = 2.0, high = 6.0, count = 3 }      # ... or seeded uniform draws
 
+``backend = "mujoco"`` (and ``integrator``) flies every run on MuJoCo; as a parameter's path,
+``backend`` with ``values = ["native", "mujoco"]`` flies each run on both plants.
+
 Every combination of the parameters' values is flown with every controller, on local processes
 or on Ray. Each finished run is written at once to ``DIR/sweep.sqlite`` (parameters, metrics,
 status, error, duration); the same command on the same DIR runs only what is missing. A run
@@ -38,7 +41,7 @@ import sqlite3
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -74,6 +77,11 @@ def set_field(spec: dict, path: str, value) -> None:
     node[leaf] = value
 
 
+#: Fields of a sweep file that choose the plant rather than the scenario, with their defaults;
+#: each can also be a parameter's path, to fly the same runs on both plants.
+PLANT = {"backend": "native", "integrator": "RK4"}
+
+
 @dataclass(frozen=True)
 class Run:
     """One flight of a sweep."""
@@ -90,6 +98,8 @@ class Sweep:
     base: dict
     controllers: list[str]
     parameters: list[tuple[str, list]]
+    #: The plant every run flies on unless a parameter varies it (see ``PLANT``).
+    plant: dict = field(default_factory=lambda: dict(PLANT))
 
     @classmethod
     def from_toml(cls, file: str | Path) -> "Sweep":
@@ -97,9 +107,10 @@ class Sweep:
 
     @classmethod
     def from_dict(cls, spec: dict, folder: Path = Path(".")) -> "Sweep":
-        unknown = set(spec) - {"base", "controllers", "seed", "parameters"}
+        fields = {"base", "controllers", "seed", "parameters", *PLANT}
+        unknown = set(spec) - fields
         if unknown:
-            raise ValueError(f"sweep: unknown field(s) {sorted(unknown)}: expected base, controllers, seed, parameters")
+            raise ValueError(f"sweep: unknown field(s) {sorted(unknown)}: expected {', '.join(sorted(fields))}")
         base_name = spec.get("base")
         if base_name is None:
             raise ValueError("sweep.base = missing: expected a bundled scenario name or a scenario file")
@@ -126,7 +137,10 @@ class Sweep:
             _parse_path(p["path"])
             parameters.append((p["path"], values))
         controllers = list(spec.get("controllers", base.controllers))
-        sweep = cls(base.spec, controllers, parameters)
+        plant = {k: spec.get(k, default) for k, default in PLANT.items()}
+        if plant["backend"] not in ("native", "mujoco"):
+            raise ValueError(f"sweep.backend = {plant['backend']!r}: expected 'native' or 'mujoco'")
+        sweep = cls(base.spec, controllers, parameters, plant)
         # Fail early on paths whose containers do not exist (values are checked per run).
         for run in sweep.runs()[:1]:
             sweep.spec_of(run)
@@ -138,24 +152,32 @@ class Sweep:
         out = []
         for combo in itertools.product(*(v for _, v in self.parameters)):
             params = dict(zip(paths, combo))
+            # The plant joins the key only when it is not the default, so older sweeps keep theirs.
+            plant = [self.plant] if self.plant != PLANT else []
             for c in self.controllers:
-                key = hashlib.sha1(json.dumps([params, c], sort_keys=True).encode()).hexdigest()[:16]
+                key = hashlib.sha1(json.dumps([params, c, *plant], sort_keys=True).encode()).hexdigest()[:16]
                 out.append(Run(key, params, c))
         return out
 
     def spec_of(self, run: Run) -> dict:
+        """The scenario of ``run``."""
         spec = copy.deepcopy(self.base)
         spec["controllers"] = [run.controller]
         for path, value in run.params.items():
-            set_field(spec, path, value)
+            if path not in PLANT:
+                set_field(spec, path, value)
         return spec
 
+    def plant_of(self, run: Run) -> dict:
+        """The plant of ``run``: backend and MuJoCo integrator."""
+        return {k: run.params.get(k, v) for k, v in self.plant.items()}
 
-def fly_run(spec: dict, run: Run) -> dict:
+
+def fly_run(spec: dict, run: Run, plant: dict | None = None) -> dict:
     """One run, in whichever process: metrics or the error, and how long it took."""
     start = time.perf_counter()
     try:
-        flight = Scenario(spec).fly(run.controller)
+        flight = Scenario(spec).fly(run.controller, **(plant or {}))
         return {"status": "ok" if flight["error"] is None else "diverged", "metrics": flight["metrics"],
                 "error": flight["error"], "seconds": time.perf_counter() - start}
     except ValueError as err:
@@ -237,7 +259,7 @@ def _progress(done: int, total: int, started: float) -> None:
 def _local(sweep: Sweep, todo: list[Run], workers: int):
     """(run, result) as each finishes, on a process pool."""
     with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-        futures = {pool.submit(fly_run, sweep.spec_of(r), r): r for r in todo}
+        futures = {pool.submit(fly_run, sweep.spec_of(r), r, sweep.plant_of(r)): r for r in todo}
         for fut in as_completed(futures):
             yield futures[fut], fut.result()
 
@@ -255,7 +277,7 @@ def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
              log_to_driver=False, runtime_env={"env_vars": threads})
     try:
         remote = ray.remote(num_cpus=1)(fly_run)
-        pending = {remote.remote(sweep.spec_of(r), r): r for r in todo}
+        pending = {remote.remote(sweep.spec_of(r), r, sweep.plant_of(r)): r for r in todo}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
