@@ -323,13 +323,16 @@ def summary_figures(sweep: Sweep, results: Results, out: Path) -> list[Path]:
         keys = [("delta_final_m", "final Δ [m]"), ("lambda_max_after_release_m", "λ max after release [m]"),
                 ("completion_time_s", "completion time [s]")]
         fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), constrained_layout=True)
+        backends = sorted({sweep.plant_of(Run("", r["params"], r["controller"]))["backend"] for r in rows})
         for ax, (key, label) in zip(axes, keys):
-            for c in sweep.controllers:
+            for c, b in itertools.product(sweep.controllers, backends):
                 pts = sorted((r["params"][first], r["metrics"][key]) for r in rows
-                             if r["controller"] == c and r["metrics"][key] is not None)
+                             if r["controller"] == c and r["metrics"][key] is not None
+                             and sweep.plant_of(Run("", r["params"], c))["backend"] == b)
                 if pts:
                     x, y = zip(*pts)
-                    ax.plot(x, y, "o-", color=plots.COLORS.get(c), label=plots.LABELS.get(c, c), ms=3, lw=1)
+                    name = plots.LABELS.get(c, c) + ("" if len(backends) == 1 else f" ({b})")
+                    ax.plot(x, y, "o-" if b == "native" else "s--", color=plots.COLORS.get(c), label=name, ms=3, lw=1)
             ax.set_xlabel(first)
             ax.set_ylabel(label)
         axes[0].legend(fontsize=7)
