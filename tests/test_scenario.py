@@ -171,3 +171,18 @@ def test_a_scenario_file_can_extend_another(tmp_path):
     (tmp_path / "bad.toml").write_text('base = "nope.toml"\n')
     with pytest.raises(ValueError, match="base = 'nope.toml': expected a bundled scenario"):
         dqmr.Scenario.from_toml(tmp_path / "bad.toml")
+
+
+def test_the_controller_stepped_from_python_is_the_one_the_simulator_flies():
+    # Replaying a native flight's logged states through Scenario.controller in time order gives
+    # the commands, τ* and ρ the simulator logged (the controller keeps its warm start and lag).
+    s = dqmr.Scenario.paper()
+    f = s.fly("recovery")
+    c = s.controller("recovery")
+    rows = range(0, 9000)  # through the hold (from 9 s) and into the release
+    for i in rows:
+        cmd = c.command(f["t"][i], f["x"][i])
+        assert np.array_equal(cmd["speeds"], f["rotor_commands"][i]), i
+        assert np.array_equal([cmd["tau_star"], cmd["rho"]], [f["tau_star"][i], f["rho"][i]], equal_nan=True), i
+    with pytest.raises(ValueError, match="x"):
+        c.command(20.0, np.zeros(13))

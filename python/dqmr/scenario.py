@@ -120,6 +120,13 @@ class Scenario:
     def vehicle(self) -> Vehicle:
         return self._core.vehicle
 
+    def controller(self, name: str):
+        """The Rust controller ``name`` of this scenario, for a plant of your own:
+        ``command(t, x)`` once per control step, in time order (it keeps τ* and ρ between
+        calls), gives a dict of rotor ``speeds`` (rad/s), ``mu``, ``tau``, ``tau_star``,
+        ``rho``, ``saturated`` and the wrenches."""
+        return _core.FlightController(self._core, name)
+
     def fly(self, controller: str, backend: str = "native", integrator: str = "RK4") -> dict:
         """One flight: numpy arrays of the log (t, position, attitude, ..., lambda, delta),
         ``metrics`` and ``error`` (None, or why it stopped early; the log then ends there).
