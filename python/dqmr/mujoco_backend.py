@@ -109,7 +109,8 @@ def _mj_step_address() -> int:
 
     import mujoco
 
-    libs = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*")) + sorted(Path(mujoco.__file__).parent.glob("*mujoco*.dylib"))
+    folder = Path(mujoco.__file__).parent
+    libs = [lib for pattern in ("libmujoco.so*", "libmujoco*.dylib", "mujoco.dll") for lib in sorted(folder.glob(pattern))]
     if not libs:
         raise ValueError(f"MuJoCo: no shared library next to {mujoco.__file__}")
     return ctypes.cast(ctypes.CDLL(str(libs[0])).mj_step, ctypes.c_void_p).value
