@@ -39,6 +39,18 @@ def _fly(scenario, out: Path, controllers: list[str] | None, backend: str, integ
     return 0 if all(f["error"] is None for f in flights.values()) else 1
 
 
+def _paper(backend: str):
+    """The paper's scenario for ``backend``: MuJoCo needs a rigid body's inertia, so it flies
+    paper-mujoco, and says so."""
+    from .scenario import Scenario
+
+    if backend != "mujoco":
+        return Scenario.paper()
+    print("MuJoCo: flying paper-mujoco, the paper's scenario with Izz = Ixx + Iyy "
+          "(RotorS' inertia is not a rigid body's; docs/mujoco.md)", file=sys.stderr)
+    return Scenario.bundled("paper-mujoco")
+
+
 def _backend_options(parser, help_text: str) -> None:
     parser.add_argument("--backend", choices=["native", "mujoco"], default="native", help=help_text)
     parser.add_argument("--integrator", choices=INTEGRATORS, default="RK4",
@@ -72,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
     bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
     bench.add_argument("--controllers", nargs="+", help="time only these")
     rd = sub.add_parser("render", help="write an MP4 of a scenario's flights, overlaid or side by side (MuJoCo offscreen, MUJOCO_GL=egl)")
-    rd.add_argument("scenario", type=Path, nargs="?", default=None, help="scenario file (default: the paper's)")
+    rd.add_argument("scenario", type=Path, nargs="?", default=None, help="scenario file (default: the paper's; paper-mujoco on MuJoCo)")
     rd.add_argument("--out", type=Path, required=True, help="the .mp4 to write")
     rd.add_argument("--controllers", nargs="+", help="render only these")
     _backend_options(rd, "which plant flies them")
@@ -99,11 +111,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "run":
             return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers, args.backend, args.integrator)
         if args.command == "paper":
-            if args.backend == "mujoco":
-                print("MuJoCo: flying paper-mujoco, the paper's scenario with Izz = Ixx + Iyy "
-                      "(RotorS' inertia is not a rigid body's; docs/mujoco.md)", file=sys.stderr)
-            scenario = Scenario.bundled("paper-mujoco") if args.backend == "mujoco" else Scenario.paper()
-            return _fly(scenario, args.out, args.controllers, args.backend, args.integrator)
+            return _fly(_paper(args.backend), args.out, args.controllers, args.backend, args.integrator)
         if args.command == "sweep":
             from . import sweep as sweep_mod
 
@@ -133,15 +141,14 @@ def main(argv: list[str] | None = None) -> int:
             scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
             control_hz = scenario.spec["rates"]["control_hz"]
             rows = bench_mod.run(scenario, args.controllers)
-            # MuJoCo needs a rigid body's inertia: the paper's own is flown as paper-mujoco.
-            mj_scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.bundled("paper-mujoco")
+            mj_scenario = Scenario.from_toml(args.scenario) if args.scenario else _paper("mujoco")
             mj = bench_mod.mujoco_steps(mj_scenario, (args.controllers or ["recovery"])[0])
             print(bench_mod.table(rows, control_hz, mj))
             return 0
         if args.command == "render":
             from . import render as render_mod
 
-            scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
+            scenario = Scenario.from_toml(args.scenario) if args.scenario else _paper(args.backend)
             flights = scenario.run(args.controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
             frames = render_mod.render(scenario, flights, args.out, fps=args.fps, size=tuple(args.size), duration=args.until,
                                        layout=args.layout)
