@@ -1,5 +1,6 @@
 //! Python bindings of the dqmr core: thin wrappers, numpy in and out, every core error a
-//! `ValueError` with the core's message (which names the field). No physics lives here.
+//! `ValueError` with the core's message (which names the field). No physics lives here; the
+//! [`mujoco`] module hands the core's closed loop MuJoCo's own.
 
 use dqmr::allocation::{AllocationWeights, Allocator};
 use dqmr::dynamics::{RigidBody, State};
@@ -15,9 +16,9 @@ use numpy::ndarray::Array3;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
-mod mujoco;
-
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
+
+mod mujoco;
 
 fn value_error(e: dqmr::Error) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -648,44 +649,6 @@ fn metrics_dict<'py>(py: Python<'py>, m: &dqmr::metrics::FlightMetrics, error: O
 
 #[pymethods]
 impl PyScenario {
-    /// The report's metrics of a flight flown by another plant: times t (N), rotor speeds
-    /// (N, n), saturation flags, and λ, Δ and foot points from `path_errors`.
-    #[pyo3(signature = (t, rotor_speeds, saturated, lambda_, delta, s_closest, error = None))]
-    #[allow(clippy::too_many_arguments)]
-    fn metrics<'py>(
-        &self,
-        py: Python<'py>,
-        t: Arr<'py>,
-        rotor_speeds: PyArrayLike2<'py, f64, AllowTypeChange>,
-        saturated: Vec<bool>,
-        lambda_: Arr<'py>,
-        delta: Arr<'py>,
-        s_closest: Arr<'py>,
-        error: Option<String>,
-    ) -> PyResult<Bound<'py, PyDict>> {
-        let s = &self.inner;
-        let t = values("t", &t)?.to_vec();
-        let w = rotor_speeds.as_array();
-        let n = s.vehicle().n_rotors();
-        if w.nrows() != t.len() || w.ncols() != n || saturated.len() != t.len() {
-            return Err(PyValueError::new_err(format!("rotor_speeds, saturated: expected ({}, {n}) and {} rows", t.len(), t.len())));
-        }
-        let speeds = w.rows().into_iter().map(|r| {
-            let mut v = dqmr::vehicle::RotorVector::zeros();
-            for i in 0..n {
-                v[i] = r[i];
-            }
-            v
-        }).collect();
-        let log = dqmr::sim::Log { t, speeds, saturated, ..Default::default() };
-        let errors = dqmr::metrics::PathErrors { lambda: values("lambda", &lambda_)?.to_vec(), delta: values("delta", &delta)?.to_vec(), s_closest: values("s_closest", &s_closest)?.to_vec() };
-        if errors.lambda.len() != log.len() || errors.delta.len() != log.len() || errors.s_closest.len() != log.len() {
-            return Err(PyValueError::new_err("lambda, delta, s_closest: expected one value per time"));
-        }
-        let m = dqmr::metrics::FlightMetrics::compute(&log, &errors, s.reference().path(), s.reference().time_law(), &s.hold_windows(), s.vehicle());
-        metrics_dict(py, &m, error)
-    }
-
     /// From the text of a scenario TOML file.
     #[staticmethod]
     fn from_toml_str(text: &str) -> PyResult<Self> {
@@ -732,12 +695,6 @@ impl PyScenario {
     #[getter]
     fn hold_windows(&self) -> Vec<(f64, f64)> {
         self.inner.hold_windows()
-    }
-
-    /// σ(t): the scheduled path parameter at each time.
-    fn time_law_at<'py>(&self, py: Python<'py>, t: Arr<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let law = self.inner.reference().time_law();
-        Ok(PyArray1::from_vec(py, values("t", &t)?.iter().map(|&u| law.at(u).s).collect()))
     }
 
     /// The start, as [position (3), attitude wxyz (4)].
