@@ -199,7 +199,7 @@ def test_render_writes_the_expected_frames(tmp_path):
     out = tmp_path / "flight.mp4"
     env = {**os.environ, "MUJOCO_GL": "egl"}
     run = subprocess.run([sys.executable, "-m", "dqmr.cli", "render", "--out", str(out), "--controllers", "tracking", "regulation",
-                          "--fps", "5", "--size", "160", "96", "--until", "3.0", "--layout", "side-by-side"], capture_output=True, text=True, env=env)
+                          "--fps", "5", "--size", "160", "96", "--until", "3.0", "--layout", "side-by-side", "--draft"], capture_output=True, text=True, env=env)
     assert run.returncode == 0, run.stderr
     import imageio_ffmpeg
 

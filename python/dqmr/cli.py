@@ -93,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     rd.add_argument("--until", type=float, default=None, help="render only the first UNTIL seconds")
     rd.add_argument("--layout", choices=["overlay", "side-by-side"], default="overlay",
                     help="all vehicles in one view, or one panel per controller (default: overlay)")
+    rd.add_argument("--draft", action="store_true", help="no shadows or multisampling: about 3 times faster with software GL")
     mj = sub.add_parser("export-mjcf", help="write a vehicle's MuJoCo model (open it with python -m mujoco.viewer)")
     mj.add_argument("spec", nargs="?", default=None, help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     mj.add_argument("--scenario", default=None,
@@ -151,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
             scenario = Scenario.from_toml(args.scenario) if args.scenario else _paper(args.backend)
             flights = scenario.run(args.controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
             frames = render_mod.render(scenario, flights, args.out, fps=args.fps, size=tuple(args.size), duration=args.until,
-                                       layout=args.layout)
+                                       layout=args.layout, draft=args.draft)
             print(f"wrote {args.out} ({frames} frames at {args.fps} fps)")
             return 0
         if args.command == "export-mjcf":

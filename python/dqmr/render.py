@@ -22,15 +22,16 @@ def _rgba(hex_color: str, alpha: float = 1.0) -> str:
     return " ".join(f"{int(h[i:i + 2], 16) / 255:.3f}" for i in (0, 2, 4)) + f" {alpha}"
 
 
-def scene(scenario, names: list[str], size: tuple[int, int] = (1280, 720)) -> str:
-    """MJCF of the replay scene: the path as a chain of thin capsules, one mocap body per flight."""
+def scene(scenario, names: list[str], size: tuple[int, int] = (1280, 720), draft: bool = False) -> str:
+    """MJCF of the replay scene: the path as a chain of thin capsules, one mocap body per flight;
+    ``draft`` drops shadows and multisampling (about 3 times faster with software GL)."""
     segments, low = path_trace(scenario.path)
     bodies = "\n".join(
         f'    <body name="{n}" mocap="true">\n{_airframe(scenario.vehicle, _rgba(plots.COLORS.get(n, "#333333")), sites=False)}\n    </body>'
         for n in names
     )
     return f"""<mujoco model="replay">
-  <visual><global offwidth="{max(size[0], 1280)}" offheight="{max(size[1], 720)}"/></visual>
+  <visual>{'<quality shadowsize="0" offsamples="0"/>' if draft else ''}<global offwidth="{max(size[0], 1280)}" offheight="{max(size[1], 720)}"/></visual>
   <worldbody>
     <light pos="0 0 10" dir="0 0 -1" diffuse=".8 .8 .8"/>
     <geom name="ground" type="plane" size="20 20 0.01" pos="0 0 {low:.3f}" rgba=".93 .93 .93 1" contype="0" conaffinity="0"/>
@@ -69,7 +70,8 @@ def _stamp(image: np.ndarray, label: np.ndarray, row: int, col: int = 0) -> None
 LAYOUTS = ("overlay", "side-by-side")
 
 
-def frames(scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (960, 540), layout: str = "overlay"):
+def frames(scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (960, 540), layout: str = "overlay",
+           draft: bool = False):
     """The frames of ``flights`` (controller name -> log) at ``times``, as RGB arrays of
     ``size`` (W, H): all vehicles in one view (``overlay``) or one panel per controller
     (``side-by-side``, the same camera in each), labelled, with the time and the hold shown."""
@@ -84,7 +86,7 @@ def frames(scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (
     try:  # MuJoCo loads the GL backend named by MUJOCO_GL on import, and makes a context here
         import mujoco
 
-        model = mujoco.MjModel.from_xml_string(scene(scenario, names, size))
+        model = mujoco.MjModel.from_xml_string(scene(scenario, names, size, draft))
         data = mujoco.MjData(model)
         renderer = mujoco.Renderer(model, size[1], width)
     except Exception as err:
@@ -127,7 +129,7 @@ def frames(scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (
 
 
 def render(scenario, flights: dict, out: Path, fps: int = 30, size: tuple[int, int] = (960, 540),
-           duration: float | None = None, layout: str = "overlay") -> int:
+           duration: float | None = None, layout: str = "overlay", draft: bool = False) -> int:
     """Writes an MP4 of ``flights`` (controller name -> log) to ``out`` (see :func:`frames`);
     returns the frame count."""
     import imageio_ffmpeg
@@ -137,7 +139,7 @@ def render(scenario, flights: dict, out: Path, fps: int = 30, size: tuple[int, i
         t_end = min(t_end, duration)
     times = np.arange(0.0, t_end, 1.0 / fps)
     writer = None
-    for k, frame in enumerate(frames(scenario, flights, times, size, layout)):
+    for k, frame in enumerate(frames(scenario, flights, times, size, layout, draft)):
         if writer is None:
             writer = imageio_ffmpeg.write_frames(str(out), (frame.shape[1], frame.shape[0]), fps=fps, quality=7, macro_block_size=2)
             writer.send(None)
