@@ -1,6 +1,7 @@
 """Scenarios and the CLI end to end, from Python."""
 
 import copy
+import importlib.util
 import csv
 import json
 import subprocess
@@ -154,6 +155,14 @@ def test_cli_bench_times_each_controller():
         step_us, ratio, factor = float(r[1]), float(r[3]), float(r[6].rstrip("×"))
         assert step_us > 0 and ratio > 0 and factor > 0
     assert "baseline: bare RK4 step" in run.stdout
+    # With MuJoCo installed, the closed-loop step on both plants, timed in the same run.
+    if importlib.util.find_spec("mujoco") is not None:
+        words = [line.split() for line in run.stdout.splitlines()]
+        native = next(float(w[1]) for w in words if w[:1] == ["native"])
+        for integrator in ("RK4", "Euler"):
+            w = next(w for w in words if w[:2] == ["MuJoCo", integrator])
+            us, ratio = float(w[2]), float(w[4].rstrip("×"))
+            assert us > 0 and ratio == pytest.approx(us / native, abs=0.01)
 
 
 def test_a_scenario_file_can_extend_another(tmp_path):

@@ -74,7 +74,8 @@ def mujoco_steps(scenario: Scenario, controller: str, flights: int = 3) -> dict 
     return out
 
 
-def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | None = None) -> str:
+def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | str | None = None) -> str:
+    """The figures as text; ``mujoco``: :func:`mujoco_steps`' figures, or why there are none."""
     lines = [
         f"{'controller':16} {'step median':>12} {'× RK4 step':>11} {'flight':>9} {'× real time':>12}",
         "-" * 64,
@@ -87,6 +88,8 @@ def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | None
     lines.append("flights: the whole scenario at its own rates, λ and Δ included")
     if mujoco is None:
         lines.append("MuJoCo: not installed, no backend comparison (pip install 'dqmr[mujoco]')")
+    elif isinstance(mujoco, str):
+        lines.append(f"MuJoCo: no backend comparison: {mujoco}")
     else:
         m, k = mujoco, mujoco["physics_per_control"]
         lines.append(f"closed-loop control step of {m['controller']} ({k:.0f} physics steps each), λ and Δ included:")

@@ -128,9 +128,8 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "compare":
             from . import compare
-            from .scenario import BUNDLED
 
-            scenario = Scenario.bundled(args.scenario) if args.scenario in BUNDLED else Scenario.from_toml(args.scenario)
+            scenario = Scenario.load(args.scenario)
             flights, diffs = compare.run(scenario, args.controllers, args.integrator, progress=_progress)
             written = compare.write(flights, diffs, scenario, args.out)
             print(compare.table(diffs))
@@ -142,8 +141,11 @@ def main(argv: list[str] | None = None) -> int:
             scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
             control_hz = scenario.spec["rates"]["control_hz"]
             rows = bench_mod.run(scenario, args.controllers)
-            mj_scenario = Scenario.from_toml(args.scenario) if args.scenario else _paper("mujoco")
-            mj = bench_mod.mujoco_steps(mj_scenario, (args.controllers or ["recovery"])[0])
+            try:
+                mj = bench_mod.mujoco_steps(Scenario.from_toml(args.scenario) if args.scenario else _paper("mujoco"),
+                                            (args.controllers or ["recovery"])[0])
+            except ValueError as err:  # a scenario MuJoCo cannot fly still gets its native figures
+                mj = str(err)
             print(bench_mod.table(rows, control_hz, mj))
             return 0
         if args.command == "render":
@@ -157,12 +159,11 @@ def main(argv: list[str] | None = None) -> int:
             return 0
         if args.command == "export-mjcf":
             from .mujoco_backend import mjcf
-            from .scenario import BUNDLED
 
             if (args.spec is None) == (args.scenario is None):
                 raise ValueError("export-mjcf: give a vehicle (preset or file) or --scenario, not both")
             if args.scenario is not None:
-                s = Scenario.bundled(args.scenario) if args.scenario in BUNDLED else Scenario.from_toml(args.scenario)
+                s = Scenario.load(args.scenario)
                 args.out.write_text(mjcf(s.vehicle, s.spec.get("gravity", 9.81), 1.0 / s.spec["rates"]["physics_hz"], path=s.path))
                 print(f"wrote {args.out}")
                 return 0

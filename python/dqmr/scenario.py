@@ -72,6 +72,11 @@ class Scenario:
         return cls(load_spec(file))
 
     @classmethod
+    def load(cls, source: str | Path) -> "Scenario":
+        """A bundled scenario by name, or a scenario file."""
+        return cls.bundled(str(source)) if str(source) in BUNDLED else cls.from_toml(source)
+
+    @classmethod
     def bundled(cls, name: str) -> "Scenario":
         """One of the scenarios shipped with dqmr (see ``BUNDLED``)."""
         if name not in BUNDLED:
