@@ -111,6 +111,41 @@ pub struct Flight {
 /// What the closed loop flies: a vehicle's true state and rotors, stepped at the physics rate.
 /// The native model is [`NativePlant`]; the MuJoCo backend is another implementation, so both
 /// share this loop, its disturbances, noise, hold and log.
+///
+/// A plant of one's own, here the native one with a steady 1 N push along world x that the
+/// controller does not know of:
+///
+/// ```
+/// use dqmr::control::{Gains, Tracking};
+/// use dqmr::dynamics::{Environment, State};
+/// use dqmr::path::Path;
+/// use dqmr::reference::{Reference, TimeLaw};
+/// use dqmr::sim::{fly_on, NativePlant, Plant, Rates};
+/// use dqmr::{disturbance::Disturbances, vehicle::RotorVector, Vehicle};
+/// use nalgebra::Vector3;
+///
+/// struct Pushed(NativePlant);
+/// impl Plant for Pushed {
+///     fn state(&self) -> State { self.0.state() }
+///     fn speeds(&self) -> RotorVector { self.0.speeds() }
+///     fn step(&mut self, cmd: &RotorVector, env: &Environment, held: bool, dt: f64) -> dqmr::Result<()> {
+///         let env = Environment { force: env.force + Vector3::x(), ..*env };
+///         self.0.step(cmd, &env, held, dt)
+///     }
+/// }
+///
+/// let v = Vehicle::preset("neo11-tilted")?;
+/// let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [1, 0, 0]\nspeed = 1.0")?;
+/// let hover = Reference::new(path, TimeLaw::new(1e6, 1.0, 1.0, 1.0)?); // starts moving at 10⁶ s
+/// let mut pd = Tracking::new(&v, 9.81, Default::default(), Gains::uniform(4.0, 4.0)?, hover)?;
+/// let mut plant = Pushed(NativePlant::new(&v, 9.81, State::at_rest(Vector3::zeros())));
+/// let flight = fly_on(&mut plant, &mut pd, &Rates::default(), 10.0, &mut Disturbances::none());
+/// flight.outcome?;
+/// // PD without integral action settles where k_p e balances the push: e = F / (m k_p).
+/// let e = flight.log.states.last().unwrap().position().x;
+/// assert!((e - 1.0 / (v.mass() * 4.0)).abs() < 1e-3, "{e}");
+/// # Ok::<(), dqmr::Error>(())
+/// ```
 pub trait Plant {
     /// The true state now.
     fn state(&self) -> State;
