@@ -162,7 +162,9 @@ def test_cli_bench_times_each_controller():
         for integrator in ("RK4", "Euler"):
             w = next(w for w in words if w[:2] == ["MuJoCo", integrator])
             us, ratio = float(w[2]), float(w[4].rstrip("×"))
-            assert us > 0 and ratio == pytest.approx(us / native, abs=0.01)
+            # Printed to 0.01 µs and 0.01×: the ratio of the printed times within their rounding.
+            slack = us / native * (0.005 / native + 0.005 / us) + 0.005
+            assert us > 0 and ratio == pytest.approx(us / native, abs=slack)
 
 
 def test_a_scenario_file_can_extend_another(tmp_path):
