@@ -104,9 +104,10 @@ def test_disturbances_and_noise_agree_with_the_native_backend():
     assert np.abs(m["lambda"] - n["lambda"]).max() < 0.005
 
 
-def test_a_mujoco_reset_stops_the_flight_and_keeps_the_log():
+def test_a_mujoco_reset_stops_the_flight_and_keeps_the_log(tmp_path, monkeypatch):
     # 10^12 N for 10 ms: MuJoCo finds a huge acceleration and resets its simulation (the vehicle
     # would reappear at the origin); the flight stops there instead, with the log up to it.
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the working folder
     spec = copy.deepcopy(dqmr.Scenario.bundled("paper-mujoco").spec)
     spec.update(duration=3.0, controllers=["regulation"])
     spec["disturbances"] = [{"kind": "pulse", "start": 1.0, "duration": 0.01, "force": [1e12, 0.0, 0.0]}]

@@ -63,8 +63,8 @@ def mujoco_steps(scenario: Scenario, controller: str, flights: int = 3) -> dict 
            "native_us": per_step(lambda: scenario.fly(controller))}
     for integrator in ("RK4", "Euler"):
         out[f"mujoco_{integrator}_us"] = per_step(lambda: scenario.fly(controller, "mujoco", integrator))
-        plant = mujoco_backend.Plant(scenario.vehicle, scenario.spec.get("gravity", 9.81), 1.0 / rates["physics_hz"], integrator)
-        thrusts = scenario.vehicle.rotor_constants[0] * scenario.vehicle.hover_speeds(scenario.spec.get("gravity", 9.81)) ** 2
+        plant = mujoco_backend.Plant.of(scenario, integrator)
+        thrusts = scenario.vehicle.rotor_constants[0] * scenario.vehicle.hover_speeds(scenario.gravity) ** 2
         plant.data.ctrl[:] = plant.data.act[:] = thrusts  # hovering, as in flight
         mujoco.mj_step(plant.model, plant.data, nstep=100)
         n = 20000

@@ -164,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
                 raise ValueError("export-mjcf: give a vehicle (preset or file) or --scenario, not both")
             if args.scenario is not None:
                 s = Scenario.load(args.scenario)
-                args.out.write_text(mjcf(s.vehicle, s.spec.get("gravity", 9.81), 1.0 / s.spec["rates"]["physics_hz"], path=s.path))
+                args.out.write_text(mjcf(s.vehicle, s.gravity, s.physics_dt, path=s.path))
                 print(f"wrote {args.out}")
                 return 0
             vehicle = _vehicle(args.spec, args.cant_deg)

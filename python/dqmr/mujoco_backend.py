@@ -44,7 +44,7 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str
     )
     start, trace, ground = "", "", -1.5
     if path is not None:
-        p0, q0 = np.reshape(path.position([0.0]), 3), np.reshape(path.attitude([0.0]), 4)
+        p0, q0 = path.position(0.0), path.attitude(0.0)
         start = f' pos="{p0[0]:.9g} {p0[1]:.9g} {p0[2]:.9g}" quat="{q0[0]:.9g} {q0[1]:.9g} {q0[2]:.9g} {q0[3]:.9g}"'
         trace, ground = path_trace(path)
     return f"""<mujoco model="{vehicle.name}">
@@ -130,13 +130,16 @@ class Plant:
         self.data = mujoco.MjData(self.model)
         self.core = _core.MujocoPlant(vehicle, gravity, self.model, self.data, _mj_step_address())
 
+    @classmethod
+    def of(cls, scenario, integrator: str = "RK4") -> "Plant":
+        """The plant of ``scenario``: its vehicle, gravity and physics step."""
+        return cls(scenario.vehicle, scenario.gravity, scenario.physics_dt, integrator)
+
 
 def fly(scenario, controller: str, integrator: str = "RK4") -> dict:
     """Flies ``controller`` of ``scenario`` with MuJoCo as the plant: the core's closed loop,
     disturbances, noise and hold, so the same log keys and metrics as the native flight
     (rotor speeds are those of the actuators' thrusts)."""
-    rates = scenario.spec["rates"]
-    plant = Plant(scenario.vehicle, scenario.spec.get("gravity", 9.81), 1.0 / rates["physics_hz"], integrator)
-    out = scenario._core.fly(controller, plant.core)
+    out = scenario._core.fly(controller, Plant.of(scenario, integrator).core)
     out["backend"] = "mujoco"
     return out

@@ -106,6 +106,16 @@ class Scenario:
         return self._core.duration
 
     @property
+    def gravity(self) -> float:
+        """m/s²."""
+        return self._core.gravity
+
+    @property
+    def physics_dt(self) -> float:
+        """Physics step, s."""
+        return self._core.physics_dt
+
+    @property
     def t0(self) -> float:
         return self._core.t0
 

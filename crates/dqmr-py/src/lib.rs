@@ -679,6 +679,18 @@ impl PyScenario {
         self.inner.spec().duration
     }
 
+    /// Gravity, m/s².
+    #[getter]
+    fn gravity(&self) -> f64 {
+        self.inner.spec().gravity
+    }
+
+    /// Physics step, s.
+    #[getter]
+    fn physics_dt(&self) -> f64 {
+        self.inner.rates().physics_dt
+    }
+
     /// When the schedule reaches the path's end, s.
     #[getter]
     fn nominal_end_time(&self) -> f64 {

@@ -191,7 +191,6 @@ impl Disturbances {
         for (i, d) in list.iter().enumerate() {
             d.validate(i, duration)?;
         }
-        finite("sensor_noise", &[noise.position, noise.attitude, noise.velocity, noise.rate])?;
         for (name, v) in [("position", noise.position), ("attitude", noise.attitude), ("velocity", noise.velocity), ("rate", noise.rate)] {
             non_negative(&format!("sensor_noise.{name}"), v)?;
         }

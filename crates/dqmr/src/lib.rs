@@ -15,7 +15,9 @@
 //! - [`reference`]: time law and the desired trajectory z_d, μ_d.
 //! - [`metrics`]: λ (34), Δ (35) and report statistics.
 //! - [`control`]: the PD law on the linearized outputs and the controllers built on it.
-//! - [`sim`]: the closed loop and its log.
+//! - [`disturbance`]: holds, wind, gusts, turbulence, pulses and sensor noise.
+//! - [`sim`]: the closed loop over a plant, and its log.
+//! - [`scenario`]: a whole experiment from one TOML file.
 #![warn(missing_docs)]
 
 pub mod allocation;

@@ -358,12 +358,13 @@ impl Scenario {
     pub fn fly_on(&self, kind: ControllerKind, plant: &mut dyn Plant) -> Result<FlightResult> {
         let mut controller = self.controller(kind)?;
         let mut disturbances = self.disturbances();
+        let holds = disturbances.hold_windows();
         let flight = sim::fly_on(plant, controller.as_mut(), &self.rates, self.spec.duration, &mut disturbances);
         let law = self.reference.time_law();
         let s_desired: Vec<f64> = flight.log.t.iter().map(|t| law.at(*t).s).collect();
         let positions: Vec<Vector3<f64>> = flight.log.states.iter().map(State::position).collect();
         let errors = metrics::path_errors(self.reference.path(), &positions, &s_desired, 1.0)?;
-        let metrics = FlightMetrics::compute(&flight.log, &errors, self.reference.path(), law, &self.hold_windows(), &self.vehicle);
+        let metrics = FlightMetrics::compute(&flight.log, &errors, self.reference.path(), law, &holds, &self.vehicle);
         Ok(FlightResult { controller: kind, flight, s_desired, errors, metrics })
     }
 }

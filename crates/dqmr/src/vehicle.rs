@@ -704,10 +704,10 @@ mod tests {
                 let mut w = v.hover_wrench(GRAVITY);
                 w.force.x = scale * f * heading.cos();
                 w.force.y = scale * f * heading.sin();
-                alloc.is_attainable(&w)
+                w
             };
-            assert!(ask(0.999), "{deg}°: inside the LP optimum should be attainable");
-            assert!(!ask(1.01), "{deg}°: beyond the LP optimum should not be attainable");
+            assert!(alloc.is_attainable(&ask(0.999)), "{deg}°: inside the LP optimum should be attainable");
+            assert!(alloc.allocate(&ask(1.01)).error_norm() > 1e-3, "{deg}°: beyond the LP optimum should not be attainable");
         }
         assert!(Vehicle::preset("hex-coplanar").unwrap().max_lateral_force(12) < 1e-6);
     }

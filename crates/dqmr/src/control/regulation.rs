@@ -101,9 +101,7 @@ pub struct Recovery {
 impl Recovery {
     /// Validated parameters.
     pub fn new(variant: RecoveryVariant, k_rc: f64, mu_max: f64, rho_time_constant: f64) -> Result<Self> {
-        if !(k_rc.is_finite() && k_rc >= 0.0) {
-            return Err(Error::field("recovery.k_rc", k_rc, "a finite number >= 0"));
-        }
+        crate::error::non_negative("recovery.k_rc", k_rc)?;
         crate::error::positive("recovery.mu_max", mu_max)?;
         crate::error::non_negative("recovery.rho_time_constant", rho_time_constant)?;
         Ok(Recovery { variant, k_rc, mu_max, rho_time_constant })
