@@ -23,7 +23,7 @@ pub use attitude::{AttitudeProfile, AttitudeSpec, Sinusoid, Yaw, YawMode};
 pub use shapes::{Circle, Lemniscate, Segment, Shape, Spiral, Spline};
 
 use crate::error::{Error, Result};
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::{DualQuaternion, Quaternion, UnitQuaternion, Vector3, Vector6};
 use num_dual::{Dual, Dual3, DualNum};
 use rstar::primitives::GeomWithData;
 use rstar::RTree;
@@ -197,26 +197,34 @@ impl Path {
         UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
     }
 
-    /// `y_d(s) = [vec q_r; vec q_d]` (18) of the pose (8) at `s`, generic.
+    /// The pose (8) `q̂ = q_r + ε ½ [0, p] ⊗ q_r` at `s` as `[q_r; q_d]`, scalar parts first, generic.
     #[inline]
-    fn output<T: Scalar>(&self, s: T) -> [T; 6] {
+    fn pose<T: Scalar>(&self, s: T) -> [T; 8] {
         let [w, x, y, z] = self.quaternion(s);
         let p = self.shape.position(s);
-        // vec(½ [0, p] ⊗ q_r) = ½ (q_r0 p + p × q_rv)
+        // ½ [0, p] ⊗ q_r = ½ [−p·q_rv, q_r0 p + p × q_rv]
         let half = |a: T, b: T, c: T| a * 0.5 * w + b * 0.5 - c * 0.5;
-        [x, y, z, half(p[0], p[1] * z, p[2] * y), half(p[1], p[2] * x, p[0] * z), half(p[2], p[0] * y, p[1] * x)]
+        let scalar = -(p[0] * x + p[1] * y + p[2] * z) * 0.5;
+        [w, x, y, z, scalar, half(p[0], p[1] * z, p[2] * y), half(p[1], p[2] * x, p[0] * z), half(p[2], p[0] * y, p[1] * x)]
     }
 
-    /// `y_d(s)` and its first three derivatives in `s`.
+    /// The pose `q̂(s)` and its first three derivatives in `s`, with the sign of [`Path::attitude`]
+    /// (`q_r0 >= 0` at `s`). Outputs in any frame are taken from it (see [`crate::chart`]).
+    #[inline]
+    pub fn pose_jet(&self, s: f64) -> Jet<DualQuaternion<f64>> {
+        let q = self.pose(Dual3::from_re(s).derivative());
+        let part = |f: &dyn Fn(&Dual3<f64>) -> f64| {
+            DualQuaternion::from_real_and_dual(Quaternion::new(f(&q[0]), f(&q[1]), f(&q[2]), f(&q[3])), Quaternion::new(f(&q[4]), f(&q[5]), f(&q[6]), f(&q[7])))
+        };
+        Jet { value: part(&|d| d.re), d1: part(&|d| d.v1), d2: part(&|d| d.v2), d3: part(&|d| d.v3) }
+    }
+
+    /// `y_d(s) = [vec q_r; vec q_d]` (18) in the world frame and its first three derivatives in `s`.
     #[inline]
     pub fn output_jet(&self, s: f64) -> Jet<Vector6<f64>> {
-        let y = self.output(Dual3::from_re(s).derivative());
-        Jet {
-            value: Vector6::from_fn(|i, _| y[i].re),
-            d1: Vector6::from_fn(|i, _| y[i].v1),
-            d2: Vector6::from_fn(|i, _| y[i].v2),
-            d3: Vector6::from_fn(|i, _| y[i].v3),
-        }
+        let j = self.pose_jet(s);
+        let vec = |q: &DualQuaternion<f64>| crate::linearize::output(q);
+        Jet { value: vec(&j.value), d1: vec(&j.d1), d2: vec(&j.d2), d3: vec(&j.d3) }
     }
 
     /// ∫ₐᵇ |α'| by 5-point Gauss–Legendre.

@@ -59,6 +59,28 @@ fn derivatives_match_finite_differences() {
 }
 
 #[test]
+fn pose_jet_is_the_pose_and_its_derivatives() {
+    let flat = |q: &nalgebra::DualQuaternion<f64>| nalgebra::SVector::<f64, 8>::from_column_slice(q.as_ref());
+    for (name, path) in all_shapes() {
+        for k in 1..12 {
+            let s = path.duration() * (k as f64 + 0.41) / 13.0;
+            let j = path.pose_jet(s);
+            let pose = dq::from_pose(&path.position(s), &path.attitude(s));
+            assert!((flat(&j.value) - flat(&pose)).norm() < 1e-12, "{name} pose at s={s}");
+            // Away from the yaw's branch cut, where the sign convention flips the quaternion.
+            let f = |u: f64| flat(&path.pose_jet(u).value);
+            if (f(s + 0.01) - f(s - 0.01)).norm() > 0.5 {
+                continue;
+            }
+            let fd = finite_differences(f, s);
+            for (i, (tol, a, b)) in [(1e-8, flat(&j.d1), fd[0]), (1e-6, flat(&j.d2), fd[1]), (2e-4, flat(&j.d3), fd[2])].into_iter().enumerate() {
+                assert!((a - b).norm() <= tol * (1.0 + b.norm()), "{name} s={s} pose d{}: {a:?} vs {b:?}", i + 1);
+            }
+        }
+    }
+}
+
+#[test]
 fn output_is_the_pose_of_position_and_attitude() {
     for (name, path) in all_shapes() {
         for k in 0..10 {
