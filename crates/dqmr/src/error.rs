@@ -31,10 +31,11 @@ pub enum Error {
         /// What asked for full actuation.
         needed_by: String,
     },
-    /// The attitude is too close to a half turn, where det E(x) = q_r0²/(64 m³ det J) vanishes.
+    /// The attitude is too close to a half turn from the outputs' frame (the world frame, or a
+    /// chart's anchor), where det E(x) = q_r0²/(64 m³ det J) vanishes.
     #[error(
         "attitude at the feedback-linearization singularity: q_r0 = {q_r0:.3e} (|q_r0| must exceed \
-         {limit:.0e}; the rotation from the world frame is within a hair of 180°)"
+         {limit:.0e}; the rotation from the outputs' frame is within a hair of 180°)"
     )]
     Singular {
         /// Scalar part of the attitude quaternion.
@@ -42,6 +43,9 @@ pub enum Error {
         /// The threshold below which the linearization is refused.
         limit: f64,
     },
+    /// A state with NaN or infinite entries, which no linearization can use.
+    #[error("the state is not finite ({0})")]
+    NotFinite(String),
     /// The vehicle cannot produce the wrench asked for (e.g. it cannot hover).
     #[error("{0}")]
     Infeasible(String),

@@ -11,6 +11,7 @@
 //! - [`motor`]: first-order motor lag.
 //! - [`dynamics`]: the rigid-body model (11)–(13) and its RK4 integration.
 //! - [`linearize`]: z-coordinates, E(x), D(x) and the linearizing input (20) + (25).
+//! - [`chart`]: the outputs read relative to an anchor frame, re-anchored so every attitude flies.
 //! - [`path`]: geometries, attitude profiles, arc length, closest point.
 //! - [`reference`]: time law and the desired trajectory z_d, μ_d.
 //! - [`metrics`]: λ (34), Δ (35) and report statistics.
@@ -21,6 +22,7 @@
 #![warn(missing_docs)]
 
 pub mod allocation;
+pub mod chart;
 pub mod control;
 pub mod disturbance;
 pub mod dq;

@@ -24,6 +24,7 @@
 //! assert!((u.force - Vector3::z() * 3.42 * 9.81).norm() < 1e-12 && u.torque.norm() < 1e-15);
 //! ```
 
+use crate::chart::Chart;
 use crate::dq::{self, DualQuaternion};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
@@ -50,7 +51,9 @@ pub struct Linearization {
 
 fn check(pose: &DualQuaternion<f64>) -> Result<()> {
     let q_r0 = pose.real.w;
-    if q_r0.abs() < MIN_QR0 || !q_r0.is_finite() {
+    if !pose.as_ref().iter().all(|c| c.is_finite()) {
+        Err(Error::NotFinite(format!("pose {:?}", pose.as_ref())))
+    } else if q_r0.abs() < MIN_QR0 {
         Err(Error::Singular { q_r0, limit: MIN_QR0 })
     } else {
         Ok(())
@@ -128,10 +131,28 @@ pub fn linearize(body: &RigidBody, x: &State) -> Result<Linearization> {
     Ok(Linearization { e, e_inv, d })
 }
 
+/// `E`, `E⁻¹` and `D` of the outputs read in `chart`: those of the chart state (the body-frame
+/// wrench they act on, gravity included, does not depend on the chart).
+pub fn linearize_in(body: &RigidBody, chart: &Chart, x: &State) -> Result<Linearization> {
+    linearize(body, &chart.state(x))
+}
+
 /// Eq. (20) with the gravity term of Lemma 1 (25): the body wrench `u = E⁻¹ (μ − D) − [0; f_g]`
 /// under which `ÿ = μ`. Evaluated block-wise, without forming E⁻¹.
 #[inline]
 pub fn linearizing_input(body: &RigidBody, x: &State, mu: &Vector6<f64>) -> Result<Wrench> {
+    input(body, x, mu, body.gravity_body(&x.pose))
+}
+
+/// (20) + (25) for the outputs read in `chart`: `ÿ_c = μ`. Gravity comes from the true attitude.
+#[inline]
+pub fn linearizing_input_in(body: &RigidBody, chart: &Chart, x: &State, mu: &Vector6<f64>) -> Result<Wrench> {
+    input(body, &chart.state(x), mu, body.gravity_body(&x.pose))
+}
+
+/// `E⁻¹ (μ − D) − [0; f_g]` at the (chart) state `x`, `f_g` the body-frame gravity force.
+#[inline]
+fn input(body: &RigidBody, x: &State, mu: &Vector6<f64>, f_g: Vector3<f64>) -> Result<Wrench> {
     check(&x.pose)?;
     let gr = dq::g_matrix(&x.pose.real);
     let gd = dq::g_matrix(&x.pose.dual);
@@ -140,7 +161,7 @@ pub fn linearizing_input(body: &RigidBody, x: &State, mu: &Vector6<f64>) -> Resu
     let a_r = gr_inv * (mu.fixed_rows::<3>(0) - d_r);
     let a_d = mu.fixed_rows::<3>(3) - d_d;
     let torque = body.inertia * a_r * 2.0;
-    let force = gr_inv * (a_d - gd * a_r) * (2.0 * body.mass) - body.gravity_body(&x.pose);
+    let force = gr_inv * (a_d - gd * a_r) * (2.0 * body.mass) - f_g;
     Ok(Wrench { force, torque })
 }
 
@@ -167,11 +188,17 @@ mod tests {
     /// ÿ along the model's own flow, by a 4th-order central difference of ẏ(x) = vec(q̂̇(x))
     /// taken from the kinematics (11), in the direction ẋ given by the model (13).
     fn ydd_numeric(body: &RigidBody, x: &State, u: &Wrench) -> Vector6<f64> {
+        ydd_numeric_in(body, &Chart::world(), x, u)
+    }
+
+    /// The same for the outputs read in `chart`: `ẏ_c = ± vec(c* ⊗ q̂̇)`, the sign of the chart pose.
+    fn ydd_numeric_in(body: &RigidBody, chart: &Chart, x: &State, u: &Wrench) -> Vector6<f64> {
         let xdot = body.derivative(x, u);
         let ydot = |s: &StateVector| {
             let st = State::from_vector(s);
             let k = dq::kinematics(&st.pose, &st.omega, &st.v);
-            Vector6::new(k.real.i, k.real.j, k.real.k, k.dual.i, k.dual.j, k.dual.k)
+            let jet = crate::path::Jet { value: st.pose, d1: k, d2: k, d3: k };
+            chart.output_jet(&jet).d1
         };
         let x0 = x.to_vector();
         let h = 1e-3;
@@ -207,6 +234,30 @@ mod tests {
             let mut u2 = Wrench::from_torque_first(&via_inverse);
             u2.force -= b.gravity_body(&x.pose);
             prop_assert!((u.force_first() - u2.force_first()).norm() < 1e-9 * (1.0 + u.force_first().norm()));
+        }
+
+        /// At any attitude, half turns from the world frame included: in a chart anchored within
+        /// 80° of the vehicle, ÿ_c = D_c + E_c (u + [0; f_g]) and the linearizing input gives μ.
+        #[test]
+        fn any_attitude_is_linearized_in_a_chart(x in arb_state(), turn in prop::array::uniform3(-3.2..3.2f64),
+                                                 off in prop::array::uniform3(-0.8..0.8f64), mu in prop::array::uniform6(-5.0..5.0f64),
+                                                 uf in prop::array::uniform3(-40.0..40.0f64), ut in prop::array::uniform3(-2.0..2.0f64)) {
+            let b = body();
+            let turn = UnitQuaternion::from_euler_angles(turn[0], turn[1], turn[2]);
+            let x = State { pose: dq::renormalize(&(DualQuaternion::from_real(*turn.quaternion()) * x.pose)), ..x };
+            let chart = Chart::anchored(x.attitude() * UnitQuaternion::from_euler_angles(off[0], off[1], off[2]));
+            let u = Wrench { force: Vector3::from(uf), torque: Vector3::from(ut) };
+            let lin = linearize_in(&b, &chart, &x).unwrap();
+            let with_gravity = Wrench { force: u.force + b.gravity_body(&x.pose), ..u };
+            let numeric = ydd_numeric_in(&b, &chart, &x, &u);
+            prop_assert!((lin.d + lin.e * with_gravity.torque_first() - numeric).norm() <= 1e-8 * numeric.norm().max(1.0));
+            let mu = Vector6::from(mu);
+            let u = linearizing_input_in(&b, &chart, &x, &mu).unwrap();
+            prop_assert!((ydd_numeric_in(&b, &chart, &x, &u) - mu).norm() <= 1e-8 * mu.norm().max(1.0));
+            // det E in the chart: its q_r0 is the cosine of half the vehicle's angle to the anchor.
+            let q0 = chart.cos_half_angle(&x.attitude());
+            let det = q0 * q0 / (64.0 * b.mass.powi(3) * b.inertia.determinant());
+            prop_assert!((lin.e.determinant() - det).abs() < 1e-9 * det);
         }
 
         #[test]

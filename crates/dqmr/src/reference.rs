@@ -15,12 +15,12 @@
 //! assert!((law.at(law.end_time()).s - 40.0).abs() < 1e-12);
 //! ```
 
-use crate::dq;
+use crate::chart::Chart;
 use crate::dynamics::State;
 use crate::error::{positive, Error, Result};
 use crate::linearize::ZVector;
 use crate::path::Path;
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
 
 /// `σ` and its derivatives at one time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -164,12 +164,19 @@ impl Reference {
         &self.law
     }
 
-    /// `z_d(τ)`, `μ_d(τ)` and `y⃛_d(τ)` by the chain rule through `s = σ(τ)`:
-    /// `ẏ = y' σ'`, `ÿ = y'' σ'² + y' σ''`, `y⃛ = y''' σ'³ + 3 y'' σ' σ''` (σ''' = 0 piecewise).
+    /// `z_d(τ)`, `μ_d(τ)` and `y⃛_d(τ)` of the paper's outputs (world chart).
     #[inline]
     pub fn at(&self, tau: f64) -> ReferenceSample {
+        self.at_in(tau, &Chart::world())
+    }
+
+    /// `z_d(τ)`, `μ_d(τ)` and `y⃛_d(τ)` of the outputs read in `chart`, by the chain rule through
+    /// `s = σ(τ)`: `ẏ = y' σ'`, `ÿ = y'' σ'² + y' σ''`, `y⃛ = y''' σ'³ + 3 y'' σ' σ''` (σ''' = 0
+    /// piecewise).
+    #[inline]
+    pub fn at_in(&self, tau: f64, chart: &Chart) -> ReferenceSample {
         let t = self.law.at(tau);
-        let y = self.path.output_jet(t.s);
+        let y = chart.output_jet(&self.path.pose_jet(t.s));
         let mut z = ZVector::zeros();
         z.fixed_rows_mut::<6>(0).copy_from(&y.value);
         z.fixed_rows_mut::<6>(6).copy_from(&(y.d1 * t.ds));
@@ -181,6 +188,17 @@ impl Reference {
         }
     }
 
+    /// The attitude the schedule asks for at `tau`.
+    #[inline]
+    pub fn attitude(&self, tau: f64) -> UnitQuaternion<f64> {
+        self.path.attitude(self.law.at(tau).s)
+    }
+
+    /// The state the schedule asks for at `tau`: its pose, body rate and body-frame velocity.
+    pub fn state(&self, tau: f64) -> State {
+        self.state_near(tau, Vector3::zeros(), [0.0; 3])
+    }
+
     /// The state the schedule asks for at `tau`, displaced by `offset` (world, m) and turned by
     /// the body-frame roll, pitch, yaw `tilt` (rad): a state "near the reference", for benchmarks.
     pub fn state_near(&self, tau: f64, offset: Vector3<f64>, tilt: [f64; 3]) -> State {
@@ -190,24 +208,21 @@ impl Reference {
     }
 
     /// Position, velocity, acceleration, attitude and body rate the schedule asks for at `tau`.
-    /// The rate comes from `ẏ_r = ½ G(q_r) ω` and its derivative from
-    /// `ÿ_r = −¼|ω|² vec q_r + ½ G(q_r) ω̇` (DESIGN §4).
+    /// The rate is `ω = 2 vec(q* ⊗ q̇)` and its derivative `ω̇ = 2 vec(q* ⊗ q̈)` (`q̇* ⊗ q̇` is
+    /// real), defined at every attitude.
     pub fn motion(&self, tau: f64) -> DesiredMotion {
         let t = self.law.at(tau);
         let p = self.path.position_jet(t.s);
-        let sample = self.at(tau);
-        let q = self.path.attitude(t.s);
-        let gr_inv = dq::g_matrix_inverse(q.quaternion());
-        let omega: Vector3<f64> = gr_inv * sample.z.fixed_rows::<3>(6) * 2.0;
-        let ydd_r: Vector3<f64> = sample.mu.fixed_rows::<3>(0).into();
-        let omega_dot = gr_inv * (ydd_r + q.quaternion().imag() * (0.25 * omega.norm_squared())) * 2.0;
+        let q = self.path.pose_jet(t.s);
+        let (q0, q1, q2) = (q.value.real, q.d1.real * t.ds, q.d2.real * (t.ds * t.ds) + q.d1.real * t.dds);
+        let rate = |d: &Quaternion<f64>| (q0.conjugate() * d).imag() * 2.0;
         DesiredMotion {
             position: p.value,
             velocity: p.d1 * t.ds,
             acceleration: p.d2 * (t.ds * t.ds) + p.d1 * t.dds,
-            attitude: q,
-            omega,
-            omega_dot,
+            attitude: UnitQuaternion::new_unchecked(q0),
+            omega: rate(&q1),
+            omega_dot: rate(&q2),
         }
     }
 }

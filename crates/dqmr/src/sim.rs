@@ -14,7 +14,7 @@ use crate::dynamics::{Environment, Multirotor, State};
 use crate::error::{positive, Error, Result};
 use crate::motor::Motors;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use nalgebra::Vector6;
+use nalgebra::{UnitQuaternion, Vector6};
 
 /// Physics and control rates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,6 +86,8 @@ pub struct Log {
     pub delivered: Vec<Wrench>,
     /// Whether the vehicle was held.
     pub held: Vec<bool>,
+    /// Anchor of the chart μ was read in ([`crate::chart`]).
+    pub anchor: Vec<UnitQuaternion<f64>>,
 }
 
 impl Log {
@@ -237,6 +239,7 @@ pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Ra
         log.requested.push(cmd.allocation.requested);
         log.delivered.push(cmd.allocation.delivered);
         log.held.push(disturbances.held(t));
+        log.anchor.push(cmd.anchor);
         for j in 0..rates.physics_per_control {
             let tp = t + j as f64 * rates.physics_dt;
             let env = disturbances.environment(tp);
@@ -370,13 +373,21 @@ mod tests {
     }
 
     #[test]
-    fn starting_at_the_singularity_is_refused_at_once() {
+    fn a_half_turn_is_no_singularity_but_a_non_finite_state_is_refused_at_once() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
         let mut c = tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0));
-        let q = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI - 1e-3);
+        // Upside down, a hair from the world frame's singular point: the controller reads its
+        // outputs in a chart where the vehicle is far from its own, and commands finite speeds.
+        let q = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI - 1e-9);
         let x0 = State::from_pose(&Vector3::zeros(), &q, Vector3::zeros(), Vector3::zeros());
-        let flight = fly(&v, 9.81, x0, &mut c, &Rates::default(), 1.0, &mut Disturbances::none());
-        assert!(flight.outcome.unwrap_err().to_string().contains("t = 0.0000"));
+        let cmd = c.command(0.0, &x0).unwrap();
+        assert!(cmd.speeds.iter().all(|w| w.is_finite()));
+        assert!(crate::chart::Chart::anchored(cmd.anchor).cos_half_angle(&q) >= crate::chart::REANCHOR_COS);
+        let mut nan = x0;
+        nan.pose.real.w = f64::NAN;
+        let flight = fly(&v, 9.81, nan, &mut c, &Rates::default(), 1.0, &mut Disturbances::none());
+        let err = flight.outcome.unwrap_err().to_string();
+        assert!(err.contains("t = 0.0000") && err.contains("not finite"), "{err}");
         assert!(flight.log.is_empty());
     }
 

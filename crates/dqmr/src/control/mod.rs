@@ -3,7 +3,8 @@
 //! The feedback-linearizing ones share the linear law `μ = μ_d − K_p e_y − K_d ė_y`
 //! (`e = z − z_d`, diagonal gains, the sign convention `A_c = A − BK`, so each channel obeys
 //! `ë + k_d ė + k_p e = 0`, stable exactly when `k_p, k_d > 0`) and the tail μ → wrench (20) +
-//! (25) → allocation. They differ in the reference time:
+//! (25) → allocation, with the outputs read in a chart that an [`Atlas`] re-anchors so that
+//! every attitude can be flown ([`crate::chart`]). They differ in the reference time:
 //!
 //! - [`Tracking`]: `τ = t` (Observation 1);
 //! - [`Regulation`]: `τ = τ*`, the minimizer (28) of `‖z − z_d(τ)‖²_P`, with μ_d (29) or
@@ -18,12 +19,13 @@ pub use pid::{Pid, PidGains};
 pub use regulation::{lyapunov_p, LyapunovP, Recovery, RecoveryVariant, Regulation, RegulationOptions};
 
 use crate::allocation::{Allocation, AllocationWeights, Allocator};
+use crate::chart::{Atlas, Chart};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::linearize::{self, ZVector};
 use crate::reference::{Reference, ReferenceSample};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use nalgebra::Vector6;
+use nalgebra::{UnitQuaternion, Vector6};
 
 /// Diagonal PD gains on the six output channels `[vec q_r; vec q_d]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -77,6 +79,9 @@ pub struct Command {
     pub tau_star: f64,
     /// ρ of (32), NaN without recovery.
     pub rho: f64,
+    /// The anchor of the chart μ is read in (identity: the paper's world-frame outputs; see
+    /// [`crate::chart`]). The PID, which has no outputs, reports the identity.
+    pub anchor: UnitQuaternion<f64>,
 }
 
 /// Anything that flies the vehicle.
@@ -99,22 +104,22 @@ impl Linearizing {
         Ok(Linearizing { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights) })
     }
 
-    /// The linearizing wrench for `mu` at `x`.
+    /// The linearizing wrench for `mu` (read in `chart`) at `x`.
     #[inline]
-    pub fn wrench(&self, x: &State, mu: &Vector6<f64>) -> Result<Wrench> {
-        linearize::linearizing_input(&self.body, x, mu)
+    pub fn wrench(&self, chart: &Chart, x: &State, mu: &Vector6<f64>) -> Result<Wrench> {
+        linearize::linearizing_input_in(&self.body, chart, x, mu)
     }
 
-    /// Whether `mu` can be delivered exactly at `x` within the rotor limits.
-    pub fn is_attainable(&self, x: &State, mu: &Vector6<f64>) -> Result<bool> {
-        Ok(self.allocator.is_attainable(&self.wrench(x, mu)?))
+    /// Whether `mu` (read in `chart`) can be delivered exactly at `x` within the rotor limits.
+    pub fn is_attainable(&self, chart: &Chart, x: &State, mu: &Vector6<f64>) -> Result<bool> {
+        Ok(self.allocator.is_attainable(&self.wrench(chart, x, mu)?))
     }
 
-    /// Speeds that realize `mu` at `x` as closely as the rotors allow.
+    /// Speeds that realize `mu` (read in `chart`) at `x` as closely as the rotors allow.
     #[inline]
-    pub fn command(&self, x: &State, mu: Vector6<f64>, tau: f64) -> Result<Command> {
-        let allocation = self.allocator.allocate(&self.wrench(x, &mu)?);
-        Ok(Command { speeds: allocation.speeds, mu, allocation, tau, tau_star: f64::NAN, rho: f64::NAN })
+    pub fn command(&self, chart: &Chart, x: &State, mu: Vector6<f64>, tau: f64) -> Result<Command> {
+        let allocation = self.allocator.allocate(&self.wrench(chart, x, &mu)?);
+        Ok(Command { speeds: allocation.speeds, mu, allocation, tau, tau_star: f64::NAN, rho: f64::NAN, anchor: *chart.anchor() })
     }
 }
 
@@ -124,19 +129,22 @@ pub struct Tracking {
     tail: Linearizing,
     gains: Gains,
     reference: Reference,
+    atlas: Atlas,
 }
 
 impl Tracking {
     /// Tracks `reference` on `vehicle` (refused unless fully actuated).
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, reference: Reference) -> Result<Self> {
-        Ok(Tracking { tail: Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, reference })
+        Ok(Tracking { tail: Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, reference, atlas: Atlas::default() })
     }
 }
 
 impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        let r = self.reference.at(t);
-        self.tail.command(x, self.gains.mu(&linearize::z_coordinates(x), &r, true), t)
+        self.atlas.update(&x.attitude(), &self.reference.attitude(t));
+        let chart = self.atlas.chart();
+        let r = self.reference.at_in(t, chart);
+        self.tail.command(chart, x, self.gains.mu(&chart.z(x), &r, true), t)
     }
 }

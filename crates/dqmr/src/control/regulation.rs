@@ -22,14 +22,14 @@
 //!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
 
 use super::{Command, Controller, Gains, Linearizing};
+use crate::chart::{Atlas, Chart};
 use crate::allocation::AllocationWeights;
-use crate::dq;
 use crate::dynamics::State;
 use crate::error::{Error, Result};
-use crate::linearize::{self, ZVector};
+use crate::linearize::ZVector;
 use crate::reference::Reference;
 use crate::vehicle::Vehicle;
-use nalgebra::{DualQuaternion, Quaternion, SMatrix, Vector3, Vector6};
+use nalgebra::{SMatrix, Vector6};
 
 /// The Lyapunov matrix of `A_c = A − BK`, `A_cᵀ P + P A_c = −I`, which for diagonal gains and
 /// `z = [y; ẏ]` is one 2×2 block per channel (DESIGN §6):
@@ -140,6 +140,9 @@ pub struct Regulation {
     options: RegulationOptions,
     recovery: Option<Recovery>,
     tau_star: Option<f64>,
+    /// The reference time used at the previous step, where the chart is checked first.
+    last_tau: Option<f64>,
+    atlas: Atlas,
     last_mu_norm: f64,
     /// (time, ρ) of the previous step, for the saturation-aware lag.
     last_rho: Option<(f64, f64)>,
@@ -169,19 +172,22 @@ impl Regulation {
             options,
             recovery,
             tau_star: None,
+            last_tau: None,
+            atlas: Atlas::default(),
             last_mu_norm: 0.0,
             last_rho: None,
         })
     }
 
-    /// φ(τ) = ‖z − z_d(τ)‖²_P.
-    fn cost(&self, z: &ZVector, tau: f64) -> f64 {
-        let e = z - self.reference.at(tau).z;
+    /// φ(τ) = ‖z − z_d(τ)‖²_P, both read in `chart`.
+    fn cost(&self, chart: &Chart, z: &ZVector, tau: f64) -> f64 {
+        let e = z - self.reference.at_in(tau, chart).z;
         self.p.dot(&e, &e)
     }
 
-    /// Eq. (28), warm-started (module docs). Before t0 the reference is the hover: τ* = t.
-    pub fn search(&mut self, t: f64, z: &ZVector) -> f64 {
+    /// Eq. (28), warm-started (module docs), with `z` read in `chart`. Before t0 the reference
+    /// is the hover: τ* = t.
+    pub fn search(&mut self, t: f64, chart: &Chart, z: &ZVector) -> f64 {
         let law = self.reference.time_law();
         if t < law.t0() {
             self.tau_star = Some(t);
@@ -193,13 +199,13 @@ impl Regulation {
         let (lo, hi) = ((prev - w).max(lo_bound), (prev + w).min(hi_bound));
         let mut tau = prev;
         for _ in 0..self.options.newton_steps {
-            let r = self.reference.at(tau);
+            let r = self.reference.at_in(tau, chart);
             let e = z - r.z;
             let (zd, zdd) = (r.z_rate(), r.z_accel());
             let g = -2.0 * self.p.dot(&e, &zd);
             let h = 2.0 * (self.p.dot(&zd, &zd) - self.p.dot(&e, &zdd));
             if h.is_nan() || h <= 0.0 {
-                tau = self.grid(z, lo, hi);
+                tau = self.grid(chart, z, lo, hi);
                 break;
             }
             let next = (tau - g / h).clamp(lo, hi);
@@ -213,14 +219,15 @@ impl Regulation {
         tau
     }
 
-    fn grid(&self, z: &ZVector, lo: f64, hi: f64) -> f64 {
-        (0..=16).map(|k| lo + (hi - lo) * k as f64 / 16.0).map(|tau| (tau, self.cost(z, tau))).fold((lo, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b }).0
+    fn grid(&self, chart: &Chart, z: &ZVector, lo: f64, hi: f64) -> f64 {
+        (0..=16).map(|k| lo + (hi - lo) * k as f64 / 16.0).map(|tau| (tau, self.cost(chart, z, tau))).fold((lo, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b }).0
     }
 
     /// A default μ_max from the rotor limits around the nominal trajectory: along the schedule
     /// every 0.5 s, at the state the reference describes, the radius of the largest ball of μ
     /// (centred at 0) that the rotors can deliver exactly, probed along the 12 axis directions
-    /// and the 60 diagonal ones `(±e_i ± e_j)/√2` by bisection; the smallest radius met.
+    /// and the 60 diagonal ones `(±e_i ± e_j)/√2` by bisection; the smallest radius met. μ is
+    /// read in the chart a controller would use there.
     pub fn default_mu_max(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, reference: &Reference) -> Result<f64> {
         let tail = Linearizing::new(vehicle, gravity, weights, "the default μ_max")?;
         let mut directions: Vec<Vector6<f64>> = Vec::with_capacity(72);
@@ -237,11 +244,12 @@ impl Regulation {
         let law = reference.time_law();
         let samples = ((law.end_time() - law.t0()) / 0.5).ceil() as usize;
         let mut radius = f64::INFINITY;
+        let mut atlas = Atlas::default();
         for k in 0..=samples {
-            let r = reference.at(law.t0() + START_OFFSET + 0.5 * k as f64);
-            let x = state_of(&r.z)?;
+            let x = reference.state(law.t0() + START_OFFSET + 0.5 * k as f64);
+            atlas.update(&x.attitude(), &x.attitude());
             for d in &directions {
-                radius = radius.min(reach(&tail, &x, d, radius)?);
+                radius = radius.min(reach(&tail, atlas.chart(), &x, d, radius)?);
             }
         }
         if !(radius.is_finite() && radius > 0.0) {
@@ -251,19 +259,9 @@ impl Regulation {
     }
 }
 
-/// The state a reference sample describes: pose from `y_d` (q_r0 >= 0, q_d ⟂ q_r), twist from `ẏ_d`.
-fn state_of(z: &ZVector) -> Result<State> {
-    let qv = Vector3::new(z[0], z[1], z[2]);
-    let dv = Vector3::new(z[3], z[4], z[5]);
-    let q0 = (1.0 - qv.norm_squared()).max(0.0).sqrt();
-    let pose = DualQuaternion::from_real_and_dual(Quaternion::from_parts(q0, qv), Quaternion::from_parts(-dv.dot(&qv) / q0, dv));
-    let (omega, v) = linearize::twist_from_output_rate(&pose, &z.fixed_rows::<6>(6).into())?;
-    Ok(State { pose: dq::renormalize(&pose), omega, v })
-}
-
-/// Largest c <= cap (doubling, then 30 bisections) with `c d` attainable at `x`.
-fn reach(tail: &Linearizing, x: &State, d: &Vector6<f64>, cap: f64) -> Result<f64> {
-    let ok = |c: f64| tail.is_attainable(x, &(d * c));
+/// Largest c <= cap (doubling, then 30 bisections) with `c d` (read in `chart`) attainable at `x`.
+fn reach(tail: &Linearizing, chart: &Chart, x: &State, d: &Vector6<f64>, cap: f64) -> Result<f64> {
+    let ok = |c: f64| tail.is_attainable(chart, x, &(d * c));
     let (mut lo, mut hi) = (0.0, 0.5f64.min(cap));
     while ok(hi)? {
         if hi >= cap {
@@ -288,8 +286,13 @@ fn reach(tail: &Linearizing, x: &State, d: &Vector6<f64>, cap: f64) -> Result<f6
 
 impl Controller for Regulation {
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        let z = linearize::z_coordinates(x);
-        let tau_star = self.search(t, &z);
+        // The chart must hold the vehicle and the references the step will use: checked at the
+        // previous step's reference time before the search, and again at the final one.
+        let q = x.attitude();
+        self.atlas.update(&q, &self.reference.attitude(self.last_tau.unwrap_or(t)));
+        let chart = *self.atlas.chart();
+        let z = chart.z(x);
+        let tau_star = self.search(t, &chart, &z);
         let ff = self.options.feedforward;
         let (tau, rho) = match self.recovery {
             None => (tau_star, f64::NAN),
@@ -297,7 +300,7 @@ impl Controller for Regulation {
                 let lag = t - tau_star;
                 match rc.variant {
                     RecoveryVariant::Paper => {
-                        let mu_mr = self.gains.mu(&z, &self.reference.at(tau_star), ff);
+                        let mu_mr = self.gains.mu(&z, &self.reference.at_in(tau_star, &chart), ff);
                         let rho = rc.k_rc * (mu_mr.norm() - rc.mu_max).abs();
                         (tau_star + rho * lag, rho)
                     }
@@ -315,9 +318,11 @@ impl Controller for Regulation {
                 }
             }
         };
-        let mu = self.gains.mu(&z, &self.reference.at(tau), ff);
+        self.last_tau = Some(tau);
+        let (chart, z) = if self.atlas.update(&q, &self.reference.attitude(tau)) { (*self.atlas.chart(), self.atlas.chart().z(x)) } else { (chart, z) };
+        let mu = self.gains.mu(&z, &self.reference.at_in(tau, &chart), ff);
         self.last_mu_norm = mu.norm();
-        let mut cmd = self.tail.command(x, mu, tau)?;
+        let mut cmd = self.tail.command(&chart, x, mu, tau)?;
         cmd.tau_star = tau_star;
         cmd.rho = rho;
         Ok(cmd)

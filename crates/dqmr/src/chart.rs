@@ -1,0 +1,194 @@
+//! Output charts: the paper's outputs (18) taken relative to an anchor frame, and the atlas
+//! that re-anchors them so that the linearization (20) exists at every attitude.
+//!
+//! The outputs `y = [vec q_r; vec q_d]` are coordinates on the pose manifold that break down a
+//! half turn from the world frame: `det E ∝ q_r0²` (see [`crate::linearize`]). No three numbers
+//! describe every rotation without such a point, so the outputs are read in a chart: for an
+//! anchor rotation `c`, `y_c = vec(c* ⊗ q̂)`, the same outputs in a world frame turned by `c`.
+//! Because `c` is constant while a chart is in use:
+//!
+//! - the kinematics (11) and dynamics (13) keep their form in the turned frame (the body twist
+//!   and the body-frame wrench do not change), so `E`, `D` are the paper's expressions at the
+//!   chart pose `c* ⊗ q̂` and `ÿ_c = μ` holds exactly under the linearizing input;
+//! - gravity is a body-frame force computed from the true attitude, whatever the chart;
+//! - the reference's outputs and all their derivatives follow by the same left product
+//!   (`(c* ⊗ q̂_d)^{(k)} = c* ⊗ q̂_d^{(k)}`), so `z_d`, `μ_d` and the jerk are exact too;
+//! - τ* (28) still minimizes a distance between the state and the whole trajectory, both read
+//!   in the same chart.
+//!
+//! [`Atlas`] keeps the chart while the vehicle's attitude and the reference's are within 90° of
+//! its anchor and otherwise re-anchors at the midpoint of the two. Any two rotations are at
+//! most 180° apart, so after a re-anchoring both are within 90°: at every control step
+//! `|q_r0| >= cos 45°` in the chart in use, hence `det E >= ½ · max det E` everywhere.
+//!
+//! ```
+//! use dqmr::chart::{Atlas, Chart};
+//! use nalgebra::{UnitQuaternion, Vector3};
+//! let half_turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), std::f64::consts::PI);
+//! // In the world chart a half turn of yaw is the singular point q_r0 = 0 ...
+//! assert!(Chart::world().cos_half_angle(&half_turn) < 1e-12);
+//! // ... the atlas moves to a chart in which it is no rotation at all.
+//! let mut atlas = Atlas::default();
+//! assert!(atlas.update(&half_turn, &half_turn));
+//! assert!((atlas.chart().cos_half_angle(&half_turn) - 1.0).abs() < 1e-12);
+//! ```
+
+use crate::dynamics::State;
+use crate::linearize::ZVector;
+use crate::path::Jet;
+use nalgebra::{DualQuaternion, Quaternion, UnitQuaternion, Vector6};
+
+/// The world frame turned by an anchor rotation, in which the outputs are read.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Chart {
+    anchor: UnitQuaternion<f64>,
+    /// `c*` as a dual quaternion with zero dual part, applied on the left.
+    left: DualQuaternion<f64>,
+}
+
+impl Default for Chart {
+    fn default() -> Self {
+        Self::world()
+    }
+}
+
+impl Chart {
+    /// The paper's outputs, in the world frame.
+    pub fn world() -> Self {
+        Self::anchored(UnitQuaternion::identity())
+    }
+
+    /// The outputs in the world frame turned by `anchor`.
+    pub fn anchored(anchor: UnitQuaternion<f64>) -> Self {
+        let left = DualQuaternion::from_real_and_dual(anchor.inverse().into_inner(), Quaternion::new(0.0, 0.0, 0.0, 0.0));
+        Chart { anchor, left }
+    }
+
+    /// The anchor rotation (body of the chart to world).
+    pub fn anchor(&self) -> &UnitQuaternion<f64> {
+        &self.anchor
+    }
+
+    /// `|(c* ⊗ q)_0|`, the cosine of half the angle between `q` and the anchor: the chart's
+    /// `q_r0` for attitude `q`.
+    #[inline]
+    pub fn cos_half_angle(&self, q: &UnitQuaternion<f64>) -> f64 {
+        self.anchor.coords.dot(&q.coords).abs()
+    }
+
+    /// `c* ⊗ q̂`, with the sign that keeps the chart's `q_r0 >= 0`.
+    #[inline]
+    pub fn pose(&self, pose: &DualQuaternion<f64>) -> DualQuaternion<f64> {
+        let p = self.left * *pose;
+        if p.real.w < 0.0 {
+            -p
+        } else {
+            p
+        }
+    }
+
+    /// The state as seen in this chart: pose turned, body twist unchanged.
+    #[inline]
+    pub fn state(&self, x: &State) -> State {
+        State { pose: self.pose(&x.pose), ..*x }
+    }
+
+    /// The linear coordinates `z = [y; ẏ]` of `x` in this chart.
+    #[inline]
+    pub fn z(&self, x: &State) -> ZVector {
+        crate::linearize::z_coordinates(&self.state(x))
+    }
+
+    /// A pose and its derivatives (in s or in time) as outputs of this chart and their
+    /// derivatives, all with the sign of the value's chart `q_r0 >= 0`.
+    #[inline]
+    pub fn output_jet(&self, jet: &Jet<DualQuaternion<f64>>) -> Jet<Vector6<f64>> {
+        let sign = if (self.left * jet.value).real.w < 0.0 { -1.0 } else { 1.0 };
+        let y = |q: &DualQuaternion<f64>| crate::linearize::output(&(self.left * *q)) * sign;
+        Jet { value: y(&jet.value), d1: y(&jet.d1), d2: y(&jet.d2), d3: y(&jet.d3) }
+    }
+}
+
+/// `cos 45°`: an attitude farther than 90° from the anchor triggers a re-anchoring.
+pub const REANCHOR_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// The chart a controller is in, re-anchored as the flight needs (module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Atlas {
+    chart: Chart,
+    switches: usize,
+}
+
+impl Atlas {
+    /// The chart in use.
+    #[inline]
+    pub fn chart(&self) -> &Chart {
+        &self.chart
+    }
+
+    /// How many times the chart has been re-anchored.
+    pub fn switches(&self) -> usize {
+        self.switches
+    }
+
+    /// Keeps the chart while `vehicle` and `reference` are both within 90° of its anchor;
+    /// otherwise re-anchors at their midpoint. Returns whether it re-anchored.
+    #[inline]
+    pub fn update(&mut self, vehicle: &UnitQuaternion<f64>, reference: &UnitQuaternion<f64>) -> bool {
+        if self.chart.cos_half_angle(vehicle) >= REANCHOR_COS && self.chart.cos_half_angle(reference) >= REANCHOR_COS {
+            return false;
+        }
+        // Exactly opposite attitudes have no unique midpoint; the reference's is then as good.
+        let mid = vehicle.try_slerp(reference, 0.5, 1e-9).unwrap_or(*reference);
+        self.chart = Chart::anchored(mid);
+        self.switches += 1;
+        true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dq;
+    use nalgebra::Vector3;
+    use proptest::prelude::*;
+
+    fn rotation(a: [f64; 3]) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_euler_angles(a[0], a[1], a[2])
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+        /// The chart pose is the pose seen from the turned frame: position `R_cᵀ p`, attitude
+        /// `c* q`, and it is a unit dual quaternion.
+        #[test]
+        fn chart_pose_is_the_pose_in_the_turned_frame(c in prop::array::uniform3(-3.0..3.0f64), e in prop::array::uniform3(-3.0..3.0f64),
+                                                      p in prop::array::uniform3(-5.0..5.0f64)) {
+            let chart = Chart::anchored(rotation(c));
+            let (p, q) = (Vector3::from(p), rotation(e));
+            let seen = chart.pose(&dq::from_pose(&p, &q));
+            prop_assert!(seen.real.w >= 0.0 && dq::is_unit(&seen, 1e-12));
+            prop_assert!((dq::position(&seen) - rotation(c).inverse() * p).norm() < 1e-10);
+            prop_assert!(dq::attitude(&seen).angle_to(&(rotation(c).inverse() * q)) < 1e-7);
+        }
+
+        /// Whatever the two attitudes, after an update both are within 90° of the anchor.
+        #[test]
+        fn after_an_update_both_attitudes_are_in_the_chart(a in prop::array::uniform3(-3.2..3.2f64), b in prop::array::uniform3(-3.2..3.2f64),
+                                                          c in prop::array::uniform3(-3.2..3.2f64)) {
+            let mut atlas = Atlas { chart: Chart::anchored(rotation(c)), switches: 0 };
+            atlas.update(&rotation(a), &rotation(b));
+            prop_assert!(atlas.chart().cos_half_angle(&rotation(a)) >= REANCHOR_COS - 1e-12);
+            prop_assert!(atlas.chart().cos_half_angle(&rotation(b)) >= REANCHOR_COS - 1e-12);
+        }
+    }
+
+    #[test]
+    fn the_world_chart_changes_nothing() {
+        let x = State::from_pose(&Vector3::new(1.0, -2.0, 0.5), &rotation([0.3, -0.2, 1.0]), Vector3::new(0.1, 0.2, 0.3), Vector3::new(-1.0, 0.5, 0.0));
+        assert_eq!(Chart::world().z(&x), crate::linearize::z_coordinates(&x));
+        let mut atlas = Atlas::default();
+        assert!(!atlas.update(&x.attitude(), &rotation([0.0, 0.0, 1.5])));
+        assert!(atlas.update(&x.attitude(), &rotation([0.0, 0.0, -1.6])) && atlas.switches() == 1);
+    }
+}
