@@ -118,6 +118,9 @@ impl Linearizing {
     /// Speeds that realize `mu` (read in `chart`) at `x` as closely as the rotors allow.
     #[inline]
     pub fn command(&self, chart: &Chart, x: &State, mu: Vector6<f64>, tau: f64) -> Result<Command> {
+        if !mu.iter().all(|m| m.is_finite()) {
+            return Err(Error::NotFinite(format!("μ = {:?} at τ = {tau}", mu.as_slice())));
+        }
         let allocation = self.allocator.allocate(&self.wrench(chart, x, &mu)?);
         Ok(Command { speeds: allocation.speeds, mu, allocation, tau, tau_star: f64::NAN, rho: f64::NAN, anchor: *chart.anchor() })
     }

@@ -1,5 +1,6 @@
 //! Attitude profiles along a path, separate from the geometry: roll and pitch sinusoids in `s`
-//! and a yaw that is constant, follows the path's tangent, or comes from spline waypoints.
+//! and a yaw that is constant, follows the path's tangent, or comes from spline waypoints, plus
+//! an optional ramp (`yaw_rate`).
 //! The attitude is `R = R_z(ψ) R_y(θ) R_x(φ)` (ZYX), body to world.
 
 use super::Scalar;
@@ -44,12 +45,14 @@ pub struct AttitudeProfile {
     pub pitch: Sinusoid,
     /// Yaw ψ(s).
     pub yaw: Yaw,
+    /// Added to the yaw per unit of s, rad: a yaw ramp.
+    pub yaw_rate: f64,
 }
 
 impl Default for AttitudeProfile {
     /// Level, yaw 0.
     fn default() -> Self {
-        AttitudeProfile { roll: Sinusoid::default(), pitch: Sinusoid::default(), yaw: Yaw::Constant(0.0) }
+        AttitudeProfile { roll: Sinusoid::default(), pitch: Sinusoid::default(), yaw: Yaw::Constant(0.0), yaw_rate: 0.0 }
     }
 }
 
@@ -97,13 +100,15 @@ pub struct AttitudeSpec {
     pub pitch_phase_deg: f64,
     pub yaw: YawMode,
     pub yaw_deg: f64,
+    /// Degrees added to the yaw per unit of s (a yaw ramp), whatever the mode.
+    pub yaw_rate_deg: f64,
 }
 
 impl AttitudeSpec {
     /// Validates and converts to radians. `has_yaw_waypoints` says whether the path can supply
     /// `yaw = "waypoints"`.
     pub fn build(&self, has_yaw_waypoints: bool) -> Result<AttitudeProfile> {
-        let numbers = [self.roll_amp_deg, self.roll_freq, self.roll_phase_deg, self.pitch_amp_deg, self.pitch_freq, self.pitch_phase_deg, self.yaw_deg];
+        let numbers = [self.roll_amp_deg, self.roll_freq, self.roll_phase_deg, self.pitch_amp_deg, self.pitch_freq, self.pitch_phase_deg, self.yaw_deg, self.yaw_rate_deg];
         finite("path.attitude", &numbers)?;
         for (field, amp) in [("path.attitude.roll_amp_deg", self.roll_amp_deg), ("path.attitude.pitch_amp_deg", self.pitch_amp_deg)] {
             if amp.abs() >= 90.0 {
@@ -123,6 +128,7 @@ impl AttitudeSpec {
             roll: sinusoid(self.roll_amp_deg, self.roll_freq, self.roll_phase_deg),
             pitch: sinusoid(self.pitch_amp_deg, self.pitch_freq, self.pitch_phase_deg),
             yaw,
+            yaw_rate: self.yaw_rate_deg.to_radians(),
         })
     }
 }

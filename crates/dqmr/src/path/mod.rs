@@ -37,6 +37,14 @@ type Sample = GeomWithData<[f64; 3], f64>;
 pub trait Scalar: DualNum<Primitive = f64> + Copy {}
 impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
 
+/// `atan2(y, x)` with its derivatives wherever `(x, y) ≠ 0`. num-dual's divides by `x`, which
+/// gives NaN derivatives where `x = 0` exactly (a circle's tangent at its start); `−atan(x/y)`
+/// has the same derivatives and is used where `|y| > |x|`.
+fn atan2<T: Scalar>(y: T, x: T) -> T {
+    let branch = if x.re().abs() >= y.re().abs() { (y / x).atan() } else { -(x / y).atan() };
+    branch + (y.re().atan2(x.re()) - branch.re())
+}
+
 /// A value and its first three derivatives with respect to the path parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Jet<V> {
@@ -114,6 +122,16 @@ impl Path {
             table.push(table[i] + path.speed_integral(a, b));
         }
         path.table = table;
+        if let Yaw::Tangent(_) = path.attitude.yaw {
+            // The heading of a vertical or stopping tangent is undefined.
+            for k in 0..=steps {
+                let s = k as f64 * path.table_step;
+                let d = path.position_jet(s).d1;
+                if d.x.hypot(d.y) < 1e-9 {
+                    return Err(Error::field("path.attitude.yaw", "\"tangent\"", format!("a path whose horizontal tangent does not vanish (it does at s = {s:.3})")));
+                }
+            }
+        }
         if path.length() < 1e-9 {
             return Err(Error::field("path", format!("length {:e} m", path.length()), "a path that moves (zero-length path)"));
         }
@@ -167,11 +185,16 @@ impl Path {
     }
 
     fn yaw<T: Scalar>(&self, s: T) -> T {
+        self.heading(s) + s * self.attitude.yaw_rate
+    }
+
+    /// The yaw before the ramp: constant, along the tangent, or from waypoints.
+    fn heading<T: Scalar>(&self, s: T) -> T {
         match self.attitude.yaw {
             Yaw::Constant(y) => T::from(y),
             Yaw::Tangent(offset) => {
                 let p = self.shape.position(Dual::new(s, T::one()));
-                p[1].eps.atan2(p[0].eps) + offset
+                atan2(p[1].eps, p[0].eps) + offset
             }
             Yaw::Waypoints => match &self.shape {
                 Shape::Spline(sp) => sp.yaw(s),

@@ -18,7 +18,7 @@ fn all_shapes() -> Vec<(&'static str, Path)> {
         ("circle", Path::from_toml("shape = \"circle\"\nradius = 1.5\nzeta = -0.7\nphase_deg = 40\nduration = 20\n[attitude]\nyaw = \"tangent\"").unwrap()),
         ("helix", Path::from_toml("shape = \"helix\"\nradius = 1.0\nzeta = 0.9\nclimb = 0.2\nduration = 20\n[attitude]\npitch_amp_deg = 4\npitch_freq = 2.0").unwrap()),
         ("lemniscate", Path::from_toml("shape = \"lemniscate\"\na = 2.0\nzeta = 0.4\ncenter = [1, 2, 3]\nduration = 30\n[attitude]\nyaw = \"tangent\"\nyaw_deg = 10").unwrap()),
-        ("segment", Path::from_toml("shape = \"segment\"\nstart = [0, 0, 1]\nend = [3, 4, 1]\nspeed = 0.5").unwrap()),
+        ("segment", Path::from_toml("shape = \"segment\"\nstart = [0, 0, 1]\nend = [3, 4, 1]\nspeed = 0.5\n[attitude]\nyaw_rate_deg = 72").unwrap()),
         ("spline", Path::from_toml(spline).unwrap()),
     ]
 }
@@ -197,4 +197,26 @@ fn bad_paths_are_refused_with_the_field_named() {
     assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = -3").contains("path.duration = -3"));
     assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = 3\n[attitude]\nyaw = \"waypoints\"").contains("path.attitude.yaw"));
     assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = 3\n[attitude]\nroll = 3").contains("unknown field `roll`"));
+}
+
+#[test]
+fn tangent_heading_is_defined_where_the_tangent_is_axis_aligned() {
+    // A circle at phase 0 starts with α' along +y exactly (α'_x = 0), and crosses α'_y = 0 a
+    // quarter turn later: the heading's derivatives must be finite and right at both.
+    let path = Path::from_toml("shape = \"circle\"\nradius = 2.0\nzeta = 0.3\nduration = 30\n[attitude]\nyaw = \"tangent\"").unwrap();
+    let flat = |q: &nalgebra::DualQuaternion<f64>| nalgebra::SVector::<f64, 8>::from_column_slice(q.as_ref());
+    for s in [0.0, std::f64::consts::FRAC_PI_2 / 0.3] {
+        let j = path.pose_jet(s);
+        // Signs aligned with the pose at s: the second point sits on the yaw's branch cut (ψ = π).
+        let fd = finite_differences(|u| flat(&path.pose_jet(u).value) * flat(&path.pose_jet(u).value).dot(&flat(&j.value)).signum(), s);
+        assert!((flat(&j.d1) - fd[0]).norm() < 1e-8 && (flat(&j.d2) - fd[1]).norm() < 1e-6, "s = {s}");
+        let heading = path.attitude(s).euler_angles().2.rem_euclid(2.0 * std::f64::consts::PI);
+        assert!((heading - (0.3 * s + std::f64::consts::FRAC_PI_2)).abs() < 1e-9, "{heading}");
+    }
+}
+
+#[test]
+fn tangent_heading_needs_a_horizontal_tangent() {
+    let err = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [0, 0, 2]\nspeed = 0.5\n[attitude]\nyaw = \"tangent\"").unwrap_err().to_string();
+    assert!(err.contains("path.attitude.yaw") && err.contains("horizontal tangent"), "{err}");
 }
