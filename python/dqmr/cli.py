@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         if args.command == "run":
-            return _fly(Scenario.from_toml(args.scenario), args.out, args.controllers, args.backend, args.integrator)
+            return _fly(Scenario.load(args.scenario), args.out, args.controllers, args.backend, args.integrator)
         if args.command == "paper":
             return _fly(_paper(args.backend), args.out, args.controllers, args.backend, args.integrator)
         if args.command == "sweep":
@@ -138,11 +138,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "bench":
             from . import bench as bench_mod
 
-            scenario = Scenario.from_toml(args.scenario) if args.scenario else Scenario.paper()
+            scenario = Scenario.load(args.scenario) if args.scenario else Scenario.paper()
             control_hz = scenario.spec["rates"]["control_hz"]
             rows = bench_mod.run(scenario, args.controllers)
             try:
-                mj = bench_mod.mujoco_steps(Scenario.from_toml(args.scenario) if args.scenario else _paper("mujoco"),
+                mj = bench_mod.mujoco_steps(Scenario.load(args.scenario) if args.scenario else _paper("mujoco"),
                                             (args.controllers or ["recovery"])[0])
             except ValueError as err:  # a scenario MuJoCo cannot fly still gets its native figures
                 mj = str(err)
@@ -151,7 +151,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "render":
             from . import render as render_mod
 
-            scenario = Scenario.from_toml(args.scenario) if args.scenario else _paper(args.backend)
+            scenario = Scenario.load(args.scenario) if args.scenario else _paper(args.backend)
             flights = scenario.run(args.controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
             frames = render_mod.render(scenario, flights, args.out, fps=args.fps, size=tuple(args.size), duration=args.until,
                                        layout=args.layout, draft=args.draft)

@@ -20,14 +20,22 @@ from .trajectories import Path as TrajectoryPath
 from .vehicles import Vehicle
 
 #: Scenarios shipped with the package, by name.
-BUNDLED = ("paper", "paper-mujoco")
+BUNDLED = ("paper", "paper-mujoco", "circle-heading", "helix-heading", "lemniscate-heading", "yaw-ramp", "spiral-heading")
+
+
+#: Keys that say what kind of thing a table is: a table naming another one replaces the base's.
+_KIND_KEYS = ("shape", "preset", "kind")
 
 
 def _merged(base: dict, over: dict) -> dict:
-    """``over`` on top of ``base``: tables merge key by key, anything else (lists included) replaces."""
+    """``over`` on top of ``base``: tables merge key by key, except that a table of another kind
+    (``shape = "circle"`` over the spiral's ``[path]``) replaces the base's; anything else
+    (lists included) replaces."""
     out = copy.deepcopy(base)
     for key, value in over.items():
-        out[key] = _merged(out[key], value) if isinstance(value, dict) and isinstance(out.get(key), dict) else copy.deepcopy(value)
+        old = out.get(key)
+        same_kind = isinstance(old, dict) and all(value.get(k, old.get(k)) == old.get(k) for k in _KIND_KEYS)
+        out[key] = _merged(old, value) if isinstance(value, dict) and same_kind else copy.deepcopy(value)
     return out
 
 

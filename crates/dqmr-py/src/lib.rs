@@ -614,6 +614,8 @@ fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult
     d.set_item("tau_star", PyArray1::from_slice(py, &log.tau_star))?;
     d.set_item("rho", PyArray1::from_slice(py, &log.rho))?;
     d.set_item("mu", matrix(py, rows, 6, |i, k| log.mu[i][k]))?;
+    d.set_item("chart_origin", matrix(py, rows, 3, |i, k| log.chart[i].origin()[k]))?;
+    d.set_item("chart_attitude", matrix(py, rows, 4, |i, k| log.chart[i].attitude().coords[(k + 3) % 4]))?;
     d.set_item("wrench_requested", matrix(py, rows, 6, |i, k| log.requested[i].force_first()[k]))?;
     d.set_item("wrench_delivered", matrix(py, rows, 6, |i, k| log.delivered[i].force_first()[k]))?;
     d.set_item("rotor_speeds", matrix(py, rows, n, |i, k| log.speeds[i][k]))?;
@@ -772,15 +774,17 @@ impl PyController {
         Ok(PyController { inner: scenario.inner.controller(kind).map_err(value_error)?, n: scenario.inner.vehicle().n_rotors() })
     }
 
-    /// The command for state x = [q_r, q_d, ω, v] at time t: a dict of `speeds` (rad/s), `mu`,
-    /// `tau` (reference time used), `tau_star`, `rho`, `saturated`, and the wrenches
-    /// `requested` and `delivered` ([f; τ]).
+    /// The command for state x = [q_r, q_d, ω, v] at time t: a dict of `speeds` (rad/s), `mu`
+    /// (read in the chart `chart_origin`, `chart_attitude` [w, x, y, z]), `tau` (reference time
+    /// used), `tau_star`, `rho`, `saturated`, and the wrenches `requested` and `delivered` ([f; τ]).
     fn command<'py>(&mut self, py: Python<'py>, t: f64, x: Arr<'py>) -> PyResult<Bound<'py, PyDict>> {
         let x = state(&x)?;
         let c = self.inner.command(t, &x).map_err(value_error)?;
         let d = PyDict::new(py);
         d.set_item("speeds", PyArray1::from_slice(py, &c.speeds.as_slice()[..self.n]))?;
         d.set_item("mu", PyArray1::from_slice(py, c.mu.as_slice()))?;
+        d.set_item("chart_origin", PyArray1::from_slice(py, c.chart.origin().as_slice()))?;
+        d.set_item("chart_attitude", PyArray1::from_slice(py, &dq::to_wxyz(c.chart.attitude().quaternion()).as_slice()))?;
         d.set_item("tau", c.tau)?;
         d.set_item("tau_star", c.tau_star)?;
         d.set_item("rho", c.rho)?;

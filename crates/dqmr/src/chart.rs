@@ -21,6 +21,11 @@
 //! most 180° apart, so after a re-anchoring both are within 90°: at every control step
 //! `|q_r0| >= cos 45°` in the chart in use, hence `det E >= ½ · max det E` everywhere.
 //!
+//! The anchor is a pose, not only a rotation: `vec q_d = ½ (q_r0 p + p × q_rv)` grows with the
+//! distance `|p|` from the chart's origin, a lever arm through which an attitude error becomes a
+//! position error for the PD law. The atlas also re-anchors when the vehicle or the reference is
+//! farther than [`Atlas::new`]'s distance from the origin ([`DEFAULT_MAX_DISTANCE`] by default).
+//!
 //! ```
 //! use dqmr::chart::{Atlas, Chart};
 //! use nalgebra::{UnitQuaternion, Vector3};
@@ -29,20 +34,25 @@
 //! assert!(Chart::world().cos_half_angle(&half_turn) < 1e-12);
 //! // ... the atlas moves to a chart in which it is no rotation at all.
 //! let mut atlas = Atlas::default();
-//! assert!(atlas.update(&half_turn, &half_turn));
+//! let pose = (Vector3::new(1.0, 2.0, 0.0), half_turn);
+//! assert!(atlas.update(&pose, &pose));
 //! assert!((atlas.chart().cos_half_angle(&half_turn) - 1.0).abs() < 1e-12);
 //! ```
 
+use crate::dq;
 use crate::dynamics::State;
+use crate::error::{Error, Result};
 use crate::linearize::ZVector;
 use crate::path::Jet;
-use nalgebra::{DualQuaternion, Quaternion, UnitQuaternion, Vector6};
+use nalgebra::{DualQuaternion, UnitQuaternion, Vector3, Vector6};
 
-/// The world frame turned by an anchor rotation, in which the outputs are read.
+/// A frame fixed in the world (its origin and attitude, the anchor), in which the outputs are
+/// read: `y_c = vec(c* ⊗ q̂)` is the pose relative to the anchor.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Chart {
-    anchor: UnitQuaternion<f64>,
-    /// `c*` as a dual quaternion with zero dual part, applied on the left.
+    origin: Vector3<f64>,
+    attitude: UnitQuaternion<f64>,
+    /// `c*`, applied on the left.
     left: DualQuaternion<f64>,
 }
 
@@ -55,25 +65,30 @@ impl Default for Chart {
 impl Chart {
     /// The paper's outputs, in the world frame.
     pub fn world() -> Self {
-        Self::anchored(UnitQuaternion::identity())
+        Self::anchored(Vector3::zeros(), UnitQuaternion::identity())
     }
 
-    /// The outputs in the world frame turned by `anchor`.
-    pub fn anchored(anchor: UnitQuaternion<f64>) -> Self {
-        let left = DualQuaternion::from_real_and_dual(anchor.inverse().into_inner(), Quaternion::new(0.0, 0.0, 0.0, 0.0));
-        Chart { anchor, left }
+    /// The outputs relative to the frame at `origin` with `attitude` (to world).
+    pub fn anchored(origin: Vector3<f64>, attitude: UnitQuaternion<f64>) -> Self {
+        let c = dq::from_pose(&origin, &attitude);
+        Chart { origin, attitude, left: DualQuaternion::from_real_and_dual(c.real.conjugate(), c.dual.conjugate()) }
     }
 
-    /// The anchor rotation (body of the chart to world).
-    pub fn anchor(&self) -> &UnitQuaternion<f64> {
-        &self.anchor
+    /// The anchor's origin, world, m.
+    pub fn origin(&self) -> &Vector3<f64> {
+        &self.origin
+    }
+
+    /// The anchor's attitude (to world).
+    pub fn attitude(&self) -> &UnitQuaternion<f64> {
+        &self.attitude
     }
 
     /// `|(c* ⊗ q)_0|`, the cosine of half the angle between `q` and the anchor: the chart's
     /// `q_r0` for attitude `q`.
     #[inline]
     pub fn cos_half_angle(&self, q: &UnitQuaternion<f64>) -> f64 {
-        self.anchor.coords.dot(&q.coords).abs()
+        self.attitude.coords.dot(&q.coords).abs()
     }
 
     /// `c* ⊗ q̂`, with the sign that keeps the chart's `q_r0 >= 0`.
@@ -87,7 +102,7 @@ impl Chart {
         }
     }
 
-    /// The state as seen in this chart: pose turned, body twist unchanged.
+    /// The state as seen in this chart: pose relative to the anchor, body twist unchanged.
     #[inline]
     pub fn state(&self, x: &State) -> State {
         State { pose: self.pose(&x.pose), ..*x }
@@ -112,14 +127,35 @@ impl Chart {
 /// `cos 45°`: an attitude farther than 90° from the anchor triggers a re-anchoring.
 pub const REANCHOR_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
 
+/// Default [`Atlas`] distance, m: farther than the paper's spiral (radius up to 3 m about the
+/// world origin) ever takes the vehicle, so the paper's experiment stays in the world chart.
+pub const DEFAULT_MAX_DISTANCE: f64 = 4.0;
+
 /// The chart a controller is in, re-anchored as the flight needs (module docs).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Atlas {
     chart: Chart,
+    max_distance: f64,
     switches: usize,
 }
 
+impl Default for Atlas {
+    fn default() -> Self {
+        Self::new(DEFAULT_MAX_DISTANCE).expect("the default distance is valid")
+    }
+}
+
 impl Atlas {
+    /// Starts in the world chart; re-anchors also when the vehicle or the reference is more than
+    /// `max_distance` (m, `inf` for never) from the anchor's origin, which bounds the lever arm
+    /// `|p|` through which `vec q_d` couples attitude errors into position.
+    pub fn new(max_distance: f64) -> Result<Self> {
+        if !(max_distance > 0.0) {
+            return Err(Error::field("charts.max_distance", max_distance, "a distance > 0 m (inf: re-anchor on attitude only)"));
+        }
+        Ok(Atlas { chart: Chart::world(), max_distance, switches: 0 })
+    }
+
     /// The chart in use.
     #[inline]
     pub fn chart(&self) -> &Chart {
@@ -131,16 +167,26 @@ impl Atlas {
         self.switches
     }
 
-    /// Keeps the chart while `vehicle` and `reference` are both within 90° of its anchor;
-    /// otherwise re-anchors at their midpoint. Returns whether it re-anchored.
+    /// Keeps the chart while the vehicle's and the reference's attitudes are both within 90° of
+    /// its anchor and their positions within the distance (plus half their separation) of its
+    /// origin. Otherwise the attitude, or the origin, or both, move to the two's midpoint, where
+    /// both conditions hold; what is still near stays, so a circle about the world origin keeps
+    /// it. Returns whether it re-anchored.
     #[inline]
-    pub fn update(&mut self, vehicle: &UnitQuaternion<f64>, reference: &UnitQuaternion<f64>) -> bool {
-        if self.chart.cos_half_angle(vehicle) >= REANCHOR_COS && self.chart.cos_half_angle(reference) >= REANCHOR_COS {
+    pub fn update(&mut self, vehicle: &(Vector3<f64>, UnitQuaternion<f64>), reference: &(Vector3<f64>, UnitQuaternion<f64>)) -> bool {
+        let c = &self.chart;
+        let turned = c.cos_half_angle(&vehicle.1) < REANCHOR_COS || c.cos_half_angle(&reference.1) < REANCHOR_COS;
+        // Half the separation is added so that two poses far apart, which no origin can bring
+        // within the distance, do not re-anchor every step.
+        let reach = self.max_distance + 0.5 * (vehicle.0 - reference.0).norm();
+        let moved = (vehicle.0 - c.origin).norm() > reach || (reference.0 - c.origin).norm() > reach;
+        if !(turned || moved) {
             return false;
         }
         // Exactly opposite attitudes have no unique midpoint; the reference's is then as good.
-        let mid = vehicle.try_slerp(reference, 0.5, 1e-9).unwrap_or(*reference);
-        self.chart = Chart::anchored(mid);
+        let attitude = if turned { vehicle.1.try_slerp(&reference.1, 0.5, 1e-9).unwrap_or(reference.1) } else { c.attitude };
+        let origin = if moved { (vehicle.0 + reference.0) * 0.5 } else { c.origin };
+        self.chart = Chart::anchored(origin, attitude);
         self.switches += 1;
         true
     }
@@ -164,22 +210,31 @@ mod tests {
         #[test]
         fn chart_pose_is_the_pose_in_the_turned_frame(c in prop::array::uniform3(-3.0..3.0f64), e in prop::array::uniform3(-3.0..3.0f64),
                                                       p in prop::array::uniform3(-5.0..5.0f64)) {
-            let chart = Chart::anchored(rotation(c));
+            let origin = Vector3::new(c[2], -c[0], c[1]);
+            let chart = Chart::anchored(origin, rotation(c));
             let (p, q) = (Vector3::from(p), rotation(e));
             let seen = chart.pose(&dq::from_pose(&p, &q));
             prop_assert!(seen.real.w >= 0.0 && dq::is_unit(&seen, 1e-12));
-            prop_assert!((dq::position(&seen) - rotation(c).inverse() * p).norm() < 1e-10);
+            prop_assert!((dq::position(&seen) - rotation(c).inverse() * (p - origin)).norm() < 1e-10);
             prop_assert!(dq::attitude(&seen).angle_to(&(rotation(c).inverse() * q)) < 1e-7);
         }
 
         /// Whatever the two attitudes, after an update both are within 90° of the anchor.
         #[test]
-        fn after_an_update_both_attitudes_are_in_the_chart(a in prop::array::uniform3(-3.2..3.2f64), b in prop::array::uniform3(-3.2..3.2f64),
-                                                          c in prop::array::uniform3(-3.2..3.2f64)) {
-            let mut atlas = Atlas { chart: Chart::anchored(rotation(c)), switches: 0 };
-            atlas.update(&rotation(a), &rotation(b));
-            prop_assert!(atlas.chart().cos_half_angle(&rotation(a)) >= REANCHOR_COS - 1e-12);
-            prop_assert!(atlas.chart().cos_half_angle(&rotation(b)) >= REANCHOR_COS - 1e-12);
+        fn after_an_update_both_poses_are_in_the_chart(a in prop::array::uniform3(-3.2..3.2f64), b in prop::array::uniform3(-3.2..3.2f64),
+                                                      c in prop::array::uniform3(-3.2..3.2f64), pa in prop::array::uniform3(-5.0..5.0f64),
+                                                      pb in prop::array::uniform3(-5.0..5.0f64)) {
+            let mut atlas = Atlas::new(4.0).unwrap();
+            atlas.chart = Chart::anchored(Vector3::from(c), rotation(c));
+            let (va, vb) = ((Vector3::from(pa), rotation(a)), (Vector3::from(pb) * 0.5, rotation(b)));
+            atlas.update(&va, &vb);
+            let reach = 4.0 + 0.5 * (va.0 - vb.0).norm();
+            for (p, q) in [va, vb] {
+                prop_assert!(atlas.chart().cos_half_angle(&q) >= REANCHOR_COS - 1e-12);
+                prop_assert!((p - atlas.chart().origin()).norm() <= reach + 1e-12);
+            }
+            // And it stays there: the same poses again do not re-anchor.
+            prop_assert!(!atlas.update(&va, &vb));
         }
     }
 
@@ -188,7 +243,10 @@ mod tests {
         let x = State::from_pose(&Vector3::new(1.0, -2.0, 0.5), &rotation([0.3, -0.2, 1.0]), Vector3::new(0.1, 0.2, 0.3), Vector3::new(-1.0, 0.5, 0.0));
         assert_eq!(Chart::world().z(&x), crate::linearize::z_coordinates(&x));
         let mut atlas = Atlas::default();
-        assert!(!atlas.update(&x.attitude(), &rotation([0.0, 0.0, 1.5])));
-        assert!(atlas.update(&x.attitude(), &rotation([0.0, 0.0, -1.6])) && atlas.switches() == 1);
+        let here = (x.position(), x.attitude());
+        assert!(!atlas.update(&here, &(Vector3::new(3.9, 0.0, 0.0), rotation([0.0, 0.0, 1.5]))));
+        assert!(atlas.update(&here, &(Vector3::zeros(), rotation([0.0, 0.0, -1.6]))) && atlas.switches() == 1);
+        assert!(atlas.update(&here, &(Vector3::new(0.0, 0.0, 9.0), x.attitude())) && atlas.switches() == 2);
+        assert!(Atlas::new(0.0).unwrap_err().to_string().contains("charts.max_distance = 0"));
     }
 }

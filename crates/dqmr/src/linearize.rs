@@ -245,7 +245,7 @@ mod tests {
             let b = body();
             let turn = UnitQuaternion::from_euler_angles(turn[0], turn[1], turn[2]);
             let x = State { pose: dq::renormalize(&(DualQuaternion::from_real(*turn.quaternion()) * x.pose)), ..x };
-            let chart = Chart::anchored(x.attitude() * UnitQuaternion::from_euler_angles(off[0], off[1], off[2]));
+            let chart = Chart::anchored(x.position() * 0.7 + Vector3::new(off[2], off[0], 1.0), x.attitude() * UnitQuaternion::from_euler_angles(off[0], off[1], off[2]));
             let u = Wrench { force: Vector3::from(uf), torque: Vector3::from(ut) };
             let lin = linearize_in(&b, &chart, &x).unwrap();
             let with_gravity = Wrench { force: u.force + b.gravity_body(&x.pose), ..u };

@@ -188,10 +188,11 @@ impl Reference {
         }
     }
 
-    /// The attitude the schedule asks for at `tau`.
+    /// The position and attitude the schedule asks for at `tau`.
     #[inline]
-    pub fn attitude(&self, tau: f64) -> UnitQuaternion<f64> {
-        self.path.attitude(self.law.at(tau).s)
+    pub fn pose(&self, tau: f64) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        let s = self.law.at(tau).s;
+        (self.path.position(s), self.path.attitude(s))
     }
 
     /// The state the schedule asks for at `tau`: its pose, body rate and body-frame velocity.

@@ -9,6 +9,7 @@
 //! ```
 
 use crate::allocation::AllocationWeights;
+use crate::chart::Atlas;
 use crate::control::{Controller, Gains, Pid, PidGains, Recovery, RecoveryVariant, Regulation, RegulationOptions, Tracking};
 use crate::disturbance::{Disturbance, Disturbances, SensorNoise};
 use crate::dynamics::State;
@@ -142,6 +143,22 @@ impl Default for RegulationSpec {
     }
 }
 
+/// `[charts]`: how the feedback-linearizing controllers re-anchor their outputs
+/// ([`crate::chart`]). Attitudes always re-anchor past 90°; `max_distance` (m, `inf` for never)
+/// bounds the distance from the chart's origin.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct ChartsSpec {
+    pub max_distance: f64,
+}
+
+impl Default for ChartsSpec {
+    fn default() -> Self {
+        ChartsSpec { max_distance: crate::chart::DEFAULT_MAX_DISTANCE }
+    }
+}
+
 /// `[recovery]`: k_rc, and μ_max (derived from the rotor limits when left out).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -185,6 +202,8 @@ pub struct ScenarioSpec {
     pub gains: GainsSpec,
     #[serde(default)]
     pub regulation: RegulationSpec,
+    #[serde(default)]
+    pub charts: ChartsSpec,
     #[serde(default)]
     pub recovery: Option<RecoverySpec>,
     #[serde(default)]
@@ -254,6 +273,7 @@ impl Scenario {
         positive("allocation.torque", weights.torque)?;
         let pid = spec.pid;
         pid.validate()?;
+        Atlas::new(spec.charts.max_distance)?;
         let regulation = RegulationOptions { feedforward: true, window: spec.regulation.window, newton_steps: spec.regulation.newton_steps };
         if spec.controllers.is_empty() {
             return Err(Error::field("controllers", "[]", "at least one controller"));
@@ -326,18 +346,20 @@ impl Scenario {
             let lag = if variant == RecoveryVariant::Paper { 0.0 } else { lag };
             Recovery::new(variant, k_rc, self.mu_max.expect("μ_max is set whenever a recovery controller is flown"), lag)
         };
+        let atlas = Atlas::new(self.spec.charts.max_distance)?;
+        let regulation = |options, recovery| Ok::<_, Error>(Box::new(Regulation::new(v, g, w, self.gains, r.clone(), options, recovery)?.with_atlas(atlas)));
         Ok(match kind {
-            ControllerKind::Tracking => Box::new(Tracking::new(v, g, w, self.gains, r)?),
-            ControllerKind::Pid => Box::new(Pid::new(v, g, w, self.pid, r)?),
-            ControllerKind::Regulation => Box::new(Regulation::new(v, g, w, self.gains, r, self.regulation, None)?),
-            ControllerKind::RegulationNoFeedforward => Box::new(Regulation::new(v, g, w, self.gains, r, RegulationOptions { feedforward: false, ..self.regulation }, None)?),
+            ControllerKind::Tracking => Box::new(Tracking::new(v, g, w, self.gains, r.clone())?.with_atlas(atlas)),
+            ControllerKind::Pid => Box::new(Pid::new(v, g, w, self.pid, r.clone())?),
+            ControllerKind::Regulation => regulation(self.regulation, None)?,
+            ControllerKind::RegulationNoFeedforward => regulation(RegulationOptions { feedforward: false, ..self.regulation }, None)?,
             ControllerKind::Recovery => {
                 let k = rc.map(|r| r.k_rc).unwrap_or_default();
-                Box::new(Regulation::new(v, g, w, self.gains, r, self.regulation, Some(recovery(RecoveryVariant::SaturationAware, k)?))?)
+                regulation(self.regulation, Some(recovery(RecoveryVariant::SaturationAware, k)?))?
             }
             ControllerKind::RecoveryPaper => {
                 let k = rc.map(|r| r.k_rc_paper.unwrap_or(r.k_rc)).unwrap_or_default();
-                Box::new(Regulation::new(v, g, w, self.gains, r, self.regulation, Some(recovery(RecoveryVariant::Paper, k)?))?)
+                regulation(self.regulation, Some(recovery(RecoveryVariant::Paper, k)?))?
             }
         })
     }

@@ -14,7 +14,8 @@ use crate::dynamics::{Environment, Multirotor, State};
 use crate::error::{positive, Error, Result};
 use crate::motor::Motors;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use nalgebra::{UnitQuaternion, Vector6};
+use crate::chart::Chart;
+use nalgebra::Vector6;
 
 /// Physics and control rates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,8 +87,8 @@ pub struct Log {
     pub delivered: Vec<Wrench>,
     /// Whether the vehicle was held.
     pub held: Vec<bool>,
-    /// Anchor of the chart μ was read in ([`crate::chart`]).
-    pub anchor: Vec<UnitQuaternion<f64>>,
+    /// The chart μ was read in ([`crate::chart`]).
+    pub chart: Vec<Chart>,
 }
 
 impl Log {
@@ -239,7 +240,7 @@ pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Ra
         log.requested.push(cmd.allocation.requested);
         log.delivered.push(cmd.allocation.delivered);
         log.held.push(disturbances.held(t));
-        log.anchor.push(cmd.anchor);
+        log.chart.push(cmd.chart);
         for j in 0..rates.physics_per_control {
             let tp = t + j as f64 * rates.physics_dt;
             let env = disturbances.environment(tp);
@@ -382,7 +383,7 @@ mod tests {
         let x0 = State::from_pose(&Vector3::zeros(), &q, Vector3::zeros(), Vector3::zeros());
         let cmd = c.command(0.0, &x0).unwrap();
         assert!(cmd.speeds.iter().all(|w| w.is_finite()));
-        assert!(crate::chart::Chart::anchored(cmd.anchor).cos_half_angle(&q) >= crate::chart::REANCHOR_COS);
+        assert!(cmd.chart.cos_half_angle(&q) >= crate::chart::REANCHOR_COS);
         let mut nan = x0;
         nan.pose.real.w = f64::NAN;
         let flight = fly(&v, 9.81, nan, &mut c, &Rates::default(), 1.0, &mut Disturbances::none());

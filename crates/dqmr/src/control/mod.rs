@@ -25,7 +25,7 @@ use crate::error::{Error, Result};
 use crate::linearize::{self, ZVector};
 use crate::reference::{Reference, ReferenceSample};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use nalgebra::{UnitQuaternion, Vector6};
+use nalgebra::Vector6;
 
 /// Diagonal PD gains on the six output channels `[vec q_r; vec q_d]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -79,9 +79,9 @@ pub struct Command {
     pub tau_star: f64,
     /// ρ of (32), NaN without recovery.
     pub rho: f64,
-    /// The anchor of the chart μ is read in (identity: the paper's world-frame outputs; see
-    /// [`crate::chart`]). The PID, which has no outputs, reports the identity.
-    pub anchor: UnitQuaternion<f64>,
+    /// The chart μ is read in (the world frame: the paper's outputs; see [`crate::chart`]).
+    /// The PID, which has no outputs, reports the world frame.
+    pub chart: Chart,
 }
 
 /// Anything that flies the vehicle.
@@ -122,7 +122,7 @@ impl Linearizing {
             return Err(Error::NotFinite(format!("μ = {:?} at τ = {tau}", mu.as_slice())));
         }
         let allocation = self.allocator.allocate(&self.wrench(chart, x, &mu)?);
-        Ok(Command { speeds: allocation.speeds, mu, allocation, tau, tau_star: f64::NAN, rho: f64::NAN, anchor: *chart.anchor() })
+        Ok(Command { speeds: allocation.speeds, mu, allocation, tau, tau_star: f64::NAN, rho: f64::NAN, chart: *chart })
     }
 }
 
@@ -140,12 +140,17 @@ impl Tracking {
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, reference: Reference) -> Result<Self> {
         Ok(Tracking { tail: Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, reference, atlas: Atlas::default() })
     }
+
+    /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
+    pub fn with_atlas(self, atlas: Atlas) -> Self {
+        Tracking { atlas, ..self }
+    }
 }
 
 impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        self.atlas.update(&x.attitude(), &self.reference.attitude(t));
+        self.atlas.update(&(x.position(), x.attitude()), &self.reference.pose(t));
         let chart = self.atlas.chart();
         let r = self.reference.at_in(t, chart);
         self.tail.command(chart, x, self.gains.mu(&chart.z(x), &r, true), t)

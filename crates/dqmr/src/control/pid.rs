@@ -14,7 +14,8 @@ use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::reference::Reference;
 use crate::vehicle::{Vehicle, Wrench};
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use crate::chart::Chart;
+use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
 /// Gains of the two loops (the `[pid]` table of a scenario; every key optional).
@@ -115,6 +116,6 @@ impl Controller for Pid {
         let torque = j * alpha + x.omega.cross(&(j * x.omega));
         let allocation = self.allocator.allocate(&Wrench { force, torque });
         self.last = Some((t, allocation.saturated));
-        Ok(Command { speeds: allocation.speeds, mu: Vector6::repeat(f64::NAN), allocation, tau: t, tau_star: f64::NAN, rho: f64::NAN, anchor: UnitQuaternion::identity() })
+        Ok(Command { speeds: allocation.speeds, mu: Vector6::repeat(f64::NAN), allocation, tau: t, tau_star: f64::NAN, rho: f64::NAN, chart: Chart::world() })
     }
 }

@@ -179,6 +179,11 @@ impl Regulation {
         })
     }
 
+    /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
+    pub fn with_atlas(self, atlas: Atlas) -> Self {
+        Regulation { atlas, ..self }
+    }
+
     /// φ(τ) = ‖z − z_d(τ)‖²_P, both read in `chart`.
     fn cost(&self, chart: &Chart, z: &ZVector, tau: f64) -> f64 {
         let e = z - self.reference.at_in(tau, chart).z;
@@ -247,7 +252,8 @@ impl Regulation {
         let mut atlas = Atlas::default();
         for k in 0..=samples {
             let x = reference.state(law.t0() + START_OFFSET + 0.5 * k as f64);
-            atlas.update(&x.attitude(), &x.attitude());
+            let pose = (x.position(), x.attitude());
+            atlas.update(&pose, &pose);
             for d in &directions {
                 radius = radius.min(reach(&tail, atlas.chart(), &x, d, radius)?);
             }
@@ -288,8 +294,8 @@ impl Controller for Regulation {
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
         // The chart must hold the vehicle and the references the step will use: checked at the
         // previous step's reference time before the search, and again at the final one.
-        let q = x.attitude();
-        self.atlas.update(&q, &self.reference.attitude(self.last_tau.unwrap_or(t)));
+        let pose = (x.position(), x.attitude());
+        self.atlas.update(&pose, &self.reference.pose(self.last_tau.unwrap_or(t)));
         let chart = *self.atlas.chart();
         let z = chart.z(x);
         let tau_star = self.search(t, &chart, &z);
@@ -319,7 +325,7 @@ impl Controller for Regulation {
             }
         };
         self.last_tau = Some(tau);
-        let (chart, z) = if self.atlas.update(&q, &self.reference.attitude(tau)) { (*self.atlas.chart(), self.atlas.chart().z(x)) } else { (chart, z) };
+        let (chart, z) = if self.atlas.update(&pose, &self.reference.pose(tau)) { (*self.atlas.chart(), self.atlas.chart().z(x)) } else { (chart, z) };
         let mu = self.gains.mu(&z, &self.reference.at_in(tau, &chart), ff);
         self.last_mu_norm = mu.norm();
         let mut cmd = self.tail.command(&chart, x, mu, tau)?;
