@@ -124,8 +124,42 @@ impl Chart {
     }
 }
 
+/// Bumpless transfer at a re-anchoring: the linear law is chart-dependent beyond first order
+/// in the error (its `ė` and `ÿ` terms carry the chart's `G(q)`), so the same law read in the
+/// new chart asks for a slightly different wrench. At the switch the difference
+/// `Δμ = μ_equivalent − μ_law` (the μ that gives the old chart's wrench in the new chart, minus
+/// the law's) is added to μ and decays as `e^{−(t − t_s)/T}`: the wrench is continuous, `ÿ_c = μ`
+/// still holds exactly, and the error obeys `ë + K_d ė + K_p e = Δμ e^{−(t−t_s)/T}`, which
+/// vanishes.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Transfer {
+    start: f64,
+    offset: Vector6<f64>,
+}
+
+/// Time constant of [`Transfer`]'s decay, s: half the PD's error time constant at the paper's
+/// gains (k_p = 4), so the wrench moves to the new chart's law within a second.
+pub const TRANSFER_TIME_CONSTANT: f64 = 0.25;
+
+impl Transfer {
+    /// `offset` added from `start` on, decaying.
+    pub fn new(start: f64, offset: Vector6<f64>) -> Self {
+        Transfer { start, offset }
+    }
+
+    /// The term to add to μ at `t`.
+    #[inline]
+    pub fn at(&self, t: f64) -> Vector6<f64> {
+        self.offset * (-(t - self.start).max(0.0) / TRANSFER_TIME_CONSTANT).exp()
+    }
+}
+
 /// `cos 45°`: an attitude farther than 90° from the anchor triggers a re-anchoring.
 pub const REANCHOR_COS: f64 = std::f64::consts::FRAC_1_SQRT_2;
+
+/// `cos 67.5°`: a reference 135° from the anchor is re-anchored for even within a control step
+/// (a safety net for reference times that move fast, such as (32)'s τ_ref).
+pub const SAFETY_COS: f64 = 0.382_683_432_365_089_8;
 
 /// Default [`Atlas`] distance, m: farther than the paper's spiral (radius up to 3 m about the
 /// world origin) ever takes the vehicle, so the paper's experiment stays in the world chart.
@@ -174,8 +208,15 @@ impl Atlas {
     /// it. Returns whether it re-anchored.
     #[inline]
     pub fn update(&mut self, vehicle: &(Vector3<f64>, UnitQuaternion<f64>), reference: &(Vector3<f64>, UnitQuaternion<f64>)) -> bool {
+        self.update_beyond(REANCHOR_COS, vehicle, reference)
+    }
+
+    /// [`Atlas::update`] with another angle: re-anchors when an attitude's cosine of half its
+    /// angle to the anchor is below `cos_limit`.
+    #[inline]
+    pub fn update_beyond(&mut self, cos_limit: f64, vehicle: &(Vector3<f64>, UnitQuaternion<f64>), reference: &(Vector3<f64>, UnitQuaternion<f64>)) -> bool {
         let c = &self.chart;
-        let turned = c.cos_half_angle(&vehicle.1) < REANCHOR_COS || c.cos_half_angle(&reference.1) < REANCHOR_COS;
+        let turned = c.cos_half_angle(&vehicle.1) < cos_limit || c.cos_half_angle(&reference.1) < cos_limit;
         // Half the separation is added so that two poses far apart, which no origin can bring
         // within the distance, do not re-anchor every step.
         let reach = self.max_distance + 0.5 * (vehicle.0 - reference.0).norm();

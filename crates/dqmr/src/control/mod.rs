@@ -19,7 +19,7 @@ pub use pid::{Pid, PidGains};
 pub use regulation::{lyapunov_p, LyapunovP, Recovery, RecoveryVariant, Regulation, RegulationOptions};
 
 use crate::allocation::{Allocation, AllocationWeights, Allocator};
-use crate::chart::{Atlas, Chart};
+use crate::chart::{Atlas, Chart, Transfer};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::linearize::{self, ZVector};
@@ -115,6 +115,26 @@ impl Linearizing {
         Ok(self.allocator.is_attainable(&self.wrench(chart, x, mu)?))
     }
 
+    /// The μ in chart `to` that asks for the same wrench at `x` as `mu` in chart `from`:
+    /// `E_to (u + [0; f_g]) + D_to` ([`crate::chart::Transfer`]).
+    pub fn equivalent_mu(&self, from: &Chart, to: &Chart, x: &State, mu: &Vector6<f64>) -> Result<Vector6<f64>> {
+        let u = self.wrench(from, x, mu)?;
+        let lin = linearize::linearize_in(&self.body, to, x)?;
+        Ok(lin.e * Wrench { force: u.force + self.body.gravity_body(&x.pose), ..u }.torque_first() + lin.d)
+    }
+
+    /// On a step where the chart changed from `old` to `new`, the transfer that keeps the wrench
+    /// continuous, `mu_old` being the law in the old chart and `mu_new` in the new one. None
+    /// where the old chart is singular at `x` (a first step far from the world frame): there is
+    /// no wrench to be continuous with.
+    pub fn transfer(&self, t: f64, old: &Chart, new: &Chart, x: &State, mu_old: &Vector6<f64>, mu_new: &Vector6<f64>) -> Result<Transfer> {
+        match self.equivalent_mu(old, new, x, mu_old) {
+            Ok(mu) => Ok(Transfer::new(t, mu - mu_new)),
+            Err(Error::Singular { .. }) => Ok(Transfer::default()),
+            Err(e) => Err(e),
+        }
+    }
+
     /// Speeds that realize `mu` (read in `chart`) at `x` as closely as the rotors allow.
     #[inline]
     pub fn command(&self, chart: &Chart, x: &State, mu: Vector6<f64>, tau: f64) -> Result<Command> {
@@ -133,12 +153,13 @@ pub struct Tracking {
     gains: Gains,
     reference: Reference,
     atlas: Atlas,
+    transfer: Transfer,
 }
 
 impl Tracking {
     /// Tracks `reference` on `vehicle` (refused unless fully actuated).
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, reference: Reference) -> Result<Self> {
-        Ok(Tracking { tail: Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, reference, atlas: Atlas::default() })
+        Ok(Tracking { tail: Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, reference, atlas: Atlas::default(), transfer: Transfer::default() })
     }
 
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
@@ -150,9 +171,15 @@ impl Tracking {
 impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        self.atlas.update(&(x.position(), x.attitude()), &self.reference.pose(t));
-        let chart = self.atlas.chart();
-        let r = self.reference.at_in(t, chart);
-        self.tail.command(chart, x, self.gains.mu(&chart.z(x), &r, true), t)
+        let old = *self.atlas.chart();
+        let law = |chart: &Chart| self.gains.mu(&chart.z(x), &self.reference.at_in(t, chart), true);
+        let switched = self.atlas.update(&(x.position(), x.attitude()), &self.reference.pose(t));
+        let chart = *self.atlas.chart();
+        let mu = law(&chart);
+        if switched {
+            // From what the old chart would apply now, its own transfer included.
+            self.transfer = self.tail.transfer(t, &old, &chart, x, &(law(&old) + self.transfer.at(t)), &mu)?;
+        }
+        self.tail.command(&chart, x, mu + self.transfer.at(t), t)
     }
 }

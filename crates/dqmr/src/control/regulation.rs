@@ -22,7 +22,7 @@
 //!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
 
 use super::{Command, Controller, Gains, Linearizing};
-use crate::chart::{Atlas, Chart};
+use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::allocation::AllocationWeights;
 use crate::dynamics::State;
 use crate::error::{Error, Result};
@@ -143,6 +143,7 @@ pub struct Regulation {
     /// The reference time used at the previous step, where the chart is checked first.
     last_tau: Option<f64>,
     atlas: Atlas,
+    transfer: Transfer,
     last_mu_norm: f64,
     /// (time, ρ) of the previous step, for the saturation-aware lag.
     last_rho: Option<(f64, f64)>,
@@ -174,6 +175,7 @@ impl Regulation {
             tau_star: None,
             last_tau: None,
             atlas: Atlas::default(),
+            transfer: Transfer::default(),
             last_mu_norm: 0.0,
             last_rho: None,
         })
@@ -292,41 +294,63 @@ fn reach(tail: &Linearizing, chart: &Chart, x: &State, d: &Vector6<f64>, cap: f6
 
 impl Controller for Regulation {
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        // The chart must hold the vehicle and the references the step will use: checked at the
-        // previous step's reference time before the search, and again at the final one.
+        // The chart must hold the vehicle and the reference: checked at the previous step's
+        // reference time before the search. On a re-anchoring τ* is searched in both charts, so
+        // that the transfer starts from what the old chart would have applied.
+        let old = *self.atlas.chart();
         let pose = (x.position(), x.attitude());
-        self.atlas.update(&pose, &self.reference.pose(self.last_tau.unwrap_or(t)));
-        let chart = *self.atlas.chart();
-        let z = chart.z(x);
+        let switched = self.atlas.update(&pose, &self.reference.pose(self.last_tau.unwrap_or(t)));
+        let mut chart = *self.atlas.chart();
+        let before = self.tau_star;
+        let in_old = switched.then(|| {
+            let z_old = old.z(x);
+            let tau_star_old = self.search(t, &old, &z_old);
+            self.tau_star = before;
+            (z_old, tau_star_old)
+        });
+        let mut z = chart.z(x);
         let tau_star = self.search(t, &chart, &z);
         let ff = self.options.feedforward;
-        let (tau, rho) = match self.recovery {
-            None => (tau_star, f64::NAN),
-            Some(rc) => {
-                let lag = t - tau_star;
-                match rc.variant {
-                    RecoveryVariant::Paper => {
-                        let mu_mr = self.gains.mu(&z, &self.reference.at_in(tau_star, &chart), ff);
-                        let rho = rc.k_rc * (mu_mr.norm() - rc.mu_max).abs();
-                        (tau_star + rho * lag, rho)
-                    }
-                    RecoveryVariant::SaturationAware => {
-                        let target = (rc.k_rc * (rc.mu_max - self.last_mu_norm).max(0.0)).clamp(0.0, 1.0);
-                        let rho = match self.last_rho {
-                            Some((t_prev, rho_prev)) if rc.rho_time_constant > 0.0 => {
-                                rho_prev + (target - rho_prev) * -(-(t - t_prev) / rc.rho_time_constant).exp_m1()
-                            }
-                            _ => target,
-                        };
-                        self.last_rho = Some((t, rho));
-                        (tau_star + rho * lag.max(0.0), rho)
-                    }
+        let (rho, lagged) = match self.recovery {
+            None => (f64::NAN, false),
+            Some(rc) => match rc.variant {
+                RecoveryVariant::Paper => {
+                    let mu_mr = self.gains.mu(&z, &self.reference.at_in(tau_star, &chart), ff);
+                    (rc.k_rc * (mu_mr.norm() - rc.mu_max).abs(), false)
                 }
-            }
+                RecoveryVariant::SaturationAware => {
+                    let target = (rc.k_rc * (rc.mu_max - self.last_mu_norm).max(0.0)).clamp(0.0, 1.0);
+                    let rho = match self.last_rho {
+                        Some((t_prev, rho_prev)) if rc.rho_time_constant > 0.0 => rho_prev + (target - rho_prev) * -(-(t - t_prev) / rc.rho_time_constant).exp_m1(),
+                        _ => target,
+                    };
+                    self.last_rho = Some((t, rho));
+                    (rho, true)
+                }
+            },
         };
+        // (31): τ_ref = τ* + ρ (t − τ*); the saturation-aware variant never leads t.
+        let tau_of = |tau_star: f64| match (rho.is_nan(), lagged) {
+            (true, _) => tau_star,
+            (false, true) => tau_star + rho * (t - tau_star).max(0.0),
+            (false, false) => tau_star + rho * (t - tau_star),
+        };
+        let tau = tau_of(tau_star);
+        let law = |chart: &Chart, z: &ZVector, tau: f64| self.gains.mu(z, &self.reference.at_in(tau, chart), ff);
+        let mut from = in_old.map(|(z_old, ts)| (old, law(&old, &z_old, tau_of(ts))));
+        // A reference time that ran far past the chart within the step (a fast τ_ref) re-anchors
+        // at once; anything nearer waits for the next step's check, where τ* is searched in both.
+        if self.atlas.update_beyond(SAFETY_COS, &pose, &self.reference.pose(tau)) {
+            from = Some((chart, law(&chart, &z, tau)));
+            chart = *self.atlas.chart();
+            z = chart.z(x);
+        }
+        let mut mu = law(&chart, &z, tau);
+        if let Some((from_chart, mu_from)) = from {
+            self.transfer = self.tail.transfer(t, &from_chart, &chart, x, &(mu_from + self.transfer.at(t)), &mu)?;
+        }
+        mu += self.transfer.at(t);
         self.last_tau = Some(tau);
-        let (chart, z) = if self.atlas.update(&pose, &self.reference.pose(tau)) { (*self.atlas.chart(), self.atlas.chart().z(x)) } else { (chart, z) };
-        let mu = self.gains.mu(&z, &self.reference.at_in(tau, &chart), ff);
         self.last_mu_norm = mu.norm();
         let mut cmd = self.tail.command(&chart, x, mu, tau)?;
         cmd.tau_star = tau_star;
