@@ -18,6 +18,7 @@
 //! - [`disturbance`]: holds, wind, gusts, turbulence, pulses and sensor noise.
 //! - [`sim`]: the closed loop over a plant, and its log.
 //! - [`scenario`]: a whole experiment from one TOML file.
+//! - [`topp`]: time-optimal path parameterization (TOPP-RA) and the catch-up bound.
 #![warn(missing_docs)]
 
 pub mod allocation;
@@ -33,6 +34,7 @@ pub mod path;
 pub mod reference;
 pub mod scenario;
 pub mod sim;
+pub mod topp;
 pub mod vehicle;
 
 pub use error::{Error, Result};

@@ -1,0 +1,113 @@
+//! The catch-up bound: from a state `(s, ṡ)` at time `t`, the earliest time at which the vehicle
+//! can be back on the schedule `s = σ(t)` with the schedule's speed.
+//!
+//! Meeting the schedule at node `m` (at `s_m`, with `ṡ = σ'(τ_m)` where `σ(τ_m) = s_m`) is
+//! possible by `τ_m` exactly when the time-optimal profile to that state takes at most
+//! `τ_m − t`. If the schedule itself keeps within the rotor margin, that predicate stays true
+//! past the first node where it holds (meet earlier, then fly the schedule), so the first such
+//! node is found by bisection: about log₂ N profiles. Between it and the node before, the
+//! crossing of the slack `τ_m − t − T_m` is interpolated. At the path's end the schedule holds
+//! still, so arriving there at rest is meeting it, at `max(t + T, end of schedule)`.
+
+use super::{Profile, Topp};
+use crate::error::{non_negative, Error, Result};
+use crate::reference::TimeLaw;
+
+/// The earliest return to the schedule.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CatchUp {
+    /// When the vehicle can first be on the schedule with the schedule's speed, s (absolute).
+    pub time: f64,
+    /// Where, in path parameter.
+    pub s: f64,
+    /// The schedule's `ṡ` there.
+    pub s_dot: f64,
+    /// The time-optimal profile from the state to the first node at or past the meeting; its
+    /// times count from the state's `t`.
+    pub profile: Profile,
+    /// Whether the schedule keeps within the rotor margin at every node of the grid (what the
+    /// bisection relies on).
+    pub schedule_feasible: bool,
+}
+
+/// `τ(s) = min {τ >= t0 : σ(τ) >= s}`, by bisection on the monotone schedule.
+fn schedule_time(law: &TimeLaw, s: f64) -> f64 {
+    let (mut lo, mut hi) = (law.t0(), law.end_time());
+    for _ in 0..80 {
+        let mid = 0.5 * (lo + hi);
+        if law.at(mid).s >= s {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hi
+}
+
+impl Topp {
+    /// The catch-up bound from `ṡ = s_dot` at the grid's first node at time `t`, on the schedule
+    /// `law`. The grid must end at the law's end of path, and the state must be on or behind the
+    /// schedule (`σ(t) >= s`).
+    pub fn catch_up(&self, law: &TimeLaw, t: f64, s_dot: f64) -> Result<CatchUp> {
+        non_negative("s_dot", s_dot)?;
+        crate::error::finite("t", &[t])?;
+        let (s0, last) = (self.s[0], self.s.len() - 1);
+        let s_end = law.at(law.end_time()).s;
+        if (self.s[last] - s_end).abs() > 1e-9 * (1.0 + s_end) {
+            return Err(Error::field("topp.range", format!("[{s0}, {}]", self.s[last]), format!("a grid that ends where the schedule does, s = {s_end}")));
+        }
+        if law.at(t).s < s0 - 1e-9 {
+            return Err(Error::field("s", s0, format!("a state on or behind the schedule, s <= σ(t) = {}", law.at(t).s)));
+        }
+        let x0 = s_dot * s_dot;
+        let tau: Vec<f64> = self.s.iter().map(|&s| schedule_time(law, s)).collect();
+        let schedule_feasible = self.rows.iter().zip(&tau).all(|(rows, &tm)| {
+            let m = law.at(tm);
+            rows.iter().all(|r| r.e * m.dds + r.k * m.ds * m.ds <= r.r + 1e-9 * (1.0 + r.r.abs()))
+        });
+        // (slack τ_m − t − T_m, profile) of meeting at node m; None if unreachable.
+        let meet = |m: usize| -> Option<(f64, Profile)> {
+            let ds = if m == last { 0.0 } else { law.at(tau[m]).ds };
+            self.profile_to(m, x0, ds * ds).map(|p| (tau[m] - t - p.duration, p))
+        };
+        let end = meet(last).ok_or_else(|| {
+            Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin"))
+        })?;
+        let ok = |m: usize| m == last || meet(m).is_some_and(|(slack, _)| slack >= 0.0);
+        let (mut lo, mut hi) = (0, last);
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if ok(mid) {
+                hi = mid;
+            } else {
+                lo = mid;
+            }
+        }
+        if hi == last {
+            let (_, profile) = end;
+            let time = (t + profile.duration).max(law.end_time());
+            return Ok(CatchUp { time, s: s_end, s_dot: 0.0, profile, schedule_feasible });
+        }
+        let (slack_hi, profile) = meet(hi).expect("bisection ends on a reachable node");
+        let s_meet = match (lo > 0).then(|| meet(lo)).flatten() {
+            Some((slack_lo, _)) => self.s[lo] + (self.s[hi] - self.s[lo]) * slack_lo / (slack_lo - slack_hi),
+            _ => self.s[hi],
+        };
+        let time = schedule_time(law, s_meet);
+        Ok(CatchUp { time, s: s_meet, s_dot: law.at(time).ds, profile, schedule_feasible })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn schedule_time_inverts_the_law() {
+        let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
+        for t in [5.5, 7.0, 16.0, 45.5] {
+            assert!((schedule_time(&law, law.at(t).s) - t).abs() < 1e-9, "t = {t}");
+        }
+        assert_eq!(schedule_time(&law, 0.0), 5.0);
+    }
+}

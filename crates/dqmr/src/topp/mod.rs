@@ -1,0 +1,291 @@
+//! Time-optimal path parameterization (TOPP) of a fully actuated multirotor on a path's pose
+//! profile, by reachability analysis (TOPP-RA: H. Pham, Q.-C. Pham, "A New Approach to
+//! Time-Optimal Path Parameterization Based on Reachability Analysis", IEEE T-RO 34(3), 2018).
+//!
+//! A vehicle that follows the pose `z_d(s)` exactly and only chooses its progress `s(t)` needs
+//! the body wrench `W = a(s) s̈ + b(s) ṡ² + c(s)` ([`coefficients`]). The rotors deliver exactly
+//! the wrenches of a polytope ([`WrenchSet`]), so every limit is a linear inequality in
+//! `(u, x) = (s̈, ṡ²)`. On a grid `s_0 < … < s_N` with `x_{i+1} = x_i + 2 Δ_i u_i` (Eq. (6) of the
+//! paper) and the constraints imposed at each node on `(u_i, x_i)` (the *collocation*
+//! discretization, Sec. VI-A), the backward pass gives the controllable sets `K_i`, the forward
+//! greedy pass inside them the time-optimal profile, and the forward pass alone the reachable
+//! sets `L_i`. Every set is the range of one variable over a two-variable polygon, computed
+//! exactly by eliminating the other ([`lp`]).
+//!
+//! ```
+//! use dqmr::{path::Path, topp::{RotorMargin, Topp}, Vehicle};
+//! let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 1]\nend = [4, 0, 1]\nspeed = 1.0").unwrap();
+//! let vehicle = Vehicle::preset("neo11-tilted").unwrap();
+//! let topp = Topp::new(&path, &vehicle, 9.81, RotorMargin::default(), 0.0, 4.0, 400).unwrap();
+//! let p = topp.profile(0.0, 0.0).unwrap();                  // rest to rest, 4 m sideways
+//! assert!(p.duration > 1.0 && p.duration < 4.0);
+//! assert!((p.t.last().unwrap() - p.duration).abs() < 1e-12);
+//! ```
+
+mod catch_up;
+mod lp;
+mod wrench_set;
+
+#[cfg(test)]
+mod tests;
+
+pub use catch_up::CatchUp;
+pub use wrench_set::{RotorMargin, WrenchSet};
+
+use crate::error::{positive, Error, Result};
+use crate::path::Path;
+use crate::vehicle::Vehicle;
+use lp::{project, Row, SLACK};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+
+/// Cap on `ṡ²` (1/s²), so that every LP is bounded where nothing else limits the speed (a node
+/// where the path stands still). Far above any speed a multirotor reaches on a path in seconds.
+const X_CAP: f64 = 1e8;
+
+/// `W(s) = a s̈ + b ṡ² + c`, the body wrench `[f; τ]` (force first) that follows the path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coefficients {
+    /// Per unit of `s̈`: `[m Rᵀp'; JΩ]`.
+    pub a: Vector6<f64>,
+    /// Per unit of `ṡ²`: `[m Rᵀp''; JΩ' + Ω × JΩ]`.
+    pub b: Vector6<f64>,
+    /// Gravity: `[m g Rᵀe_z; 0]`.
+    pub c: Vector6<f64>,
+}
+
+/// The coefficients at `s`. With `ṗ = p' ṡ`, `p̈ = p' s̈ + p'' ṡ²` and the body rate `ω = Ω ṡ`,
+/// `Ω = 2 vec(q* ⊗ q')`, `ω̇ = Ω s̈ + Ω' ṡ²` with `Ω' = 2 vec(q* ⊗ q'')` (`q'* ⊗ q'` is real):
+/// Newton–Euler `f = m Rᵀ(p̈ + g e_z)`, `τ = Jω̇ + ω × Jω` (model (13), docs/model.md).
+pub fn coefficients(path: &Path, vehicle: &Vehicle, gravity: f64, s: f64) -> Coefficients {
+    let p = path.position_jet(s);
+    let pose = path.pose_jet(s);
+    let (q, dq, ddq) = (pose.value.real, pose.d1.real, pose.d2.real);
+    let r = UnitQuaternion::new_unchecked(q);
+    let omega = (q.conjugate() * dq).vector() * 2.0;
+    let omega_d = (q.conjugate() * ddq).vector() * 2.0;
+    let (m, j) = (vehicle.mass(), vehicle.inertia());
+    let stack = |f: Vector3<f64>, t: Vector3<f64>| Vector6::new(f.x, f.y, f.z, t.x, t.y, t.z);
+    let (omega, omega_d) = (Vector3::from(omega), Vector3::from(omega_d));
+    Coefficients {
+        a: stack(r.inverse_transform_vector(&p.d1) * m, j * omega),
+        b: stack(r.inverse_transform_vector(&p.d2) * m, j * omega_d + omega.cross(&(j * omega))),
+        c: stack(r.inverse_transform_vector(&Vector3::z()) * (m * gravity), Vector3::zeros()),
+    }
+}
+
+/// An interval of `ṡ²`, 1/s².
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Interval {
+    /// Lower end.
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+}
+
+/// A time-optimal profile on the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Profile {
+    /// The nodes `s_i`.
+    pub s: Vec<f64>,
+    /// `ṡ` at each node (seconds of path per second: 1 is the nominal pace).
+    pub s_dot: Vec<f64>,
+    /// `s̈` on each interval `[s_i, s_{i+1}]` (one fewer than the nodes), constant there.
+    pub s_ddot: Vec<f64>,
+    /// Time at each node from the start, s: `t_{i+1} = t_i + 2Δ_i/(ṡ_i + ṡ_{i+1})`, exact for
+    /// constant `s̈`.
+    pub t: Vec<f64>,
+    /// `t` at the last node, s.
+    pub duration: f64,
+}
+
+/// TOPP on a grid over `[s0, s1]` of a path, for one vehicle, gravity and rotor margin: the
+/// constraints `α u + β x <= γ` at every node, ready for the passes.
+#[derive(Clone, Debug)]
+pub struct Topp {
+    s: Vec<f64>,
+    /// `rows[i]`: node i's constraints, normalized so that `|(α, β)| = 1` where not zero.
+    rows: Vec<Vec<Row>>,
+    /// `ṡ²` the node allows at all (the feasible set `X_i`), `None` if none.
+    feasible: Vec<Option<Interval>>,
+}
+
+impl Topp {
+    /// The constraints of `path` between `s0` and `s1` on `intervals` equal steps.
+    pub fn new(path: &Path, vehicle: &Vehicle, gravity: f64, margin: RotorMargin, s0: f64, s1: f64, intervals: usize) -> Result<Self> {
+        positive("gravity", gravity)?;
+        if !(s0.is_finite() && s1.is_finite() && 0.0 <= s0 && s0 < s1 && s1 <= path.duration() * (1.0 + 1e-12)) {
+            return Err(Error::field("topp.range", format!("[{s0}, {s1}]"), format!("0 <= s0 < s1 <= {} (the path's duration)", path.duration())));
+        }
+        if intervals < 2 {
+            return Err(Error::field("topp.intervals", intervals, "at least 2 grid intervals"));
+        }
+        let set = WrenchSet::new(vehicle, margin)?;
+        let s: Vec<f64> = (0..=intervals).map(|i| s0 + (s1 - s0) * i as f64 / intervals as f64).collect();
+        let rows: Vec<Vec<Row>> = s
+            .iter()
+            .map(|&si| {
+                let c = coefficients(path, vehicle, gravity, si);
+                set.facets()
+                    .map(|(n, h)| {
+                        let (alpha, beta, gamma) = (n.dot(&c.a), n.dot(&c.b), h - n.dot(&c.c));
+                        let norm = alpha.hypot(beta);
+                        if norm > 0.0 {
+                            Row { e: alpha / norm, k: beta / norm, r: gamma / norm }
+                        } else {
+                            Row { e: 0.0, k: 0.0, r: gamma }
+                        }
+                    })
+                    .collect()
+            })
+            .collect();
+        let feasible = rows
+            .iter()
+            .map(|node| {
+                let mut sys = node.clone();
+                sys.extend([Row { e: 0.0, k: -1.0, r: 0.0 }, Row { e: 0.0, k: 1.0, r: X_CAP }]);
+                project(&sys).map(|(lo, hi)| Interval { lo, hi })
+            })
+            .collect();
+        Ok(Topp { s, rows, feasible })
+    }
+
+    /// The grid nodes.
+    pub fn grid(&self) -> &[f64] {
+        &self.s
+    }
+
+    /// The maximum-velocity curve: at each node the largest `ṡ` at which some `s̈` keeps every
+    /// rotor in range, or an error at the first node where the pose cannot be held at any speed.
+    pub fn max_velocity_curve(&self) -> Result<Vec<f64>> {
+        self.feasible.iter().zip(&self.s).map(|(x, s)| x.map(|x| x.hi.sqrt()).ok_or_else(|| self.unreachable_pose(*s))).collect()
+    }
+
+    fn unreachable_pose(&self, s: f64) -> Error {
+        Error::Infeasible(format!("TOPP: at s = {s:.4} the rotors cannot hold the path's pose at any speed within the margin"))
+    }
+
+    fn step(&self, i: usize) -> f64 {
+        self.s[i + 1] - self.s[i]
+    }
+
+    /// Controllable sets `K_i` (Eq. (12)–(13) of Pham & Pham): the `ṡ²` at node i from which
+    /// some admissible control sequence ends at the last node with `ṡ² ∈ end`. `None` where empty
+    /// (and before it).
+    pub fn controllable_sets(&self, end: Interval) -> Vec<Option<Interval>> {
+        self.controllable(self.s.len() - 1, end)
+    }
+
+    /// `K_i` for `i <= last`, with `K_last = end ∩ X_last`.
+    fn controllable(&self, last: usize, end: Interval) -> Vec<Option<Interval>> {
+        let mut k = vec![None; last + 1];
+        k[last] = self.feasible[last].and_then(|x| intersect(x, end));
+        let mut sys = Vec::with_capacity(self.rows[0].len() + 4);
+        for i in (0..last).rev() {
+            let Some(next) = k[i + 1] else { break };
+            let d2 = 2.0 * self.step(i);
+            // Eliminate u: x + 2Δu ∈ K_{i+1}, x >= 0, node i's rotor limits.
+            sys.clear();
+            sys.extend_from_slice(&self.rows[i]);
+            sys.extend([
+                Row { e: d2, k: 1.0, r: next.hi },
+                Row { e: -d2, k: -1.0, r: -next.lo },
+                Row { e: 0.0, k: -1.0, r: 0.0 },
+                Row { e: 0.0, k: 1.0, r: X_CAP },
+            ]);
+            k[i] = project(&sys).map(|(lo, hi)| Interval { lo, hi });
+        }
+        k
+    }
+
+    /// Reachable sets `L_i` (Eq. (15) of Pham & Pham): the `ṡ²` at node i that admissible
+    /// controls reach from `ṡ² ∈ start` at the first node (each within the node's feasible set).
+    /// `None` where empty (and after it).
+    pub fn reachable_sets(&self, start: Interval) -> Vec<Option<Interval>> {
+        let n = self.s.len();
+        let mut l = vec![None; n];
+        l[0] = self.feasible[0].and_then(|x| intersect(x, start));
+        let mut sys = Vec::with_capacity(self.rows[0].len() + 4);
+        for i in 0..n - 1 {
+            let Some(here) = l[i] else { break };
+            let d2 = 2.0 * self.step(i);
+            // y = x + 2Δu: with u = (y − x)/2Δ, row α u + β x <= γ becomes
+            // (β − α/2Δ) x + (α/2Δ) y <= γ; eliminate x ∈ L_i.
+            sys.clear();
+            sys.extend(self.rows[i].iter().map(|r| Row { e: r.k - r.e / d2, k: r.e / d2, r: r.r }));
+            sys.extend([
+                Row { e: 1.0, k: 0.0, r: here.hi },
+                Row { e: -1.0, k: 0.0, r: -here.lo },
+                Row { e: 0.0, k: -1.0, r: 0.0 },
+                Row { e: 0.0, k: 1.0, r: X_CAP },
+            ]);
+            l[i + 1] = project(&sys).map(|(lo, hi)| Interval { lo, hi }).and_then(|y| self.feasible[i + 1].and_then(|x| intersect(x, y)));
+        }
+        l
+    }
+
+    /// The time-optimal profile from `ṡ = s_dot0` at the first node to `ṡ = s_dot1` at the last
+    /// (Alg. 1 of Pham & Pham), or an error if no admissible profile joins them.
+    pub fn profile(&self, s_dot0: f64, s_dot1: f64) -> Result<Profile> {
+        crate::error::non_negative("s_dot0", s_dot0)?;
+        crate::error::non_negative("s_dot1", s_dot1)?;
+        let last = self.s.len() - 1;
+        self.profile_to(last, s_dot0 * s_dot0, s_dot1 * s_dot1).ok_or_else(|| {
+            Error::Infeasible(format!(
+                "TOPP: no admissible profile from ṡ = {s_dot0} at s = {:.4} to ṡ = {s_dot1} at s = {:.4} within the rotor margin",
+                self.s[0], self.s[last]
+            ))
+        })
+    }
+
+    /// The time-optimal profile over nodes `0..=last` from `ṡ² = x0` to `ṡ² = x1`: the backward
+    /// pass for `K_i`, then the greedy forward pass that takes the largest `u_i` keeping
+    /// `x_{i+1} ∈ K_{i+1}` (Eq. (23)).
+    fn profile_to(&self, last: usize, x0: f64, x1: f64) -> Option<Profile> {
+        let tol = |x: f64| SLACK * (1.0 + x);
+        let k = self.controllable(last, Interval { lo: x1, hi: x1 });
+        let k0 = k[0]?;
+        if x0 < k0.lo - tol(k0.lo) || x0 > k0.hi + tol(k0.hi) {
+            return None;
+        }
+        let mut x = x0.clamp(k0.lo, k0.hi);
+        let mut s_dot = Vec::with_capacity(last + 1);
+        let mut s_ddot = Vec::with_capacity(last);
+        let mut t = Vec::with_capacity(last + 1);
+        s_dot.push(x.sqrt());
+        t.push(0.0);
+        for i in 0..last {
+            let next = k[i + 1]?;
+            let d2 = 2.0 * self.step(i);
+            // With x fixed, every row bounds u alone.
+            let (mut lo, mut hi) = ((next.lo - x) / d2, (next.hi - x) / d2);
+            for r in &self.rows[i] {
+                if r.e > 0.0 {
+                    hi = hi.min((r.r - r.k * x) / r.e);
+                } else if r.e < 0.0 {
+                    lo = lo.max((r.r - r.k * x) / r.e);
+                }
+            }
+            if lo > hi + tol(hi.abs()) {
+                return None;
+            }
+            let u = hi.max(lo);
+            let x_next = (x + d2 * u).clamp(next.lo, next.hi).max(0.0);
+            let v = x_next.sqrt();
+            let dt = self.step(i) * 2.0 / (s_dot[i] + v);
+            if !dt.is_finite() {
+                return None; // at rest on two nodes in a row: the profile never moves on
+            }
+            s_ddot.push((x_next - x) / d2);
+            t.push(t[i] + dt);
+            s_dot.push(v);
+            x = x_next;
+        }
+        let duration = t[last];
+        Some(Profile { s: self.s[..=last].to_vec(), s_dot, s_ddot, t, duration })
+    }
+}
+
+fn intersect(a: Interval, b: Interval) -> Option<Interval> {
+    let (lo, hi) = (a.lo.max(b.lo), a.hi.min(b.hi));
+    (lo <= hi).then_some(Interval { lo, hi })
+}

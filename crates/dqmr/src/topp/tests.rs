@@ -1,0 +1,291 @@
+use super::*;
+use crate::path::tests::paper_spiral;
+use crate::reference::TimeLaw;
+use crate::vehicle::VehicleSpec;
+use nalgebra::{Matrix3, Matrix6, SMatrix};
+
+const G: f64 = 9.81;
+
+fn tilted() -> Vehicle {
+    Vehicle::preset("neo11-tilted").unwrap()
+}
+
+/// `A⁻¹` of a six-rotor vehicle, straight from nalgebra: independent of the facet construction.
+fn inverse_allocation(v: &Vehicle) -> Matrix6<f64> {
+    let a: Matrix6<f64> = v.allocation_matrix().fixed_columns::<6>(0).into();
+    a.try_inverse().unwrap()
+}
+
+/// Squared-speed bounds of rotor i under `margin`.
+fn bounds(v: &Vehicle, margin: RotorMargin, i: usize) -> (f64, f64) {
+    let w2 = v.rotors()[i].w_max.powi(2);
+    (margin.lo * w2, margin.hi * w2)
+}
+
+/// A straight horizontal segment at constant attitude (level, yaw 30°), 1 m per unit of s.
+fn segment(length: f64) -> Path {
+    Path::from_toml(&format!(
+        "shape = \"segment\"\nstart = [0, 0, 1]\nend = [{}, {}, 1]\nspeed = 1.0\n[attitude]\nyaw = \"constant\"\nyaw_deg = 30.0",
+        0.6 * length,
+        0.8 * length
+    ))
+    .unwrap()
+}
+
+/// The along-path acceleration range on the segment, rotor by rotor: `w² = A⁻¹(a u + c)` is
+/// affine in u, so each rotor's range bounds u on an interval.
+fn segment_accel_range(v: &Vehicle, path: &Path, margin: RotorMargin) -> (f64, f64) {
+    let r = path.attitude(0.0);
+    let p1 = path.position_jet(0.5).d1;
+    let f_a = r.inverse_transform_vector(&p1) * v.mass();
+    let f_c = r.inverse_transform_vector(&Vector3::z()) * (v.mass() * G);
+    let ainv = inverse_allocation(v);
+    let (ga, gc) = (ainv * Vector6::new(f_a.x, f_a.y, f_a.z, 0.0, 0.0, 0.0), ainv * Vector6::new(f_c.x, f_c.y, f_c.z, 0.0, 0.0, 0.0));
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for i in 0..6 {
+        let (wl, wh) = bounds(v, margin, i);
+        let (u1, u2) = ((wl - gc[i]) / ga[i], (wh - gc[i]) / ga[i]);
+        lo = lo.max(u1.min(u2));
+        hi = hi.min(u1.max(u2));
+    }
+    (lo, hi)
+}
+
+#[test]
+fn straight_segment_is_bang_bang_in_closed_form() {
+    let (v, margin, length) = (tilted(), RotorMargin::default(), 6.0);
+    let path = segment(length);
+    let (dec, acc) = segment_accel_range(&v, &path, margin);
+    assert!(acc > 0.5 && dec < -0.5, "u in [{dec}, {acc}]");
+    let topp = Topp::new(&path, &v, G, margin, 0.0, length, 1000).unwrap();
+    for (v0, v1) in [(0.0, 0.0), (0.5, 0.2), (1.0, 1.5)] {
+        // Accelerate at `acc` from x0, brake at |dec| into x1: x0 + 2 acc s* = x1 + 2|dec|(L − s*).
+        let d = -dec;
+        let s_star = (v1 * v1 + 2.0 * d * length - v0 * v0) / (2.0 * (acc + d));
+        let peak = (v0 * v0 + 2.0 * acc * s_star).sqrt();
+        let expected = (peak - v0) / acc + (peak - v1) / d;
+        let p = topp.profile(v0, v1).unwrap();
+        assert!((p.duration - expected).abs() < 1e-3 * expected, "{v0}->{v1}: {} vs {expected}", p.duration);
+        assert!((p.s_dot[p.s_dot.len() - 1] - v1).abs() < 1e-6 && (p.s_dot[0] - v0).abs() < 1e-12, "{:?}", (p.s_dot[0], p.s_dot.last()));
+        let peak_topp = p.s_dot.iter().copied().fold(0.0, f64::max);
+        assert!((peak_topp - peak).abs() < 1e-2 * peak, "peak {peak_topp} vs {peak}");
+    }
+}
+
+/// The MVC at `s` by clarabel: maximize x over (w²/w_max², u, x) with `A w² = a u + b x + c`.
+fn mvc_by_clarabel(path: &Path, v: &Vehicle, margin: RotorMargin, s: f64) -> f64 {
+    use clarabel::algebra::CscMatrix;
+    use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
+    let n = v.n_rotors();
+    let c = coefficients(path, v, G, s);
+    let a = v.allocation_matrix();
+    let w2: Vec<f64> = v.rotors().iter().map(|r| r.w_max * r.w_max).collect();
+    let mut rows: Vec<Vec<f64>> = (0..6)
+        .map(|k| {
+            let mut row: Vec<f64> = (0..n).map(|i| a[(k, i)] * w2[i]).collect();
+            row.extend([-c.a[k], -c.b[k]]);
+            row
+        })
+        .collect();
+    let mut b: Vec<f64> = c.c.iter().copied().collect();
+    for (sign, bound) in [(1.0, margin.hi), (-1.0, -margin.lo)] {
+        for i in 0..n {
+            let mut row = vec![0.0; n + 2];
+            row[i] = sign;
+            rows.push(row);
+            b.push(bound);
+        }
+    }
+    let mut q = vec![0.0; n + 2];
+    q[n + 1] = -1.0;
+    let settings = DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-10).tol_gap_rel(1e-10).build().unwrap();
+    let mut solver = DefaultSolver::new(&CscMatrix::zeros((n + 2, n + 2)), &q, &CscMatrix::from(rows.iter().map(|r| r.iter())), &b, &[ZeroConeT(6), NonnegativeConeT(2 * n)], settings).unwrap();
+    solver.solve();
+    assert_eq!(solver.solution.status, SolverStatus::Solved);
+    solver.solution.x[n + 1]
+}
+
+/// A tilted octorotor (as in the allocation tests): its wrench set needs the zonotope's facets.
+fn octorotor() -> Vehicle {
+    let mut text = String::from("mass = 4.0\ninertia = [0.09, 0.09, 0.17]\nk_f = 1.269e-5\nk_m = 0.016754\nw_max = 1047.2\n");
+    for i in 0..8 {
+        let th = std::f64::consts::TAU * i as f64 / 8.0;
+        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+        let c = 25f64.to_radians();
+        let axis = [sign * c.sin() * th.sin(), -sign * c.sin() * th.cos(), c.cos()];
+        text += &format!(
+            "[[rotors]]\nposition = [{}, {}, 0.0]\naxis = [{}, {}, {}]\nspin = \"{}\"\n",
+            0.3 * th.cos(),
+            0.3 * th.sin(),
+            axis[0],
+            axis[1],
+            axis[2],
+            if i % 2 == 0 { "ccw" } else { "cw" }
+        );
+    }
+    VehicleSpec::from_toml(&text).unwrap().build().unwrap()
+}
+
+#[test]
+fn max_velocity_curve_matches_a_general_lp() {
+    let path = paper_spiral(40.0);
+    for (v, margin) in [(tilted(), RotorMargin::default()), (tilted(), RotorMargin::new("m", 0.0, 1.0).unwrap()), (octorotor(), RotorMargin::default())] {
+        let topp = Topp::new(&path, &v, G, margin, 0.0, 40.0, 8).unwrap();
+        let mvc = topp.max_velocity_curve().unwrap();
+        for (s, m) in topp.grid().iter().zip(&mvc) {
+            let x = mvc_by_clarabel(&path, &v, margin, *s);
+            assert!((m * m - x).abs() < 1e-6 * x, "{} rotors, s = {s}: {} vs clarabel {x}", v.n_rotors(), m * m);
+        }
+    }
+}
+
+#[test]
+fn six_rotor_facets_are_the_rows_of_the_inverse() {
+    let (v, margin) = (tilted(), RotorMargin::default());
+    let set = WrenchSet::new(&v, margin).unwrap();
+    assert_eq!(set.len(), 12);
+    let ainv = inverse_allocation(&v);
+    // Random wrenches around hover: inside the set exactly when A⁻¹W is within the bounds.
+    use rand_chacha::rand_core::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut inside = 0;
+    for _ in 0..400 {
+        let mut w = Vector6::new(0.0, 0.0, v.mass() * G, 0.0, 0.0, 0.0);
+        for k in 0..6 {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            w[k] += z * if k < 3 { 6.0 } else { 1.0 };
+        }
+        let w2 = ainv * w;
+        let by_inverse = (0..6).all(|i| {
+            let (lo, hi) = bounds(&v, margin, i);
+            lo <= w2[i] && w2[i] <= hi
+        });
+        inside += by_inverse as usize;
+        assert_eq!(set.violation(&w) <= 0.0, by_inverse, "{w:?}");
+    }
+    assert!(inside > 40 && inside < 360, "{inside} of 400 inside");
+}
+
+#[test]
+fn refuses_a_vehicle_that_is_not_fully_actuated() {
+    let err = Topp::new(&paper_spiral(40.0), &Vehicle::preset("hex-coplanar").unwrap(), G, RotorMargin::default(), 0.0, 40.0, 10).unwrap_err();
+    assert!(matches!(err, Error::NotFullyActuated { rank: 4, .. }), "{err}");
+    assert!(RotorMargin::new("topp.margin", 0.5, 0.4).unwrap_err().to_string().contains("topp.margin = [0.5, 0.4]"));
+}
+
+/// Body rate of an attitude path by central differences: `[ω]× = Rᵀ Ṙ`.
+fn rate_by_differences(r: &dyn Fn(f64) -> Matrix3<f64>, t: f64, h: f64) -> Vector3<f64> {
+    let w = r(t).transpose() * (r(t + h) - r(t - h)) / (2.0 * h);
+    Vector3::new(w[(2, 1)] - w[(1, 2)], w[(0, 2)] - w[(2, 0)], w[(1, 0)] - w[(0, 1)]) * 0.5
+}
+
+#[test]
+fn coefficients_match_newton_euler_by_finite_differences() {
+    let (path, v) = (paper_spiral(40.0), tilted());
+    let j = *v.inertia();
+    for (s0, sd, sdd) in [(3.0, 0.7, 0.4), (17.3, 1.6, -0.8), (31.0, 2.2, 0.1)] {
+        let s_of = |t: f64| s0 + sd * t + 0.5 * sdd * t * t;
+        let rot = |t: f64| path.attitude(s_of(t)).to_rotation_matrix().into_inner();
+        let h = 1e-3;
+        let acc = (path.position(s_of(h)) - path.position(s_of(0.0)) * 2.0 + path.position(s_of(-h))) / (h * h);
+        let omega = rate_by_differences(&rot, 0.0, 1e-5);
+        let omega_dot = (rate_by_differences(&rot, h, 1e-5) - rate_by_differences(&rot, -h, 1e-5)) / (2.0 * h);
+        let force = rot(0.0).transpose() * (acc + Vector3::z() * G) * v.mass();
+        let torque = j * omega_dot + omega.cross(&(j * omega));
+        let c = coefficients(&path, &v, G, s0);
+        let w = c.a * sdd + c.b * sd * sd + c.c;
+        let expected = Vector6::new(force.x, force.y, force.z, torque.x, torque.y, torque.z);
+        assert!((w - expected).norm() < 1e-5 * expected.norm(), "s = {s0}: {w:?} vs {expected:?}");
+        assert!((w.fixed_rows::<3>(3) - torque).norm() < 1e-5, "torque at s = {s0}");
+    }
+}
+
+#[test]
+fn profile_keeps_every_rotor_in_range_and_its_times_integrate() {
+    let (path, v, margin) = (paper_spiral(40.0), tilted(), RotorMargin::default());
+    let topp = Topp::new(&path, &v, G, margin, 3.0, 20.0, 400).unwrap();
+    let p = topp.profile(0.0, 1.0).unwrap();
+    let ainv = inverse_allocation(&v);
+    let mut at_limit = 0;
+    for i in 0..p.s_ddot.len() {
+        let c = coefficients(&path, &v, G, p.s[i]);
+        let w2 = ainv * (c.a * p.s_ddot[i] + c.b * p.s_dot[i].powi(2) + c.c);
+        for k in 0..6 {
+            let (lo, hi) = bounds(&v, margin, k);
+            assert!(w2[k] >= lo - 1e-6 * hi && w2[k] <= hi * (1.0 + 1e-6), "s = {}: rotor {k} w² = {} not in [{lo}, {hi}]", p.s[i], w2[k]);
+            at_limit += ((w2[k] - lo).abs() < 1e-6 * hi || (w2[k] - hi).abs() < 1e-6 * hi) as usize;
+        }
+    }
+    // Time optimal: some rotor rides a limit on most intervals.
+    assert!(at_limit > p.s_ddot.len() / 2, "{at_limit} limits met on {} intervals", p.s_ddot.len());
+    // Integrate s̈(s) in time (RK4 on s, ṡ) and compare the arrival time with the profile's.
+    let accel = |s: f64| p.s_ddot[(((s - 3.0) / (17.0 / 400.0)) as usize).min(399)];
+    let (mut s, mut sd, mut t, dt) = (3.0, 0.0, 0.0, 1e-4);
+    while s < 20.0 {
+        let (k1s, k1v) = (sd, accel(s));
+        let (k2s, k2v) = (sd + 0.5 * dt * k1v, accel(s + 0.5 * dt * k1s));
+        let (k3s, k3v) = (sd + 0.5 * dt * k2v, accel(s + 0.5 * dt * k2s));
+        let (k4s, k4v) = (sd + dt * k3v, accel(s + dt * k3s));
+        let s_next = s + dt / 6.0 * (k1s + 2.0 * k2s + 2.0 * k3s + k4s);
+        let sd_next = sd + dt / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v);
+        if s_next >= 20.0 {
+            t += dt * (20.0 - s) / (s_next - s);
+        } else {
+            t += dt;
+        }
+        (s, sd) = (s_next, sd_next);
+    }
+    assert!((t - p.duration).abs() < 1e-3 * p.duration, "integrated {t} vs {}", p.duration);
+    assert!((p.s_dot[400] - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn sets_bracket_the_profile() {
+    let (path, v) = (paper_spiral(40.0), tilted());
+    let topp = Topp::new(&path, &v, G, RotorMargin::default(), 3.0, 12.0, 200).unwrap();
+    let p = topp.profile(0.5, 0.8).unwrap();
+    let k = topp.controllable_sets(Interval { lo: 0.64, hi: 0.64 });
+    let l = topp.reachable_sets(Interval { lo: 0.25, hi: 0.25 });
+    let mvc = topp.max_velocity_curve().unwrap();
+    for i in 0..p.s.len() {
+        let (k, l, x) = (k[i].unwrap(), l[i].unwrap(), p.s_dot[i].powi(2));
+        let tol = 1e-6 * (1.0 + x);
+        assert!(k.lo - tol <= x && x <= k.hi + tol && l.lo - tol <= x && x <= l.hi + tol, "node {i}: {x} vs K {k:?}, L {l:?}");
+        assert!(k.hi <= mvc[i].powi(2) * (1.0 + 1e-9) + 1e-12);
+    }
+}
+
+#[test]
+fn catch_up_on_a_segment_is_the_double_integrator_bang_bang() {
+    let (v, margin, length) = (tilted(), RotorMargin::default(), 20.0);
+    let path = segment(length);
+    let (dec, acc) = segment_accel_range(&v, &path, margin);
+    let law = TimeLaw::new(1.0, 1.0, 1.0, length).unwrap();
+    let (t, s0) = (5.0, law.at(3.0).s);
+    let topp = Topp::new(&path, &v, G, margin, s0, length, 2000).unwrap();
+    let c = topp.catch_up(&law, t, 0.0).unwrap();
+    // Gap e = σ − s: e(0) = Δ, ė(0) = 1, ë = −acc then +|dec| until e = ė = 0.
+    let (gap, d) = (law.at(t).s - s0, -dec);
+    let (qa, qb, qc) = (-(acc / 2.0 + acc * acc / (2.0 * d)), 1.0 + acc / d, gap - 1.0 / (2.0 * d));
+    let t1 = (-qb - (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
+    let expected = t + t1 + (acc * t1 - 1.0) / d;
+    assert!((c.time - expected).abs() < 2e-3 * (expected - t), "{} vs {expected}", c.time);
+    assert!(c.schedule_feasible && (c.s_dot - 1.0).abs() < 1e-9);
+    assert!((law.at(c.time).s - c.s).abs() < 1e-6);
+}
+
+#[test]
+fn bad_arguments_name_their_field() {
+    let (path, v) = (paper_spiral(40.0), tilted());
+    let e = Topp::new(&path, &v, G, RotorMargin::default(), 5.0, 50.0, 10).unwrap_err().to_string();
+    assert!(e.contains("topp.range = [5, 50]"), "{e}");
+    let e = Topp::new(&path, &v, G, RotorMargin::default(), 0.0, 40.0, 1).unwrap_err().to_string();
+    assert!(e.contains("topp.intervals = 1"), "{e}");
+    let topp = Topp::new(&path, &v, G, RotorMargin::default(), 3.0, 40.0, 50).unwrap();
+    let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
+    assert!(topp.catch_up(&law, 6.0, 0.0).unwrap_err().to_string().contains("behind the schedule"));
+    assert!(topp.profile(-1.0, 0.0).unwrap_err().to_string().contains("s_dot0 = -1"));
+    // Much faster than the rotors allow at the end of a tight spiral: refused.
+    assert!(matches!(topp.profile(0.0, 50.0), Err(Error::Infeasible(_))));
+}
