@@ -121,5 +121,21 @@ fn path_benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(core, benches, path_benches, controller_benches, closed_loop_benches);
+/// The TOPP bound on the paper's experiment (docs/topp.md): the constraint grid (925 nodes from
+/// s = 3 to 40), one time-optimal profile on it, and the whole catch-up (grid and bisection).
+fn topp_benches(c: &mut Criterion) {
+    let s = paper();
+    let law = *s.reference().time_law();
+    let s0 = law.at(9.0).s;
+    let topp = s.topp(s0, 40.0, None).unwrap();
+    let mut g = c.benchmark_group("topp");
+    g.sample_size(20);
+    g.bench_function("grid_925", |b| b.iter(|| s.topp(black_box(s0), 40.0, None).unwrap()));
+    g.bench_function("profile_925", |b| b.iter(|| topp.profile(black_box(0.0), 0.0).unwrap()));
+    g.bench_function("catch_up_on_grid_925", |b| b.iter(|| topp.catch_up(&law, black_box(16.0), 0.0).unwrap()));
+    g.bench_function("catch_up_bound", |b| b.iter(|| s.catch_up_bound(black_box(16.0), s0, 0.0, None).unwrap()));
+    g.finish();
+}
+
+criterion_group!(core, benches, path_benches, controller_benches, closed_loop_benches, topp_benches);
 criterion_main!(core);

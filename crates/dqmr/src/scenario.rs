@@ -17,6 +17,7 @@ use crate::metrics::{self, FlightMetrics, PathErrors};
 use crate::path::PathSpec;
 use crate::reference::{Reference, TimeLaw};
 use crate::sim::{self, Flight, NativePlant, Plant, Rates};
+use crate::topp::{CatchUp, RotorMargin, Topp};
 use crate::vehicle::{Vehicle, VehicleSpec, GRAVITY};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -195,10 +196,30 @@ pub struct ScenarioSpec {
     pub disturbances: Vec<Disturbance>,
     #[serde(default)]
     pub sensor_noise: SensorNoise,
+    #[serde(default)]
+    pub topp: ToppSpec,
 }
 
 fn gravity() -> f64 {
     GRAVITY
+}
+
+/// `[topp]`: the rotor range and grid of the time-optimal bound (docs/topp.md).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct ToppSpec {
+    /// `[lo, hi]`, fractions of ω_max².
+    pub margin: [f64; 2],
+    /// Grid intervals over the whole path (a sub-range gets its share, at least 2).
+    pub intervals: usize,
+}
+
+impl Default for ToppSpec {
+    fn default() -> Self {
+        let m = RotorMargin::default();
+        ToppSpec { margin: [m.lo, m.hi], intervals: 1000 }
+    }
 }
 
 /// A validated scenario, ready to fly.
@@ -275,6 +296,10 @@ impl Scenario {
                 }
             }
         };
+        RotorMargin::new("topp.margin", spec.topp.margin[0], spec.topp.margin[1])?;
+        if spec.topp.intervals < 2 {
+            return Err(Error::field("topp.intervals", spec.topp.intervals, "at least 2 grid intervals"));
+        }
         let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max };
         Disturbances::new(spec.disturbances.clone(), spec.sensor_noise, spec.duration, s.rates.physics_dt, spec.seed)?;
         for k in &s.controllers {
@@ -340,6 +365,26 @@ impl Scenario {
                 Box::new(Regulation::new(v, g, w, self.gains, r, self.regulation, Some(recovery(RecoveryVariant::Paper, k)?))?)
             }
         })
+    }
+
+    /// The rotor range of the TOPP bound, `[topp] margin`.
+    pub fn topp_margin(&self) -> RotorMargin {
+        RotorMargin { lo: self.spec.topp.margin[0], hi: self.spec.topp.margin[1] }
+    }
+
+    /// TOPP on the scenario's path between `s0` and `s1` for its vehicle and gravity, on the
+    /// `[topp]` grid density (intervals per path duration, at least 2), with `margin` or the
+    /// scenario's.
+    pub fn topp(&self, s0: f64, s1: f64, margin: Option<RotorMargin>) -> Result<Topp> {
+        let path = self.reference.path();
+        let n = ((self.spec.topp.intervals as f64 * (s1 - s0) / path.duration()).ceil() as usize).max(2);
+        Topp::new(path, &self.vehicle, self.spec.gravity, margin.unwrap_or(self.topp_margin()), s0, s1, n)
+    }
+
+    /// The catch-up bound from `(s, ṡ)` at time `t` on the scenario's schedule
+    /// ([`Topp::catch_up`]).
+    pub fn catch_up_bound(&self, t: f64, s: f64, s_dot: f64, margin: Option<RotorMargin>) -> Result<CatchUp> {
+        self.topp(s, self.reference.path().duration(), margin)?.catch_up(self.reference.time_law(), t, s_dot)
     }
 
     /// The start: hovering at the path's first pose, plus `start_offset`.

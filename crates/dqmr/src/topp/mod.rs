@@ -121,10 +121,22 @@ impl Topp {
         }
         let set = WrenchSet::new(vehicle, margin)?;
         let s: Vec<f64> = (0..=intervals).map(|i| s0 + (s1 - s0) * i as f64 / intervals as f64).collect();
-        let rows: Vec<Vec<Row>> = s
+        let coefficients: Vec<Coefficients> = s.iter().map(|&si| coefficients(path, vehicle, gravity, si)).collect();
+        Self::from_coefficients(s, &coefficients, &set)
+    }
+
+    /// The constraints `W(s_i) = a_i u + b_i x + c_i ∈ set` on increasing nodes `s`, for
+    /// coefficients of any origin (a model with more terms than [`coefficients`], say).
+    pub fn from_coefficients(s: Vec<f64>, coefficients: &[Coefficients], set: &WrenchSet) -> Result<Self> {
+        if s.len() < 3 || s.len() != coefficients.len() {
+            return Err(Error::field("topp.grid", format!("{} nodes, {} coefficients", s.len(), coefficients.len()), "at least 3 nodes, one set of coefficients each"));
+        }
+        if let Some(i) = (1..s.len()).find(|&i| !(s[i] > s[i - 1]) || !s[i].is_finite()) {
+            return Err(Error::field(format!("topp.grid[{i}]"), s[i], format!("a finite node above the previous one, {}", s[i - 1])));
+        }
+        let rows: Vec<Vec<Row>> = coefficients
             .iter()
-            .map(|&si| {
-                let c = coefficients(path, vehicle, gravity, si);
+            .map(|c| {
                 set.facets()
                     .map(|(n, h)| {
                         let (alpha, beta, gamma) = (n.dot(&c.a), n.dot(&c.b), h - n.dot(&c.c));

@@ -286,6 +286,10 @@ fn bad_arguments_name_their_field() {
     let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
     assert!(topp.catch_up(&law, 6.0, 0.0).unwrap_err().to_string().contains("behind the schedule"));
     assert!(topp.profile(-1.0, 0.0).unwrap_err().to_string().contains("s_dot0 = -1"));
+    let set = WrenchSet::new(&v, RotorMargin::default()).unwrap();
+    let c = coefficients(&path, &v, G, 1.0);
+    let e = Topp::from_coefficients(vec![0.0, 1.0, 1.0], &[c; 3], &set).unwrap_err().to_string();
+    assert!(e.contains("topp.grid[2] = 1"), "{e}");
     // Much faster than the rotors allow at the end of a tight spiral: refused.
     assert!(matches!(topp.profile(0.0, 50.0), Err(Error::Infeasible(_))));
 }
