@@ -142,6 +142,35 @@ class Scenario:
         ``rho``, ``saturated`` and the wrenches."""
         return _core.FlightController(self._core, name)
 
+    # The TOPP bound (docs/topp.md). ``margin``: rotor range (lo, hi) as fractions of ω_max²;
+    # None takes the scenario's ``[topp] margin`` (default (0.05, 0.9)).
+
+    def catch_up_bound(self, t: float, s: float, s_dot: float, margin: tuple[float, float] | None = None) -> dict:
+        """The earliest time a vehicle at path parameter ``s`` with speed ``s_dot`` at time ``t``
+        (on or behind the schedule) can be on the schedule with the schedule's speed, if it
+        followed the path's pose exactly within the rotor ``margin``: ``time``, ``after``
+        (= time − t), the meeting's ``s`` and ``s_dot``, ``schedule_feasible``, and the
+        time-optimal ``profile`` (dict of arrays ``s``, ``s_dot``, ``s_ddot`` per interval,
+        ``t`` from ``t``, and ``duration``)."""
+        return _core.catch_up_bound(self._core, t, s, s_dot, margin)
+
+    def max_velocity_curve(self, s0: float = 0.0, s1: float | None = None, margin: tuple[float, float] | None = None) -> dict:
+        """The largest ``s_dot`` at which the rotors can hold the path's pose, on the TOPP grid
+        between ``s0`` and ``s1`` (default: the path's end): arrays ``s`` and ``s_dot_max``."""
+        return _core.max_velocity_curve(self._core, s0, self.path.duration if s1 is None else s1, margin)
+
+    def time_optimal_profile(self, s0: float, s_dot0: float, s1: float, s_dot1: float,
+                             margin: tuple[float, float] | None = None) -> dict:
+        """The time-optimal profile from (s0, s_dot0) to (s1, s_dot1): arrays ``s``, ``s_dot``,
+        ``s_ddot`` (per interval), ``t``, and ``duration``; ValueError if none exists."""
+        return _core.time_optimal_profile(self._core, s0, s_dot0, s1, s_dot1, margin)
+
+    def topp_sets(self, s0: float, s_dot0: float, s1: float, s_dot1: float,
+                  margin: tuple[float, float] | None = None) -> dict:
+        """TOPP-RA's sets of s_dot² on the grid: ``controllable`` to s_dot1 at s1, ``reachable``
+        from s_dot0 at s0, each (N, 2) [lo, hi] with NaN where empty, and ``s``."""
+        return _core.topp_sets(self._core, s0, s_dot0, s1, s_dot1, margin)
+
     def fly(self, controller: str, backend: str = "native", integrator: str = "RK4") -> dict:
         """One flight: numpy arrays of the log (t, position, attitude, ..., lambda, delta),
         ``metrics`` and ``error`` (None, or why it stopped early; the log then ends there).

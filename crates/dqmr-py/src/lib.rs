@@ -19,6 +19,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 mod mujoco;
+mod topp;
 
 fn value_error(e: dqmr::Error) -> PyErr {
     PyValueError::new_err(e.to_string())
@@ -858,6 +859,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
     m.add_class::<mujoco::MujocoPlant>()?;
     m.add_function(wrap_pyfunction!(path_errors, m)?)?;
+    for f in [wrap_pyfunction!(topp::catch_up_bound, m)?, wrap_pyfunction!(topp::max_velocity_curve, m)?, wrap_pyfunction!(topp::time_optimal_profile, m)?, wrap_pyfunction!(topp::topp_sets, m)?] {
+        m.add_function(f)?;
+    }
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;
     m.add_function(wrap_pyfunction!(window_stats, m)?)?;
     m.add_function(wrap_pyfunction!(linearize, m)?)?;

@@ -37,6 +37,13 @@ type Sample = GeomWithData<[f64; 3], f64>;
 pub trait Scalar: DualNum<Primitive = f64> + Copy {}
 impl<T: DualNum<Primitive = f64> + Copy> Scalar for T {}
 
+/// `atan2(y, x)` on dual numbers. num-dual's takes the derivatives of `atan(y/x)`, NaN where
+/// `x = 0` (a tangent along ±y); `−atan(x/y)` has the same derivatives and is finite there.
+fn atan2<T: Scalar>(y: T, x: T) -> T {
+    let r = if x.re().abs() >= y.re().abs() { (y / x).atan() } else { -(x / y).atan() };
+    r + T::from(y.re().atan2(x.re()) - r.re())
+}
+
 /// A value and its first three derivatives with respect to the path parameter.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Jet<V> {
@@ -171,7 +178,7 @@ impl Path {
             Yaw::Constant(y) => T::from(y),
             Yaw::Tangent(offset) => {
                 let p = self.shape.position(Dual::new(s, T::one()));
-                p[1].eps.atan2(p[0].eps) + offset
+                atan2(p[1].eps, p[0].eps) + offset
             }
             Yaw::Waypoints => match &self.shape {
                 Shape::Spline(sp) => sp.yaw(s),

@@ -134,6 +134,9 @@ impl Topp {
         if let Some(i) = (1..s.len()).find(|&i| !(s[i] > s[i - 1]) || !s[i].is_finite()) {
             return Err(Error::field(format!("topp.grid[{i}]"), s[i], format!("a finite node above the previous one, {}", s[i - 1])));
         }
+        if let Some(i) = coefficients.iter().position(|c| !(c.a.iter().chain(&c.b).chain(&c.c).all(|x| x.is_finite()))) {
+            return Err(Error::field(format!("topp.grid[{i}]"), s[i], "a node where the path's derivatives are finite"));
+        }
         let rows: Vec<Vec<Row>> = coefficients
             .iter()
             .map(|c| {

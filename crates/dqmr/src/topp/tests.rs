@@ -293,3 +293,16 @@ fn bad_arguments_name_their_field() {
     // Much faster than the rotors allow at the end of a tight spiral: refused.
     assert!(matches!(topp.profile(0.0, 50.0), Err(Error::Infeasible(_))));
 }
+
+#[test]
+fn tangent_yaw_along_y_has_finite_coefficients() {
+    // A circle starts with its tangent along +y, where atan2's derivatives divide by zero if
+    // taken as atan(y/x).
+    let path = Path::from_toml("shape = \"circle\"\nradius = 1.5\nzeta = 0.6\nduration = 10\n[attitude]\nyaw = \"tangent\"").unwrap();
+    let (v, c) = (tilted(), coefficients(&path, &tilted(), G, 0.0));
+    let near = coefficients(&path, &v, G, 1e-7);
+    assert!((c.a - near.a).norm() + (c.b - near.b).norm() < 1e-5, "{c:?} vs {near:?}");
+    // Tangent yaw turns at the path's rate: Ω = (0, 0, ζ) per unit ṡ.
+    assert!((c.a[5] - v.inertia()[(2, 2)] * 0.6).abs() < 1e-9);
+    assert!(Topp::new(&path, &v, G, RotorMargin::default(), 0.0, 10.0, 20).is_ok());
+}

@@ -1,0 +1,167 @@
+"""The TOPP bound against the toppra package (Pham & Pham's own implementation of TOPP-RA),
+with the constraint built here from the path's positions and attitudes alone (finite
+differences, rotation matrices) and the allocation matrix: nothing of dqmr's coefficients."""
+
+import copy
+
+import numpy as np
+import pytest
+
+import dqmr
+
+ta = pytest.importorskip("toppra")
+import toppra.algorithm  # noqa: E402
+import toppra.constraint  # noqa: E402
+from toppra.interpolator import AbstractGeometricPath  # noqa: E402
+
+MARGIN = (0.05, 0.9)
+G = 9.81
+
+
+class Identity(AbstractGeometricPath):
+    """The 1-dof path q(s) = s: toppra's coordinate is dqmr's path parameter itself."""
+
+    def __init__(self, s0, s1):
+        self._interval = np.array([s0, s1])
+
+    def __call__(self, ss, order=0):
+        ss = np.atleast_1d(np.asarray(ss, dtype=float))
+        out = ss if order == 0 else (np.ones_like(ss) if order == 1 else np.zeros_like(ss))
+        return out.reshape(-1, 1)
+
+    @property
+    def dof(self):
+        return 1
+
+    @property
+    def path_interval(self):
+        return self._interval
+
+    @property
+    def waypoints(self):
+        return None
+
+
+def rotation(path, s):
+    w, x, y, z = path.attitude(np.array([s]))[0]
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def body_rate(path, s, h=1e-5):
+    """Ω per unit ṡ from [Ω]x = Rᵀ R' (R' by central differences)."""
+    w = rotation(path, s).T @ (rotation(path, s + h) - rotation(path, s - h)) / (2 * h)
+    return 0.5 * np.array([w[2, 1] - w[1, 2], w[0, 2] - w[2, 0], w[1, 0] - w[0, 1]])
+
+
+def inverse_dynamics(scenario):
+    """Body wrench [f; τ] of the pose profile flown at (s, ṡ, s̈): Newton–Euler with every
+    derivative by central differences, cached per s (toppra asks three times per node)."""
+    path, vehicle = scenario.path, scenario.vehicle
+    m, J = vehicle.mass, vehicle.inertia
+    cache = {}
+
+    def terms(s):
+        # Central differences everywhere: the spiral's and helix's formulas extend past [0, T].
+        if s not in cache:
+            p = lambda u: path.position(np.array([u]))[0]  # noqa: E731
+            h1, h2 = 1e-4, 1e-3
+            d1 = (p(s + h1) - p(s - h1)) / (2 * h1)
+            d2 = (p(s + h2) - 2 * p(s) + p(s - h2)) / h2**2
+            om_d = (body_rate(path, s + h2) - body_rate(path, s - h2)) / (2 * h2)
+            cache[s] = (rotation(path, s), d1, d2, body_rate(path, s), om_d)
+        return cache[s]
+
+    def inv_dyn(q, qd, qdd):
+        R, d1, d2, om, om_d = terms(float(q[0]))
+        sd, sdd = float(qd[0]), float(qdd[0])
+        force = m * R.T @ (d1 * sdd + d2 * sd * sd + np.array([0.0, 0.0, G]))
+        w = om * sd
+        torque = J @ (om * sdd + om_d * sd * sd) + np.cross(w, J @ w)
+        return np.concatenate([force, torque])
+
+    return inv_dyn
+
+
+def toppra_instance(scenario, grid):
+    """toppra on dqmr's grid, collocation (as dqmr), rotor limits `lo <= A⁻¹W / ω_max² <= hi`."""
+    v = scenario.vehicle
+    A = v.allocation_matrix()
+    assert A.shape == (6, 6)
+    w_max2 = v.speed_limits[1] ** 2
+    F1 = np.linalg.inv(A) / w_max2[:, None]
+    F = np.vstack([F1, -F1])
+    g = np.concatenate([np.full(6, MARGIN[1]), np.full(6, -MARGIN[0])])
+    c = ta.constraint.SecondOrderConstraint(
+        inverse_dynamics(scenario), lambda q: F, lambda q: g, dof=1,
+        discretization_scheme=ta.constraint.DiscretizationType.Collocation)
+    return ta.algorithm.TOPPRA([c], Identity(grid[0], grid[-1]), gridpoints=grid, solver_wrapper="seidel")
+
+
+def helix_scenario():
+    """The paper's scenario on a climbing helix with tangent yaw and a roll sinusoid."""
+    spec = copy.deepcopy(dqmr.Scenario.paper().spec)
+    spec["path"] = {"shape": "helix", "radius": 1.5, "zeta": 0.6, "climb": 0.15, "duration": 20.0,
+                    "attitude": {"yaw": "tangent", "roll_amp_deg": 4.0, "roll_freq": 1.0}}
+    return spec
+
+
+CASES = {
+    # (spec, s0, ṡ0, s1, ṡ1): the paper from the held pose σ(9 s) = 3 to the end at rest.
+    "paper": (lambda: dqmr.Scenario.paper().spec, 3.0, 0.0, 40.0, 0.0),
+    "helix": (helix_scenario, 0.0, 0.0, 20.0, 1.0),
+}
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_mvc_and_duration_match_toppra(case):
+    make, s0, sd0, s1, sd1 = CASES[case]
+    spec = make()
+    spec["topp"] = {"margin": list(MARGIN), "intervals": 400}
+    scenario = dqmr.Scenario(spec)
+    mvc = scenario.max_velocity_curve(s0, s1)
+    grid = mvc["s"]
+    inst = toppra_instance(scenario, grid)
+    X = inst.compute_feasible_sets()
+    mvc_toppra = np.sqrt(X[:, 1])
+    assert np.all(np.isfinite(mvc_toppra))
+    np.testing.assert_allclose(mvc["s_dot_max"], mvc_toppra, rtol=1e-2)
+
+    profile = scenario.time_optimal_profile(s0, sd0, s1, sd1)
+    np.testing.assert_allclose(profile["s"], grid)
+    sdd, sd, _ = inst.compute_parameterization(sd0, sd1)
+    assert np.all(np.isfinite(sd)), "toppra found no parameterization"
+    duration = np.sum(2 * np.diff(grid) / (sd[:-1] + sd[1:]))
+    assert profile["duration"] == pytest.approx(duration, rel=1e-2)
+    np.testing.assert_allclose(profile["s_dot"], sd, rtol=2e-2, atol=2e-2)
+
+
+def test_catch_up_bound_is_on_the_schedule():
+    s = dqmr.Scenario.paper()
+    c = s.catch_up_bound(16.0, 3.0, 0.0)
+    prof = c["profile"]
+    assert c["after"] == pytest.approx(c["time"] - 16.0)
+    assert c["schedule_feasible"]
+    # The meeting is on the schedule with its speed (cruise: σ' = 1), and the profile gets there
+    # no later than the bound.
+    assert c["s_dot"] == pytest.approx(1.0)
+    assert prof["s"][0] == 3.0 and prof["s"][-1] >= c["s"]
+    assert 16.0 + prof["duration"] <= c["time"] + 0.05
+    assert prof["s_dot"][-1] == pytest.approx(1.0)
+    # More rotor range, earlier return.
+    assert s.catch_up_bound(16.0, 3.0, 0.0, margin=(0.0, 1.0))["time"] < c["time"]
+
+
+def test_bad_arguments_raise_value_error():
+    s = dqmr.Scenario.paper()
+    with pytest.raises(ValueError, match=r"margin = \[0.5, 0.2\]"):
+        s.catch_up_bound(16.0, 3.0, 0.0, margin=(0.5, 0.2))
+    with pytest.raises(ValueError, match="behind the schedule"):
+        s.catch_up_bound(6.0, 3.0, 0.0)
+    with pytest.raises(ValueError, match="topp.margin"):
+        spec = copy.deepcopy(s.spec)
+        spec["topp"] = {"margin": [0.1, 1.5]}
+        dqmr.Scenario(spec)
