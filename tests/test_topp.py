@@ -128,15 +128,16 @@ def test_mvc_and_duration_match_toppra(case):
     X = inst.compute_feasible_sets()
     mvc_toppra = np.sqrt(X[:, 1])
     assert np.all(np.isfinite(mvc_toppra))
-    np.testing.assert_allclose(mvc["s_dot_max"], mvc_toppra, rtol=1e-2)
+    # The issue asks for 1%; measured 2e-8 (the finite differences here).
+    np.testing.assert_allclose(mvc["s_dot_max"], mvc_toppra, rtol=1e-5)
 
     profile = scenario.time_optimal_profile(s0, sd0, s1, sd1)
     np.testing.assert_allclose(profile["s"], grid)
     sdd, sd, _ = inst.compute_parameterization(sd0, sd1)
     assert np.all(np.isfinite(sd)), "toppra found no parameterization"
     duration = np.sum(2 * np.diff(grid) / (sd[:-1] + sd[1:]))
-    assert profile["duration"] == pytest.approx(duration, rel=1e-2)
-    np.testing.assert_allclose(profile["s_dot"], sd, rtol=2e-2, atol=2e-2)
+    assert profile["duration"] == pytest.approx(duration, rel=1e-5)
+    np.testing.assert_allclose(profile["s_dot"], sd, rtol=1e-4, atol=1e-6)
 
 
 def test_catch_up_bound_is_on_the_schedule():
