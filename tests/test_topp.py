@@ -86,8 +86,11 @@ def inverse_dynamics(scenario):
     return inv_dyn
 
 
-def toppra_instance(scenario, grid):
-    """toppra on dqmr's grid, collocation (as dqmr), rotor limits `lo <= A⁻¹W / ω_max² <= hi`."""
+SCHEMES = {"collocation": 0, "interpolation": 1}  # toppra's DiscretizationType values
+
+
+def toppra_instance(scenario, grid, discretization="interpolation"):
+    """toppra on dqmr's grid and discretization, rotor limits `lo <= A⁻¹W / ω_max² <= hi`."""
     v = scenario.vehicle
     A = v.allocation_matrix()
     assert A.shape == (6, 6)
@@ -97,7 +100,7 @@ def toppra_instance(scenario, grid):
     g = np.concatenate([np.full(6, MARGIN[1]), np.full(6, -MARGIN[0])])
     c = ta.constraint.SecondOrderConstraint(
         inverse_dynamics(scenario), lambda q: F, lambda q: g, dof=1,
-        discretization_scheme=ta.constraint.DiscretizationType.Collocation)
+        discretization_scheme=ta.constraint.DiscretizationType(SCHEMES[discretization]))
     return ta.algorithm.TOPPRA([c], Identity(grid[0], grid[-1]), gridpoints=grid, solver_wrapper="seidel")
 
 
@@ -116,15 +119,16 @@ CASES = {
 }
 
 
+@pytest.mark.parametrize("discretization", SCHEMES)
 @pytest.mark.parametrize("case", CASES)
-def test_mvc_and_duration_match_toppra(case):
+def test_mvc_and_duration_match_toppra(case, discretization):
     make, s0, sd0, s1, sd1 = CASES[case]
     spec = make()
-    spec["topp"] = {"margin": list(MARGIN), "intervals": 400}
+    spec["topp"] = {"margin": list(MARGIN), "intervals": 400, "discretization": discretization}
     scenario = dqmr.Scenario(spec)
     mvc = scenario.max_velocity_curve(s0, s1)
     grid = mvc["s"]
-    inst = toppra_instance(scenario, grid)
+    inst = toppra_instance(scenario, grid, discretization)
     X = inst.compute_feasible_sets()
     mvc_toppra = np.sqrt(X[:, 1])
     assert np.all(np.isfinite(mvc_toppra))

@@ -87,7 +87,7 @@ fn drag_effect(scenario: &Scenario, release: f64, s: f64) -> dqmr::Result<()> {
             // The rotors must cancel the drag: it enters the needed wrench with a minus sign.
             coeffs[i].c = k.c - Vector6::new(d.force.x, d.force.y, d.force.z, d.torque.x, d.torque.y, d.torque.z);
         }
-        c = Topp::from_coefficients(grid.clone(), &coeffs, &set)?.catch_up(law, release, 0.0)?;
+        c = Topp::from_coefficients(grid.clone(), &coeffs, &set, scenario.spec().topp.discretization)?.catch_up(law, release, 0.0)?;
         println!("  drag iteration: catch-up at {:.4} s", c.time);
     }
     println!("rotor drag as a frozen wrench: catch-up at {:.3} s ({:+.3} s against {:.3} s without)", c.time, c.time - no_drag, no_drag);

@@ -17,7 +17,7 @@ use crate::metrics::{self, FlightMetrics, PathErrors};
 use crate::path::PathSpec;
 use crate::reference::{Reference, TimeLaw};
 use crate::sim::{self, Flight, NativePlant, Plant, Rates};
-use crate::topp::{CatchUp, RotorMargin, Topp};
+use crate::topp::{CatchUp, Discretization, Options, RotorMargin, Topp};
 use crate::vehicle::{Vehicle, VehicleSpec, GRAVITY};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -213,12 +213,15 @@ pub struct ToppSpec {
     pub margin: [f64; 2],
     /// Grid intervals over the whole path (a sub-range gets its share, at least 2).
     pub intervals: usize,
+    /// "interpolation" (default) or "collocation".
+    pub discretization: Discretization,
 }
 
 impl Default for ToppSpec {
     fn default() -> Self {
         let m = RotorMargin::default();
-        ToppSpec { margin: [m.lo, m.hi], intervals: 1000 }
+        let o = Options::default();
+        ToppSpec { margin: [m.lo, m.hi], intervals: o.intervals, discretization: o.discretization }
     }
 }
 
@@ -378,7 +381,8 @@ impl Scenario {
     pub fn topp(&self, s0: f64, s1: f64, margin: Option<RotorMargin>) -> Result<Topp> {
         let path = self.reference.path();
         let n = ((self.spec.topp.intervals as f64 * (s1 - s0) / path.duration()).ceil() as usize).max(2);
-        Topp::new(path, &self.vehicle, self.spec.gravity, margin.unwrap_or(self.topp_margin()), s0, s1, n)
+        let options = Options { margin: margin.unwrap_or(self.topp_margin()), intervals: n, discretization: self.spec.topp.discretization };
+        Topp::new(path, &self.vehicle, self.spec.gravity, s0, s1, &options)
     }
 
     /// The catch-up bound from `(s, ṡ)` at time `t` on the scenario's schedule

@@ -63,7 +63,7 @@ impl Topp {
         let tau: Vec<f64> = self.s.iter().map(|&s| schedule_time(law, s)).collect();
         let schedule_feasible = self.rows.iter().zip(&tau).all(|(rows, &tm)| {
             let m = law.at(tm);
-            rows.iter().all(|r| r.e * m.dds + r.k * m.ds * m.ds <= r.r + 1e-9 * (1.0 + r.r.abs()))
+            rows[..self.own].iter().all(|r| r.e * m.dds + r.k * m.ds * m.ds <= r.r + 1e-9 * (1.0 + r.r.abs()))
         });
         // (slack τ_m − t − T_m, profile) of meeting at node m; None if unreachable.
         let meet = |m: usize| -> Option<(f64, Profile)> {

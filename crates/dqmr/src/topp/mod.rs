@@ -5,18 +5,17 @@
 //! A vehicle that follows the pose `z_d(s)` exactly and only chooses its progress `s(t)` needs
 //! the body wrench `W = a(s) s̈ + b(s) ṡ² + c(s)` ([`coefficients`]). The rotors deliver exactly
 //! the wrenches of a polytope ([`WrenchSet`]), so every limit is a linear inequality in
-//! `(u, x) = (s̈, ṡ²)`. On a grid `s_0 < … < s_N` with `x_{i+1} = x_i + 2 Δ_i u_i` (Eq. (6) of the
-//! paper) and the constraints imposed at each node on `(u_i, x_i)` (the *collocation*
-//! discretization, Sec. VI-A), the backward pass gives the controllable sets `K_i`, the forward
+//! `(u, x) = (s̈, ṡ²)`. On a grid `s_0 < … < s_N` with `x_{i+1} = x_i + 2 Δ_i u_i` and the constraints of each interval imposed at both its ends (the *interpolation*
+//! discretization; [`Discretization`]), the backward pass gives the controllable sets `K_i`, the forward
 //! greedy pass inside them the time-optimal profile, and the forward pass alone the reachable
 //! sets `L_i`. Every set is the range of one variable over a two-variable polygon, computed
 //! exactly by eliminating the other ([`lp`]).
 //!
 //! ```
-//! use dqmr::{path::Path, topp::{RotorMargin, Topp}, Vehicle};
+//! use dqmr::{path::Path, topp::{Options, Topp}, Vehicle};
 //! let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 1]\nend = [4, 0, 1]\nspeed = 1.0").unwrap();
 //! let vehicle = Vehicle::preset("neo11-tilted").unwrap();
-//! let topp = Topp::new(&path, &vehicle, 9.81, RotorMargin::default(), 0.0, 4.0, 400).unwrap();
+//! let topp = Topp::new(&path, &vehicle, 9.81, 0.0, 4.0, &Options { intervals: 400, ..Options::default() }).unwrap();
 //! let p = topp.profile(0.0, 0.0).unwrap();                  // rest to rest, 4 m sideways
 //! assert!(p.duration > 1.0 && p.duration < 4.0);
 //! assert!((p.t.last().unwrap() - p.duration).abs() < 1e-12);
@@ -37,10 +36,41 @@ use crate::path::Path;
 use crate::vehicle::Vehicle;
 use lp::{project, Row, SLACK};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
 
 /// Cap on `ṡ²` (1/s²), so that every LP is bounded where nothing else limits the speed (a node
 /// where the path stands still). Far above any speed a multirotor reaches on a path in seconds.
 const X_CAP: f64 = 1e8;
+
+/// Where the limits hold on each grid interval (the two schemes of Pham & Pham).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Discretization {
+    /// Node i's limits on `(u_i, x_i)` only. Between nodes a rotor may leave its range by O(Δ).
+    Collocation,
+    /// Also node i+1's limits on `(u_i, x_i + 2Δu_i)`: every node holds with both the incoming
+    /// and the outgoing `s̈`, and between nodes the excess is O(Δ²) (docs/topp.md).
+    #[default]
+    Interpolation,
+}
+
+/// The grid and limits of a TOPP problem.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Options {
+    /// Rotor range.
+    pub margin: RotorMargin,
+    /// Equal grid intervals over `[s0, s1]`, at least 2.
+    pub intervals: usize,
+    /// Collocation or interpolation.
+    pub discretization: Discretization,
+}
+
+impl Default for Options {
+    /// The default margin, 1000 intervals, interpolation.
+    fn default() -> Self {
+        Options { margin: RotorMargin::default(), intervals: 1000, discretization: Discretization::default() }
+    }
+}
 
 /// `W(s) = a s̈ + b ṡ² + c`, the body wrench `[f; τ]` (force first) that follows the path.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -103,15 +133,18 @@ pub struct Profile {
 #[derive(Clone, Debug)]
 pub struct Topp {
     s: Vec<f64>,
-    /// `rows[i]`: node i's constraints, normalized so that `|(α, β)| = 1` where not zero.
+    /// `rows[i]`: stage i's constraints on `(u_i, x_i)`, normalized so that `|(α, β)| = 1` where
+    /// not zero: node i's own first (`own` of them), then node i+1's under interpolation.
     rows: Vec<Vec<Row>>,
+    own: usize,
     /// `ṡ²` the node allows at all (the feasible set `X_i`), `None` if none.
     feasible: Vec<Option<Interval>>,
 }
 
 impl Topp {
-    /// The constraints of `path` between `s0` and `s1` on `intervals` equal steps.
-    pub fn new(path: &Path, vehicle: &Vehicle, gravity: f64, margin: RotorMargin, s0: f64, s1: f64, intervals: usize) -> Result<Self> {
+    /// The constraints of `path` between `s0` and `s1` on `options.intervals` equal steps.
+    pub fn new(path: &Path, vehicle: &Vehicle, gravity: f64, s0: f64, s1: f64, options: &Options) -> Result<Self> {
+        let intervals = options.intervals;
         positive("gravity", gravity)?;
         if !(s0.is_finite() && s1.is_finite() && 0.0 <= s0 && s0 < s1 && s1 <= path.duration() * (1.0 + 1e-12)) {
             return Err(Error::field("topp.range", format!("[{s0}, {s1}]"), format!("0 <= s0 < s1 <= {} (the path's duration)", path.duration())));
@@ -119,49 +152,55 @@ impl Topp {
         if intervals < 2 {
             return Err(Error::field("topp.intervals", intervals, "at least 2 grid intervals"));
         }
-        let set = WrenchSet::new(vehicle, margin)?;
+        let set = WrenchSet::new(vehicle, options.margin)?;
         let s: Vec<f64> = (0..=intervals).map(|i| s0 + (s1 - s0) * i as f64 / intervals as f64).collect();
         let coefficients: Vec<Coefficients> = s.iter().map(|&si| coefficients(path, vehicle, gravity, si)).collect();
-        Self::from_coefficients(s, &coefficients, &set)
+        Self::from_coefficients(s, &coefficients, &set, options.discretization)
     }
 
     /// The constraints `W(s_i) = a_i u + b_i x + c_i ∈ set` on increasing nodes `s`, for
     /// coefficients of any origin (a model with more terms than [`coefficients`], say).
-    pub fn from_coefficients(s: Vec<f64>, coefficients: &[Coefficients], set: &WrenchSet) -> Result<Self> {
+    pub fn from_coefficients(s: Vec<f64>, coefficients: &[Coefficients], set: &WrenchSet, discretization: Discretization) -> Result<Self> {
         if s.len() < 3 || s.len() != coefficients.len() {
             return Err(Error::field("topp.grid", format!("{} nodes, {} coefficients", s.len(), coefficients.len()), "at least 3 nodes, one set of coefficients each"));
         }
-        if let Some(i) = (1..s.len()).find(|&i| !(s[i] > s[i - 1]) || !s[i].is_finite()) {
+        if let Some(i) = (1..s.len()).find(|&i| s[i] <= s[i - 1] || !s[i].is_finite() || !s[i - 1].is_finite()) {
             return Err(Error::field(format!("topp.grid[{i}]"), s[i], format!("a finite node above the previous one, {}", s[i - 1])));
         }
         if let Some(i) = coefficients.iter().position(|c| !(c.a.iter().chain(&c.b).chain(&c.c).all(|x| x.is_finite()))) {
             return Err(Error::field(format!("topp.grid[{i}]"), s[i], "a node where the path's derivatives are finite"));
         }
-        let rows: Vec<Vec<Row>> = coefficients
-            .iter()
-            .map(|c| {
-                set.facets()
-                    .map(|(n, h)| {
-                        let (alpha, beta, gamma) = (n.dot(&c.a), n.dot(&c.b), h - n.dot(&c.c));
-                        let norm = alpha.hypot(beta);
-                        if norm > 0.0 {
-                            Row { e: alpha / norm, k: beta / norm, r: gamma / norm }
-                        } else {
-                            Row { e: 0.0, k: 0.0, r: gamma }
-                        }
-                    })
-                    .collect()
+        // Node i's limits as (α, β, γ): α u + β x <= γ.
+        let raw: Vec<Vec<[f64; 3]>> = coefficients.iter().map(|c| set.facets().map(|(n, h)| [n.dot(&c.a), n.dot(&c.b), h - n.dot(&c.c)]).collect()).collect();
+        let normalized = |[alpha, beta, gamma]: [f64; 3]| {
+            let norm = alpha.hypot(beta);
+            if norm > 0.0 {
+                Row { e: alpha / norm, k: beta / norm, r: gamma / norm }
+            } else {
+                Row { e: 0.0, k: 0.0, r: gamma }
+            }
+        };
+        let last = s.len() - 1;
+        let rows: Vec<Vec<Row>> = (0..=last)
+            .map(|i| {
+                let mut stage: Vec<Row> = raw[i].iter().copied().map(normalized).collect();
+                if discretization == Discretization::Interpolation && i < last {
+                    // Node i+1's rows at x_{i+1} = x_i + 2Δu_i: (α + 2Δβ) u + β x <= γ.
+                    let d2 = 2.0 * (s[i + 1] - s[i]);
+                    stage.extend(raw[i + 1].iter().map(|&[a, b, g]| normalized([a + d2 * b, b, g])));
+                }
+                stage
             })
             .collect();
         let feasible = rows
             .iter()
             .map(|node| {
-                let mut sys = node.clone();
+                let mut sys = node[..set.len()].to_vec();
                 sys.extend([Row { e: 0.0, k: -1.0, r: 0.0 }, Row { e: 0.0, k: 1.0, r: X_CAP }]);
                 project(&sys).map(|(lo, hi)| Interval { lo, hi })
             })
             .collect();
-        Ok(Topp { s, rows, feasible })
+        Ok(Topp { s, rows, own: set.len(), feasible })
     }
 
     /// The grid nodes.
@@ -183,7 +222,7 @@ impl Topp {
         self.s[i + 1] - self.s[i]
     }
 
-    /// Controllable sets `K_i` (Eq. (12)–(13) of Pham & Pham): the `ṡ²` at node i from which
+    /// Controllable sets `K_i` (Pham & Pham): the `ṡ²` at node i from which
     /// some admissible control sequence ends at the last node with `ṡ² ∈ end`. `None` where empty
     /// (and before it).
     pub fn controllable_sets(&self, end: Interval) -> Vec<Option<Interval>> {
@@ -212,7 +251,7 @@ impl Topp {
         k
     }
 
-    /// Reachable sets `L_i` (Eq. (15) of Pham & Pham): the `ṡ²` at node i that admissible
+    /// Reachable sets `L_i` (Pham & Pham): the `ṡ²` at node i that admissible
     /// controls reach from `ṡ² ∈ start` at the first node (each within the node's feasible set).
     /// `None` where empty (and after it).
     pub fn reachable_sets(&self, start: Interval) -> Vec<Option<Interval>> {
@@ -254,7 +293,7 @@ impl Topp {
 
     /// The time-optimal profile over nodes `0..=last` from `ṡ² = x0` to `ṡ² = x1`: the backward
     /// pass for `K_i`, then the greedy forward pass that takes the largest `u_i` keeping
-    /// `x_{i+1} ∈ K_{i+1}` (Eq. (23)).
+    /// `x_{i+1} ∈ K_{i+1}`.
     fn profile_to(&self, last: usize, x0: f64, x1: f64) -> Option<Profile> {
         let tol = |x: f64| SLACK * (1.0 + x);
         let k = self.controllable(last, Interval { lo: x1, hi: x1 });

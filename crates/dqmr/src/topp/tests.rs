@@ -2,9 +2,13 @@ use super::*;
 use crate::path::tests::paper_spiral;
 use crate::reference::TimeLaw;
 use crate::vehicle::VehicleSpec;
-use nalgebra::{Matrix3, Matrix6, SMatrix};
+use nalgebra::{Matrix3, Matrix6};
 
 const G: f64 = 9.81;
+
+fn opts(margin: RotorMargin, intervals: usize) -> Options {
+    Options { margin, intervals, discretization: Discretization::Interpolation }
+}
 
 fn tilted() -> Vehicle {
     Vehicle::preset("neo11-tilted").unwrap()
@@ -57,8 +61,8 @@ fn straight_segment_is_bang_bang_in_closed_form() {
     let path = segment(length);
     let (dec, acc) = segment_accel_range(&v, &path, margin);
     assert!(acc > 0.5 && dec < -0.5, "u in [{dec}, {acc}]");
-    let topp = Topp::new(&path, &v, G, margin, 0.0, length, 1000).unwrap();
-    for (v0, v1) in [(0.0, 0.0), (0.5, 0.2), (1.0, 1.5)] {
+    for (discretization, (v0, v1)) in [Discretization::Collocation, Discretization::Interpolation].into_iter().flat_map(|d| [(d, (0.0, 0.0)), (d, (0.5, 0.2)), (d, (1.0, 1.5))]) {
+        let topp = Topp::new(&path, &v, G, 0.0, length, &Options { margin, intervals: 1000, discretization }).unwrap();
         // Accelerate at `acc` from x0, brake at |dec| into x1: x0 + 2 acc s* = x1 + 2|dec|(L − s*).
         let d = -dec;
         let s_star = (v1 * v1 + 2.0 * d * length - v0 * v0) / (2.0 * (acc + d));
@@ -130,7 +134,7 @@ fn octorotor() -> Vehicle {
 fn max_velocity_curve_matches_a_general_lp() {
     let path = paper_spiral(40.0);
     for (v, margin) in [(tilted(), RotorMargin::default()), (tilted(), RotorMargin::new("m", 0.0, 1.0).unwrap()), (octorotor(), RotorMargin::default())] {
-        let topp = Topp::new(&path, &v, G, margin, 0.0, 40.0, 8).unwrap();
+        let topp = Topp::new(&path, &v, G, 0.0, 40.0, &opts(margin, 8)).unwrap();
         let mvc = topp.max_velocity_curve().unwrap();
         for (s, m) in topp.grid().iter().zip(&mvc) {
             let x = mvc_by_clarabel(&path, &v, margin, *s);
@@ -169,7 +173,7 @@ fn six_rotor_facets_are_the_rows_of_the_inverse() {
 
 #[test]
 fn refuses_a_vehicle_that_is_not_fully_actuated() {
-    let err = Topp::new(&paper_spiral(40.0), &Vehicle::preset("hex-coplanar").unwrap(), G, RotorMargin::default(), 0.0, 40.0, 10).unwrap_err();
+    let err = Topp::new(&paper_spiral(40.0), &Vehicle::preset("hex-coplanar").unwrap(), G, 0.0, 40.0, &opts(RotorMargin::default(), 10)).unwrap_err();
     assert!(matches!(err, Error::NotFullyActuated { rank: 4, .. }), "{err}");
     assert!(RotorMargin::new("topp.margin", 0.5, 0.4).unwrap_err().to_string().contains("topp.margin = [0.5, 0.4]"));
 }
@@ -204,21 +208,45 @@ fn coefficients_match_newton_euler_by_finite_differences() {
 #[test]
 fn profile_keeps_every_rotor_in_range_and_its_times_integrate() {
     let (path, v, margin) = (paper_spiral(40.0), tilted(), RotorMargin::default());
-    let topp = Topp::new(&path, &v, G, margin, 3.0, 20.0, 400).unwrap();
+    let topp = Topp::new(&path, &v, G, 3.0, 20.0, &opts(margin, 400)).unwrap();
     let p = topp.profile(0.0, 1.0).unwrap();
     let ainv = inverse_allocation(&v);
     let mut at_limit = 0;
+    // w² of rotor k, as a fraction of ω_max², flying s̈ = u at (s, ṡ² = x).
+    let w2 = |s: f64, u: f64, x: f64| {
+        let c = coefficients(&path, &v, G, s);
+        ainv * (c.a * u + c.b * x + c.c) / v.rotors()[0].w_max.powi(2)
+    };
+    let tol = 1e-6;
     for i in 0..p.s_ddot.len() {
-        let c = coefficients(&path, &v, G, p.s[i]);
-        let w2 = ainv * (c.a * p.s_ddot[i] + c.b * p.s_dot[i].powi(2) + c.c);
-        for k in 0..6 {
-            let (lo, hi) = bounds(&v, margin, k);
-            assert!(w2[k] >= lo - 1e-6 * hi && w2[k] <= hi * (1.0 + 1e-6), "s = {}: rotor {k} w² = {} not in [{lo}, {hi}]", p.s[i], w2[k]);
-            at_limit += ((w2[k] - lo).abs() < 1e-6 * hi || (w2[k] - hi).abs() < 1e-6 * hi) as usize;
+        // Interpolation: node i with its outgoing s̈, node i+1 with the same (incoming) s̈.
+        let mut limited = false;
+        for (node, x) in [(i, p.s_dot[i].powi(2)), (i + 1, p.s_dot[i + 1].powi(2))] {
+            let f = w2(p.s[node], p.s_ddot[i], x);
+            for k in 0..6 {
+                assert!(f[k] >= margin.lo - tol && f[k] <= margin.hi + tol, "s = {}: rotor {k} at {} of ω_max²", p.s[node], f[k]);
+                limited |= (f[k] - margin.lo).abs() < tol || (f[k] - margin.hi).abs() < tol;
+            }
         }
+        at_limit += limited as usize;
     }
-    // Time optimal: some rotor rides a limit on most intervals.
-    assert!(at_limit > p.s_ddot.len() / 2, "{at_limit} limits met on {} intervals", p.s_ddot.len());
+    // Between the nodes the excess is second order under interpolation, first order under
+    // collocation (which holds node i only).
+    let excess = |p: &Profile| {
+        (0..p.s_ddot.len())
+            .map(|i| {
+                let (d, u) = (p.s[i + 1] - p.s[i], p.s_ddot[i]);
+                let f = w2(p.s[i] + 0.5 * d, u, p.s_dot[i].powi(2) + d * u);
+                f.iter().map(|w| (w - margin.hi).max(margin.lo - w)).fold(0.0, f64::max)
+            })
+            .fold(0.0, f64::max)
+    };
+    let collocation = Topp::new(&path, &v, G, 3.0, 20.0, &Options { discretization: Discretization::Collocation, ..opts(margin, 400) }).unwrap().profile(0.0, 1.0).unwrap();
+    let (e_int, e_col) = (excess(&p), excess(&collocation));
+    assert!(e_int < 0.25 * e_col, "midpoint excess: interpolation {e_int}, collocation {e_col}");
+    eprintln!("midpoint excess (fraction of ω_max²): interpolation {e_int:.2e}, collocation {e_col:.2e}");
+    // Time optimal: on most intervals some rotor rides a limit at one of its ends.
+    assert!(at_limit > p.s_ddot.len() / 2, "limits met on {at_limit} of {} intervals", p.s_ddot.len());
     // Integrate s̈(s) in time (RK4 on s, ṡ) and compare the arrival time with the profile's.
     let accel = |s: f64| p.s_ddot[(((s - 3.0) / (17.0 / 400.0)) as usize).min(399)];
     let (mut s, mut sd, mut t, dt) = (3.0, 0.0, 0.0, 1e-4);
@@ -243,7 +271,7 @@ fn profile_keeps_every_rotor_in_range_and_its_times_integrate() {
 #[test]
 fn sets_bracket_the_profile() {
     let (path, v) = (paper_spiral(40.0), tilted());
-    let topp = Topp::new(&path, &v, G, RotorMargin::default(), 3.0, 12.0, 200).unwrap();
+    let topp = Topp::new(&path, &v, G, 3.0, 12.0, &opts(RotorMargin::default(), 200)).unwrap();
     let p = topp.profile(0.5, 0.8).unwrap();
     let k = topp.controllable_sets(Interval { lo: 0.64, hi: 0.64 });
     let l = topp.reachable_sets(Interval { lo: 0.25, hi: 0.25 });
@@ -263,7 +291,7 @@ fn catch_up_on_a_segment_is_the_double_integrator_bang_bang() {
     let (dec, acc) = segment_accel_range(&v, &path, margin);
     let law = TimeLaw::new(1.0, 1.0, 1.0, length).unwrap();
     let (t, s0) = (5.0, law.at(3.0).s);
-    let topp = Topp::new(&path, &v, G, margin, s0, length, 2000).unwrap();
+    let topp = Topp::new(&path, &v, G, s0, length, &opts(margin, 2000)).unwrap();
     let c = topp.catch_up(&law, t, 0.0).unwrap();
     // Gap e = σ − s: e(0) = Δ, ė(0) = 1, ë = −acc then +|dec| until e = ė = 0.
     let (gap, d) = (law.at(t).s - s0, -dec);
@@ -278,17 +306,17 @@ fn catch_up_on_a_segment_is_the_double_integrator_bang_bang() {
 #[test]
 fn bad_arguments_name_their_field() {
     let (path, v) = (paper_spiral(40.0), tilted());
-    let e = Topp::new(&path, &v, G, RotorMargin::default(), 5.0, 50.0, 10).unwrap_err().to_string();
+    let e = Topp::new(&path, &v, G, 5.0, 50.0, &opts(RotorMargin::default(), 10)).unwrap_err().to_string();
     assert!(e.contains("topp.range = [5, 50]"), "{e}");
-    let e = Topp::new(&path, &v, G, RotorMargin::default(), 0.0, 40.0, 1).unwrap_err().to_string();
+    let e = Topp::new(&path, &v, G, 0.0, 40.0, &opts(RotorMargin::default(), 1)).unwrap_err().to_string();
     assert!(e.contains("topp.intervals = 1"), "{e}");
-    let topp = Topp::new(&path, &v, G, RotorMargin::default(), 3.0, 40.0, 50).unwrap();
+    let topp = Topp::new(&path, &v, G, 3.0, 40.0, &opts(RotorMargin::default(), 50)).unwrap();
     let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
     assert!(topp.catch_up(&law, 6.0, 0.0).unwrap_err().to_string().contains("behind the schedule"));
     assert!(topp.profile(-1.0, 0.0).unwrap_err().to_string().contains("s_dot0 = -1"));
     let set = WrenchSet::new(&v, RotorMargin::default()).unwrap();
     let c = coefficients(&path, &v, G, 1.0);
-    let e = Topp::from_coefficients(vec![0.0, 1.0, 1.0], &[c; 3], &set).unwrap_err().to_string();
+    let e = Topp::from_coefficients(vec![0.0, 1.0, 1.0], &[c; 3], &set, Discretization::Interpolation).unwrap_err().to_string();
     assert!(e.contains("topp.grid[2] = 1"), "{e}");
     // Much faster than the rotors allow at the end of a tight spiral: refused.
     assert!(matches!(topp.profile(0.0, 50.0), Err(Error::Infeasible(_))));
@@ -304,5 +332,5 @@ fn tangent_yaw_along_y_has_finite_coefficients() {
     assert!((c.a - near.a).norm() + (c.b - near.b).norm() < 1e-5, "{c:?} vs {near:?}");
     // Tangent yaw turns at the path's rate: Ω = (0, 0, ζ) per unit ṡ.
     assert!((c.a[5] - v.inertia()[(2, 2)] * 0.6).abs() < 1e-9);
-    assert!(Topp::new(&path, &v, G, RotorMargin::default(), 0.0, 10.0, 20).is_ok());
+    assert!(Topp::new(&path, &v, G, 0.0, 10.0, &opts(RotorMargin::default(), 20)).is_ok());
 }

@@ -3,7 +3,7 @@
 //!
 //! With centre `A (lo + hi)/2` and generators `g_i = A_i (hi_i − lo_i)/2`, every facet of a
 //! zonotope in R⁶ is spanned by 5 generators: its normal `n` is orthogonal to them, and
-//! `nᵀW <= nᵀ centre + Σ_i |nᵀ g_i|` (McMullen; Althoff et al., "Zonotope bundles", 2011).
+//! `nᵀW <= nᵀ centre + Σ_i |nᵀ g_i|` (the standard half-space form of a zonotope).
 //! For six rotors these are the 12 rows of `lo <= A⁻¹W <= hi`; for eight, 2·C(8,5) = 112
 //! inequalities, still exact and still linear in the wrench, so TOPP keeps its LP form.
 
