@@ -7,6 +7,8 @@ same controller, the re-anchoring's rotor commands against the same flight's ste
 from it, and the MuJoCo flight against the native one.
 """
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -93,9 +95,8 @@ def test_constant_heading_paths_keep_the_world_chart():
     assert np.all(f["chart_attitude"] == [1, 0, 0, 0]) and np.all(f["chart_origin"] == 0)
 
 
-mujoco = pytest.importorskip("mujoco", reason="MuJoCo (the mujoco extra) is not installed")
-
-
+# Not imported here: MuJoCo picks its GL backend at import, which test_mujoco.py sets first.
+@pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="MuJoCo (the mujoco extra) is not installed")
 @pytest.mark.parametrize("name", ["circle-heading", "yaw-ramp"])
 def test_round_headings_agree_on_mujoco(name):
     s = dqmr.Scenario.bundled(name)

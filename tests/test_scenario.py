@@ -89,10 +89,11 @@ def test_same_seed_same_flight(paper):
 
 
 def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
-    kick = paper.spec["disturbances"] + [{"kind": "pulse", "start": 6.0, "duration": 0.3, "torque": [30.0, 0, 0]}]
+    # A push no plant survives: the state leaves the floats at the first step of the pulse.
+    kick = paper.spec["disturbances"] + [{"kind": "pulse", "start": 6.0, "duration": 0.3, "force": [1e15, 0, 0]}]
     f = variant(paper, disturbances=kick, controllers=["tracking"]).fly("tracking")
-    assert "diverged" in f["error"] and "singularity" in f["error"]
-    assert 3000 < len(f["t"]) < 30_000 and f["t"][-1] > 6.0
+    assert "diverged at t = 6.0040 s" in f["error"] and "not finite" in f["error"]
+    assert len(f["t"]) == 3002 and f["t"][-1] == pytest.approx(6.002)
     assert f["metrics"]["error"] == f["error"]
 
 
