@@ -128,14 +128,16 @@ def test_mvc_and_duration_match_toppra(case, discretization):
     scenario = dqmr.Scenario(spec)
     mvc = scenario.max_velocity_curve(s0, s1)
     grid = mvc["s"]
-    inst = toppra_instance(scenario, grid, discretization)
-    X = inst.compute_feasible_sets()
+    # The MVC is a property of each node: toppra's feasible sets under collocation (under
+    # interpolation they are the stage's, node i+1's rows included).
+    X = toppra_instance(scenario, grid, "collocation").compute_feasible_sets()
     mvc_toppra = np.sqrt(X[:, 1])
     assert np.all(np.isfinite(mvc_toppra))
     # The issue asks for 1%; measured 2e-8 (the finite differences here).
     np.testing.assert_allclose(mvc["s_dot_max"], mvc_toppra, rtol=1e-5)
 
     profile = scenario.time_optimal_profile(s0, sd0, s1, sd1)
+    inst = toppra_instance(scenario, grid, discretization)
     np.testing.assert_allclose(profile["s"], grid)
     sdd, sd, _ = inst.compute_parameterization(sd0, sd1)
     assert np.all(np.isfinite(sd)), "toppra found no parameterization"

@@ -156,7 +156,8 @@ class Scenario:
 
     def max_velocity_curve(self, s0: float = 0.0, s1: float | None = None, margin: tuple[float, float] | None = None) -> dict:
         """The largest ``s_dot`` at which the rotors can hold the path's pose, on the TOPP grid
-        between ``s0`` and ``s1`` (default: the path's end): arrays ``s`` and ``s_dot_max``."""
+        between ``s0`` and ``s1`` (default: the path's end): arrays ``s`` and ``s_dot_max``
+        (1e4 where nothing limits the speed)."""
         return _core.max_velocity_curve(self._core, s0, self.path.duration if s1 is None else s1, margin)
 
     def time_optimal_profile(self, s0: float, s_dot0: float, s1: float, s_dot1: float,

@@ -35,13 +35,13 @@ fn main() -> dqmr::Result<()> {
     }
     let scenario = Scenario::from_toml(&text)?;
     let s = scenario.reference().time_law().at(held_since).s;
-    for n in [250, 500, 1000, 2000, 4000] {
-        let sc = Scenario::from_toml(&format!("{text}\n[topp]\nintervals = {n}\n"))?;
+    for (n, scheme) in ["interpolation", "collocation"].into_iter().flat_map(|d| [250, 500, 1000, 2000, 4000].map(|n| (n, d))) {
+        let sc = Scenario::from_toml(&format!("{text}\n[topp]\nintervals = {n}\ndiscretization = \"{scheme}\"\n"))?;
         let start = Instant::now();
         let c = sc.catch_up_bound(release, s, 0.0, None)?;
         let elapsed = start.elapsed().as_secs_f64();
         let p = sc.topp(s, 40.0, None)?.profile(0.0, 0.0)?;
-        println!("intervals {n}: catch-up at {:.4} s, rest-to-rest {:.4} s, {:.2} ms per catch-up (grid included)", c.time, p.duration, elapsed * 1e3);
+        println!("{scheme}, intervals {n}: catch-up at {:.4} s, rest-to-rest {:.4} s, {:.2} ms per catch-up (grid included)", c.time, p.duration, elapsed * 1e3);
     }
     drag_effect(&scenario, release, s)?;
     Ok(())

@@ -278,7 +278,7 @@ impl Topp {
     }
 
     /// The time-optimal profile from `ṡ = s_dot0` at the first node to `ṡ = s_dot1` at the last
-    /// (Alg. 1 of Pham & Pham), or an error if no admissible profile joins them.
+    /// (TOPP-RA's two passes), or an error if no admissible profile joins them.
     pub fn profile(&self, s_dot0: f64, s_dot1: f64) -> Result<Profile> {
         crate::error::non_negative("s_dot0", s_dot0)?;
         crate::error::non_negative("s_dot1", s_dot1)?;
