@@ -172,3 +172,16 @@ def test_bad_arguments_raise_value_error():
         spec = copy.deepcopy(s.spec)
         spec["topp"] = {"margin": [0.1, 1.5]}
         dqmr.Scenario(spec)
+
+
+def test_profile_lies_in_the_topp_ra_sets():
+    s = dqmr.Scenario.paper()
+    sets = s.topp_sets(3.0, 0.5, 12.0, 0.8)
+    p = s.time_optimal_profile(3.0, 0.5, 12.0, 0.8)
+    x = p["s_dot"] ** 2
+    np.testing.assert_allclose(sets["s"], p["s"])
+    for name in ("controllable", "reachable"):
+        lo, hi = sets[name][:, 0], sets[name][:, 1]
+        assert np.all(np.isfinite(lo)) and np.all(x >= lo - 1e-6) and np.all(x <= hi + 1e-6), name
+    mvc = s.max_velocity_curve(3.0, 12.0)["s_dot_max"]
+    assert np.all(p["s_dot"] <= mvc + 1e-9)

@@ -5,11 +5,12 @@
 //! A vehicle that follows the pose `z_d(s)` exactly and only chooses its progress `s(t)` needs
 //! the body wrench `W = a(s) s̈ + b(s) ṡ² + c(s)` ([`coefficients`]). The rotors deliver exactly
 //! the wrenches of a polytope ([`WrenchSet`]), so every limit is a linear inequality in
-//! `(u, x) = (s̈, ṡ²)`. On a grid `s_0 < … < s_N` with `x_{i+1} = x_i + 2 Δ_i u_i` and the constraints of each interval imposed at both its ends (the *interpolation*
-//! discretization; [`Discretization`]), the backward pass gives the controllable sets `K_i`, the forward
-//! greedy pass inside them the time-optimal profile, and the forward pass alone the reachable
-//! sets `L_i`. Every set is the range of one variable over a two-variable polygon, computed
-//! exactly by eliminating the other ([`lp`]).
+//! `(u, x) = (s̈, ṡ²)`. On a grid `s_0 < … < s_N` with `x_{i+1} = x_i + 2 Δ_i u_i` and the
+//! constraints of each interval imposed at both its ends (the *interpolation* discretization;
+//! [`Discretization`]), the backward pass gives the controllable sets `K_i`, the greedy forward
+//! pass inside them the time-optimal profile, and the forward pass alone the reachable sets
+//! `L_i`. Every set is the range of one variable over a two-variable polygon, computed exactly by
+//! eliminating the other (Fourier–Motzkin, no general LP solver).
 //!
 //! ```
 //! use dqmr::{path::Path, topp::{Options, Topp}, Vehicle};
@@ -38,7 +39,7 @@ use lp::{project, Row, SLACK};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
-/// Cap on `ṡ²` (1/s²), so that every LP is bounded where nothing else limits the speed (a node
+/// Cap on `ṡ²`, so that every LP is bounded where nothing else limits the speed (a node
 /// where the path stands still). Far above any speed a multirotor reaches on a path in seconds.
 const X_CAP: f64 = 1e8;
 
@@ -103,7 +104,7 @@ pub fn coefficients(path: &Path, vehicle: &Vehicle, gravity: f64, s: f64) -> Coe
     }
 }
 
-/// An interval of `ṡ²`, 1/s².
+/// An interval of `ṡ²`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Interval {
     /// Lower end.
