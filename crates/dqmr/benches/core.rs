@@ -1,5 +1,5 @@
 //! Per-step costs of the core. The baseline is a bare RK4 step of the dual-quaternion rigid
-//! body under a constant wrench (DESIGN §10: about 0.12 µs on these machines); `make bench`
+//! body under a constant wrench (BENCHMARKS.md); `make bench`
 //! prints every median with its ratio to it.
 
 use criterion::{criterion_group, criterion_main, Criterion};

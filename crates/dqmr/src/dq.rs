@@ -6,7 +6,7 @@
 //! product (3), the swap, the matrix `G(a)` of `vec(a ⊗ [0, w])`, the kinematics (9)/(11), the
 //! renormalization that keeps a pose on the unit dual quaternions, and exp/log for integration.
 //!
-//! Conventions (DESIGN §2): scalar first `[q0, qv]` in every flat array, `q_r` maps body to world,
+//! Conventions (docs/model.md): scalar first `[q0, qv]` in every flat array, `q_r` maps body to world,
 //! twists are in the body frame, and `q_r0 >= 0` is kept by flipping the whole dual quaternion.
 //!
 //! ```
@@ -61,14 +61,14 @@ pub fn from_wxyz(a: &[f64]) -> Quaternion<f64> {
     Quaternion::new(a[0], a[1], a[2], a[3])
 }
 
-/// `G(a) = a0 I + [a_v]×`, so that `vec(a ⊗ [0, w]) = G(a) w` (DESIGN §4).
+/// `G(a) = a0 I + [a_v]×`, so that `vec(a ⊗ [0, w]) = G(a) w` (docs/model.md).
 #[inline]
 pub fn g_matrix(a: &Quaternion<f64>) -> Matrix3<f64> {
     Matrix3::from_diagonal_element(a.w) + a.imag().cross_matrix()
 }
 
 /// `G(a)⁻¹`, closed form: `(a0² I − a0 [a_v]× + a_v a_vᵀ) / (a0 |a|²)`. For a unit `a` this is
-/// DESIGN's `a0 I − [a_v]× + a_v a_vᵀ / a0`. The caller guarantees `a0 != 0`.
+/// the familiar `a0 I − [a_v]× + a_v a_vᵀ / a0`. The caller guarantees `a0 != 0`.
 #[inline]
 pub fn g_matrix_inverse(a: &Quaternion<f64>) -> Matrix3<f64> {
     let v = a.imag();

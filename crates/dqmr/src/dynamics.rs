@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::{Matrix3, SVector, Vector3};
 
-/// Flat state `[q_r (4), q_d (4), ω (3), v (3)]`, scalar parts first (DESIGN §2).
+/// Flat state `[q_r (4), q_d (4), ω (3), v (3)]`, scalar parts first (docs/model.md).
 pub type StateVector = SVector<f64, 14>;
 
 /// Pose as a unit dual quaternion, body rate and body-frame CoM velocity.

@@ -2,8 +2,8 @@
 //!
 //! Dual-quaternion modelling, feedback linearization and maneuver regulation of fully actuated
 //! multirotors, after "Dual Quaternion Delay Compensating Maneuver Regulation for Fully Actuated
-//! UAVs". Equation numbers in these docs are the paper's; `DESIGN.md` records where the paper
-//! is read differently and why.
+//! UAVs". Equation numbers in these docs are the paper's; `docs/` in the repository records
+//! where the paper is read differently and why, with the measurements.
 //!
 //! - [`dq`]: quaternion and dual-quaternion algebra (sec. 2).
 //! - [`vehicle`]: tilted multirotors, allocation matrix, presets, feasibility.

@@ -1,4 +1,4 @@
-//! Input-output feedback linearization of the pose (sec. 3.2), derived in closed form (DESIGN §4).
+//! Input-output feedback linearization of the pose (sec. 3.2), derived in closed form (docs/model.md).
 //!
 //! Output (18) `y = [vec q_r; vec q_d]`, coordinates `z = [y; ẏ]`. With
 //! `G(a) = a0 I + [a_v]×` (see [`dq::g_matrix`]):

@@ -1,4 +1,4 @@
-//! The paper's metrics (34)–(35) and the statistics a report needs (DESIGN §7).
+//! The paper's metrics (34)–(35) and the statistics a report needs (docs/paths.md).
 //!
 //! - λ(t) (34): distance from the position to its foot point on the path, `|p − α(s⊥)|`, with
 //!   `s⊥` followed by a [`ClosestTracker`] (windowed, continuous along the flight).

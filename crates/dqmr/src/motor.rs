@@ -1,5 +1,5 @@
 //! Motors as a first-order lag on rotor speed, a stage of its own between the controller's
-//! command and the rigid body (DESIGN §3).
+//! command and the rigid body (docs/vehicles.md).
 //!
 //! Each step the command is clamped to `[w_min, w_max]` and the speed moves toward it exactly as
 //! the linear lag would over `dt`: `w += (1 − exp(−dt/T)) (w_cmd − w)`, with `T = tau_up` when

@@ -1,5 +1,5 @@
 //! The desired trajectory in the linear coordinates: `z_d(τ) = [y_d; ẏ_d]`, `μ_d(τ) = ÿ_d` and
-//! the next derivative, from a path and a time law `s = σ(τ)` (DESIGN §5).
+//! the next derivative, from a path and a time law `s = σ(τ)` (docs/paths.md).
 //!
 //! The time law hovers at the path's start until `t0`, speeds up with constant `σ''` over
 //! `ramp` seconds (`σ'(t0) = 0`, `σ''(t0+) > 0`: a velocity step would make μ_d an impulse, and
@@ -101,7 +101,7 @@ pub struct ReferenceSample {
     pub z: ZVector,
     /// `μ_d = ÿ_d`.
     pub mu: Vector6<f64>,
-    /// `y⃛_d`, for Newton's method on τ* (DESIGN §6).
+    /// `y⃛_d`, for Newton's method on τ* (docs/control.md).
     pub jerk: Vector6<f64>,
 }
 

@@ -1,5 +1,5 @@
 //! A whole experiment in one TOML file: vehicle, path, schedule, controllers and their
-//! parameters, disturbances, rates, duration and seed (DESIGN §8, §11). Every field is validated
+//! parameters, disturbances, rates, duration and seed. Every field is validated
 //! before a run, with errors that name it.
 //!
 //! ```

@@ -1,5 +1,5 @@
 //! The closed loop: controller at the control rate on the (possibly noisy) state estimate,
-//! motors, disturbances and rigid body at the physics rate, and a log of everything (DESIGN §9).
+//! motors, disturbances and rigid body at the physics rate, and a log of everything.
 //! The loop is written once over a [`Plant`]: the native model here, MuJoCo in the Python
 //! package's backend.
 //!

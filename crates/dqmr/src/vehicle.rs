@@ -3,7 +3,7 @@
 //! Rotor `i` sits at `p_i` (body frame) with unit axis `z_i` and spin `σ_i` (+1 ccw seen from
 //! above its axis, −1 cw). At speed `w_i` it gives thrust `k_f w_i²` along `z_i` and drag torque
 //! `−σ_i k_m k_f w_i²` along `z_i`, so the body wrench is `[f; τ] = A w²` with column
-//! `[k_f z_i ; k_f (p_i × z_i − σ_i k_m z_i)]` (DESIGN §3). Note that the wrench here is ordered
+//! `[k_f z_i ; k_f (p_i × z_i − σ_i k_m z_i)]` (docs/vehicles.md). Note that the wrench here is ordered
 //! force first, while the paper's input (17) is torque first; [`Wrench`] keeps the two apart.
 //!
 //! ```
@@ -29,7 +29,7 @@ pub type RotorVector = SVector<f64, MAX_ROTORS>;
 /// The 6×[`MAX_ROTORS`] allocation matrix, rows `[f; τ]`, zero columns past the rotor count.
 pub type AllocationMatrix = SMatrix<f64, 6, MAX_ROTORS>;
 
-/// Default gravity, m/s² (DESIGN §2; RotorS uses 9.8).
+/// Default gravity, m/s² (RotorS uses 9.8).
 pub const GRAVITY: f64 = 9.81;
 
 /// A body-frame force and torque about the centre of mass.
@@ -384,7 +384,7 @@ fn validate_rotor(field: &str, r: &Rotor) -> Result<()> {
     Ok(())
 }
 
-/// The AscTec Neo 11 of RotorS (DESIGN §3).
+/// The AscTec Neo 11 of RotorS (docs/vehicles.md).
 mod neo11 {
     pub const MASS: f64 = 3.42;
     pub const INERTIA: [f64; 3] = [0.0609, 0.0688, 0.1489];
@@ -683,7 +683,7 @@ mod tests {
 
     #[test]
     fn lateral_force_matches_design_figures_and_the_allocator() {
-        // DESIGN §3 quotes about 4% of the weight at the RotorS ±5° cant, 18.6% at 20° and 29.6%
+        // The first design estimated about 4% of the weight at the RotorS ±5° cant, 18.6% at 20° and 29.6%
         // at 30°; this LP, worst direction of 72, gives 4.4%, 18.2% and 28.9% (docs/vehicles.md).
         let weight = neo11::MASS * GRAVITY;
         let tilted = |deg: f64| {

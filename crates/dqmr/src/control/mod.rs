@@ -1,4 +1,4 @@
-//! Controllers: state estimate and time in, rotor-speed commands out (DESIGN §6).
+//! Controllers: state estimate and time in, rotor-speed commands out (docs/control.md).
 //!
 //! The feedback-linearizing ones share the linear law `μ = μ_d − K_p e_y − K_d ė_y`
 //! (`e = z − z_d`, diagonal gains, the sign convention `A_c = A − BK`, so each channel obeys

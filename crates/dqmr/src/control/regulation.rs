@@ -17,7 +17,7 @@
 //!   ‖μ_prev‖), 0, 1)`, `μ_prev` the μ applied at the previous control step, reached by ρ through
 //!   a first-order lag of time constant `rho_time_constant` (0.2 s by default); and
 //!   `max(0, t − τ*)`, so `τ_ref ∈ [τ*, t]`: ρ = 0 is pure maneuver regulation, ρ = 1 tracking.
-//!   Without the lag (DESIGN §6 as written) ρ flips between 0 and its target every control step
+//!   Without the lag (the rule as first designed) ρ flips between 0 and its target every control step
 //!   once `t − τ*` is a few seconds: a small ρ then moves τ_ref far ahead, ‖μ‖ jumps above μ_max
 //!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
 
@@ -32,7 +32,7 @@ use crate::vehicle::Vehicle;
 use nalgebra::{SMatrix, Vector6};
 
 /// The Lyapunov matrix of `A_c = A − BK`, `A_cᵀ P + P A_c = −I`, which for diagonal gains and
-/// `z = [y; ẏ]` is one 2×2 block per channel (DESIGN §6):
+/// `z = [y; ẏ]` is one 2×2 block per channel (docs/control.md):
 /// `P2 = [[(1+k_p)/(2k_d) + k_d/(2k_p), 1/(2k_p)], [1/(2k_p), (1+k_p)/(2 k_p k_d)]]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LyapunovP {

@@ -1,5 +1,5 @@
 //! Paths: a geometry `α(s)` and an attitude profile, with derivatives to third order in `s`,
-//! arc length and its inverse, and the geometric closest point (DESIGN §5, §7).
+//! arc length and its inverse, and the geometric closest point (docs/paths.md).
 //!
 //! Derivatives come from automatic differentiation (num-dual): each shape writes `α(s)` once,
 //! generic over the scalar; evaluated on `Dual3` it yields `α, α', α'', α'''` exactly. Tangent
@@ -203,7 +203,7 @@ impl Path {
         }
     }
 
-    /// Attitude `[w, x, y, z]` with `w >= 0` (DESIGN §2), generic.
+    /// Attitude `[w, x, y, z]` with `w >= 0` (docs/model.md), generic.
     #[inline]
     fn quaternion<T: Scalar>(&self, s: T) -> [T; 4] {
         let q = self.attitude.quaternion(s, self.yaw(s));

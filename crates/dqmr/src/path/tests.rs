@@ -1,7 +1,7 @@
 use super::*;
 use crate::dq;
 
-/// The paper's spiral as DESIGN §6 uses it: r = 1, κ = 0.05, ζ = 0.5, 5° roll/pitch at 0.8 rad/s.
+/// The paper's spiral (33) with its attitude profile (docs/paper.md): r = 1, κ = 0.05, ζ = 0.5, 5° roll/pitch at 0.8 rad/s.
 pub(crate) fn paper_spiral(duration: f64) -> Path {
     Path::from_toml(&format!(
         "shape = \"spiral\"\nr = 1.0\nkappa = 0.05\nzeta = 0.5\ncenter = [0.0, 0.0, 1.0]\nduration = {duration}\n\
