@@ -180,6 +180,12 @@ def test_a_scenario_file_can_extend_another(tmp_path):
     assert s.spec["path"] == paper["path"] and "base" not in s.spec
     bundled = dqmr.Scenario.bundled("paper-mujoco").spec
     assert bundled["vehicle"]["inertia"] == [0.0609, 0.0688, 0.1297] and bundled["gains"] == paper["gains"]
+    # A table of another kind replaces the base's instead of merging into it: a circle keeps none
+    # of the spiral's keys, while a [path] of the same shape merges.
+    (tmp_path / "circle.toml").write_text('base = "paper"\n[path]\nshape = "circle"\nradius = 2.0\nzeta = 0.3\nduration = 20.0\n')
+    assert dqmr.Scenario.from_toml(tmp_path / "circle.toml").spec["path"] == {"shape": "circle", "radius": 2.0, "zeta": 0.3, "duration": 20.0}
+    (tmp_path / "spiral.toml").write_text('base = "paper"\n[path]\nshape = "spiral"\nr = 1.5\n')
+    assert dqmr.Scenario.from_toml(tmp_path / "spiral.toml").spec["path"] == {**paper["path"], "r": 1.5}
     (tmp_path / "bad.toml").write_text('base = "nope.toml"\n')
     with pytest.raises(ValueError, match="base = 'nope.toml': expected a bundled scenario"):
         dqmr.Scenario.from_toml(tmp_path / "bad.toml")

@@ -616,7 +616,7 @@ fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult
     d.set_item("rho", PyArray1::from_slice(py, &log.rho))?;
     d.set_item("mu", matrix(py, rows, 6, |i, k| log.mu[i][k]))?;
     d.set_item("chart_origin", matrix(py, rows, 3, |i, k| log.chart[i].origin()[k]))?;
-    d.set_item("chart_attitude", matrix(py, rows, 4, |i, k| log.chart[i].attitude().coords[(k + 3) % 4]))?;
+    d.set_item("chart_attitude", matrix(py, rows, 4, |i, k| dq::to_wxyz(log.chart[i].attitude().quaternion())[k]))?;
     d.set_item("wrench_requested", matrix(py, rows, 6, |i, k| log.requested[i].force_first()[k]))?;
     d.set_item("wrench_delivered", matrix(py, rows, 6, |i, k| log.delivered[i].force_first()[k]))?;
     d.set_item("rotor_speeds", matrix(py, rows, n, |i, k| log.speeds[i][k]))?;

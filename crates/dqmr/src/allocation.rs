@@ -269,7 +269,7 @@ impl<const N: usize> BoxLsq<N> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::vehicle::{VehicleSpec, GRAVITY};
     use nalgebra::Vector3;
@@ -344,7 +344,7 @@ mod tests {
     }
 
     /// A tilted octorotor (eight rotors, canted ±25° about their arms) from a vehicle file.
-    fn octorotor() -> Vehicle {
+    pub(crate) fn octorotor() -> Vehicle {
         let mut text = String::from("mass = 4.0\ninertia = [0.09, 0.09, 0.17]\nk_f = 1.269e-5\nk_m = 0.016754\nw_max = 1047.2\n");
         for i in 0..8 {
             let th = std::f64::consts::TAU * i as f64 / 8.0;

@@ -16,11 +16,12 @@
 //! ```
 
 use crate::chart::Chart;
+use crate::dq;
 use crate::dynamics::State;
 use crate::error::{positive, Error, Result};
 use crate::linearize::ZVector;
-use crate::path::Path;
-use nalgebra::{Quaternion, UnitQuaternion, Vector3, Vector6};
+use crate::path::{Jet, Path};
+use nalgebra::{DualQuaternion, Quaternion, UnitQuaternion, Vector3, Vector6};
 
 /// `σ` and its derivatives at one time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -123,6 +124,38 @@ impl ReferenceSample {
     }
 }
 
+/// The schedule's timing and the path's pose with its derivatives in s, at one time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PoseJet {
+    /// σ and its derivatives.
+    pub timing: Timing,
+    /// The pose `q̂(σ)` and its derivatives in s.
+    pub pose: Jet<DualQuaternion<f64>>,
+}
+
+impl PoseJet {
+    /// Position (world, m) and attitude of the pose.
+    #[inline]
+    pub fn pose(&self) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        (dq::position(&self.pose.value), dq::attitude(&self.pose.value))
+    }
+
+    /// The sample of the outputs read in `chart`.
+    #[inline]
+    pub fn in_chart(&self, chart: &Chart) -> ReferenceSample {
+        let (t, y) = (&self.timing, chart.output_jet(&self.pose));
+        let mut z = ZVector::zeros();
+        z.fixed_rows_mut::<6>(0).copy_from(&y.value);
+        z.fixed_rows_mut::<6>(6).copy_from(&(y.d1 * t.ds));
+        ReferenceSample {
+            s: t.s,
+            z,
+            mu: y.d2 * (t.ds * t.ds) + y.d1 * t.dds,
+            jerk: y.d3 * (t.ds * t.ds * t.ds) + y.d2 * (3.0 * t.ds * t.dds),
+        }
+    }
+}
+
 /// The desired motion at one time in the usual rigid-body terms, for controllers that do not
 /// work in the dual-quaternion outputs (the PID baseline).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -175,17 +208,15 @@ impl Reference {
     /// piecewise).
     #[inline]
     pub fn at_in(&self, tau: f64, chart: &Chart) -> ReferenceSample {
-        let t = self.law.at(tau);
-        let y = chart.output_jet(&self.path.pose_jet(t.s));
-        let mut z = ZVector::zeros();
-        z.fixed_rows_mut::<6>(0).copy_from(&y.value);
-        z.fixed_rows_mut::<6>(6).copy_from(&(y.d1 * t.ds));
-        ReferenceSample {
-            s: t.s,
-            z,
-            mu: y.d2 * (t.ds * t.ds) + y.d1 * t.dds,
-            jerk: y.d3 * (t.ds * t.ds * t.ds) + y.d2 * (3.0 * t.ds * t.dds),
-        }
+        self.jet(tau).in_chart(chart)
+    }
+
+    /// The schedule's timing and the path's pose jet at `tau`, from which the sample in any
+    /// chart follows without evaluating the path again.
+    #[inline]
+    pub fn jet(&self, tau: f64) -> PoseJet {
+        let timing = self.law.at(tau);
+        PoseJet { timing, pose: self.path.pose_jet(timing.s) }
     }
 
     /// The position and attitude the schedule asks for at `tau`.

@@ -123,16 +123,18 @@ impl Linearizing {
         Ok(lin.e * Wrench { force: u.force + self.body.gravity_body(&x.pose), ..u }.torque_first() + lin.d)
     }
 
-    /// On a step where the chart changed from `old` to `new`, the transfer that keeps the wrench
-    /// continuous, `mu_old` being the law in the old chart and `mu_new` in the new one. None
-    /// where the old chart is singular at `x` (a first step far from the world frame): there is
-    /// no wrench to be continuous with.
-    pub fn transfer(&self, t: f64, old: &Chart, new: &Chart, x: &State, mu_old: &Vector6<f64>, mu_new: &Vector6<f64>) -> Result<Transfer> {
-        match self.equivalent_mu(old, new, x, mu_old) {
-            Ok(mu) => Ok(Transfer::new(t, mu - mu_new)),
-            Err(Error::Singular { .. }) => Ok(Transfer::default()),
-            Err(e) => Err(e),
-        }
+    /// On a step where the chart changed from `old` to `new`, replaces `transfer` by the one that
+    /// keeps the wrench continuous: `law_old` is the law in the old chart (the old transfer is
+    /// added here, it was being applied) and `law_new` the law in the new one. No transfer where
+    /// the old chart is singular at `x` (a first step far from the world frame): there is no
+    /// wrench to be continuous with.
+    pub fn carry(&self, transfer: &mut Transfer, t: f64, old: &Chart, new: &Chart, x: &State, law_old: &Vector6<f64>, law_new: &Vector6<f64>) -> Result<()> {
+        *transfer = match self.equivalent_mu(old, new, x, &(law_old + transfer.at(t))) {
+            Ok(mu) => Transfer::new(t, mu - law_new),
+            Err(Error::Singular { .. }) => Transfer::default(),
+            Err(e) => return Err(e),
+        };
+        Ok(())
     }
 
     /// Speeds that realize `mu` (read in `chart`) at `x` as closely as the rotors allow.
@@ -172,13 +174,13 @@ impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
         let old = *self.atlas.chart();
-        let law = |chart: &Chart| self.gains.mu(&chart.z(x), &self.reference.at_in(t, chart), true);
-        let switched = self.atlas.update(&(x.position(), x.attitude()), &self.reference.pose(t));
+        let reference = self.reference.jet(t);
+        let law = |chart: &Chart| self.gains.mu(&chart.z(x), &reference.in_chart(chart), true);
+        let switched = self.atlas.update(&(x.position(), x.attitude()), &reference.pose());
         let chart = *self.atlas.chart();
         let mu = law(&chart);
         if switched {
-            // From what the old chart would apply now, its own transfer included.
-            self.transfer = self.tail.transfer(t, &old, &chart, x, &(law(&old) + self.transfer.at(t)), &mu)?;
+            self.tail.carry(&mut self.transfer, t, &old, &chart, x, &law(&old), &mu)?;
         }
         self.tail.command(&chart, x, mu + self.transfer.at(t), t)
     }

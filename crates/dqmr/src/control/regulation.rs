@@ -311,29 +311,26 @@ impl Controller for Regulation {
         let mut z = chart.z(x);
         let tau_star = self.search(t, &chart, &z);
         let ff = self.options.feedforward;
-        let (rho, lagged) = match self.recovery {
-            None => (f64::NAN, false),
-            Some(rc) => match rc.variant {
-                RecoveryVariant::Paper => {
-                    let mu_mr = self.gains.mu(&z, &self.reference.at_in(tau_star, &chart), ff);
-                    (rc.k_rc * (mu_mr.norm() - rc.mu_max).abs(), false)
-                }
-                RecoveryVariant::SaturationAware => {
-                    let target = (rc.k_rc * (rc.mu_max - self.last_mu_norm).max(0.0)).clamp(0.0, 1.0);
-                    let rho = match self.last_rho {
-                        Some((t_prev, rho_prev)) if rc.rho_time_constant > 0.0 => rho_prev + (target - rho_prev) * -(-(t - t_prev) / rc.rho_time_constant).exp_m1(),
-                        _ => target,
-                    };
-                    self.last_rho = Some((t, rho));
-                    (rho, true)
-                }
-            },
-        };
-        // (31): τ_ref = τ* + ρ (t − τ*); the saturation-aware variant never leads t.
-        let tau_of = |tau_star: f64| match (rho.is_nan(), lagged) {
-            (true, _) => tau_star,
-            (false, true) => tau_star + rho * (t - tau_star).max(0.0),
-            (false, false) => tau_star + rho * (t - tau_star),
+        // ρ, and whether τ_ref is kept from leading t (the saturation-aware variant).
+        let recovery = self.recovery.map(|rc| match rc.variant {
+            RecoveryVariant::Paper => {
+                let mu_mr = self.gains.mu(&z, &self.reference.at_in(tau_star, &chart), ff);
+                (rc.k_rc * (mu_mr.norm() - rc.mu_max).abs(), false)
+            }
+            RecoveryVariant::SaturationAware => {
+                let target = (rc.k_rc * (rc.mu_max - self.last_mu_norm).max(0.0)).clamp(0.0, 1.0);
+                let rho = match self.last_rho {
+                    Some((t_prev, rho_prev)) if rc.rho_time_constant > 0.0 => rho_prev + (target - rho_prev) * -(-(t - t_prev) / rc.rho_time_constant).exp_m1(),
+                    _ => target,
+                };
+                self.last_rho = Some((t, rho));
+                (rho, true)
+            }
+        });
+        // (31): τ_ref = τ* + ρ (t − τ*).
+        let tau_of = |tau_star: f64| match recovery {
+            None => tau_star,
+            Some((rho, never_leads)) => tau_star + rho * if never_leads { (t - tau_star).max(0.0) } else { t - tau_star },
         };
         let tau = tau_of(tau_star);
         let law = |chart: &Chart, z: &ZVector, tau: f64| self.gains.mu(z, &self.reference.at_in(tau, chart), ff);
@@ -347,14 +344,14 @@ impl Controller for Regulation {
         }
         let mut mu = law(&chart, &z, tau);
         if let Some((from_chart, mu_from)) = from {
-            self.transfer = self.tail.transfer(t, &from_chart, &chart, x, &(mu_from + self.transfer.at(t)), &mu)?;
+            self.tail.carry(&mut self.transfer, t, &from_chart, &chart, x, &mu_from, &mu)?;
         }
         mu += self.transfer.at(t);
         self.last_tau = Some(tau);
         self.last_mu_norm = mu.norm();
         let mut cmd = self.tail.command(&chart, x, mu, tau)?;
         cmd.tau_star = tau_star;
-        cmd.rho = rho;
+        cmd.rho = recovery.map_or(f64::NAN, |r| r.0);
         Ok(cmd)
     }
 }

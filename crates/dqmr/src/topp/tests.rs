@@ -1,7 +1,6 @@
 use super::*;
 use crate::path::tests::paper_spiral;
 use crate::reference::TimeLaw;
-use crate::vehicle::VehicleSpec;
 use nalgebra::{Matrix3, Matrix6};
 
 const G: f64 = 9.81;
@@ -109,31 +108,11 @@ fn mvc_by_clarabel(path: &Path, v: &Vehicle, margin: RotorMargin, s: f64) -> f64
     solver.solution.x[n + 1]
 }
 
-/// A tilted octorotor (as in the allocation tests): its wrench set needs the zonotope's facets.
-fn octorotor() -> Vehicle {
-    let mut text = String::from("mass = 4.0\ninertia = [0.09, 0.09, 0.17]\nk_f = 1.269e-5\nk_m = 0.016754\nw_max = 1047.2\n");
-    for i in 0..8 {
-        let th = std::f64::consts::TAU * i as f64 / 8.0;
-        let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
-        let c = 25f64.to_radians();
-        let axis = [sign * c.sin() * th.sin(), -sign * c.sin() * th.cos(), c.cos()];
-        text += &format!(
-            "[[rotors]]\nposition = [{}, {}, 0.0]\naxis = [{}, {}, {}]\nspin = \"{}\"\n",
-            0.3 * th.cos(),
-            0.3 * th.sin(),
-            axis[0],
-            axis[1],
-            axis[2],
-            if i % 2 == 0 { "ccw" } else { "cw" }
-        );
-    }
-    VehicleSpec::from_toml(&text).unwrap().build().unwrap()
-}
 
 #[test]
 fn max_velocity_curve_matches_a_general_lp() {
     let path = paper_spiral(40.0);
-    for (v, margin) in [(tilted(), RotorMargin::default()), (tilted(), RotorMargin::new("m", 0.0, 1.0).unwrap()), (octorotor(), RotorMargin::default())] {
+    for (v, margin) in [(tilted(), RotorMargin::default()), (tilted(), RotorMargin::new("m", 0.0, 1.0).unwrap()), (crate::allocation::tests::octorotor(), RotorMargin::default())] {
         let topp = Topp::new(&path, &v, G, 0.0, 40.0, &opts(margin, 8)).unwrap();
         let mvc = topp.max_velocity_curve().unwrap();
         for (s, m) in topp.grid().iter().zip(&mvc) {
