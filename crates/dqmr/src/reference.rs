@@ -74,6 +74,24 @@ impl TimeLaw {
         self.t0 + 2.0 * self.ramp + self.cruise
     }
 
+    /// The inverse of the schedule on its moving part: the first time at which `σ = s`
+    /// (`t0` for `s <= 0`, the end time for `s >= s_end`).
+    pub fn time_of(&self, s: f64) -> f64 {
+        let (a, r, v) = (self.accel, self.ramp, self.peak);
+        let u = if s <= 0.0 {
+            0.0
+        } else if s < 0.5 * v * r {
+            (2.0 * s / a).sqrt()
+        } else if s < self.s_end - 0.5 * v * r {
+            r + (s - 0.5 * v * r) / v
+        } else if s < self.s_end {
+            2.0 * r + self.cruise - (2.0 * (self.s_end - s) / a).sqrt()
+        } else {
+            2.0 * r + self.cruise
+        };
+        self.t0 + u
+    }
+
     /// The path parameter the schedule asks for at time `tau`.
     pub fn at(&self, tau: f64) -> Timing {
         let u = tau - self.t0;
@@ -292,6 +310,28 @@ mod tests {
         let short = TimeLaw::new(1.0, 3.0, 1.5, 2.0).unwrap();
         let peak = (0..1000).map(|k| short.at(k as f64 * 0.01).ds).fold(0.0, f64::max);
         assert!(peak < 1.5 && (short.at(short.end_time()).s - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn time_of_inverts_the_schedule() {
+        for law in [TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap(), TimeLaw::new(1.0, 3.0, 1.5, 2.0).unwrap()] {
+            // Independent: bisection on the monotone σ.
+            let bisect = |s: f64| {
+                let (mut lo, mut hi) = (law.t0(), law.end_time());
+                for _ in 0..100 {
+                    let mid = 0.5 * (lo + hi);
+                    if law.at(mid).s >= s { hi = mid } else { lo = mid }
+                }
+                hi
+            };
+            for k in 0..=200 {
+                let s = law.s_end * k as f64 / 200.0;
+                // Near the ends σ' → 0, and σ rounds to its end value ~1e-7 s early.
+                assert!((law.time_of(s) - bisect(s)).abs() < 1e-6, "s = {s}: {} vs {}", law.time_of(s), bisect(s));
+            }
+            assert_eq!(law.time_of(-1.0), law.t0());
+            assert_eq!(law.time_of(law.s_end + 1.0), law.end_time());
+        }
     }
 
     #[test]

@@ -10,7 +10,7 @@
 
 use crate::allocation::AllocationWeights;
 use crate::chart::Atlas;
-use crate::control::{Controller, Gains, Pid, PidGains, Recovery, RecoveryVariant, Regulation, RegulationOptions, Tracking};
+use crate::control::{Controller, Gains, Observer, Pid, PidGains, Progress, ProgressOptions, Recovery, RecoveryOptimal, RecoveryVariant, Regulation, RegulationOptions, Tracking};
 use crate::disturbance::{Disturbance, Disturbances, SensorNoise};
 use crate::dynamics::State;
 use crate::error::{finite, positive, Error, Result};
@@ -44,17 +44,21 @@ pub enum ControllerKind {
     /// Maneuver regulation with recovery (32) as printed.
     #[serde(rename = "recovery-paper")]
     RecoveryPaper,
+    /// Time-optimal recovery: the reference's progress governed by TOPP, leashed to the vehicle.
+    #[serde(rename = "recovery-optimal")]
+    RecoveryOptimal,
 }
 
 impl ControllerKind {
     /// Every kind, in the order reports list them.
-    pub const ALL: [ControllerKind; 6] = [
+    pub const ALL: [ControllerKind; 7] = [
         ControllerKind::Tracking,
         ControllerKind::Pid,
         ControllerKind::Regulation,
         ControllerKind::RegulationNoFeedforward,
         ControllerKind::Recovery,
         ControllerKind::RecoveryPaper,
+        ControllerKind::RecoveryOptimal,
     ];
 
     /// The name used in files, logs and plots.
@@ -66,6 +70,7 @@ impl ControllerKind {
             ControllerKind::RegulationNoFeedforward => "regulation-30",
             ControllerKind::Recovery => "recovery",
             ControllerKind::RecoveryPaper => "recovery-paper",
+            ControllerKind::RecoveryOptimal => "recovery-optimal",
         }
     }
 
@@ -178,6 +183,29 @@ fn rho_time_constant() -> f64 {
     0.2
 }
 
+/// `[recovery_optimal]`: the progress governor of `recovery-optimal` (docs/control.md); its
+/// rotor range and grid are `[topp]`'s.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct RecoveryOptimalSpec {
+    pub leash: f64,
+    pub brake: f64,
+    pub gain: f64,
+    pub jerk: f64,
+    pub reserve: f64,
+    /// Disturbance observer bandwidth, rad/s (0: none).
+    pub observer_bandwidth: f64,
+    pub observer_limit: f64,
+}
+
+impl Default for RecoveryOptimalSpec {
+    fn default() -> Self {
+        let o = ProgressOptions::default();
+        RecoveryOptimalSpec { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve, observer_bandwidth: 10.0, observer_limit: 0.5 }
+    }
+}
+
 /// A scenario file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -207,6 +235,8 @@ pub struct ScenarioSpec {
     pub charts: ChartsSpec,
     #[serde(default)]
     pub recovery: Option<RecoverySpec>,
+    #[serde(default)]
+    pub recovery_optimal: RecoveryOptimalSpec,
     #[serde(default)]
     pub pid: PidGains,
     #[serde(default)]
@@ -388,6 +418,18 @@ impl Scenario {
             ControllerKind::RecoveryPaper => {
                 let k = rc.map(|r| r.k_rc_paper.unwrap_or(r.k_rc)).unwrap_or_default();
                 regulation(self.regulation, Some(recovery(RecoveryVariant::Paper, k)?))?
+            }
+            ControllerKind::RecoveryOptimal => {
+                let o = &self.spec.recovery_optimal;
+                let options = ProgressOptions { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
+                let end = r.path().duration();
+                let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
+                let progress = Progress::new(self.topp(0.0, end, None)?, &reserved, *r.time_law(), options)?;
+                let observer = match o.observer_bandwidth {
+                    0.0 => None,
+                    b => Some(Observer::new("recovery_optimal", b, o.observer_limit)?),
+                };
+                Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), progress)?.with_atlas(atlas))
             }
         })
     }

@@ -13,6 +13,7 @@ use crate::dq::DualQuaternion;
 use crate::dynamics::{Environment, Multirotor, State};
 use crate::error::{positive, Error, Result};
 use crate::motor::Motors;
+use crate::reference::Timing;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use crate::chart::Chart;
 use nalgebra::Vector6;
@@ -77,6 +78,8 @@ pub struct Log {
     pub mu: Vec<Vector6<f64>>,
     /// Reference time used (t, τ* or τ_ref).
     pub tau: Vec<f64>,
+    /// The reference's path parameter and its rates ([`crate::control::Command::progress`]).
+    pub progress: Vec<Timing>,
     /// τ* (NaN without maneuver regulation).
     pub tau_star: Vec<f64>,
     /// ρ (NaN without recovery).
@@ -235,6 +238,7 @@ pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Ra
         log.saturated.push(cmd.allocation.saturated);
         log.mu.push(cmd.mu);
         log.tau.push(cmd.tau);
+        log.progress.push(cmd.progress);
         log.tau_star.push(cmd.tau_star);
         log.rho.push(cmd.rho);
         log.requested.push(cmd.allocation.requested);

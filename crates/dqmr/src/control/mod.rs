@@ -10,12 +10,19 @@
 //! - [`Regulation`]: `τ = τ*`, the minimizer (28) of `‖z − z_d(τ)‖²_P`, with μ_d (29) or
 //!   without (30); optionally with a [`Recovery`] term (31)–(32) that moves the reference time
 //!   from τ* toward t;
+//! - [`RecoveryOptimal`]: the reference on the path at `s_r`, whose progress `(s_r, ṡ_r)` is a
+//!   state of the controller, governed by the time-optimal path parameterization
+//!   ([`Progress`], [`crate::topp`]) and leashed to the vehicle's own path point;
 //! - [`Pid`]: the cascaded PID baseline, reference at `τ = t`, no linearization.
 
+mod optimal;
 mod pid;
+mod progress;
 mod regulation;
 
+pub use optimal::RecoveryOptimal;
 pub use pid::{Pid, PidGains};
+pub use progress::{Progress, ProgressOptions};
 pub use regulation::{lyapunov_p, LyapunovP, Recovery, RecoveryVariant, Regulation, RegulationOptions};
 
 use crate::allocation::{Allocation, AllocationWeights, Allocator};
@@ -23,7 +30,7 @@ use crate::chart::{Atlas, Chart, Transfer};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::linearize::{self, ZVector};
-use crate::reference::{Reference, ReferenceSample};
+use crate::reference::{PoseJet, Reference, ReferenceSample, Timing};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::Vector6;
 
@@ -73,8 +80,12 @@ pub struct Command {
     pub mu: Vector6<f64>,
     /// The allocation that turned the wrench into speeds.
     pub allocation: Allocation,
-    /// Reference time used for the error: t, τ* or τ_ref.
+    /// Reference time used for the error: t, τ* or τ_ref (the schedule's time of the reference
+    /// point for [`RecoveryOptimal`]).
     pub tau: f64,
+    /// The reference's path parameter and its rates: `σ(τ)` and its derivatives for the
+    /// schedule-driven controllers, the progress state `(s_r, ṡ_r, s̈_r)` for [`RecoveryOptimal`].
+    pub progress: Timing,
     /// τ* of (28), NaN for controllers without it.
     pub tau_star: f64,
     /// ρ of (32), NaN without recovery.
@@ -137,51 +148,165 @@ impl Linearizing {
         Ok(())
     }
 
-    /// Speeds that realize `mu` (read in `chart`) at `x` as closely as the rotors allow.
+    /// Speeds that realize `mu` (read in `chart`) at `x` as closely as the rotors allow, for the
+    /// reference at time `tau` and path progress `progress`.
     #[inline]
-    pub fn command(&self, chart: &Chart, x: &State, mu: Vector6<f64>, tau: f64) -> Result<Command> {
+    pub fn command(&self, chart: &Chart, x: &State, mu: Vector6<f64>, tau: f64, progress: Timing) -> Result<Command> {
         if !mu.iter().all(|m| m.is_finite()) {
             return Err(Error::NotFinite(format!("μ = {:?} at τ = {tau}", mu.as_slice())));
         }
         let allocation = self.allocator.allocate(&self.wrench(chart, x, &mu)?);
-        Ok(Command { speeds: allocation.speeds, mu, allocation, tau, tau_star: f64::NAN, rho: f64::NAN, chart: *chart })
+        Ok(Command { speeds: allocation.speeds, mu, allocation, tau, progress, tau_star: f64::NAN, rho: f64::NAN, chart: *chart })
     }
+}
+
+/// A disturbance observer on the outputs (docs/control.md, "Disturbance rejection"). Under the
+/// model `ÿ = μ` exactly; what the model leaves out (rotor drag, wind, a mass or inertia error,
+/// motor lag) makes it `ÿ = μ + d`. Per channel the observer `v̂' = μ + d̂ + 2ω (ẏ − v̂)`,
+/// `d̂' = ω² (ẏ − v̂)` estimates d with both poles at `−ω` (the bandwidth), and the law applies
+/// `μ − d̂`. Unlike integral action on the world-frame outputs, it follows a disturbance that
+/// turns with the vehicle (drag along a spiral) as fast as its bandwidth. While the allocation
+/// saturates or the controller says the vehicle is not following (held), the estimate stops
+/// learning and lets go; it stays within `±limit`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Observer {
+    /// ω, rad/s.
+    pub bandwidth: f64,
+    /// Bound on each channel of d̂, in units of μ.
+    pub limit: f64,
+}
+
+impl Observer {
+    /// Refused unless `bandwidth > 0` and `limit >= 0`; errors name `{table}.observer_bandwidth`
+    /// and `{table}.observer_limit`.
+    pub fn new(table: &str, bandwidth: f64, limit: f64) -> Result<Self> {
+        crate::error::positive(&format!("{table}.observer_bandwidth"), bandwidth)?;
+        crate::error::non_negative(&format!("{table}.observer_limit"), limit)?;
+        Ok(Observer { bandwidth, limit })
+    }
+}
+
+/// Time constant with which d̂ lets go while the estimate is stopped, s: what it learnt in the
+/// instant before (a hold's stop, taken for a disturbance before the controller notices) is
+/// gone before the vehicle moves again, and a true disturbance is learnt again in `2/ω`.
+const OBSERVER_RELEASE: f64 = 0.5;
+
+/// The observer's state: `(v̂, d̂)`, and of the previous step its time, the μ it applied, and
+/// whether the estimate was to stop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct ObserverState {
+    v: Vector6<f64>,
+    d: Vector6<f64>,
+    last: Option<(f64, Vector6<f64>, bool)>,
+}
+
+/// The PD law with feedforward on a reference pose jet, in an atlas of charts with bumpless
+/// transfer at each re-anchoring, optionally with a disturbance observer: what tracking and the
+/// time-optimal recovery share.
+#[derive(Clone, Debug)]
+struct ChartedPd {
+    tail: Linearizing,
+    gains: Gains,
+    atlas: Atlas,
+    transfer: Transfer,
+    observer: Option<(Observer, ObserverState)>,
+}
+
+impl ChartedPd {
+    fn new(tail: Linearizing, gains: Gains, observer: Option<Observer>) -> Self {
+        let state = ObserverState { v: Vector6::zeros(), d: Vector6::zeros(), last: None };
+        ChartedPd { tail, gains, atlas: Atlas::default(), transfer: Transfer::default(), observer: observer.map(|o| (o, state)) }
+    }
+
+    /// d̂ after the observer's step to `t` on the measured `ẏ` (read in the step's chart).
+    fn estimate(&mut self, t: f64, y_dot: &Vector6<f64>, switched: bool) -> Vector6<f64> {
+        let Some((o, st)) = &mut self.observer else { return Vector6::zeros() };
+        match st.last {
+            // A new chart reads ẏ in new coordinates: v̂ starts again there, d̂ carries over.
+            Some((t_prev, mu, frozen)) if !switched => {
+                let dt = t - t_prev;
+                let innovation = y_dot - st.v;
+                st.v += (mu + st.d + innovation * (2.0 * o.bandwidth)) * dt;
+                st.d = if frozen {
+                    st.d * (-dt / OBSERVER_RELEASE).exp()
+                } else {
+                    (st.d + innovation * (o.bandwidth * o.bandwidth * dt)).map(|d| d.clamp(-o.limit, o.limit))
+                };
+            }
+            _ => st.v = *y_dot,
+        }
+        st.d
+    }
+
+    /// The command for the reference `jet` (at schedule time `tau`), the chart checked on the
+    /// step's own pose; `following` is false where the vehicle is known not to follow the
+    /// reference (the observer's estimate then stops).
+    #[inline]
+    fn command(&mut self, t: f64, x: &State, jet: &PoseJet, tau: f64, following: bool) -> Result<Command> {
+        let old = *self.atlas.chart();
+        let switched = self.atlas.update(&(x.position(), x.attitude()), &jet.pose());
+        let chart = *self.atlas.chart();
+        let gains = self.gains;
+        let d_old = self.observer.map_or(Vector6::zeros(), |(_, st)| st.d);
+        let law = |chart: &Chart, d: &Vector6<f64>| gains.mu(&chart.z(x), &jet.in_chart(chart), true) - d;
+        if switched {
+            let (mu_old, mu_new) = (law(&old, &d_old), law(&chart, &d_old));
+            self.tail.carry(&mut self.transfer, t, &old, &chart, x, &mu_old, &mu_new)?;
+        }
+        let z = chart.z(x);
+        let d = self.estimate(t, &z.fixed_rows::<6>(6).into_owned(), switched);
+        let mu = law(&chart, &d) + self.transfer.at(t);
+        let cmd = self.tail.command(&chart, x, mu, tau, jet.timing)?;
+        if let Some((_, st)) = &mut self.observer {
+            st.last = Some((t, mu, cmd.allocation.saturated || !following));
+        }
+        Ok(cmd)
+    }
+}
+
+/// A local minimum of φ on `[lo, hi]` from `start`, with `f(x) = (φ, φ', φ'')`: Newton steps
+/// while `φ'' > 0`, and where it is not (a saddle, a maximum) the best of 17 grid points.
+pub(crate) fn local_minimum(start: f64, lo: f64, hi: f64, steps: usize, f: impl Fn(f64) -> (f64, f64, f64)) -> f64 {
+    let mut x = start;
+    for _ in 0..steps {
+        let (_, g, h) = f(x);
+        if h.is_nan() || h <= 0.0 {
+            let grid = (0..=16).map(|k| lo + (hi - lo) * k as f64 / 16.0);
+            return grid.map(|x| (x, f(x).0)).fold((lo, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b }).0;
+        }
+        let next = (x - g / h).clamp(lo, hi);
+        let done = (next - x).abs() < 1e-12;
+        x = next;
+        if done {
+            break;
+        }
+    }
+    x
 }
 
 /// Observation 1: PD trajectory tracking with feedforward, reference at `τ = t`.
 #[derive(Clone, Debug)]
 pub struct Tracking {
-    tail: Linearizing,
-    gains: Gains,
+    pd: ChartedPd,
     reference: Reference,
-    atlas: Atlas,
-    transfer: Transfer,
 }
 
 impl Tracking {
     /// Tracks `reference` on `vehicle` (refused unless fully actuated).
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, reference: Reference) -> Result<Self> {
-        Ok(Tracking { tail: Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, reference, atlas: Atlas::default(), transfer: Transfer::default() })
+        Ok(Tracking { pd: ChartedPd::new(Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, None), reference })
     }
 
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
-    pub fn with_atlas(self, atlas: Atlas) -> Self {
-        Tracking { atlas, ..self }
+    pub fn with_atlas(mut self, atlas: Atlas) -> Self {
+        self.pd.atlas = atlas;
+        self
     }
 }
 
 impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        let old = *self.atlas.chart();
-        let reference = self.reference.jet(t);
-        let law = |chart: &Chart| self.gains.mu(&chart.z(x), &reference.in_chart(chart), true);
-        let switched = self.atlas.update(&(x.position(), x.attitude()), &reference.pose());
-        let chart = *self.atlas.chart();
-        let mu = law(&chart);
-        if switched {
-            self.tail.carry(&mut self.transfer, t, &old, &chart, x, &law(&old), &mu)?;
-        }
-        self.tail.command(&chart, x, mu + self.transfer.at(t), t)
+        self.pd.command(t, x, &self.reference.jet(t), t, true)
     }
 }

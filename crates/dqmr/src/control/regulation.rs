@@ -186,12 +186,6 @@ impl Regulation {
         Regulation { atlas, ..self }
     }
 
-    /// φ(τ) = ‖z − z_d(τ)‖²_P, both read in `chart`.
-    fn cost(&self, chart: &Chart, z: &ZVector, tau: f64) -> f64 {
-        let e = z - self.reference.at_in(tau, chart).z;
-        self.p.dot(&e, &e)
-    }
-
     /// Eq. (28), warm-started (module docs), with `z` read in `chart`. Before t0 the reference
     /// is the hover: τ* = t.
     pub fn search(&mut self, t: f64, chart: &Chart, z: &ZVector) -> f64 {
@@ -203,31 +197,16 @@ impl Regulation {
         let (lo_bound, hi_bound) = (law.t0() + START_OFFSET, law.end_time());
         let prev = self.tau_star.unwrap_or(t).clamp(lo_bound, hi_bound);
         let w = self.options.window;
-        let (lo, hi) = ((prev - w).max(lo_bound), (prev + w).min(hi_bound));
-        let mut tau = prev;
-        for _ in 0..self.options.newton_steps {
+        // φ(τ) = ‖z − z_d(τ)‖²_P, φ' = −2 eᵀ P ż_d, φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d).
+        let phi = |tau: f64| {
             let r = self.reference.at_in(tau, chart);
             let e = z - r.z;
             let (zd, zdd) = (r.z_rate(), r.z_accel());
-            let g = -2.0 * self.p.dot(&e, &zd);
-            let h = 2.0 * (self.p.dot(&zd, &zd) - self.p.dot(&e, &zdd));
-            if h.is_nan() || h <= 0.0 {
-                tau = self.grid(chart, z, lo, hi);
-                break;
-            }
-            let next = (tau - g / h).clamp(lo, hi);
-            let done = (next - tau).abs() < 1e-12;
-            tau = next;
-            if done {
-                break;
-            }
-        }
+            (self.p.dot(&e, &e), -2.0 * self.p.dot(&e, &zd), 2.0 * (self.p.dot(&zd, &zd) - self.p.dot(&e, &zdd)))
+        };
+        let tau = super::local_minimum(prev, (prev - w).max(lo_bound), (prev + w).min(hi_bound), self.options.newton_steps, phi);
         self.tau_star = Some(tau);
         tau
-    }
-
-    fn grid(&self, chart: &Chart, z: &ZVector, lo: f64, hi: f64) -> f64 {
-        (0..=16).map(|k| lo + (hi - lo) * k as f64 / 16.0).map(|tau| (tau, self.cost(chart, z, tau))).fold((lo, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b }).0
     }
 
     /// A default μ_max from the rotor limits around the nominal trajectory: along the schedule
@@ -349,7 +328,7 @@ impl Controller for Regulation {
         mu += self.transfer.at(t);
         self.last_tau = Some(tau);
         self.last_mu_norm = mu.norm();
-        let mut cmd = self.tail.command(&chart, x, mu, tau)?;
+        let mut cmd = self.tail.command(&chart, x, mu, tau, self.reference.time_law().at(tau))?;
         cmd.tau_star = tau_star;
         cmd.rho = recovery.map_or(f64::NAN, |r| r.0);
         Ok(cmd)

@@ -30,20 +30,6 @@ pub struct CatchUp {
     pub schedule_feasible: bool,
 }
 
-/// `τ(s) = min {τ >= t0 : σ(τ) >= s}`, by bisection on the monotone schedule.
-fn schedule_time(law: &TimeLaw, s: f64) -> f64 {
-    let (mut lo, mut hi) = (law.t0(), law.end_time());
-    for _ in 0..80 {
-        let mid = 0.5 * (lo + hi);
-        if law.at(mid).s >= s {
-            hi = mid;
-        } else {
-            lo = mid;
-        }
-    }
-    hi
-}
-
 impl Topp {
     /// The catch-up bound from `ṡ = s_dot` at the grid's first node at time `t`, on the schedule
     /// `law`. The grid must end at the law's end of path, and the state must be on or behind the
@@ -60,7 +46,7 @@ impl Topp {
             return Err(Error::field("s", s0, format!("a state on or behind the schedule, s <= σ(t) = {}", law.at(t).s)));
         }
         let x0 = s_dot * s_dot;
-        let tau: Vec<f64> = self.s.iter().map(|&s| schedule_time(law, s)).collect();
+        let tau: Vec<f64> = self.s.iter().map(|&s| law.time_of(s)).collect();
         let schedule_feasible = self.rows.iter().zip(&tau).all(|(rows, &tm)| {
             let m = law.at(tm);
             rows[..self.own].iter().all(|r| r.e * m.dds + r.k * m.ds * m.ds <= r.r + 1e-9 * (1.0 + r.r.abs()))
@@ -93,21 +79,7 @@ impl Topp {
             Some((slack_lo, _)) => self.s[lo] + (self.s[hi] - self.s[lo]) * slack_lo / (slack_lo - slack_hi),
             _ => self.s[hi],
         };
-        let time = schedule_time(law, s_meet);
+        let time = law.time_of(s_meet);
         Ok(CatchUp { time, s: s_meet, s_dot: law.at(time).ds, profile, schedule_feasible })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn schedule_time_inverts_the_law() {
-        let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
-        for t in [5.5, 7.0, 16.0, 45.5] {
-            assert!((schedule_time(&law, law.at(t).s) - t).abs() < 1e-9, "t = {t}");
-        }
-        assert_eq!(schedule_time(&law, 0.0), 5.0);
     }
 }

@@ -35,7 +35,8 @@ pub use wrench_set::{RotorMargin, WrenchSet};
 use crate::error::{positive, Error, Result};
 use crate::path::Path;
 use crate::vehicle::Vehicle;
-use lp::{project, Row, SLACK};
+pub(crate) use lp::Row;
+use lp::{project, SLACK};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -140,6 +141,9 @@ pub struct Topp {
     own: usize,
     /// `ṡ²` the node allows at all (the feasible set `X_i`), `None` if none.
     feasible: Vec<Option<Interval>>,
+    /// What the rows came from, for the limits between nodes and under an extra wrench.
+    coefficients: Vec<Coefficients>,
+    set: WrenchSet,
 }
 
 impl Topp {
@@ -201,7 +205,7 @@ impl Topp {
                 project(&sys).map(|(lo, hi)| Interval { lo, hi })
             })
             .collect();
-        Ok(Topp { s, rows, own: set.len(), feasible })
+        Ok(Topp { s, rows, own: set.len(), feasible, coefficients: coefficients.to_vec(), set: set.clone() })
     }
 
     /// The grid nodes.
@@ -213,6 +217,55 @@ impl Topp {
     /// rotor in range, or an error at the first node where the pose cannot be held at any speed.
     pub fn max_velocity_curve(&self) -> Result<Vec<f64>> {
         self.feasible.iter().zip(&self.s).map(|(x, s)| x.map(|x| x.hi.sqrt()).ok_or_else(|| self.unreachable_pose(*s))).collect()
+    }
+
+    /// The interval `[s_i, s_{i+1}]` that holds `s` (the first or last one outside the grid).
+    pub fn interval_of(&self, s: f64) -> usize {
+        self.s.partition_point(|&si| si <= s).clamp(1, self.s.len() - 1) - 1
+    }
+
+    /// The coefficients at `s`, linear between the nodes around it (exact at the nodes).
+    pub fn coefficients_at(&self, s: f64) -> Coefficients {
+        let i = self.interval_of(s);
+        let theta = ((s - self.s[i]) / self.step(i)).clamp(0.0, 1.0);
+        let (p, q) = (&self.coefficients[i], &self.coefficients[i + 1]);
+        Coefficients { a: p.a.lerp(&q.a, theta), b: p.b.lerp(&q.b, theta), c: p.c.lerp(&q.c, theta) }
+    }
+
+    /// The `s̈` that keep the rotors in range at `s` and `ṡ² = x` when the vehicle also needs
+    /// the body wrench `extra` (force first; what feedback adds to the path's own wrench, say):
+    /// every facet `nᵀ(a u + b x + c + extra) <= h` bounds u alone, with the coefficients of
+    /// [`Topp::coefficients_at`]. Above the maximum-velocity curve no `s̈` does, and the range
+    /// comes out empty, `lo > hi`.
+    pub fn acceleration_range(&self, s: f64, x: f64, extra: &Vector6<f64>) -> (f64, f64) {
+        let k = self.coefficients_at(s);
+        let rest = k.b * x + k.c + extra;
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for (n, h) in self.set.facets() {
+            let (e, room) = (n.dot(&k.a), h - n.dot(&rest));
+            if e > 0.0 {
+                hi = hi.min(room / e);
+            } else if e < 0.0 {
+                lo = lo.max(room / e);
+            }
+        }
+        (lo, hi)
+    }
+
+    /// The largest `ṡ²` at which some `s̈` keeps the rotors in range at `s` with the body
+    /// wrench `extra` on top (see [`Topp::acceleration_range`]): the maximum-velocity curve
+    /// there, shifted by `extra`; `None` if no speed does. Every row goes through `scratch`.
+    pub(crate) fn max_speed_squared(&self, s: f64, extra: &Vector6<f64>, scratch: &mut Vec<Row>) -> Option<f64> {
+        let k = self.coefficients_at(s);
+        let rest = k.c + extra;
+        scratch.clear();
+        scratch.extend(self.set.facets().map(|(n, h)| {
+            let (e, b, r) = (n.dot(&k.a), n.dot(&k.b), h - n.dot(&rest));
+            let norm = e.hypot(b);
+            if norm > 0.0 { Row { e: e / norm, k: b / norm, r: r / norm } } else { Row { e: 0.0, k: 0.0, r } }
+        }));
+        scratch.extend([Row { e: 0.0, k: -1.0, r: 0.0 }, Row { e: 0.0, k: 1.0, r: X_CAP }]);
+        project(scratch).map(|(_, hi)| hi)
     }
 
     fn unreachable_pose(&self, s: f64) -> Error {

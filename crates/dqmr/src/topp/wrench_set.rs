@@ -38,6 +38,13 @@ impl RotorMargin {
             Err(Error::field(field, format!("[{lo}, {hi}]"), "fractions [lo, hi] of ω_max² with 0 <= lo < hi <= 1"))
         }
     }
+    /// The range narrower by `fraction` of ω_max² at both ends (kept apart by at least 1%).
+    pub fn reserve(self, fraction: f64) -> Self {
+        let mid = 0.5 * (self.lo + self.hi);
+        let half = (0.5 * (self.hi - self.lo) - fraction).max(0.005);
+        RotorMargin { lo: mid - half, hi: mid + half }
+    }
+
 }
 
 /// The attainable wrenches `[f; τ]` (force first) as `nᵀW <= h`, normals of unit length.

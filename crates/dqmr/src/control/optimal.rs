@@ -1,0 +1,90 @@
+//! Time-optimal delay recovery (`recovery-optimal`): the PD law (Observation 1) on the
+//! reference `z_d(s_r)` with its full feedforward, `ż_d = z_d' ṡ_r`,
+//! `z̈_d = z_d'' ṡ_r² + z_d' s̈_r`, where the progress `(s_r, ṡ_r)` is the controller's own state,
+//! governed by the TOPP sets ([`Progress`]) and leashed to the vehicle's own path point `s_v`.
+//!
+//! `s_v` is the closest point of the path's pose to the vehicle's, `argmin_s ‖y − y_d(s)‖²_W`
+//! with `W` the position block of the Lyapunov matrix P (the weights of (28) without the
+//! velocities, which depend on ṡ and are the governor's to choose), found like τ* by warm-started
+//! Newton steps in a window; its speed `v_v = ⟨y_d', ẏ⟩_W / ⟨y_d', y_d'⟩_W` is the rate at which
+//! the vehicle moves along the path.
+
+use super::{local_minimum, lyapunov_p, ChartedPd, Command, Controller, Gains, Linearizing, Observer, Progress};
+use crate::allocation::AllocationWeights;
+use crate::chart::{Atlas, Chart};
+use crate::dynamics::State;
+use crate::error::Result;
+use crate::reference::{PoseJet, Reference};
+use crate::vehicle::Vehicle;
+use nalgebra::Vector6;
+
+/// Half width of the window, in path parameter, in which `s_v` is searched around its last value:
+/// as regulation's τ* window.
+const WINDOW: f64 = 0.5;
+
+/// Newton steps per control step for `s_v`.
+const NEWTON_STEPS: usize = 3;
+
+/// The time-optimal recovery controller (module docs).
+#[derive(Clone, Debug)]
+pub struct RecoveryOptimal {
+    pd: ChartedPd,
+    reference: Reference,
+    progress: Progress,
+    weights: Vector6<f64>,
+    s_v: Option<f64>,
+    /// The body wrench asked for at the previous step, force first.
+    requested: Option<Vector6<f64>>,
+}
+
+impl RecoveryOptimal {
+    /// The controller for `reference` on `vehicle` (refused unless fully actuated), its progress
+    /// governed by `progress` (built on the same path and schedule), with a disturbance `observer`.
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, observer: Option<Observer>, reference: Reference, progress: Progress) -> Result<Self> {
+        let tail = Linearizing::new(vehicle, gravity, weights, "time-optimal recovery")?;
+        Ok(RecoveryOptimal { pd: ChartedPd::new(tail, gains, observer), reference, progress, weights: lyapunov_p(&gains).a, s_v: None, requested: None })
+    }
+
+    /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
+    pub fn with_atlas(mut self, atlas: Atlas) -> Self {
+        self.pd.atlas = atlas;
+        self
+    }
+
+    /// The vehicle's own path point `s_v` and its speed `v_v`, with the outputs read in `chart`.
+    fn path_point(&mut self, chart: &Chart, x: &State, start: f64) -> (f64, f64) {
+        let z = chart.z(x);
+        let (y, y_dot) = (z.fixed_rows::<6>(0).into_owned(), z.fixed_rows::<6>(6).into_owned());
+        let path = self.reference.path();
+        let w = &self.weights;
+        let dot = |a: &Vector6<f64>, b: &Vector6<f64>| a.component_mul(w).dot(b);
+        let phi = |s: f64| {
+            let yd = chart.output_jet(&path.pose_jet(s));
+            let e = y - yd.value;
+            (dot(&e, &e), -2.0 * dot(&e, &yd.d1), 2.0 * (dot(&yd.d1, &yd.d1) - dot(&e, &yd.d2)))
+        };
+        let prev = self.s_v.unwrap_or(start);
+        let s = local_minimum(prev, (prev - WINDOW).max(0.0), (prev + WINDOW).min(path.duration()), NEWTON_STEPS, phi);
+        self.s_v = Some(s);
+        let d1 = chart.output_jet(&path.pose_jet(s)).d1;
+        let norm = dot(&d1, &d1);
+        (s, if norm > 0.0 { dot(&d1, &y_dot) / norm } else { 0.0 })
+    }
+}
+
+impl Controller for RecoveryOptimal {
+    fn command(&mut self, t: f64, x: &State) -> Result<Command> {
+        let law = *self.progress.time_law();
+        let chart = *self.pd.atlas.chart();
+        let (s_v, v_v) = self.path_point(&chart, x, law.at(t).s);
+        let timing = self.progress.step(t, s_v, v_v, self.requested.as_ref());
+        let jet = PoseJet { timing, pose: self.reference.path().pose_jet(timing.s) };
+        // On the leash the vehicle is not following (held, pushed, saturated): whatever stops
+        // it is no disturbance to learn.
+        let following = timing.s - s_v < 0.5 * self.progress.options().leash;
+        let mut cmd = self.pd.command(t, x, &jet, law.time_of(timing.s), following)?;
+        cmd.tau_star = law.time_of(s_v);
+        self.requested = Some(cmd.allocation.requested.force_first());
+        Ok(cmd)
+    }
+}
