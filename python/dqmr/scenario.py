@@ -3,7 +3,7 @@
 >>> import dqmr
 >>> s = dqmr.Scenario.paper()
 >>> s.controllers
-['tracking', 'pid', 'regulation', 'recovery', 'recovery-paper']
+['tracking', 'pid', 'regulation', 'recovery', 'recovery-paper', 'recovery-optimal']
 """
 
 from __future__ import annotations

@@ -614,6 +614,9 @@ fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult
     d.set_item("tau", PyArray1::from_slice(py, &log.tau))?;
     d.set_item("tau_star", PyArray1::from_slice(py, &log.tau_star))?;
     d.set_item("rho", PyArray1::from_slice(py, &log.rho))?;
+    d.set_item("s_ref", PyArray1::from_vec(py, log.progress.iter().map(|p| p.s).collect()))?;
+    d.set_item("s_ref_dot", PyArray1::from_vec(py, log.progress.iter().map(|p| p.ds).collect()))?;
+    d.set_item("s_ref_ddot", PyArray1::from_vec(py, log.progress.iter().map(|p| p.dds).collect()))?;
     d.set_item("mu", matrix(py, rows, 6, |i, k| log.mu[i][k]))?;
     d.set_item("chart_origin", matrix(py, rows, 3, |i, k| log.chart[i].origin()[k]))?;
     d.set_item("chart_attitude", matrix(py, rows, 4, |i, k| dq::to_wxyz(log.chart[i].attitude().quaternion())[k]))?;
@@ -641,6 +644,7 @@ fn metrics_dict<'py>(py: Python<'py>, m: &dqmr::metrics::FlightMetrics, error: O
     md.set_item("delta_final_m", m.delta_final_m)?;
     md.set_item("delta_max_m", m.delta_max_m)?;
     md.set_item("delta_recovery_time_s", m.delta_recovery_time_s)?;
+    md.set_item("catch_up_bound_s", m.catch_up_bound_s)?;
     md.set_item("completion_time_s", m.completion_time_s)?;
     md.set_item("saturated_fraction", m.saturated_fraction)?;
     md.set_item("mean_total_thrust_n", m.mean_total_thrust_n)?;
@@ -777,7 +781,8 @@ impl PyController {
 
     /// The command for state x = [q_r, q_d, ω, v] at time t: a dict of `speeds` (rad/s), `mu`
     /// (read in the chart `chart_origin`, `chart_attitude` [w, x, y, z]), `tau` (reference time
-    /// used), `tau_star`, `rho`, `saturated`, and the wrenches `requested` and `delivered` ([f; τ]).
+    /// used), `tau_star`, `rho`, the reference's path parameter `s_ref` and its rate `s_ref_dot`,
+    /// `saturated`, and the wrenches `requested` and `delivered` ([f; τ]).
     fn command<'py>(&mut self, py: Python<'py>, t: f64, x: Arr<'py>) -> PyResult<Bound<'py, PyDict>> {
         let x = state(&x)?;
         let c = self.inner.command(t, &x).map_err(value_error)?;
@@ -789,6 +794,8 @@ impl PyController {
         d.set_item("tau", c.tau)?;
         d.set_item("tau_star", c.tau_star)?;
         d.set_item("rho", c.rho)?;
+        d.set_item("s_ref", c.progress.s)?;
+        d.set_item("s_ref_dot", c.progress.ds)?;
         d.set_item("saturated", c.allocation.saturated)?;
         d.set_item("requested", PyArray1::from_slice(py, c.allocation.requested.force_first().as_slice()))?;
         d.set_item("delivered", PyArray1::from_slice(py, c.allocation.delivered.force_first().as_slice()))?;

@@ -114,6 +114,11 @@ pub struct FlightMetrics {
     pub delta_max_m: f64,
     /// From the last release until |Δ| stays below [`ON_SCHEDULE`], s.
     pub delta_recovery_time_s: Option<f64>,
+    /// The catch-up bound from the flight's state at the last release ([`crate::topp`]): the
+    /// earliest the rotors could have had the vehicle back on schedule, s after release. Set by
+    /// [`crate::scenario::Scenario::fly_on`] where something is held and the vehicle is then
+    /// behind the schedule; `None` here.
+    pub catch_up_bound_s: Option<f64>,
     /// When the foot point reaches the path's end with the vehicle on the path, s.
     pub completion_time_s: Option<f64>,
     /// Fraction of control steps whose allocation was saturated.
@@ -145,6 +150,7 @@ impl FlightMetrics {
             delta_final_m: errors.delta.last().copied().unwrap_or(0.0),
             delta_max_m: errors.delta.iter().copied().fold(0.0, f64::max),
             delta_recovery_time_s: settling_time(t, &errors.delta, ON_SCHEDULE, release).map(|s| s - release),
+            catch_up_bound_s: None,
             completion_time_s: completion,
             saturated_fraction: if log.is_empty() { 0.0 } else { log.saturated.iter().filter(|s| **s).count() as f64 / log.len() as f64 },
             mean_total_thrust_n: if thrust.is_empty() { 0.0 } else { thrust.iter().sum::<f64>() / thrust.len() as f64 },

@@ -5,7 +5,7 @@
 //! ```
 //! let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
 //! let scenario = dqmr::scenario::Scenario::from_toml(&text).unwrap();
-//! assert_eq!(scenario.controllers().len(), 5);
+//! assert_eq!(scenario.controllers().len(), 6);
 //! ```
 
 use crate::allocation::AllocationWeights;
@@ -18,7 +18,7 @@ use crate::metrics::{self, FlightMetrics, PathErrors};
 use crate::path::PathSpec;
 use crate::reference::{Reference, TimeLaw};
 use crate::sim::{self, Flight, NativePlant, Plant, Rates};
-use crate::topp::{CatchUp, Discretization, Options, RotorMargin, Topp};
+use crate::topp::{CatchUp, Discretization, Options, RotorMargin, Topp, WrenchSet};
 use crate::vehicle::{Vehicle, VehicleSpec, GRAVITY};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -194,6 +194,9 @@ pub struct RecoveryOptimalSpec {
     pub gain: f64,
     pub jerk: f64,
     pub reserve: f64,
+    /// `[lo, hi]`, fractions of ω_max²: the range for the path's wrench and the controller's
+    /// extra together.
+    pub rotor_range: [f64; 2],
     /// Disturbance observer bandwidth, rad/s (0: none).
     pub observer_bandwidth: f64,
     pub observer_limit: f64,
@@ -202,7 +205,7 @@ pub struct RecoveryOptimalSpec {
 impl Default for RecoveryOptimalSpec {
     fn default() -> Self {
         let o = ProgressOptions::default();
-        RecoveryOptimalSpec { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve, observer_bandwidth: 10.0, observer_limit: 0.5 }
+        RecoveryOptimalSpec { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve, rotor_range: [0.02, 0.97], observer_bandwidth: 10.0, observer_limit: 0.5 }
     }
 }
 
@@ -424,7 +427,9 @@ impl Scenario {
                 let options = ProgressOptions { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
                 let end = r.path().duration();
                 let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
-                let progress = Progress::new(self.topp(0.0, end, None)?, &reserved, *r.time_law(), options)?;
+                let [lo, hi] = o.rotor_range;
+                let physical = WrenchSet::new(v, RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?)?;
+                let progress = Progress::new(self.topp(0.0, end, None)?, &reserved, physical, *r.time_law(), options)?;
                 let observer = match o.observer_bandwidth {
                     0.0 => None,
                     b => Some(Observer::new("recovery_optimal", b, o.observer_limit)?),
@@ -477,8 +482,21 @@ impl Scenario {
         let s_desired: Vec<f64> = flight.log.t.iter().map(|t| law.at(*t).s).collect();
         let positions: Vec<Vector3<f64>> = flight.log.states.iter().map(State::position).collect();
         let errors = metrics::path_errors(self.reference.path(), &positions, &s_desired, 1.0)?;
-        let metrics = FlightMetrics::compute(&flight.log, &errors, self.reference.path(), law, &holds, &self.vehicle);
+        let mut metrics = FlightMetrics::compute(&flight.log, &errors, self.reference.path(), law, &holds, &self.vehicle);
+        metrics.catch_up_bound_s = self.release_bound(&flight.log, &errors, &holds);
         Ok(FlightResult { controller: kind, flight, s_desired, errors, metrics })
+    }
+
+    /// The catch-up bound from the vehicle's state at the last release: its foot point on the
+    /// path and the foot point's speed `v·p'/|p'|²`. `None` without a hold, if the flight ended
+    /// before the release, or where the vehicle is not behind the schedule then.
+    fn release_bound(&self, log: &sim::Log, errors: &PathErrors, holds: &[(f64, f64)]) -> Option<f64> {
+        let release = holds.iter().map(|h| h.1).fold(f64::NEG_INFINITY, f64::max);
+        let i = log.t.iter().position(|t| *t >= release)?;
+        let s = errors.s_closest[i];
+        let tangent = self.reference.path().position_jet(s).d1;
+        let s_dot = (log.states[i].velocity_world().dot(&tangent) / tangent.norm_squared()).max(0.0);
+        self.catch_up_bound(log.t[i], s, s_dot, None).ok().map(|c| c.time - log.t[i])
     }
 }
 

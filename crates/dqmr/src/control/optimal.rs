@@ -22,6 +22,9 @@ use nalgebra::Vector6;
 /// as regulation's τ* window.
 const WINDOW: f64 = 0.5;
 
+/// Path speed under which the vehicle counts as standing still, (path parameter)/s.
+const STALLED: f64 = 0.05;
+
 /// Newton steps per control step for `s_v`.
 const NEWTON_STEPS: usize = 3;
 
@@ -33,8 +36,9 @@ pub struct RecoveryOptimal {
     progress: Progress,
     weights: Vector6<f64>,
     s_v: Option<f64>,
-    /// The body wrench asked for at the previous step, force first.
-    requested: Option<Vector6<f64>>,
+    /// What the previous step asked of the rotors beyond the reference's own wrench (feedback,
+    /// the disturbance estimate), force first.
+    extra: Option<Vector6<f64>>,
 }
 
 impl RecoveryOptimal {
@@ -42,7 +46,7 @@ impl RecoveryOptimal {
     /// governed by `progress` (built on the same path and schedule), with a disturbance `observer`.
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, observer: Option<Observer>, reference: Reference, progress: Progress) -> Result<Self> {
         let tail = Linearizing::new(vehicle, gravity, weights, "time-optimal recovery")?;
-        Ok(RecoveryOptimal { pd: ChartedPd::new(tail, gains, observer), reference, progress, weights: lyapunov_p(&gains).a, s_v: None, requested: None })
+        Ok(RecoveryOptimal { pd: ChartedPd::new(tail, gains, observer), reference, progress, weights: lyapunov_p(&gains).a, s_v: None, extra: None })
     }
 
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
@@ -77,14 +81,15 @@ impl Controller for RecoveryOptimal {
         let law = *self.progress.time_law();
         let chart = *self.pd.atlas.chart();
         let (s_v, v_v) = self.path_point(&chart, x, law.at(t).s);
-        let timing = self.progress.step(t, s_v, v_v, self.requested.as_ref());
+        let timing = self.progress.step(t, s_v, v_v, self.extra.as_ref());
         let jet = PoseJet { timing, pose: self.reference.path().pose_jet(timing.s) };
-        // On the leash the vehicle is not following (held, pushed, saturated): whatever stops
-        // it is no disturbance to learn.
-        let following = timing.s - s_v < 0.5 * self.progress.options().leash;
+        // A vehicle that stands still while the reference waits ahead is held: what stops it is
+        // no disturbance to learn. (A vehicle that lags an accelerating reference is following.)
+        let following = v_v.abs() > STALLED || timing.s - s_v < 0.5 * self.progress.options().leash;
         let mut cmd = self.pd.command(t, x, &jet, law.time_of(timing.s), following)?;
         cmd.tau_star = law.time_of(s_v);
-        self.requested = Some(cmd.allocation.requested.force_first());
+        let own = self.pd.tail.wrench(&cmd.chart, x, &jet.in_chart(&cmd.chart).mu)?;
+        self.extra = Some(cmd.allocation.requested.force_first() - own.force_first());
         Ok(cmd)
     }
 }

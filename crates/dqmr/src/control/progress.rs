@@ -22,7 +22,7 @@
 
 use crate::error::{Error, Result};
 use crate::reference::{TimeLaw, Timing};
-use crate::topp::{Interval, Row, Topp};
+use crate::topp::{Interval, Row, Topp, WrenchSet};
 use nalgebra::Vector6;
 
 /// The governor's parameters.
@@ -88,6 +88,8 @@ pub struct Progress {
     /// `s̈_r − σ''` at the last step.
     departure: f64,
     scratch: Vec<Row>,
+    /// The rotors' whole range, for the path's wrench plus the extra.
+    physical: WrenchSet,
 }
 
 /// Time constant of the low-pass on the extra wrench, s: slower than the loop it would otherwise
@@ -100,22 +102,24 @@ impl Progress {
     /// with the speed cap `K_hi` from `reserved`, the same grid on a rotor range narrower by
     /// what the controller adds (module docs). Both must span the whole path `[0, s_end]`.
     /// Refused if the path cannot be flown to rest at its end within the reserved range.
-    pub fn new(topp: Topp, reserved: &Topp, law: TimeLaw, options: ProgressOptions) -> Result<Self> {
+    pub fn new(topp: Topp, reserved: &Topp, physical: WrenchSet, law: TimeLaw, options: ProgressOptions) -> Result<Self> {
         options.validate()?;
         let (grid, s_end) = (topp.grid(), law.at(law.end_time()).s);
         let (first, last) = (grid[0], grid[grid.len() - 1]);
         if first != 0.0 || (last - s_end).abs() > 1e-9 * (1.0 + s_end) || reserved.grid() != grid {
             return Err(Error::field("topp.range", format!("[{first}, {last}]"), format!("the whole path, [0, {s_end}], on one grid for both rotor ranges")));
         }
-        let k_hi = reserved
-            .controllable_sets(Interval { lo: 0.0, hi: 0.0 })
-            .iter()
-            .zip(grid)
-            .map(|(k, s)| {
-                k.map(|k| k.hi).ok_or_else(|| Error::Infeasible(format!("recovery-optimal: from s = {s:.4} on, no speed lets the vehicle reach the path's end at rest within the rotor margin less the reserve")))
-            })
-            .collect::<Result<Vec<f64>>>()?;
-        Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, scratch: Vec::new() })
+        let sets = reserved.controllable_sets(Interval { lo: 0.0, hi: 0.0 });
+        // The backward pass stops at the last node it cannot get through: name that one.
+        if let Some(i) = sets.iter().rposition(Option::is_none) {
+            return Err(Error::Infeasible(format!(
+                "recovery-optimal: at s = {:.4} no speed lets the vehicle go on to the path's end within the rotor margin less the reserve ({}); \
+                 a gentler attitude profile, a wider [topp] margin or a smaller [recovery_optimal] reserve",
+                grid[i], options.reserve
+            )));
+        }
+        let k_hi: Vec<f64> = sets.iter().map(|k| k.expect("checked above").hi).collect();
+        Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, scratch: Vec::new(), physical })
     }
 
     /// The progress state: `s_r`, `ṡ_r` and the `s̈_r` chosen at the last step.
@@ -148,18 +152,15 @@ impl Progress {
 
     /// Advances the state to time `t` under the `s̈_r` of the previous step (exact for constant
     /// acceleration; the reference stops at the path's ends), then picks the `s̈_r` for the next
-    /// step from the vehicle's own path point `s_v` and its speed `v_v`, and the body wrench
-    /// (force first) that the controller asked for at the previous step, `requested`: what it
-    /// needed beyond the path's own wrench at the previous state (feedback, the disturbance
-    /// estimate) is taken to be needed still, and the rotors' range left for `s̈_r` shrinks by
-    /// it. The first call starts on the schedule.
-    pub fn step(&mut self, t: f64, s_v: f64, v_v: f64, requested: Option<&Vector6<f64>>) -> Timing {
+    /// step from the vehicle's own path point `s_v` and its speed `v_v`, and `extra`, the body
+    /// wrench (force first) that the controller asked for at the previous step beyond the
+    /// reference's own (feedback, the disturbance estimate): it is taken to be needed still, and
+    /// the rotors' range left for `s̈_r` shrinks by it (low-passed). The first call starts on
+    /// the schedule.
+    pub fn step(&mut self, t: f64, s_v: f64, v_v: f64, extra: Option<&Vector6<f64>>) -> Timing {
         let dt = self.last_t.map(|t_prev| t - t_prev);
-        if let (Some(w), Some(dt)) = (requested, dt) {
-            let Timing { s, ds, dds } = self.state;
-            let k = self.topp.coefficients_at(s);
-            let now = w - (k.a * dds + k.b * (ds * ds) + k.c);
-            self.extra += (now - self.extra) * -(-dt / EXTRA_TIME_CONSTANT).exp_m1();
+        if let (Some(w), Some(dt)) = (extra, dt) {
+            self.extra += (w - self.extra) * -(-dt / EXTRA_TIME_CONSTANT).exp_m1();
         }
         let s_end = self.topp.grid()[self.k_hi.len() - 1];
         match dt {
@@ -202,7 +203,13 @@ impl Progress {
         if let Some(h) = dt.filter(|h| *h > 0.0) {
             sched.dds = (self.law.at(t + h).ds - sched.ds) / h;
         }
-        let range = |x: f64| self.topp.acceleration_range(s, x, &self.extra);
+        // The path's own wrench within the margin, and with the extra within the rotors' range:
+        // the margin is the room kept for feedback, the extra is the feedback.
+        let range = |x: f64| {
+            let (a, b) = self.topp.acceleration_range(self.topp.wrench_set(), s, x, &Vector6::zeros());
+            let (c, d) = self.topp.acceleration_range(&self.physical, s, x, &self.extra);
+            (a.max(c), b.min(d))
+        };
         let (lo, hi) = range(v * v);
         let c = 0.25 * gain;
         // A braking curve plans with the deceleration the rotors give at the speed it brakes
@@ -220,7 +227,7 @@ impl Progress {
         // Under the controllable set's upper end, d(√K)/dt = K'/2 on it, and under the
         // maximum-velocity curve that the extra wrench leaves here (K knows of no extra).
         let (k, dk) = self.speed_cap(s);
-        let local = self.topp.max_speed_squared(s, &self.extra, &mut self.scratch).unwrap_or(0.0);
+        let local = self.topp.max_speed_squared(s, &self.physical, &self.extra, &mut self.scratch).unwrap_or(0.0);
         let path = if local < k { (local.sqrt(), 0.0) } else { (k.max(0.0).sqrt(), 0.5 * dk) };
         let (target, ff) = [schedule, vehicle, path].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
         (ff + gain * (target - v), (lo, hi), sched.dds)
@@ -246,7 +253,8 @@ mod tests {
         let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
         let build = |margin| Topp::new(&path, &vehicle, G, 0.0, 40.0, &Options { margin, intervals: 2000, ..Options::default() }).unwrap();
         let m = RotorMargin::default();
-        let mut progress = Progress::new(build(m), &build(m.reserve(options.reserve)), law, options).unwrap();
+        let physical = WrenchSet::new(&vehicle, RotorMargin { lo: 0.0, hi: 1.0 }).unwrap();
+        let mut progress = Progress::new(build(m), &build(m.reserve(options.reserve)), physical, law, options).unwrap();
         let mut rows = Vec::new();
         let s_hold = law.at(9.0).s;
         let mut own = (0.0, 0.0);

@@ -232,16 +232,22 @@ impl Topp {
         Coefficients { a: p.a.lerp(&q.a, theta), b: p.b.lerp(&q.b, theta), c: p.c.lerp(&q.c, theta) }
     }
 
-    /// The `s̈` that keep the rotors in range at `s` and `ṡ² = x` when the vehicle also needs
-    /// the body wrench `extra` (force first; what feedback adds to the path's own wrench, say):
-    /// every facet `nᵀ(a u + b x + c + extra) <= h` bounds u alone, with the coefficients of
+    /// The wrench set of the rotor margin.
+    pub fn wrench_set(&self) -> &WrenchSet {
+        &self.set
+    }
+
+    /// The `s̈` that keep the wrench in `set` (the margin's, [`Topp::wrench_set`], or another)
+    /// at `s` and `ṡ² = x` when the vehicle also needs the body wrench `extra` (force first;
+    /// what feedback adds to the path's own wrench, say): every facet
+    /// `nᵀ(a u + b x + c + extra) <= h` bounds u alone, with the coefficients of
     /// [`Topp::coefficients_at`]. Above the maximum-velocity curve no `s̈` does, and the range
     /// comes out empty, `lo > hi`.
-    pub fn acceleration_range(&self, s: f64, x: f64, extra: &Vector6<f64>) -> (f64, f64) {
+    pub fn acceleration_range(&self, set: &WrenchSet, s: f64, x: f64, extra: &Vector6<f64>) -> (f64, f64) {
         let k = self.coefficients_at(s);
         let rest = k.b * x + k.c + extra;
         let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
-        for (n, h) in self.set.facets() {
+        for (n, h) in set.facets() {
             let (e, room) = (n.dot(&k.a), h - n.dot(&rest));
             if e > 0.0 {
                 hi = hi.min(room / e);
@@ -252,18 +258,21 @@ impl Topp {
         (lo, hi)
     }
 
-    /// The largest `ṡ²` at which some `s̈` keeps the rotors in range at `s` with the body
-    /// wrench `extra` on top (see [`Topp::acceleration_range`]): the maximum-velocity curve
-    /// there, shifted by `extra`; `None` if no speed does. Every row goes through `scratch`.
-    pub(crate) fn max_speed_squared(&self, s: f64, extra: &Vector6<f64>, scratch: &mut Vec<Row>) -> Option<f64> {
+    /// The largest `ṡ²` at which some `s̈` keeps the wrench in the margin's set at `s`, and in
+    /// `set` with the body wrench `extra` on top (see [`Topp::acceleration_range`]): the
+    /// maximum-velocity curve there, shifted by `extra`; `None` if no speed does. Every row goes
+    /// through `scratch`.
+    pub(crate) fn max_speed_squared(&self, s: f64, set: &WrenchSet, extra: &Vector6<f64>, scratch: &mut Vec<Row>) -> Option<f64> {
         let k = self.coefficients_at(s);
-        let rest = k.c + extra;
-        scratch.clear();
-        scratch.extend(self.set.facets().map(|(n, h)| {
-            let (e, b, r) = (n.dot(&k.a), n.dot(&k.b), h - n.dot(&rest));
+        let row = |n: &Vector6<f64>, h: f64, rest: &Vector6<f64>| {
+            let (e, b, r) = (n.dot(&k.a), n.dot(&k.b), h - n.dot(rest));
             let norm = e.hypot(b);
             if norm > 0.0 { Row { e: e / norm, k: b / norm, r: r / norm } } else { Row { e: 0.0, k: 0.0, r } }
-        }));
+        };
+        let with_extra = k.c + extra;
+        scratch.clear();
+        scratch.extend(self.set.facets().map(|(n, h)| row(n, h, &k.c)));
+        scratch.extend(set.facets().map(|(n, h)| row(n, h, &with_extra)));
         scratch.extend([Row { e: 0.0, k: -1.0, r: 0.0 }, Row { e: 0.0, k: 1.0, r: X_CAP }]);
         project(scratch).map(|(_, hi)| hi)
     }
