@@ -15,7 +15,7 @@ import pytest
 import dqmr
 
 ROUND = ["circle-heading", "helix-heading", "lemniscate-heading", "yaw-ramp"]
-CONTROLLERS = ["tracking", "pid", "regulation", "recovery", "recovery-paper"]
+CONTROLLERS = ["tracking", "pid", "regulation", "recovery", "recovery-paper", "recovery-optimal"]
 
 
 def heading_error_deg(s: dqmr.Scenario, f: dict) -> np.ndarray:

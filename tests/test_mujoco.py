@@ -64,10 +64,11 @@ def test_flights_agree_with_the_native_backend():
     # The paper's experiment (hold and release included, rotor drag on) as paper-mujoco flies it.
     # Differences come from the motor model (MuJoCo lags the thrust, dqmr the rotor speed),
     # xfrc_applied held over each step, and the soft weld; tolerances 1 cm in position, 5 mm in λ
-    # and 2 cm in Δ over the 60 s (measured: 2.8 mm, 0.3 mm, 2.9 mm at most).
+    # and 2 cm in Δ over the 60 s (measured: 2.8 mm, 0.3 mm, 2.9 mm at most; recovery-optimal
+    # 0.7 mm, 0.1 mm, 0.6 mm, and the same recovery time and arrival to the control step).
     s = dqmr.Scenario.bundled("paper-mujoco")
     assert s.vehicle.rotor_drag.min() > 0
-    for name in ["regulation", "recovery"]:
+    for name in ["regulation", "recovery", "recovery-optimal"]:
         m, n = mb.fly(s, name), s.fly(name)
         assert m["error"] is None and len(m["t"]) == len(n["t"])
         assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < 0.01, name

@@ -35,8 +35,42 @@ def _fly(scenario, out: Path, controllers: list[str] | None, backend: str, integ
     flights = scenario.run(controllers, progress=_progress, backend=backend, integrator=integrator)
     written = report.write(flights, scenario, out)
     print(report.table(flights))
-    print(f"\nwrote {len(written)} files to {out}/ (metrics.json, one CSV per controller, fig2_paths, fig3_metrics, rotor_speeds)")
+    figures = "fig2_paths, fig3_metrics, rotor_speeds" + (", phase_plane" if scenario.hold_windows else "")
+    print(f"\nwrote {len(written)} files to {out}/ (metrics.json, one CSV per controller, {figures})")
     return 0 if all(f["error"] is None for f in flights.values()) else 1
+
+
+def _bound(scenario, out: Path, controllers: list[str] | None) -> int:
+    """Prints the TOPP bound from the state at the last release of the schedule's own vehicle
+    (held at the schedule's point where the hold began, at rest) and each flight's, and draws
+    the phase plane."""
+    from . import plots
+
+    if not scenario.hold_windows:
+        raise ValueError(f"{scenario.name}: no hold, so no delay to recover from (add a [[disturbances]] kind = \"hold\")")
+    start, release = scenario.hold_windows[-1]
+    nominal = scenario.catch_up_bound(release, scenario.s_desired(start), 0.0)
+    margin = scenario.spec.get("topp", {}).get("margin", [0.05, 0.9])
+    print(f"{scenario.name}: held at s = {scenario.s_desired(start):.3f} from {start:g} s to {release:g} s; "
+          f"rotor margin {margin}")
+    print(f"TOPP bound: on schedule {nominal['after']:.3f} s after release (t = {nominal['time']:.3f} s, s = {nominal['s']:.3f})")
+    flights = scenario.run(controllers, progress=_progress)
+    print(f"\n{'controller':16} {'bound from its state':>20} {'back on schedule':>17} {'ratio':>6}")
+    rows = {}
+    for name, f in flights.items():
+        m = f["metrics"]
+        back, bound = m["delta_recovery_time_s"], m["catch_up_bound_s"]
+        ratio = back / bound if back is not None and bound else None
+        rows[name] = {"catch_up_bound_s": bound, "delta_recovery_time_s": back, "ratio": ratio}
+        print(f"{name:16} {'-' if bound is None else f'{bound:.3f} s':>20} {'never' if back is None else f'{back:.3f} s':>17} "
+              f"{'-' if ratio is None else f'{ratio:.2f}':>6}")
+    out.mkdir(parents=True, exist_ok=True)
+    summary = {"scenario": scenario.name, "hold_s": [start, release], "margin": margin,
+               "bound_after_release_s": nominal["after"], "meeting_s": nominal["s"], "controllers": rows}
+    (out / "bound.json").write_text(json.dumps(summary, indent=2) + "\n")
+    written = plots.phase_plane(flights, scenario, out, bound=nominal)
+    print(f"\nwrote {out}/bound.json and {', '.join(p.name for p in written)}")
+    return 0
 
 
 def _paper(backend: str):
@@ -69,6 +103,11 @@ def main(argv: list[str] | None = None) -> int:
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default: out/paper)")
     paper.add_argument("--controllers", nargs="+", help="fly only these")
     _backend_options(paper, "the plant (default: native); mujoco flies the bundled paper-mujoco, the same with a rigid body's inertia")
+    bd = sub.add_parser("bound", help="the time-optimal catch-up bound after a scenario's last hold, "
+                        "and the phase plane with each controller's flight")
+    bd.add_argument("scenario", help="scenario file or bundled name")
+    bd.add_argument("--out", type=Path, required=True, help="output folder (bound.json, phase_plane.png/pdf)")
+    bd.add_argument("--controllers", nargs="+", help="fly these (default: the scenario's list)")
     sw = sub.add_parser("sweep", help="fly every combination of a sweep file, resumable, results in SQLite")
     sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep.py)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
@@ -113,6 +152,8 @@ def main(argv: list[str] | None = None) -> int:
             return _fly(Scenario.load(args.scenario), args.out, args.controllers, args.backend, args.integrator)
         if args.command == "paper":
             return _fly(_paper(args.backend), args.out, args.controllers, args.backend, args.integrator)
+        if args.command == "bound":
+            return _bound(Scenario.load(args.scenario), args.out, args.controllers)
         if args.command == "sweep":
             from . import sweep as sweep_mod
 

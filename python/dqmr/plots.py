@@ -14,6 +14,7 @@ COLORS = {
     "regulation-30": "#17becf",
     "recovery": "#2ca02c",
     "recovery-paper": "#9467bd",
+    "recovery-optimal": "#8c564b",
 }
 LABELS = {
     "tracking": "PD tracking",
@@ -22,6 +23,7 @@ LABELS = {
     "regulation-30": "maneuver regulation (30)",
     "recovery": "MR + recovery",
     "recovery-paper": "MR + recovery (32) as printed",
+    "recovery-optimal": "time-optimal recovery",
 }
 
 
@@ -102,6 +104,10 @@ def fig3_metrics(flights: dict, scenario, out: Path) -> list[Path]:
     for ax in (top, bottom):
         _shade_holds(ax, scenario.hold_windows)
         ax.axvline(scenario.t0, color="0.5", lw=0.6, ls=":")
+    bound = _release_bound(flights, scenario)
+    if bound is not None:
+        release, after = bound
+        top.axvline(release + after, color="k", lw=0.9, ls="-.", label=f"TOPP bound: on schedule {after:.2f} s after release")
     top.set_ylabel("Δ, delay along the path [m]")
     bottom.set_ylabel("λ, distance to the path [m]")
     bottom.set_yscale("symlog", linthresh=1e-2)
@@ -109,6 +115,69 @@ def fig3_metrics(flights: dict, scenario, out: Path) -> list[Path]:
     bottom.set_xlabel("time [s]")
     top.legend(fontsize=7, loc="upper right")
     paths = _save(fig, out, "fig3_metrics")
+    plt.close(fig)
+    return paths
+
+
+def _release_bound(flights: dict, scenario):
+    """(release time, the smallest catch-up bound of the flights) where there is one."""
+    bounds = [f["metrics"].get("catch_up_bound_s") for f in flights.values()]
+    bounds = [b for b in bounds if b is not None]
+    if not bounds or not scenario.hold_windows:
+        return None
+    return max(b for _, b in scenario.hold_windows), min(bounds)
+
+
+def foot_point_speed(flight: dict, path) -> np.ndarray:
+    """ṡ of a flight's foot point, ``v·α'/|α'|²`` at ``s_closest``: the rate at which the vehicle
+    moves along the path (no differencing of the foot point, which jumps where a flight cuts
+    across loops)."""
+    tangent = path.position_derivatives(flight["s_closest"])[:, 1]
+    return np.einsum("ij,ij->i", flight["velocity"], tangent) / np.einsum("ij,ij->i", tangent, tangent)
+
+
+def phase_plane(flights: dict, scenario, out: Path | None = None, bound: dict | None = None):
+    """The (s, ṡ) plane of the time-optimal bound (docs/topp.md): the maximum-velocity curve,
+    the schedule, the time-optimal catch-up from the release state (``bound``, a
+    :meth:`Scenario.catch_up_bound` dict; computed from the first flight's state at release
+    when None) and each flight's foot-point speed after the release. Writes
+    ``phase_plane.png/pdf`` under ``out`` and returns the paths; returns the Figure when ``out``
+    is None."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    mvc = scenario.max_velocity_curve()
+    ax.plot(mvc["s"], np.minimum(mvc["s_dot_max"], 10.0), color="k", lw=1.0, label="maximum-velocity curve")
+    first = next(iter(flights.values()), None)
+    release = max((b for _, b in scenario.hold_windows), default=scenario.t0)
+    if first is not None:
+        ds = np.gradient(first["s_desired"], first["t"])
+        ax.plot(first["s_desired"], ds, color="0.4", lw=1.0, ls="--", label="schedule")
+        if bound is None and scenario.hold_windows:
+            i = int(np.searchsorted(first["t"], release))
+            if i < len(first["t"]):
+                try:
+                    bound = scenario.catch_up_bound(first["t"][i], first["s_closest"][i], max(0.0, foot_point_speed(first, scenario.path)[i]))
+                except ValueError:
+                    bound = None
+    if bound is not None:
+        p = bound["profile"]
+        ax.plot(p["s"], p["s_dot"], color="k", lw=1.6, ls="-.", label=f"time-optimal catch-up ({bound['after']:.2f} s)")
+    for name, f in flights.items():
+        keep = f["t"] >= release
+        ax.plot(f["s_closest"][keep], foot_point_speed(f, scenario.path)[keep], color=COLORS.get(name), lw=0.9, alpha=0.9,
+                label=LABELS.get(name, name))
+    # Up to the fastest of the bound and the schedule: a flight that cuts across the path can
+    # move its foot point far faster, and would flatten the rest.
+    fastest = max([1.0] + ([float(np.max(bound["profile"]["s_dot"]))] if bound is not None else []) +
+                  ([float(np.max(np.gradient(first["s_desired"], first["t"])))] if first is not None else []))
+    ax.set_ylim(0, 1.5 * fastest)
+    ax.set_xlim(0, scenario.path.duration)
+    ax.set_xlabel("s, path parameter [s of the nominal schedule]")
+    ax.set_ylabel("ṡ [1/s]")
+    ax.legend(fontsize=7, loc="upper left")
+    if out is None:
+        return fig
+    paths = _save(fig, out, "phase_plane")
     plt.close(fig)
     return paths
 

@@ -21,6 +21,9 @@ _COLUMNS = [
     ("tau_s", "tau", None),
     ("tau_star_s", "tau_star", None),
     ("rho", "rho", None),
+    ("s_ref", "s_ref", None),
+    ("s_ref_dot", "s_ref_dot", None),
+    ("s_ref_ddot", "s_ref_ddot", None),
     *[(f"mu{i}", "mu", i) for i in range(6)],
     *[(f"req_{n}", "wrench_requested", i) for i, n in enumerate(["fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"])],
     *[(f"del_{n}", "wrench_delivered", i) for i, n in enumerate(["fx_N", "fy_N", "fz_N", "tx_Nm", "ty_Nm", "tz_Nm"])],
@@ -49,15 +52,18 @@ def write_csv(flight: dict, file: Path) -> None:
 
 def table(flights: dict) -> str:
     """The main metrics as a fixed-width table."""
-    head = f"{'controller':16} {'λ max after release':>19} {'λ rms':>8} {'Δ max':>8} {'Δ final':>9} {'back on schedule':>17} {'done at':>8} {'saturated':>9}"
+    head = (f"{'controller':16} {'λ max after release':>19} {'λ rms':>8} {'Δ max':>8} {'Δ final':>9} {'back on schedule':>17} "
+            f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'saturated':>9}")
     lines = [head, "-" * len(head)]
     fmt = lambda v, unit="": "never" if v is None else f"{v:.3f}{unit}"  # noqa: E731
     for name, f in flights.items():
         m = f["metrics"]
+        back, bound = m["delta_recovery_time_s"], m.get("catch_up_bound_s")
+        ratio = f"{back / bound:.2f}" if back is not None and bound else "-"
         lines.append(
             f"{name:16} {fmt(m['lambda_max_after_release_m'], ' m'):>19} {fmt(m['lambda_rms_m']):>8} "
-            f"{fmt(m['delta_max_m']):>8} {fmt(m['delta_final_m']):>9} {fmt(m['delta_recovery_time_s'], ' s'):>17} "
-            f"{fmt(m['completion_time_s']):>8} {m['saturated_fraction']:>9.1%}"
+            f"{fmt(m['delta_max_m']):>8} {fmt(m['delta_final_m']):>9} {fmt(back, ' s'):>17} "
+            f"{'-' if bound is None else f'{bound:.2f} s':>10} {ratio:>6} {fmt(m['completion_time_s']):>8} {m['saturated_fraction']:>9.1%}"
         )
         if f["error"]:
             lines.append(f"  stopped: {f['error']}")
@@ -82,4 +88,6 @@ def write(flights: dict, scenario, out: Path) -> list[Path]:
     written += plots.fig2_paths(flights, scenario, out)
     written += plots.fig3_metrics(flights, scenario, out)
     written += plots.rotor_speeds(flights, scenario, out)
+    if scenario.hold_windows:
+        written += plots.phase_plane(flights, scenario, out)
     return written

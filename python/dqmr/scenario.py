@@ -15,6 +15,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Callable, Iterable
 
+import numpy as np
+
 from . import _core
 from .trajectories import Path as TrajectoryPath
 from .vehicles import Vehicle
@@ -134,6 +136,12 @@ class Scenario:
     @property
     def hold_windows(self) -> list[tuple[float, float]]:
         return self._core.hold_windows
+
+    def s_desired(self, t):
+        """The schedule σ(t), the path parameter asked for at time(s) ``t`` (a float for a
+        float, an array for an array)."""
+        out = self._core.s_desired(np.atleast_1d(np.asarray(t, dtype=float)))
+        return float(out[0]) if np.ndim(t) == 0 else out
 
     @property
     def path(self) -> TrajectoryPath:

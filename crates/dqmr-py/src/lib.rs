@@ -710,6 +710,12 @@ impl PyScenario {
         self.inner.reference().time_law().t0()
     }
 
+    /// The schedule σ(t): the path parameter the reference asks for at each time in `t`.
+    fn s_desired<'py>(&self, py: Python<'py>, t: Arr<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let law = self.inner.reference().time_law();
+        Ok(PyArray1::from_vec(py, values("t", &t)?.iter().map(|t| law.at(*t).s).collect()))
+    }
+
     /// Hold windows [(start, end)], s.
     #[getter]
     fn hold_windows(&self) -> Vec<(f64, f64)> {

@@ -53,7 +53,7 @@ fn paper() -> Scenario {
 fn controller_benches(c: &mut Criterion) {
     let s = paper();
     let mut g = c.benchmark_group("controller");
-    for kind in [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Regulation, ControllerKind::Recovery] {
+    for kind in [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal] {
         let mut ctl = s.controller(kind).unwrap();
         let r = s.reference();
         let state_at = |t: f64| r.state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);
@@ -76,7 +76,7 @@ fn closed_loop_benches(c: &mut Criterion) {
     let s = Scenario::from_toml(text).unwrap();
     let mut g = c.benchmark_group("closed_loop_10s");
     g.sample_size(10);
-    for kind in [ControllerKind::Tracking, ControllerKind::Regulation, ControllerKind::Recovery] {
+    for kind in [ControllerKind::Tracking, ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal] {
         g.bench_function(kind.name(), |b| b.iter(|| s.fly(black_box(kind)).unwrap()));
     }
     g.finish();

@@ -75,13 +75,35 @@ fn printed_recovery_runs_ahead_of_schedule() {
     assert!(f.metrics.lambda_max_after_release_m > flights()["recovery"].metrics.lambda_max_after_release_m);
 }
 
+#[test]
+fn optimal_recovery_is_back_on_schedule_near_the_bound_on_the_path_and_on_time() {
+    // The promise of the paper's recovery, made exact: back on schedule within 1.25 times the
+    // TOPP bound from the flight's own state at release, within twice regulation's λ, at the
+    // end when the schedule is, and never saturated after the release.
+    let f = &flights()["recovery-optimal"];
+    let (ro, mr) = (&f.metrics, &flights()["regulation"].metrics);
+    let (bound, back) = (ro.catch_up_bound_s.unwrap(), ro.delta_recovery_time_s.unwrap());
+    assert!(back <= 1.25 * bound && bound > 8.0, "back {back} s, bound {bound} s");
+    assert!(ro.lambda_max_after_release_m <= 2.0 * mr.lambda_max_after_release_m, "{ro:?}");
+    let log = &f.flight.log;
+    let after: Vec<bool> = log.t.iter().zip(&log.saturated).filter(|(t, _)| **t >= 16.0).map(|(_, s)| *s).collect();
+    assert!(after.iter().all(|s| !s), "saturated {} steps after release", after.iter().filter(|s| **s).count());
+    // The schedule's own arrival, by the metric's criterion (foot point within END_TOLERANCE of
+    // the end): when σ(t) gets there.
+    let s = Scenario::from_toml(&paper_text()).unwrap();
+    let (path, law) = (s.reference().path(), s.reference().time_law());
+    let arrival = log.t.iter().copied().find(|t| path.length() - path.arc_length(law.at(*t).s) < dqmr::metrics::END_TOLERANCE).unwrap();
+    assert!((ro.completion_time_s.unwrap() - arrival).abs() < 0.2, "{:?} vs {arrival}", ro.completion_time_s);
+    assert!(ro.delta_final_m.abs() < 0.01);
+}
+
 /// The paper scenario without its hold, flown by `controller` alone, with `vehicle_extra` lines
 /// added to its `[vehicle]` table.
 fn undisturbed(controller: &str, vehicle_extra: &str) -> Scenario {
     let text = paper_text();
     let text = &text[..text.find("[[disturbances]]").unwrap()];
     let text = text
-        .replace(r#"controllers = ["tracking", "pid", "regulation", "recovery", "recovery-paper"]"#, &format!("controllers = [\"{controller}\"]"))
+        .replace(r#"controllers = ["tracking", "pid", "regulation", "recovery", "recovery-paper", "recovery-optimal"]"#, &format!("controllers = [\"{controller}\"]"))
         .replace("cant_deg = 20.0\n", &format!("cant_deg = 20.0\n{vehicle_extra}\n"));
     Scenario::from_toml(&text).unwrap()
 }

@@ -93,3 +93,60 @@ impl Controller for RecoveryOptimal {
         Ok(cmd)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::disturbance::Disturbances;
+    use crate::dynamics::Environment;
+    use crate::path::Path;
+    use crate::reference::TimeLaw;
+    use crate::sim::{fly_on, NativePlant, Plant, Rates};
+    use crate::topp::{Options, RotorMargin, Topp, WrenchSet};
+    use crate::vehicle::RotorVector;
+    use nalgebra::Vector3;
+
+    /// The native plant with a steady push along world x that the controller does not know of.
+    struct Pushed(NativePlant, f64);
+    impl Plant for Pushed {
+        fn state(&self) -> State {
+            self.0.state()
+        }
+        fn speeds(&self) -> RotorVector {
+            self.0.speeds()
+        }
+        fn step(&mut self, cmd: &RotorVector, env: &Environment, held: bool, dt: f64) -> Result<()> {
+            let env = Environment { force: env.force + Vector3::x() * self.1, ..*env };
+            self.0.step(cmd, &env, held, dt)
+        }
+    }
+
+    /// Hovering at the start of a segment (the schedule starts at 10⁶ s) under a 1 N push:
+    /// the steady offset along x, and the largest offset met in the last second.
+    fn hover_offset(observer: Option<Observer>) -> (f64, f64) {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [1, 0, 0]\nspeed = 1.0").unwrap();
+        let law = TimeLaw::new(1e6, 1.0, 1.0, 1.0).unwrap();
+        let build = |margin| Topp::new(&path, &v, 9.81, 0.0, 1.0, &Options { margin, intervals: 50, ..Options::default() }).unwrap();
+        let m = RotorMargin::default();
+        let progress = Progress::new(build(m), &build(m.reserve(0.02)), WrenchSet::new(&v, RotorMargin { lo: 0.0, hi: 1.0 }).unwrap(), law, Default::default()).unwrap();
+        let gains = Gains::uniform(4.0, 4.0).unwrap();
+        let mut c = RecoveryOptimal::new(&v, 9.81, Default::default(), gains, observer, Reference::new(path, law), progress).unwrap();
+        let mut plant = Pushed(NativePlant::new(&v, 9.81, State::at_rest(Vector3::zeros())), 1.0);
+        let flight = fly_on(&mut plant, &mut c, &Rates::default(), 10.0, &mut Disturbances::none());
+        flight.outcome.unwrap();
+        let x: Vec<f64> = flight.log.t.iter().zip(&flight.log.states).filter(|(t, _)| **t > 9.0).map(|(_, s)| s.position().x).collect();
+        (x[x.len() - 1], x.iter().fold(0.0f64, |a, b| a.max(b.abs())))
+    }
+
+    #[test]
+    fn the_observer_removes_the_offset_that_the_pd_keeps() {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        // Without it, k_p e balances the push: e = F / (m k_p), as the PD alone (the leash keeps
+        // the reference at the path's start, which is where the vehicle hovers).
+        let (pd, _) = hover_offset(None);
+        assert!((pd - 1.0 / (v.mass() * 4.0)).abs() < 1e-3, "{pd}");
+        let (_, with) = hover_offset(Some(Observer::new("test", 10.0, 0.5).unwrap()));
+        assert!(with < 1e-4, "{with}");
+    }
+}

@@ -313,3 +313,45 @@ fn tangent_yaw_along_y_has_finite_coefficients() {
     assert!((c.a[5] - v.inertia()[(2, 2)] * 0.6).abs() < 1e-9);
     assert!(Topp::new(&path, &v, G, 0.0, 10.0, &opts(RotorMargin::default(), 20)).is_ok());
 }
+
+#[test]
+fn acceleration_range_under_an_extra_wrench_is_each_rotors_range() {
+    // Independent of the facets: with w² = A⁻¹ (a u + b x + c + extra) affine in u, each rotor's
+    // squared-speed range bounds u on an interval; their intersection is the range. Between the
+    // nodes the coefficients are linear, as acceleration_range takes them.
+    let (v, margin) = (tilted(), RotorMargin::default());
+    let path = paper_spiral(40.0);
+    let topp = Topp::new(&path, &v, G, 0.0, 40.0, &opts(margin, 400)).unwrap();
+    let ainv = inverse_allocation(&v);
+    let extra = Vector6::new(0.3, -0.6, 1.0, 0.01, -0.02, 0.005);
+    let mut checked = 0;
+    for (s, x) in [(3.21, 0.5), (10.0, 1.2), (17.77, 2.0), (25.5, 0.9), (39.9, 0.1)] {
+        let k = topp.coefficients_at(s);
+        let (ga, g0) = (ainv * k.a, ainv * (k.b * x + k.c + extra));
+        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        for i in 0..6 {
+            let (wl, wh) = bounds(&v, margin, i);
+            let (u1, u2) = ((wl - g0[i]) / ga[i], (wh - g0[i]) / ga[i]);
+            lo = lo.max(u1.min(u2));
+            hi = hi.min(u1.max(u2));
+        }
+        let (a, b) = topp.acceleration_range(topp.wrench_set(), s, x, &extra);
+        if lo <= hi {
+            assert!((a - lo).abs() < 1e-9 * (1.0 + lo.abs()) && (b - hi).abs() < 1e-9 * (1.0 + hi.abs()), "s = {s}: [{a}, {b}] vs [{lo}, {hi}]");
+            checked += 1;
+        } else {
+            assert!(a > b, "s = {s}: an empty range must come out empty");
+        }
+    }
+    assert!(checked >= 3);
+    // At the nodes, with no extra, the largest speed with a non-empty range is the MVC.
+    let mvc = topp.max_velocity_curve().unwrap();
+    let mut scratch = Vec::new();
+    for i in [0, 57, 200, 399] {
+        let s = topp.grid()[i];
+        let x = topp.max_speed_squared(s, topp.wrench_set(), &Vector6::zeros(), &mut scratch).unwrap();
+        assert!((x.sqrt() - mvc[i]).abs() < 1e-9 * (1.0 + mvc[i]), "node {i}: {} vs {}", x.sqrt(), mvc[i]);
+        let (a, b) = topp.acceleration_range(topp.wrench_set(), s, x * (1.0 - 1e-6), &Vector6::zeros());
+        assert!(a <= b, "node {i}: just under the MVC a range must exist");
+    }
+}

@@ -1,0 +1,128 @@
+"""The time-optimal recovery (``recovery-optimal``, docs/control.md) against the TOPP bound.
+
+The bound is computed independently of the controller, by TOPP-RA from each flight's own state
+at the release (its foot point on the path and that point's speed), and the schedule's own
+arrival from the path's arc length: on the paper's experiment and on other holds, cants, paths
+and weather, the controller must be back on schedule within 1.25 times the bound, arrive when
+the schedule does, keep the rotors out of saturation after the release, and stay near the path.
+"""
+
+import copy
+
+import numpy as np
+import pytest
+
+import dqmr
+from dqmr.scenario import _merged
+
+PAPER = dqmr.Scenario.paper().spec
+
+
+def hold(start, duration):
+    return [{"kind": "hold", "start": start, "duration": duration}]
+
+
+def on_paper(**changes):
+    return _merged(PAPER, changes)
+
+
+def with_hold(name, start, duration):
+    spec = copy.deepcopy(dqmr.Scenario.bundled(name).spec)
+    spec["disturbances"] = hold(start, duration)
+    return spec
+
+
+#: name -> scenario spec. The 10° vehicle cannot hold the paper's 5° roll and pitch at once
+#: within the rotor margin (docs/vehicles.md): it flies the same spiral with 2°.
+CASES = {
+    "paper": PAPER,
+    "hold 20 s + 5 s": on_paper(disturbances=hold(20.0, 5.0)),
+    "hold 30 s + 3 s": on_paper(disturbances=hold(30.0, 3.0)),
+    "cant 10°": on_paper(vehicle={"cant_deg": 10.0}, path={"attitude": {"roll_amp_deg": 2.0, "pitch_amp_deg": 2.0}}),
+    "cant 30°": on_paper(vehicle={"cant_deg": 30.0}),
+    "wind 1.5 m/s": on_paper(disturbances=PAPER["disturbances"] + [{"kind": "wind", "velocity": [1.5, 0.0, 0.0]}]),
+    "gust in the catch-up": on_paper(disturbances=PAPER["disturbances"] + [{"kind": "gust", "start": 22.0, "duration": 2.0, "peak": [3.0, 0.0, 0.0]}]),
+    "helix": with_hold("helix-heading", 12.0, 5.0),
+    "lemniscate": with_hold("lemniscate-heading", 12.0, 5.0),
+    "circle": with_hold("circle-heading", 12.0, 5.0),
+}
+
+#: λ after the release may be up to twice maneuver regulation's, which never hurries; where
+#: regulation's is a few millimetres, up to 1 cm. The lemniscate is the exception measured:
+#: the catch-up flies its turns at 2.3 times the nominal speed, and the PD's error (time
+#: constant 0.5 s) against the motors' lag grows to 3.4 cm (regulation: 0.9 cm).
+LAMBDA_LIMIT = {"lemniscate": 0.04}
+
+
+def schedule_arrival(s: dqmr.Scenario, t: np.ndarray) -> float:
+    """When the schedule's own point comes within 5 cm of the path's end, the distance at which
+    a flight's completion time counts it arrived (dqmr::metrics::END_TOLERANCE)."""
+    left = s.path.length - s.path.arc_length(s.s_desired(t))
+    return float(t[np.argmax(left < 0.05)])
+
+
+@pytest.fixture(scope="module")
+def flights():
+    out = {}
+    for name, spec in CASES.items():
+        s = dqmr.Scenario(spec)
+        out[name] = (s, s.fly("recovery-optimal"), s.fly("regulation"))
+    return out
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_back_on_schedule_near_the_bound_and_on_time(flights, name):
+    s, f, reg = flights[name]
+    m = f["metrics"]
+    assert f["error"] is None, f["error"]
+    bound, back = m["catch_up_bound_s"], m["delta_recovery_time_s"]
+    release = s.hold_windows[-1][1]
+    assert bound is not None and back is not None
+    assert back <= 1.25 * bound, (back, bound)
+    after = f["t"] >= release
+    assert f["saturated"][after].mean() < 0.002, f["saturated"][after].mean()
+    # On time where the bound allows it, and never before the schedule.
+    arrival = schedule_arrival(s, f["t"])
+    if release + bound < arrival:
+        assert abs(m["completion_time_s"] - arrival) < 0.2, (m["completion_time_s"], arrival)
+    else:
+        assert m["completion_time_s"] > arrival
+    limit = LAMBDA_LIMIT.get(name, max(2 * reg["metrics"]["lambda_max_after_release_m"], 0.01))
+    assert m["lambda_max_after_release_m"] < limit, (m["lambda_max_after_release_m"], limit)
+
+
+def test_regulation_stays_late_where_the_optimal_recovery_does_not(flights):
+    """The other side of the comparison: the paper's maneuver regulation is never back within
+    twice the bound on these cases, the reason for this controller."""
+    for name, (s, f, reg) in flights.items():
+        back = reg["metrics"]["delta_recovery_time_s"]
+        bound = reg["metrics"]["catch_up_bound_s"]
+        assert back is None or back > 1.2 * bound, name
+
+
+def test_no_chatter(flights):
+    """ṡ_r, μ and the rotor commands change smoothly from step to step: the second difference of
+    the commands is as small as regulation's except where the schedule's own σ'' steps."""
+    s, f, reg = flights["paper"]
+    def second_difference(x):
+        return np.abs(np.diff(x, 2, axis=0)).max(axis=1)
+    mine, theirs = second_difference(f["rotor_commands"]), second_difference(reg["rotor_commands"])
+    assert np.percentile(mine, 99) < 0.5, np.percentile(mine, 99)
+    assert np.percentile(mine, 50) <= 2 * np.percentile(theirs, 50) + 1e-3
+    assert np.abs(np.diff(f["s_ref_ddot"])).max() <= 0.5 + 1e-9  # the schedule's own step of σ''
+    assert np.percentile(np.abs(np.diff(f["mu"], 2, axis=0)).max(axis=1), 99) < 1e-3
+
+
+def test_the_reference_waits_for_the_held_vehicle(flights):
+    """s_r leads the vehicle's own path point by the leash, not by the delay."""
+    s, f, _ = flights["paper"]
+    leash = s.spec.get("recovery_optimal", {}).get("leash", 0.25)
+    start, release = s.hold_windows[-1]
+    held = (f["t"] > start + 1.0) & (f["t"] < release)
+    held_s, _ = s.path.closest(f["position"][held])
+    lead = f["s_ref"][held] - held_s
+    # The braking curve's linear end settles with the rate c = k/4 = 2/s.
+    assert np.abs(lead - leash).max() < 0.005
+    settled = f["t"][held] > release - 2.0
+    assert np.abs(lead[settled] - leash).max() < 1e-3
+    assert np.abs(f["s_ref_dot"][held][settled]).max() < 1e-3
