@@ -240,27 +240,27 @@ impl ChartedPd {
 
     /// The command for the reference `jet` (at schedule time `tau`), the chart checked on the
     /// step's own pose; `following` is false where the vehicle is known not to follow the
-    /// reference (the observer's estimate then stops).
+    /// reference (the observer's estimate then stops). Also the reference's own μ_d, in the
+    /// command's chart.
     #[inline]
-    fn command(&mut self, t: f64, x: &State, jet: &PoseJet, tau: f64, following: bool) -> Result<Command> {
+    fn command(&mut self, t: f64, x: &State, jet: &PoseJet, tau: f64, following: bool) -> Result<(Command, Vector6<f64>)> {
         let old = *self.atlas.chart();
         let switched = self.atlas.update(&(x.position(), x.attitude()), &jet.pose());
         let chart = *self.atlas.chart();
-        let gains = self.gains;
         let d_old = self.observer.map_or(Vector6::zeros(), |(_, st)| st.d);
-        let law = |chart: &Chart, d: &Vector6<f64>| gains.mu(&chart.z(x), &jet.in_chart(chart), true) - d;
         if switched {
-            let (mu_old, mu_new) = (law(&old, &d_old), law(&chart, &d_old));
+            let law = |chart: &Chart| self.gains.mu(&chart.z(x), &jet.in_chart(chart), true) - d_old;
+            let (mu_old, mu_new) = (law(&old), law(&chart));
             self.tail.carry(&mut self.transfer, t, &old, &chart, x, &mu_old, &mu_new)?;
         }
-        let z = chart.z(x);
+        let (z, r) = (chart.z(x), jet.in_chart(&chart));
         let d = self.estimate(t, &z.fixed_rows::<6>(6).into_owned(), switched);
-        let mu = law(&chart, &d) + self.transfer.at(t);
+        let mu = self.gains.mu(&z, &r, true) - d + self.transfer.at(t);
         let cmd = self.tail.command(&chart, x, mu, tau, jet.timing)?;
         if let Some((_, st)) = &mut self.observer {
             st.last = Some((t, mu, cmd.allocation.saturated || !following));
         }
-        Ok(cmd)
+        Ok((cmd, r.mu))
     }
 }
 
@@ -307,6 +307,6 @@ impl Tracking {
 impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        self.pd.command(t, x, &self.reference.jet(t), t, true)
+        self.pd.command(t, x, &self.reference.jet(t), t, true).map(|(cmd, _)| cmd)
     }
 }

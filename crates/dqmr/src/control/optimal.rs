@@ -25,8 +25,9 @@ const WINDOW: f64 = 0.5;
 /// Path speed under which the vehicle counts as standing still, (path parameter)/s.
 const STALLED: f64 = 0.05;
 
-/// Newton steps per control step for `s_v`.
-const NEWTON_STEPS: usize = 3;
+/// Newton steps per control step for `s_v`: warm from the previous step's, which is within
+/// ṡ·dt of it, two suffice: the paper flight is the same with three to every digit reported.
+const NEWTON_STEPS: usize = 2;
 
 /// The time-optimal recovery controller (module docs).
 #[derive(Clone, Debug)]
@@ -86,9 +87,9 @@ impl Controller for RecoveryOptimal {
         // A vehicle that stands still while the reference waits ahead is held: what stops it is
         // no disturbance to learn. (A vehicle that lags an accelerating reference is following.)
         let following = v_v.abs() > STALLED || timing.s - s_v < 0.5 * self.progress.options().leash;
-        let mut cmd = self.pd.command(t, x, &jet, law.time_of(timing.s), following)?;
+        let (mut cmd, mu_d) = self.pd.command(t, x, &jet, law.time_of(timing.s), following)?;
         cmd.tau_star = law.time_of(s_v);
-        let own = self.pd.tail.wrench(&cmd.chart, x, &jet.in_chart(&cmd.chart).mu)?;
+        let own = self.pd.tail.wrench(&cmd.chart, x, &mu_d)?;
         self.extra = Some(cmd.allocation.requested.force_first() - own.force_first());
         Ok(cmd)
     }

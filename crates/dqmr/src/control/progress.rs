@@ -22,7 +22,7 @@
 
 use crate::error::{Error, Result};
 use crate::reference::{TimeLaw, Timing};
-use crate::topp::{Interval, Row, Topp, WrenchSet};
+use crate::topp::{Interval, Topp, WrenchSet};
 use nalgebra::Vector6;
 
 /// The governor's parameters.
@@ -87,7 +87,6 @@ pub struct Progress {
     extra: Vector6<f64>,
     /// `s̈_r − σ''` at the last step.
     departure: f64,
-    scratch: Vec<Row>,
     /// The rotors' whole range, for the path's wrench plus the extra.
     physical: WrenchSet,
 }
@@ -119,7 +118,7 @@ impl Progress {
             )));
         }
         let k_hi: Vec<f64> = sets.iter().map(|k| k.expect("checked above").hi).collect();
-        Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, scratch: Vec::new(), physical })
+        Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, physical })
     }
 
     /// The progress state: `s_r`, `ṡ_r` and the `s̈_r` chosen at the last step.
@@ -194,7 +193,7 @@ impl Progress {
 
     /// `s̈_r` toward the smallest of the three target speeds (module docs), for a step as long
     /// as the last one, `dt`; the range the rotors allow; the schedule's mean σ'' over the step.
-    fn acceleration(&mut self, t: f64, dt: Option<f64>, s_v: f64, v_v: f64) -> (f64, (f64, f64), f64) {
+    fn acceleration(&self, t: f64, dt: Option<f64>, s_v: f64, v_v: f64) -> (f64, (f64, f64), f64) {
         let ProgressOptions { leash, brake, gain, .. } = self.options;
         let (s, v) = (self.state.s, self.state.ds);
         let mut sched = self.law.at(t);
@@ -224,11 +223,9 @@ impl Progress {
         // No further than the leash ahead of the vehicle.
         let (w, dw) = approach(s_v + leash - s, planned(-range(v_v * v_v).0), c);
         let vehicle = (v_v + w, dw * (v_v - v));
-        // Under the controllable set's upper end, d(√K)/dt = K'/2 on it, and under the
-        // maximum-velocity curve that the extra wrench leaves here (K knows of no extra).
+        // Under the controllable set's upper end: d(√K)/dt = K'/2 on it.
         let (k, dk) = self.speed_cap(s);
-        let local = self.topp.max_speed_squared(s, &self.physical, &self.extra, &mut self.scratch).unwrap_or(0.0);
-        let path = if local < k { (local.sqrt(), 0.0) } else { (k.max(0.0).sqrt(), 0.5 * dk) };
+        let path = (k.max(0.0).sqrt(), 0.5 * dk);
         let (target, ff) = [schedule, vehicle, path].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
         (ff + gain * (target - v), (lo, hi), sched.dds)
     }

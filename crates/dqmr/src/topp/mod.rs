@@ -35,8 +35,7 @@ pub use wrench_set::{RotorMargin, WrenchSet};
 use crate::error::{positive, Error, Result};
 use crate::path::Path;
 use crate::vehicle::Vehicle;
-pub(crate) use lp::Row;
-use lp::{project, SLACK};
+use lp::{project, Row, SLACK};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -256,25 +255,6 @@ impl Topp {
             }
         }
         (lo, hi)
-    }
-
-    /// The largest `ṡ²` at which some `s̈` keeps the wrench in the margin's set at `s`, and in
-    /// `set` with the body wrench `extra` on top (see [`Topp::acceleration_range`]): the
-    /// maximum-velocity curve there, shifted by `extra`; `None` if no speed does. Every row goes
-    /// through `scratch`.
-    pub(crate) fn max_speed_squared(&self, s: f64, set: &WrenchSet, extra: &Vector6<f64>, scratch: &mut Vec<Row>) -> Option<f64> {
-        let k = self.coefficients_at(s);
-        let row = |n: &Vector6<f64>, h: f64, rest: &Vector6<f64>| {
-            let (e, b, r) = (n.dot(&k.a), n.dot(&k.b), h - n.dot(rest));
-            let norm = e.hypot(b);
-            if norm > 0.0 { Row { e: e / norm, k: b / norm, r: r / norm } } else { Row { e: 0.0, k: 0.0, r } }
-        };
-        let with_extra = k.c + extra;
-        scratch.clear();
-        scratch.extend(self.set.facets().map(|(n, h)| row(n, h, &k.c)));
-        scratch.extend(set.facets().map(|(n, h)| row(n, h, &with_extra)));
-        scratch.extend([Row { e: 0.0, k: -1.0, r: 0.0 }, Row { e: 0.0, k: 1.0, r: X_CAP }]);
-        project(scratch).map(|(_, hi)| hi)
     }
 
     fn unreachable_pose(&self, s: f64) -> Error {

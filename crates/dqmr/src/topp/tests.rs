@@ -344,14 +344,13 @@ fn acceleration_range_under_an_extra_wrench_is_each_rotors_range() {
         }
     }
     assert!(checked >= 3);
-    // At the nodes, with no extra, the largest speed with a non-empty range is the MVC.
+    // At the nodes, with no extra, a range exists just under the MVC and none just above it.
     let mvc = topp.max_velocity_curve().unwrap();
-    let mut scratch = Vec::new();
     for i in [0, 57, 200, 399] {
-        let s = topp.grid()[i];
-        let x = topp.max_speed_squared(s, topp.wrench_set(), &Vector6::zeros(), &mut scratch).unwrap();
-        assert!((x.sqrt() - mvc[i]).abs() < 1e-9 * (1.0 + mvc[i]), "node {i}: {} vs {}", x.sqrt(), mvc[i]);
+        let (s, x) = (topp.grid()[i], mvc[i] * mvc[i]);
         let (a, b) = topp.acceleration_range(topp.wrench_set(), s, x * (1.0 - 1e-6), &Vector6::zeros());
         assert!(a <= b, "node {i}: just under the MVC a range must exist");
+        let (a, b) = topp.acceleration_range(topp.wrench_set(), s, x * (1.0 + 1e-6), &Vector6::zeros());
+        assert!(a > b, "node {i}: just over the MVC none may");
     }
 }
