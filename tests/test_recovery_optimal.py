@@ -38,6 +38,8 @@ CASES = {
     "paper": PAPER,
     "hold 20 s + 5 s": on_paper(disturbances=hold(20.0, 5.0)),
     "hold 30 s + 3 s": on_paper(disturbances=hold(30.0, 3.0)),
+    "a second hold": on_paper(disturbances=hold(9.0, 7.0) + hold(30.0, 3.0)),
+    "a push in the catch-up": on_paper(disturbances=PAPER["disturbances"] + [{"kind": "pulse", "start": 24.0, "duration": 0.5, "force": [0.0, -8.0, 0.0]}]),
     "cant 10°": on_paper(vehicle={"cant_deg": 10.0}, path={"attitude": {"roll_amp_deg": 2.0, "pitch_amp_deg": 2.0}}),
     "cant 30°": on_paper(vehicle={"cant_deg": 30.0}),
     "wind 1.5 m/s": on_paper(disturbances=PAPER["disturbances"] + [{"kind": "wind", "velocity": [1.5, 0.0, 0.0]}]),
@@ -126,3 +128,16 @@ def test_the_reference_waits_for_the_held_vehicle(flights):
     settled = f["t"][held] > release - 2.0
     assert np.abs(lead[settled] - leash).max() < 1e-3
     assert np.abs(f["s_ref_dot"][held][settled]).max() < 1e-3
+
+
+def test_the_observer_for_the_papers_controllers_removes_the_drag_drift():
+    """Off by default for the paper's controllers (they fly the PD as printed); where a scenario
+    turns it on, maneuver regulation no longer drifts behind from the rotor drag it does not
+    know: it arrives the hold's length late, not the hold plus the drift."""
+    plain = dqmr.Scenario(PAPER)
+    observed = dqmr.Scenario(on_paper(observer={"controllers": ["regulation", "recovery-optimal"]}))
+    held = PAPER["disturbances"][0]["duration"]
+    def late(s):
+        return s.fly("regulation")["metrics"]["completion_time_s"] - s.nominal_end_time
+    assert late(plain) > held + 1.5
+    assert abs(late(observed) - held) < 0.3, late(observed)

@@ -112,6 +112,11 @@ def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
         ({"duration": float("nan")}, "duration = NaN"),
         ({"pid": {"position": [4.0, 50.0, 4.0]}}, r"pid.position.ki = 50"),
         ({"colour": "red"}, "unknown field `colour`"),
+        ({"recovery_optimal": {"brake": 2.0}}, r"recovery_optimal.brake = 2"),
+        ({"recovery_optimal": {"rotor_range": [0.5, 0.2]}}, r"recovery_optimal.rotor_range = \[0.5, 0.2\]"),
+        ({"observer": {"controllers": ["pid"]}}, "observer.controllers = pid"),
+        ({"observer": {"bandwidth": 0.0}}, "observer.bandwidth = 0"),
+        ({"vehicle__cant_deg": 5.0}, r"recovery-optimal: at s = .* no speed lets the vehicle go on"),
     ],
 )
 def test_bad_scenarios_name_the_field(paper, changes, message):

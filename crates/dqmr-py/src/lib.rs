@@ -796,7 +796,7 @@ impl PyController {
         d.set_item("speeds", PyArray1::from_slice(py, &c.speeds.as_slice()[..self.n]))?;
         d.set_item("mu", PyArray1::from_slice(py, c.mu.as_slice()))?;
         d.set_item("chart_origin", PyArray1::from_slice(py, c.chart.origin().as_slice()))?;
-        d.set_item("chart_attitude", PyArray1::from_slice(py, &dq::to_wxyz(c.chart.attitude().quaternion()).as_slice()))?;
+        d.set_item("chart_attitude", PyArray1::from_slice(py, dq::to_wxyz(c.chart.attitude().quaternion()).as_slice()))?;
         d.set_item("tau", c.tau)?;
         d.set_item("tau_star", c.tau_star)?;
         d.set_item("rho", c.rho)?;

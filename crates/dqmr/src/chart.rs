@@ -184,7 +184,7 @@ impl Atlas {
     /// `max_distance` (m, `inf` for never) from the anchor's origin, which bounds the lever arm
     /// `|p|` through which `vec q_d` couples attitude errors into position.
     pub fn new(max_distance: f64) -> Result<Self> {
-        if !(max_distance > 0.0) {
+        if max_distance.is_nan() || max_distance <= 0.0 {
             return Err(Error::field("charts.max_distance", max_distance, "a distance > 0 m (inf: re-anchor on attitude only)"));
         }
         Ok(Atlas { chart: Chart::world(), max_distance, switches: 0 })

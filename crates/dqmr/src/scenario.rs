@@ -197,15 +197,34 @@ pub struct RecoveryOptimalSpec {
     /// `[lo, hi]`, fractions of ω_max²: the range for the path's wrench and the controller's
     /// extra together.
     pub rotor_range: [f64; 2],
-    /// Disturbance observer bandwidth, rad/s (0: none).
-    pub observer_bandwidth: f64,
-    pub observer_limit: f64,
 }
 
 impl Default for RecoveryOptimalSpec {
     fn default() -> Self {
         let o = ProgressOptions::default();
-        RecoveryOptimalSpec { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve, rotor_range: [0.02, 0.97], observer_bandwidth: 10.0, observer_limit: 0.5 }
+        RecoveryOptimalSpec { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve, rotor_range: [0.02, 0.97] }
+    }
+}
+
+/// `[observer]`: the disturbance observer of the linearizing controllers (docs/control.md),
+/// for the controllers named (by default the time-optimal recovery only: the paper's controllers
+/// fly the PD as printed).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct ObserverSpec {
+    /// rad/s.
+    pub bandwidth: f64,
+    /// Bound on each channel of the estimate, units of μ.
+    pub limit: f64,
+    /// Which controllers use it: any of tracking, regulation, regulation-30, recovery,
+    /// recovery-paper, recovery-optimal.
+    pub controllers: Vec<String>,
+}
+
+impl Default for ObserverSpec {
+    fn default() -> Self {
+        ObserverSpec { bandwidth: 10.0, limit: 0.5, controllers: vec![ControllerKind::RecoveryOptimal.name().to_string()] }
     }
 }
 
@@ -240,6 +259,8 @@ pub struct ScenarioSpec {
     pub recovery: Option<RecoverySpec>,
     #[serde(default)]
     pub recovery_optimal: RecoveryOptimalSpec,
+    #[serde(default)]
+    pub observer: ObserverSpec,
     #[serde(default)]
     pub pid: PidGains,
     #[serde(default)]
@@ -290,6 +311,8 @@ pub struct Scenario {
     regulation: RegulationOptions,
     controllers: Vec<ControllerKind>,
     mu_max: Option<f64>,
+    observer: Observer,
+    observed: Vec<ControllerKind>,
 }
 
 /// One controller's flight with its path errors and metrics.
@@ -356,7 +379,12 @@ impl Scenario {
         if spec.topp.intervals < 2 {
             return Err(Error::field("topp.intervals", spec.topp.intervals, "at least 2 grid intervals"));
         }
-        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max };
+        let observer = Observer::new(spec.observer.bandwidth, spec.observer.limit)?;
+        let observed = spec.observer.controllers.iter().map(|n| ControllerKind::from_name(n).map_err(|_| Error::field("observer.controllers", n, "controllers with outputs to observe: tracking, regulation, regulation-30, recovery, recovery-paper, recovery-optimal"))).collect::<Result<Vec<_>>>()?;
+        if observed.contains(&ControllerKind::Pid) {
+            return Err(Error::field("observer.controllers", "pid", "controllers with outputs to observe (the PID has its integral)"));
+        }
+        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max, observer, observed };
         Disturbances::new(spec.disturbances.clone(), spec.sensor_noise, spec.duration, s.rates.physics_dt, spec.seed)?;
         for k in &s.controllers {
             s.controller(*k)?;
@@ -408,9 +436,10 @@ impl Scenario {
             Recovery::new(variant, k_rc, self.mu_max.expect("μ_max is set whenever a recovery controller is flown"), lag)
         };
         let atlas = Atlas::new(self.spec.charts.max_distance)?;
-        let regulation = |options, recovery| Ok::<_, Error>(Box::new(Regulation::new(v, g, w, self.gains, r.clone(), options, recovery)?.with_atlas(atlas)));
+        let observer = self.observed.contains(&kind).then_some(self.observer);
+        let regulation = |options, recovery| Ok::<_, Error>(Box::new(Regulation::new(v, g, w, self.gains, r.clone(), options, recovery)?.with_atlas(atlas).with_observer(observer)));
         Ok(match kind {
-            ControllerKind::Tracking => Box::new(Tracking::new(v, g, w, self.gains, r.clone())?.with_atlas(atlas)),
+            ControllerKind::Tracking => Box::new(Tracking::new(v, g, w, self.gains, r.clone())?.with_atlas(atlas).with_observer(observer)),
             ControllerKind::Pid => Box::new(Pid::new(v, g, w, self.pid, r.clone())?),
             ControllerKind::Regulation => regulation(self.regulation, None)?,
             ControllerKind::RegulationNoFeedforward => regulation(RegulationOptions { feedforward: false, ..self.regulation }, None)?,
@@ -430,10 +459,6 @@ impl Scenario {
                 let [lo, hi] = o.rotor_range;
                 let physical = WrenchSet::new(v, RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?)?;
                 let progress = Progress::new(self.topp(0.0, end, None)?, &reserved, physical, *r.time_law(), options)?;
-                let observer = match o.observer_bandwidth {
-                    0.0 => None,
-                    b => Some(Observer::new("recovery_optimal", b, o.observer_limit)?),
-                };
                 Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), progress)?.with_atlas(atlas))
             }
         })

@@ -15,11 +15,13 @@
 //!   ([`Progress`], [`crate::topp`]) and leashed to the vehicle's own path point;
 //! - [`Pid`]: the cascaded PID baseline, reference at `τ = t`, no linearization.
 
+mod observer;
 mod optimal;
 mod pid;
 mod progress;
 mod regulation;
 
+pub use observer::Observer;
 pub use optimal::RecoveryOptimal;
 pub use pid::{Pid, PidGains};
 pub use progress::{Progress, ProgressOptions};
@@ -32,6 +34,7 @@ use crate::error::{Error, Result};
 use crate::linearize::{self, ZVector};
 use crate::reference::{PoseJet, Reference, ReferenceSample, Timing};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
+use observer::Estimator;
 use nalgebra::Vector6;
 
 /// Diagonal PD gains on the six output channels `[vec q_r; vec q_d]`.
@@ -160,46 +163,6 @@ impl Linearizing {
     }
 }
 
-/// A disturbance observer on the outputs (docs/control.md, "Disturbance rejection"). Under the
-/// model `ÿ = μ` exactly; what the model leaves out (rotor drag, wind, a mass or inertia error,
-/// motor lag) makes it `ÿ = μ + d`. Per channel the observer `v̂' = μ + d̂ + 2ω (ẏ − v̂)`,
-/// `d̂' = ω² (ẏ − v̂)` estimates d with both poles at `−ω` (the bandwidth), and the law applies
-/// `μ − d̂`. Unlike integral action on the world-frame outputs, it follows a disturbance that
-/// turns with the vehicle (drag along a spiral) as fast as its bandwidth. While the allocation
-/// saturates or the controller says the vehicle is not following (held), the estimate stops
-/// learning and lets go; it stays within `±limit`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Observer {
-    /// ω, rad/s.
-    pub bandwidth: f64,
-    /// Bound on each channel of d̂, in units of μ.
-    pub limit: f64,
-}
-
-impl Observer {
-    /// Refused unless `bandwidth > 0` and `limit >= 0`; errors name `{table}.observer_bandwidth`
-    /// and `{table}.observer_limit`.
-    pub fn new(table: &str, bandwidth: f64, limit: f64) -> Result<Self> {
-        crate::error::positive(&format!("{table}.observer_bandwidth"), bandwidth)?;
-        crate::error::non_negative(&format!("{table}.observer_limit"), limit)?;
-        Ok(Observer { bandwidth, limit })
-    }
-}
-
-/// Time constant with which d̂ lets go while the estimate is stopped, s: what it learnt in the
-/// instant before (a hold's stop, taken for a disturbance before the controller notices) is
-/// gone before the vehicle moves again, and a true disturbance is learnt again in `2/ω`.
-const OBSERVER_RELEASE: f64 = 0.5;
-
-/// The observer's state: `(v̂, d̂)`, and of the previous step its time, the μ it applied, and
-/// whether the estimate was to stop.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct ObserverState {
-    v: Vector6<f64>,
-    d: Vector6<f64>,
-    last: Option<(f64, Vector6<f64>, bool)>,
-}
-
 /// The PD law with feedforward on a reference pose jet, in an atlas of charts with bumpless
 /// transfer at each re-anchoring, optionally with a disturbance observer: what tracking and the
 /// time-optimal recovery share.
@@ -209,33 +172,12 @@ struct ChartedPd {
     gains: Gains,
     atlas: Atlas,
     transfer: Transfer,
-    observer: Option<(Observer, ObserverState)>,
+    observer: Option<Estimator>,
 }
 
 impl ChartedPd {
     fn new(tail: Linearizing, gains: Gains, observer: Option<Observer>) -> Self {
-        let state = ObserverState { v: Vector6::zeros(), d: Vector6::zeros(), last: None };
-        ChartedPd { tail, gains, atlas: Atlas::default(), transfer: Transfer::default(), observer: observer.map(|o| (o, state)) }
-    }
-
-    /// d̂ after the observer's step to `t` on the measured `ẏ` (read in the step's chart).
-    fn estimate(&mut self, t: f64, y_dot: &Vector6<f64>, switched: bool) -> Vector6<f64> {
-        let Some((o, st)) = &mut self.observer else { return Vector6::zeros() };
-        match st.last {
-            // A new chart reads ẏ in new coordinates: v̂ starts again there, d̂ carries over.
-            Some((t_prev, mu, frozen)) if !switched => {
-                let dt = t - t_prev;
-                let innovation = y_dot - st.v;
-                st.v += (mu + st.d + innovation * (2.0 * o.bandwidth)) * dt;
-                st.d = if frozen {
-                    st.d * (-dt / OBSERVER_RELEASE).exp()
-                } else {
-                    (st.d + innovation * (o.bandwidth * o.bandwidth * dt)).map(|d| d.clamp(-o.limit, o.limit))
-                };
-            }
-            _ => st.v = *y_dot,
-        }
-        st.d
+        ChartedPd { tail, gains, atlas: Atlas::default(), transfer: Transfer::default(), observer: observer.map(Estimator::new) }
     }
 
     /// The command for the reference `jet` (at schedule time `tau`), the chart checked on the
@@ -247,18 +189,18 @@ impl ChartedPd {
         let old = *self.atlas.chart();
         let switched = self.atlas.update(&(x.position(), x.attitude()), &jet.pose());
         let chart = *self.atlas.chart();
-        let d_old = self.observer.map_or(Vector6::zeros(), |(_, st)| st.d);
         if switched {
+            let d_old = self.observer.as_ref().map_or(Vector6::zeros(), Estimator::estimate);
             let law = |chart: &Chart| self.gains.mu(&chart.z(x), &jet.in_chart(chart), true) - d_old;
             let (mu_old, mu_new) = (law(&old), law(&chart));
             self.tail.carry(&mut self.transfer, t, &old, &chart, x, &mu_old, &mu_new)?;
         }
         let (z, r) = (chart.z(x), jet.in_chart(&chart));
-        let d = self.estimate(t, &z.fixed_rows::<6>(6).into_owned(), switched);
+        let d = self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));
         let mu = self.gains.mu(&z, &r, true) - d + self.transfer.at(t);
         let cmd = self.tail.command(&chart, x, mu, tau, jet.timing)?;
-        if let Some((_, st)) = &mut self.observer {
-            st.last = Some((t, mu, cmd.allocation.saturated || !following));
+        if let Some(o) = &mut self.observer {
+            o.record(t, &mu, cmd.allocation.saturated || !following);
         }
         Ok((cmd, r.mu))
     }
@@ -300,6 +242,12 @@ impl Tracking {
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
     pub fn with_atlas(mut self, atlas: Atlas) -> Self {
         self.pd.atlas = atlas;
+        self
+    }
+
+    /// The same, with a disturbance observer ([`Observer`]).
+    pub fn with_observer(mut self, observer: Option<Observer>) -> Self {
+        self.pd.observer = observer.map(Estimator::new);
         self
     }
 }

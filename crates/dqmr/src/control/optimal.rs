@@ -147,7 +147,7 @@ mod tests {
         // the reference at the path's start, which is where the vehicle hovers).
         let (pd, _) = hover_offset(None);
         assert!((pd - 1.0 / (v.mass() * 4.0)).abs() < 1e-3, "{pd}");
-        let (_, with) = hover_offset(Some(Observer::new("test", 10.0, 0.5).unwrap()));
+        let (_, with) = hover_offset(Some(Observer::new(10.0, 0.5).unwrap()));
         assert!(with < 1e-4, "{with}");
     }
 }

@@ -21,7 +21,7 @@
 //!   once `t − τ*` is a few seconds: a small ρ then moves τ_ref far ahead, ‖μ‖ jumps above μ_max
 //!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
 
-use super::{Command, Controller, Gains, Linearizing};
+use super::{Command, Controller, Estimator, Gains, Linearizing, Observer};
 use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::allocation::AllocationWeights;
 use crate::dynamics::State;
@@ -147,6 +147,7 @@ pub struct Regulation {
     last_mu_norm: f64,
     /// (time, ρ) of the previous step, for the saturation-aware lag.
     last_rho: Option<(f64, f64)>,
+    observer: Option<Estimator>,
 }
 
 impl Regulation {
@@ -178,7 +179,13 @@ impl Regulation {
             transfer: Transfer::default(),
             last_mu_norm: 0.0,
             last_rho: None,
+            observer: None,
         })
+    }
+
+    /// The same, with a disturbance observer ([`Observer`]).
+    pub fn with_observer(self, observer: Option<Observer>) -> Self {
+        Regulation { observer: observer.map(Estimator::new), ..self }
     }
 
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
@@ -322,13 +329,18 @@ impl Controller for Regulation {
             z = chart.z(x);
         }
         let mut mu = law(&chart, &z, tau);
+        let switched = from.is_some();
         if let Some((from_chart, mu_from)) = from {
-            self.tail.carry(&mut self.transfer, t, &from_chart, &chart, x, &mu_from, &mu)?;
+            let d_old = self.observer.as_ref().map_or(Vector6::zeros(), Estimator::estimate);
+            self.tail.carry(&mut self.transfer, t, &from_chart, &chart, x, &(mu_from - d_old), &(mu - d_old))?;
         }
-        mu += self.transfer.at(t);
+        mu += self.transfer.at(t) - self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));
         self.last_tau = Some(tau);
         self.last_mu_norm = mu.norm();
         let mut cmd = self.tail.command(&chart, x, mu, tau, self.reference.time_law().at(tau))?;
+        if let Some(o) = &mut self.observer {
+            o.record(t, &mu, cmd.allocation.saturated);
+        }
         cmd.tau_star = tau_star;
         cmd.rho = recovery.map_or(f64::NAN, |r| r.0);
         Ok(cmd)
