@@ -75,11 +75,13 @@ def test_round_headings_fly_with_every_controller(name, spiral_lambda):
 
 
 def test_the_spiral_with_the_heading_along_it_and_the_hold():
-    """The paper's experiment with tangent heading: maneuver regulation and recovery wait for the
-    held vehicle, whose heading falls 200° behind the schedule, and fly on."""
+    """The paper's experiment with tangent heading: the held vehicle's heading falls 200° behind
+    the schedule. Regulation and the recoveries wait for it; tracking asks for far more than the
+    rotors give at the release, and with μ scaled to their reach (not the least squares that gave
+    the thrust away and dropped the vehicle) it flies on as it does with constant heading."""
     s = dqmr.Scenario.bundled("spiral-heading")
     paper = dqmr.Scenario.bundled("paper-mujoco")
-    for c in ["regulation", "recovery", "pid"]:
+    for c in CONTROLLERS:
         f, g = s.fly(c), paper.fly(c)
         assert f["error"] is None, c
         after = f["t"] > 16.0

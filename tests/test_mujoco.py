@@ -83,9 +83,11 @@ def test_disturbances_and_noise_agree_with_the_native_backend():
     # Rotor drag against wind, a gust, turbulence, a force-and-torque pulse and sensor noise, all
     # from the same seeded sources: MuJoCo gets them as xfrc_applied (held over each 1 ms step,
     # where the native RK4 re-evaluates them per stage). The pulse moves both flights by
-    # decimetres; they agree to millimetres (measured 3.3 mm). A stronger pulse (8 N) keeps the
-    # rotors saturated for most of a second, and the noise then makes the allocator's active
-    # sets part ways: 14 mm (docs/mujoco.md).
+    # decimetres; they agree to millimetres in position. It saturates the rotors, where μ is
+    # scaled to their reach: how far, the plants' millimetres and the noise decide step by step,
+    # and λ parts by up to 9 mm (measured; 3.3 mm with the least-squares allocation before the
+    # scaling). A stronger pulse (8 N) keeps the rotors saturated for most of a second: 14 mm
+    # (docs/mujoco.md).
     spec = copy.deepcopy(dqmr.Scenario.paper().spec)
     spec["vehicle"]["inertia"] = PHYSICAL
     spec.update(duration=30.0, controllers=["regulation"])
@@ -102,7 +104,7 @@ def test_disturbances_and_noise_agree_with_the_native_backend():
     assert m["error"] is None and n["error"] is None
     assert np.linalg.norm(m["position"] - q["position"], axis=1).max() > 0.1
     assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < 0.01
-    assert np.abs(m["lambda"] - n["lambda"]).max() < 0.005
+    assert np.abs(m["lambda"] - n["lambda"]).max() < 0.012
 
 
 def test_a_mujoco_reset_stops_the_flight_and_keeps_the_log(tmp_path, monkeypatch):

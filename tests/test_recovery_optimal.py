@@ -78,7 +78,7 @@ def test_back_on_schedule_near_the_bound_and_on_time(flights, name):
     m = f["metrics"]
     assert f["error"] is None, f["error"]
     bound, back = m["catch_up_bound_s"], m["delta_recovery_time_s"]
-    release = s.hold_windows[-1][1]
+    release = max(end for _, end in s.hold_windows)
     assert bound is not None and back is not None
     assert back <= 1.25 * bound, (back, bound)
     after = f["t"] >= release
@@ -119,7 +119,7 @@ def test_the_reference_waits_for_the_held_vehicle(flights):
     """s_r leads the vehicle's own path point by the leash, not by the delay."""
     s, f, _ = flights["paper"]
     leash = s.spec.get("recovery_optimal", {}).get("leash", 0.25)
-    start, release = s.hold_windows[-1]
+    start, release = max(s.hold_windows, key=lambda h: h[1])
     held = (f["t"] > start + 1.0) & (f["t"] < release)
     held_s, _ = s.path.closest(f["position"][held])
     lead = f["s_ref"][held] - held_s

@@ -48,8 +48,8 @@ def _bound(scenario, out: Path, controllers: list[str] | None) -> int:
 
     if not scenario.hold_windows:
         raise ValueError(f"{scenario.name}: no hold, so no delay to recover from (add a [[disturbances]] kind = \"hold\")")
-    start, release = scenario.hold_windows[-1]
-    nominal = scenario.catch_up_bound(release, scenario.s_desired(start), 0.0)
+    start, release = max(scenario.hold_windows, key=lambda h: h[1])
+    nominal = scenario.hold_bound()
     margin = scenario.spec.get("topp", {}).get("margin", [0.05, 0.9])
     print(f"{scenario.name}: held at s = {scenario.s_desired(start):.3f} from {start:g} s to {release:g} s; "
           f"rotor margin {margin}")

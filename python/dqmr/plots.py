@@ -104,10 +104,9 @@ def fig3_metrics(flights: dict, scenario, out: Path) -> list[Path]:
     for ax in (top, bottom):
         _shade_holds(ax, scenario.hold_windows)
         ax.axvline(scenario.t0, color="0.5", lw=0.6, ls=":")
-    bound = _release_bound(flights, scenario)
+    bound = scenario.hold_bound()
     if bound is not None:
-        release, after = bound
-        top.axvline(release + after, color="k", lw=0.9, ls="-.", label=f"TOPP bound: on schedule {after:.2f} s after release")
+        top.axvline(bound["time"], color="k", lw=0.9, ls="-.", label=f"TOPP bound: on schedule {bound['after']:.2f} s after release")
     top.set_ylabel("Δ, delay along the path [m]")
     bottom.set_ylabel("λ, distance to the path [m]")
     bottom.set_yscale("symlog", linthresh=1e-2)
@@ -117,15 +116,6 @@ def fig3_metrics(flights: dict, scenario, out: Path) -> list[Path]:
     paths = _save(fig, out, "fig3_metrics")
     plt.close(fig)
     return paths
-
-
-def _release_bound(flights: dict, scenario):
-    """(release time, the smallest catch-up bound of the flights) where there is one."""
-    bounds = [f["metrics"].get("catch_up_bound_s") for f in flights.values()]
-    bounds = [b for b in bounds if b is not None]
-    if not bounds or not scenario.hold_windows:
-        return None
-    return max(b for _, b in scenario.hold_windows), min(bounds)
 
 
 def foot_point_speed(flight: dict, path) -> np.ndarray:
@@ -138,9 +128,8 @@ def foot_point_speed(flight: dict, path) -> np.ndarray:
 
 def phase_plane(flights: dict, scenario, out: Path | None = None, bound: dict | None = None):
     """The (s, ṡ) plane of the time-optimal bound (docs/topp.md): the maximum-velocity curve,
-    the schedule, the time-optimal catch-up from the release state (``bound``, a
-    :meth:`Scenario.catch_up_bound` dict; computed from the first flight's state at release
-    when None) and each flight's foot-point speed after the release. Writes
+    the schedule, the time-optimal catch-up (``bound``, a :meth:`Scenario.catch_up_bound` dict;
+    :meth:`Scenario.hold_bound` when None) and each flight's foot-point speed after the release. Writes
     ``phase_plane.png/pdf`` under ``out`` and returns the paths; returns the Figure when ``out``
     is None."""
     plt = _plt()
@@ -152,13 +141,7 @@ def phase_plane(flights: dict, scenario, out: Path | None = None, bound: dict | 
     if first is not None:
         ds = np.gradient(first["s_desired"], first["t"])
         ax.plot(first["s_desired"], ds, color="0.4", lw=1.0, ls="--", label="schedule")
-        if bound is None and scenario.hold_windows:
-            i = int(np.searchsorted(first["t"], release))
-            if i < len(first["t"]):
-                try:
-                    bound = scenario.catch_up_bound(first["t"][i], first["s_closest"][i], max(0.0, foot_point_speed(first, scenario.path)[i]))
-                except ValueError:
-                    bound = None
+    bound = scenario.hold_bound() if bound is None else bound
     if bound is not None:
         p = bound["profile"]
         ax.plot(p["s"], p["s_dot"], color="k", lw=1.6, ls="-.", label=f"time-optimal catch-up ({bound['after']:.2f} s)")

@@ -170,6 +170,14 @@ class Scenario:
         ``t`` from ``t``, and ``duration``)."""
         return _core.catch_up_bound(self._core, t, s, s_dot, margin)
 
+    def hold_bound(self, margin: tuple[float, float] | None = None) -> dict | None:
+        """The catch-up bound (see :meth:`catch_up_bound`) of the schedule's own vehicle held where
+        the last hold began and at rest when it ends; None without a hold."""
+        if not self.hold_windows:
+            return None
+        start, release = max(self.hold_windows, key=lambda h: h[1])
+        return self.catch_up_bound(release, self.s_desired(start), 0.0, margin)
+
     def max_velocity_curve(self, s0: float = 0.0, s1: float | None = None, margin: tuple[float, float] | None = None) -> dict:
         """The largest ``s_dot`` at which the rotors can hold the path's pose, on the TOPP grid
         between ``s0`` and ``s1`` (default: the path's end): arrays ``s`` and ``s_dot_max``

@@ -516,6 +516,9 @@ impl Scenario {
     /// path and the foot point's speed `v·p'/|p'|²`. `None` without a hold, if the flight ended
     /// before the release, or where the vehicle is not behind the schedule then.
     fn release_bound(&self, log: &sim::Log, errors: &PathErrors, holds: &[(f64, f64)]) -> Option<f64> {
+        if holds.is_empty() {
+            return None;
+        }
         let release = holds.iter().map(|h| h.1).fold(f64::NEG_INFINITY, f64::max);
         let i = log.t.iter().position(|t| *t >= release)?;
         let s = errors.s_closest[i];

@@ -159,7 +159,31 @@ impl Linearizing {
             return Err(Error::NotFinite(format!("μ = {:?} at τ = {tau}", mu.as_slice())));
         }
         let allocation = self.allocator.allocate(&self.wrench(chart, x, &mu)?);
+        let (mu, allocation) = if allocation.saturated { self.scaled(chart, x, mu, allocation)? } else { (mu, allocation) };
         Ok(Command { speeds: allocation.speeds, mu, allocation, tau, progress, tau_star: f64::NAN, rho: f64::NAN, chart: *chart })
+    }
+
+    /// Where the rotors cannot deliver `mu`, the largest `α mu` (α in [0, 1], 12 bisections)
+    /// that they can: `μ = 0`, zero output acceleration, is the wrench that holds the current
+    /// motion against gravity, and between it and the law's μ the law keeps its direction
+    /// instead of the allocation's least squares giving away thrust (docs/control.md). Where even
+    /// `μ = 0` is out of reach (upside down), the least-squares allocation of `mu` stands. The
+    /// allocation reports the law's request and `saturated`.
+    fn scaled(&self, chart: &Chart, x: &State, mu: Vector6<f64>, saturated: Allocation) -> Result<(Vector6<f64>, Allocation)> {
+        if !self.is_attainable(chart, x, &Vector6::zeros())? {
+            return Ok((mu, saturated));
+        }
+        let (mut lo, mut hi) = (0.0, 1.0);
+        for _ in 0..12 {
+            let mid = 0.5 * (lo + hi);
+            if self.is_attainable(chart, x, &(mu * mid))? {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let allocation = self.allocator.allocate(&self.wrench(chart, x, &(mu * lo))?);
+        Ok((mu * lo, Allocation { requested: saturated.requested, saturated: true, ..allocation }))
     }
 }
 
@@ -200,7 +224,7 @@ impl ChartedPd {
         let mu = self.gains.mu(&z, &r, true) - d + self.transfer.at(t);
         let cmd = self.tail.command(&chart, x, mu, tau, jet.timing)?;
         if let Some(o) = &mut self.observer {
-            o.record(t, &mu, cmd.allocation.saturated || !following);
+            o.record(t, &mu, &z, &r.z, cmd.allocation.saturated || !following);
         }
         Ok((cmd, r.mu))
     }
@@ -256,5 +280,33 @@ impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
         self.pd.command(t, x, &self.reference.jet(t), t, true).map(|(cmd, _)| cmd)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn an_unattainable_mu_is_scaled_along_itself_to_the_rotors_reach() {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        let tail = Linearizing::new(&v, 9.81, Default::default(), "test").unwrap();
+        let x = State::from_pose(&Vector3::new(0.3, -0.2, 1.0), &UnitQuaternion::from_euler_angles(0.05, -0.03, 0.4), Vector3::new(0.1, 0.0, 0.0), Vector3::new(0.5, 0.2, 0.0));
+        let chart = Chart::world();
+        // 3 m/s² sideways and a yaw kick: far beyond the 20° cant's lateral authority.
+        let wanted = Vector6::new(0.0, 0.0, 2.0, 1.5, 0.5, 0.0);
+        assert!(!tail.is_attainable(&chart, &x, &wanted).unwrap());
+        let cmd = tail.command(&chart, &x, wanted, 0.0, Timing { s: 0.0, ds: 0.0, dds: 0.0 }).unwrap();
+        let alpha = cmd.mu.dot(&wanted) / wanted.norm_squared();
+        assert!((cmd.mu - wanted * alpha).norm() < 1e-12 && alpha > 0.0 && alpha < 1.0, "{alpha}");
+        // The largest such: delivered exactly, and a little more is not.
+        assert!(tail.is_attainable(&chart, &x, &cmd.mu).unwrap());
+        assert!(!tail.is_attainable(&chart, &x, &(wanted * (alpha + 1e-3))).unwrap());
+        let exact = tail.wrench(&chart, &x, &cmd.mu).unwrap();
+        assert!((cmd.allocation.delivered.force_first() - exact.force_first()).norm() < 1e-6);
+        // The report keeps the law's request and says the command was limited.
+        assert!(cmd.allocation.saturated);
+        assert!((cmd.allocation.requested.force_first() - tail.wrench(&chart, &x, &wanted).unwrap().force_first()).norm() < 1e-12);
     }
 }

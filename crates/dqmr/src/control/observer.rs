@@ -5,8 +5,11 @@
 //! `v̂' = μ + d̂ + 2ω (ẏ − v̂)`, `d̂' = ω² (ẏ − v̂)` estimates d with both poles at `−ω` (the
 //! bandwidth), and the law applies `μ − d̂`. Unlike integral action on the world-frame outputs,
 //! it follows a disturbance that turns with the vehicle (drag along a spiral) as fast as its
-//! bandwidth. While the allocation saturates or the controller says the vehicle is not
-//! following (held), the estimate stops learning and lets go; it stays within `±limit`.
+//! bandwidth. While the allocation saturates, while the vehicle stands still as the reference
+//! moves, or where the controller says it is not following (held), the estimate stops learning
+//! and lets go; it stays within `±limit`. At a re-anchoring d̂ carries over as it is, read in the
+//! new chart: the wrench stays continuous (the transfer) and the estimate settles again at the
+//! observer's bandwidth.
 
 use crate::error::Result;
 use crate::linearize::ZVector;
@@ -77,8 +80,12 @@ impl Estimator {
         self.d
     }
 
-    /// The μ applied at `t`, and whether the estimate is to stop until the next step.
-    pub(super) fn record(&mut self, t: f64, mu: &Vector6<f64>, frozen: bool) {
-        self.last = Some((t, *mu, frozen));
+    /// The μ applied at `t` with the measured `z` and the reference's `z_d`, and whether the
+    /// controller stops the estimate until the next step (`frozen`: saturated, or held as the
+    /// controller sees it). It stops too where the vehicle stands still while the reference
+    /// moves (`‖ẏ‖` under a tenth of `‖ẏ_d‖`): held, whatever holds it is no disturbance to learn.
+    pub(super) fn record(&mut self, t: f64, mu: &Vector6<f64>, z: &ZVector, z_d: &ZVector, frozen: bool) {
+        let stalled = z.fixed_rows::<6>(6).norm() < 0.1 * z_d.fixed_rows::<6>(6).norm();
+        self.last = Some((t, *mu, frozen || stalled));
     }
 }

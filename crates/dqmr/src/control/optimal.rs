@@ -6,14 +6,14 @@
 //! `s_v` is the closest point of the path's pose to the vehicle's, `argmin_s ‖y − y_d(s)‖²_W`
 //! with `W` the position block of the Lyapunov matrix P (the weights of (28) without the
 //! velocities, which depend on ṡ and are the governor's to choose), found like τ* by warm-started
-//! Newton steps in a window; its speed `v_v = ⟨y_d', ẏ⟩_W / ⟨y_d', y_d'⟩_W` is the rate at which
-//! the vehicle moves along the path.
+//! Newton steps in a window; its speed `v_v = ⟨y_d', ẏ⟩_W / (⟨y_d', y_d'⟩_W − ⟨e, y_d''⟩_W)`
+//! (the derivative of the minimizer) is the rate at which the vehicle moves along the path.
 
 use super::{local_minimum, lyapunov_p, ChartedPd, Command, Controller, Gains, Linearizing, Observer, Progress};
 use crate::allocation::AllocationWeights;
 use crate::chart::{Atlas, Chart};
 use crate::dynamics::State;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::reference::{PoseJet, Reference};
 use crate::vehicle::Vehicle;
 use nalgebra::Vector6;
@@ -46,6 +46,9 @@ impl RecoveryOptimal {
     /// The controller for `reference` on `vehicle` (refused unless fully actuated), its progress
     /// governed by `progress` (built on the same path and schedule), with a disturbance `observer`.
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, observer: Option<Observer>, reference: Reference, progress: Progress) -> Result<Self> {
+        if reference.time_law() != progress.time_law() {
+            return Err(Error::field("recovery_optimal.progress", "another schedule", "the progress governor of this reference's schedule"));
+        }
         let tail = Linearizing::new(vehicle, gravity, weights, "time-optimal recovery")?;
         Ok(RecoveryOptimal { pd: ChartedPd::new(tail, gains, observer), reference, progress, weights: lyapunov_p(&gains).a, s_v: None, extra: None })
     }
@@ -68,12 +71,14 @@ impl RecoveryOptimal {
             let e = y - yd.value;
             (dot(&e, &e), -2.0 * dot(&e, &yd.d1), 2.0 * (dot(&yd.d1, &yd.d1) - dot(&e, &yd.d2)))
         };
-        let prev = self.s_v.unwrap_or(start);
+        let prev = self.s_v.unwrap_or(start).clamp(0.0, path.duration());
         let s = local_minimum(prev, (prev - WINDOW).max(0.0), (prev + WINDOW).min(path.duration()), NEWTON_STEPS, phi);
         self.s_v = Some(s);
-        let d1 = chart.output_jet(&path.pose_jet(s)).d1;
-        let norm = dot(&d1, &d1);
-        (s, if norm > 0.0 { dot(&d1, &y_dot) / norm } else { 0.0 })
+        // ds/dt of the minimizer: ⟨y_d', ẏ⟩ / (⟨y_d', y_d'⟩ − ⟨e, y_d''⟩) = 2⟨y_d', ẏ⟩ / φ''.
+        let yd = chart.output_jet(&path.pose_jet(s));
+        let e = y - yd.value;
+        let curvature = dot(&yd.d1, &yd.d1) - dot(&e, &yd.d2);
+        (s, if curvature > 0.0 { dot(&yd.d1, &y_dot) / curvature } else { 0.0 })
     }
 }
 
@@ -82,7 +87,7 @@ impl Controller for RecoveryOptimal {
         let law = *self.progress.time_law();
         let chart = *self.pd.atlas.chart();
         let (s_v, v_v) = self.path_point(&chart, x, law.at(t).s);
-        let timing = self.progress.step(t, s_v, v_v, self.extra.as_ref());
+        let timing = self.progress.step(t, s_v, v_v, self.extra.as_ref())?;
         let jet = PoseJet { timing, pose: self.reference.path().pose_jet(timing.s) };
         // A vehicle that stands still while the reference waits ahead is held: what stops it is
         // no disturbance to learn. (A vehicle that lags an accelerating reference is following.)

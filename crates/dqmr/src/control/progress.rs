@@ -14,9 +14,10 @@
 //!   end: under the maximum-velocity curve, and always able to stop at the end.
 //!
 //! `W(e) = sign(e) (√(2 b |e| + (b/c)²) − b/c)` is the braking curve of deceleration b (a fraction
-//! `brake` of what the rotors give at the current state), made linear with slope `c = k/4` near
-//! `e = 0`, so that the last stretch of a merge is a critically damped approach
-//! (`ë + k ė + k c e = 0`) and not a bang-bang that would chatter. With `k` = `gain`,
+//! `brake` of what the rotors give at the speed it brakes to), made linear with slope `c = k/4`
+//! near `e = 0`, so that the last stretch of a merge is a smooth approach and not a bang-bang that
+//! would chatter: with the target's own rate `W'(e) ė` fed forward, `ë + (k + c) ė + k c e = 0`,
+//! poles at `−k` and `−c` (−8 and −2 /s). With `k` = `gain`,
 //! `s̈_r = clamp(a_ff + k (v_target − ṡ_r), u_lo, u_hi)`, `a_ff` the target's own rate of change.
 //! On the schedule (`e = 0`, `ṡ_r = σ'`) this is `s̈_r = σ''`: the schedule itself.
 
@@ -121,11 +122,6 @@ impl Progress {
         Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, physical })
     }
 
-    /// The progress state: `s_r`, `ṡ_r` and the `s̈_r` chosen at the last step.
-    pub fn state(&self) -> Timing {
-        self.state
-    }
-
     /// The parameters.
     pub fn options(&self) -> &ProgressOptions {
         &self.options
@@ -156,7 +152,11 @@ impl Progress {
     /// reference's own (feedback, the disturbance estimate): it is taken to be needed still, and
     /// the rotors' range left for `s̈_r` shrinks by it (low-passed). The first call starts on
     /// the schedule.
-    pub fn step(&mut self, t: f64, s_v: f64, v_v: f64, extra: Option<&Vector6<f64>>) -> Timing {
+    /// Refused for a time that is not finite or goes back.
+    pub fn step(&mut self, t: f64, s_v: f64, v_v: f64, extra: Option<&Vector6<f64>>) -> Result<Timing> {
+        if !t.is_finite() || self.last_t.is_some_and(|t_prev| t < t_prev) {
+            return Err(Error::field("t", t, format!("a finite time, not before the previous step's ({:?})", self.last_t)));
+        }
         let dt = self.last_t.map(|t_prev| t - t_prev);
         if let (Some(w), Some(dt)) = (extra, dt) {
             self.extra += (w - self.extra) * -(-dt / EXTRA_TIME_CONSTANT).exp_m1();
@@ -185,10 +185,13 @@ impl Progress {
         // binding limits swing from step to step: the target, a lower speed, is followed at the
         // jerk limit alone.
         let step = self.options.jerk * dt.unwrap_or(f64::INFINITY);
-        let smooth = schedule + (a - schedule).clamp(self.departure - step, self.departure + step);
-        self.state.dds = if lo <= hi { smooth.clamp(lo, hi) } else { smooth };
+        let smooth = schedule + (a - schedule).max(self.departure - step).min(self.departure + step);
+        self.state.dds = if lo <= hi { smooth.max(lo).min(hi) } else { smooth };
         self.departure = self.state.dds - schedule;
-        self.state
+        if !self.state.dds.is_finite() {
+            return Err(Error::NotFinite(format!("recovery-optimal: s̈_r at t = {t}, s_r = {}, ṡ_r = {}", self.state.s, self.state.ds)));
+        }
+        Ok(self.state)
     }
 
     /// `s̈_r` toward the smallest of the three target speeds (module docs), for a step as long
@@ -259,7 +262,7 @@ mod tests {
             let t = k as f64 * DT;
             let held = (9.0..16.0).contains(&t);
             let vehicle_point = if held { (s_hold, 0.0) } else { own };
-            let state = progress.step(t, vehicle_point.0, vehicle_point.1, None);
+            let state = progress.step(t, vehicle_point.0, vehicle_point.1, None).unwrap();
             own = (state.s, state.ds);
             rows.push((t, state));
         }

@@ -339,7 +339,7 @@ impl Controller for Regulation {
         self.last_mu_norm = mu.norm();
         let mut cmd = self.tail.command(&chart, x, mu, tau, self.reference.time_law().at(tau))?;
         if let Some(o) = &mut self.observer {
-            o.record(t, &mu, cmd.allocation.saturated);
+            o.record(t, &mu, &z, &self.reference.at_in(tau, &chart).z, cmd.allocation.saturated);
         }
         cmd.tau_star = tau_star;
         cmd.rho = recovery.map_or(f64::NAN, |r| r.0);

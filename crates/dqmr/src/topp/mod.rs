@@ -252,6 +252,8 @@ impl Topp {
                 hi = hi.min(room / e);
             } else if e < 0.0 {
                 lo = lo.max(room / e);
+            } else if room < 0.0 {
+                return (f64::INFINITY, f64::NEG_INFINITY); // a limit no s̈ can meet
             }
         }
         (lo, hi)
