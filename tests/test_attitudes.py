@@ -99,13 +99,14 @@ def test_constant_heading_paths_keep_the_world_chart():
 
 # Not imported here: MuJoCo picks its GL backend at import, which test_mujoco.py sets first.
 @pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="MuJoCo (the mujoco extra) is not installed")
-@pytest.mark.parametrize("name", ["circle-heading", "yaw-ramp"])
+@pytest.mark.parametrize("name", ROUND + ["spiral-heading"])
 def test_round_headings_agree_on_mujoco(name):
     s = dqmr.Scenario.bundled(name)
-    for c in ["tracking", "regulation"]:
+    for c in ["tracking", "regulation", "recovery-optimal"]:
         native, mj = s.fly(c), s.fly(c, backend="mujoco")
         assert mj["error"] is None, (c, mj["error"])
         n = min(len(native["t"]), len(mj["t"]))
         assert np.abs(native["position"][:n] - mj["position"][:n]).max() < 0.01, c
-        assert heading_error_deg(s, mj)[mj["t"] > s.t0 + 2].max() < 7.0, c
+        if not s.hold_windows:  # held, the spiral's heading falls 200° behind its schedule
+            assert heading_error_deg(s, mj)[mj["t"] > s.t0 + 2].max() < (15.0 if c.startswith("recovery") else 7.0), c
         assert len(switches(mj)) >= 4, c

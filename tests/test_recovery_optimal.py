@@ -141,3 +141,14 @@ def test_the_observer_for_the_papers_controllers_removes_the_drag_drift():
         return s.fly("regulation")["metrics"]["completion_time_s"] - s.nominal_end_time
     assert late(plain) > held + 1.5
     assert abs(late(observed) - held) < 0.3, late(observed)
+
+
+def test_a_time_that_goes_back_is_refused_not_a_panic():
+    s = dqmr.Scenario(PAPER)
+    c = s.controller("recovery-optimal")
+    x = s.fly("regulation")["x"][0]
+    c.command(1.0, x)
+    with pytest.raises(ValueError, match=r"t = 0.5: expected a finite time, not before the previous step's"):
+        c.command(0.5, x)
+    with pytest.raises(ValueError, match=r"t = NaN"):
+        s.controller("recovery-optimal").command(float("nan"), x)
