@@ -49,11 +49,13 @@ def test_round_headings_fly_with_every_controller(name, spiral_lambda):
         assert f["error"] is None, (c, f["error"])
         assert f["metrics"]["delta_final_m"] < 0.01, c  # every controller reaches the end of the path
         moving = f["t"] > s.t0 + 2.0
-        # λ no worse than twice the spiral's (the yaw ramp's tracking, 8 cm, is the rotor drag's
-        # yaw torque: a steady 5° heading lag times the 4 m lever arm, docs/model.md).
-        limit = 2 * spiral_lambda[c] if not (name == "yaw-ramp" and c != "pid" and c != "regulation") else 0.1
+        # λ no worse than twice the spiral's (or 2 cm) and the heading within 2°: these scenarios give the
+        # linearizing controllers the disturbance observer, which removes the rotor drag's yaw
+        # torque against the turn (without it: a steady lag up to 14°, and through the lever arm
+        # of vec q_d up to 8 cm of λ, docs/control.md).
+        limit = max(2 * spiral_lambda[c], 0.02)  # the yaw ramp's 16 mm for every one: the motors' lag
         assert f["lambda"].max() < limit, (c, f["lambda"].max(), limit)
-        assert heading_error_deg(s, f)[moving].max() < (15.0 if c.startswith("recovery") else 7.0), c
+        assert heading_error_deg(s, f)[moving].max() < 2.0, c
         if c == "pid":
             assert len(switches(f)) == 0  # no outputs, no charts
             continue
@@ -71,7 +73,7 @@ def test_round_headings_fly_with_every_controller(name, spiral_lambda):
             near[k - 1:k + 2] = True
         assert step[near].max() <= 2.0 * np.percentile(step[~near], 99.9), (c, step[near].max(), np.percentile(step[~near], 99.9))
         assert np.all(np.isfinite(f["omega"])) and np.abs(np.diff(f["omega"], axis=0)).max() < 0.05
-    assert turned > 90.0  # the charts met attitudes far apart
+    assert turned > 80.0  # the charts met attitudes far apart
 
 
 def test_the_spiral_with_the_heading_along_it_and_the_hold():

@@ -137,6 +137,17 @@ impl Linearizing {
         Ok(lin.e * Wrench { force: u.force + self.body.gravity_body(&x.pose), ..u }.torque_first() + lin.d)
     }
 
+    /// An output-acceleration offset `d` read in chart `from` (what a disturbance adds to ÿ),
+    /// read in chart `to`: the same wrench, `E_to E_from⁻¹ d` (the linear part of
+    /// [`Linearizing::equivalent_mu`]). Zero where `from` is singular at `x`.
+    pub fn equivalent_disturbance(&self, from: &Chart, to: &Chart, x: &State, d: &Vector6<f64>) -> Result<Vector6<f64>> {
+        match (self.equivalent_mu(from, to, x, d), self.equivalent_mu(from, to, x, &Vector6::zeros())) {
+            (Ok(a), Ok(b)) => Ok(a - b),
+            (Err(Error::Singular { .. }), _) | (_, Err(Error::Singular { .. })) => Ok(Vector6::zeros()),
+            (Err(e), _) | (_, Err(e)) => Err(e),
+        }
+    }
+
     /// On a step where the chart changed from `old` to `new`, replaces `transfer` by the one that
     /// keeps the wrench continuous: `law_old` is the law in the old chart (the old transfer is
     /// added here, it was being applied) and `law_new` the law in the new one. No transfer where
@@ -215,9 +226,13 @@ impl ChartedPd {
         let chart = *self.atlas.chart();
         if switched {
             let d_old = self.observer.as_ref().map_or(Vector6::zeros(), Estimator::estimate);
-            let law = |chart: &Chart| self.gains.mu(&chart.z(x), &jet.in_chart(chart), true) - d_old;
-            let (mu_old, mu_new) = (law(&old), law(&chart));
+            let d_new = self.tail.equivalent_disturbance(&old, &chart, x, &d_old)?;
+            let law = |chart: &Chart| self.gains.mu(&chart.z(x), &jet.in_chart(chart), true);
+            let (mu_old, mu_new) = (law(&old) - d_old, law(&chart) - d_new);
             self.tail.carry(&mut self.transfer, t, &old, &chart, x, &mu_old, &mu_new)?;
+            if let Some(o) = &mut self.observer {
+                o.reanchor(d_new);
+            }
         }
         let (z, r) = (chart.z(x), jet.in_chart(&chart));
         let d = self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));

@@ -7,9 +7,8 @@
 //! it follows a disturbance that turns with the vehicle (drag along a spiral) as fast as its
 //! bandwidth. While the allocation saturates, while the vehicle stands still as the reference
 //! moves, or where the controller says it is not following (held), the estimate stops learning
-//! and lets go; it stays within `±limit`. At a re-anchoring d̂ carries over as it is, read in the
-//! new chart: the wrench stays continuous (the transfer) and the estimate settles again at the
-//! observer's bandwidth.
+//! and lets go; it stays within `±limit`. At a re-anchoring d̂ is carried into the new chart as
+//! the same wrench: `E_new E_old⁻¹ d̂`.
 
 use crate::error::Result;
 use crate::linearize::ZVector;
@@ -57,6 +56,12 @@ impl Estimator {
     /// d̂ now.
     pub(super) fn estimate(&self) -> Vector6<f64> {
         self.d
+    }
+
+    /// At a re-anchoring: d̂ read in the new chart, `d` (the same wrench; see
+    /// [`super::Linearizing::equivalent_disturbance`]).
+    pub(super) fn reanchor(&mut self, d: Vector6<f64>) {
+        self.d = d;
     }
 
     /// d̂ after the step to `t` on the measured `z = [y; ẏ]` (read in the step's chart). A new

@@ -295,7 +295,7 @@ impl Controller for Regulation {
             (z_old, tau_star_old)
         });
         let mut z = chart.z(x);
-        let tau_star = self.search(t, &chart, &z);
+        let mut tau_star = self.search(t, &chart, &z);
         let ff = self.options.feedforward;
         // ρ, and whether τ_ref is kept from leading t (the saturation-aware variant).
         let recovery = self.recovery.map(|rc| match rc.variant {
@@ -318,23 +318,33 @@ impl Controller for Regulation {
             None => tau_star,
             Some((rho, never_leads)) => tau_star + rho * if never_leads { (t - tau_star).max(0.0) } else { t - tau_star },
         };
-        let tau = tau_of(tau_star);
-        let law = |chart: &Chart, z: &ZVector, tau: f64| self.gains.mu(z, &self.reference.at_in(tau, chart), ff);
-        let mut from = in_old.map(|(z_old, ts)| (old, law(&old, &z_old, tau_of(ts))));
-        // A reference time that ran far past the chart within the step (a fast τ_ref) re-anchors
-        // at once; anything nearer waits for the next step's check, where τ* is searched in both.
+        let mut tau = tau_of(tau_star);
+        let law = |s: &Self, chart: &Chart, z: &ZVector, tau: f64| s.gains.mu(z, &s.reference.at_in(tau, chart), ff);
+        let mut from = in_old.map(|(z_old, ts)| (old, law(self, &old, &z_old, tau_of(ts))));
+        // A reference time that ran far past the chart within the step (a fast τ_ref), or a
+        // vehicle far from its origin, re-anchors at once, and τ* is searched again in the new
+        // chart (the P-distance is the chart's: its minimizer moves, and the next step would
+        // jump to it); anything nearer waits for the next step's check, where τ* is searched in
+        // both.
         if self.atlas.update_beyond(SAFETY_COS, &pose, &self.reference.pose(tau)) {
-            from = Some((chart, law(&chart, &z, tau)));
+            from = Some((chart, law(self, &chart, &z, tau)));
             chart = *self.atlas.chart();
             z = chart.z(x);
+            tau_star = self.search(t, &chart, &z);
+            tau = tau_of(tau_star);
         }
-        let mut mu = law(&chart, &z, tau);
+        let mut mu = law(self, &chart, &z, tau);
         let switched = from.is_some();
         if let Some((from_chart, mu_from)) = from {
             let d_old = self.observer.as_ref().map_or(Vector6::zeros(), Estimator::estimate);
-            self.tail.carry(&mut self.transfer, t, &from_chart, &chart, x, &(mu_from - d_old), &(mu - d_old))?;
+            let d_new = self.tail.equivalent_disturbance(&from_chart, &chart, x, &d_old)?;
+            self.tail.carry(&mut self.transfer, t, &from_chart, &chart, x, &(mu_from - d_old), &(mu - d_new))?;
+            if let Some(o) = &mut self.observer {
+                o.reanchor(d_new);
+            }
         }
-        mu += self.transfer.at(t) - self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));
+        let dd = self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));
+        mu += self.transfer.at(t) - dd;
         self.last_tau = Some(tau);
         self.last_mu_norm = mu.norm();
         let mut cmd = self.tail.command(&chart, x, mu, tau, self.reference.time_law().at(tau))?;
