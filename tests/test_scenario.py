@@ -89,12 +89,17 @@ def test_same_seed_same_flight(paper):
 
 
 def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
-    # A push no plant survives: the state leaves the floats at the first step of the pulse.
+    # A push no plant survives: thrown hundreds of kilometres in the first step of the pulse,
+    # the flight stops at the next control step, where the state is out of the limits; with
+    # no limits the state leaves the floats a step later.
     kick = paper.spec["disturbances"] + [{"kind": "pulse", "start": 6.0, "duration": 0.3, "force": [1e15, 0, 0]}]
     f = variant(paper, disturbances=kick, controllers=["tracking"]).fly("tracking")
-    assert "diverged at t = 6.0040 s" in f["error"] and "not finite" in f["error"]
-    assert len(f["t"]) == 3002 and f["t"][-1] == pytest.approx(6.002)
+    assert "diverged at t = 6.0020 s" in f["error"] and "crashed" in f["error"], f["error"]
+    assert len(f["t"]) == 3001 and f["t"][-1] == pytest.approx(6.0)
     assert f["metrics"]["error"] == f["error"]
+    g = variant(paper, disturbances=kick, controllers=["tracking"], limits={"ground": False, "max_distance": 1e300, "max_tilt_deg": 180.0}).fly("tracking")
+    assert "diverged at t = 6.0040 s" in g["error"] and "not finite" in g["error"]
+    assert len(g["t"]) == 3002 and g["t"][-1] == pytest.approx(6.002)
 
 
 @pytest.mark.parametrize(
@@ -209,3 +214,43 @@ def test_the_controller_stepped_from_python_is_the_one_the_simulator_flies():
         assert np.array_equal([cmd["tau_star"], cmd["rho"]], [f["tau_star"][i], f["rho"][i]], equal_nan=True), i
     with pytest.raises(ValueError, match="x"):
         c.command(20.0, np.zeros(13))
+
+
+def test_crashes_stop_the_flight_with_their_reason(paper):
+    """A vehicle that falls, flips or flies away stops there, its log kept, the reason in
+    ``error``: ten times the gravity it was built for, and a torque kick that flips it."""
+    heavy = variant(paper, gravity=98.1, controllers=["tracking"], duration=20.0, disturbances=[]).fly("tracking")
+    assert heavy["error"] is not None and "hit the ground" in heavy["error"], heavy["error"]
+    assert heavy["position"][:, 2].min() > -3.0 and len(heavy["t"]) > 0
+    kick = [{"kind": "pulse", "start": 6.0, "duration": 0.3, "torque": [30.0, 0.0, 0.0]}]
+    flipped = variant(paper, disturbances=kick, controllers=["tracking"], duration=20.0).fly("tracking")
+    assert flipped["error"] is not None and "crashed" in flipped["error"], flipped["error"]
+    assert flipped["metrics"]["error"] == flipped["error"]
+    # Off: no ground, a wide region; the same heavy flight then falls through.
+    free = variant(paper, gravity=98.1, controllers=["tracking"], duration=5.0, disturbances=[], limits={"ground": False, "max_distance": 1e4}).fly("tracking")
+    assert free["error"] is None and free["position"][:, 2].min() < -50.0
+    with pytest.raises(ValueError, match=r"start_offset = \[1e\+?200, 0(\.0)?, 0(\.0)?\].*within the \[limits\]"):
+        variant(paper, start_offset=[1e200, 0.0, 0.0])
+
+
+def test_inputs_that_used_to_panic_give_errors_or_fly(paper):
+    # A recovery controller the file does not list flies with the default μ_max.
+    spec = copy.deepcopy(paper.spec)
+    spec["controllers"] = ["tracking"]
+    f = dqmr.Scenario(spec).fly("recovery")
+    assert f["error"] is None and f["metrics"]["delta_final_m"] < 0.01
+    spec.pop("recovery")
+    with pytest.raises(ValueError, match=r"recovery = missing"):
+        dqmr.Scenario(spec).fly("recovery")
+    # Moments tiny but positive definite: the inverse no longer goes through the determinant.
+    tiny = variant(paper, vehicle__inertia=[1e-160, 1e-160, 1e-160], controllers=["tracking"], duration=1.0, disturbances=[]).fly("tracking")
+    assert tiny["error"] is None or "crashed" in tiny["error"] or "not finite" in tiny["error"]
+    # An absurd speed leaves regulation one point to search, not a clamp with min > max.
+    fast = variant(paper, timing={"t0": 5.0, "ramp": 2.0, "speed": 1e20}, controllers=["regulation"], duration=8.0, disturbances=[]).fly("regulation")
+    assert fast["error"] is None or isinstance(fast["error"], str)
+    with pytest.raises(ValueError, match=r"duration = 0.0009: expected at least one control period"):
+        variant(paper, duration=0.0009)
+    x = paper.fly("tracking")["x"][0]
+    for name in ["tracking", "pid", "regulation"]:
+        with pytest.raises(ValueError, match=r"NaN"):
+            paper.controller(name).command(float("nan"), x)

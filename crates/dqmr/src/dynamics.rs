@@ -112,7 +112,9 @@ pub struct RigidBody {
 impl RigidBody {
     /// From mass, a positive-definite inertia and gravity (validated by [`Vehicle`]).
     pub fn new(mass: f64, inertia: Matrix3<f64>, gravity: f64) -> Self {
-        let inertia_inv = inertia.try_inverse().expect("inertia is positive definite");
+        // Through the Cholesky factor that Vehicle validated: the general 3×3 inverse goes through
+        // the determinant, which underflows for tiny (still positive-definite) moments.
+        let inertia_inv = inertia.cholesky().expect("inertia is positive definite (validated by Vehicle)").inverse();
         RigidBody { mass, inertia, inertia_inv, gravity }
     }
 

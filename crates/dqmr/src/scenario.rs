@@ -17,7 +17,7 @@ use crate::error::{finite, positive, Error, Result};
 use crate::metrics::{self, FlightMetrics, PathErrors};
 use crate::path::PathSpec;
 use crate::reference::{Reference, TimeLaw};
-use crate::sim::{self, Flight, NativePlant, Plant, Rates};
+use crate::sim::{self, Flight, Limits, NativePlant, Plant, Rates};
 use crate::topp::{CatchUp, Discretization, Options, RotorMargin, Topp, WrenchSet};
 use crate::vehicle::{Vehicle, VehicleSpec, GRAVITY};
 use nalgebra::{Vector3, Vector6};
@@ -228,6 +228,28 @@ impl Default for ObserverSpec {
     }
 }
 
+/// `[limits]`: where a flight counts as crashed and stops with the reason: a ground plane, a
+/// distance from the path's bounding box, a tilt from upright.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(missing_docs)]
+pub struct LimitsSpec {
+    /// Whether there is a ground plane.
+    pub ground: bool,
+    /// Its height, world z, m (default: 2 m below the path's lowest point).
+    pub ground_z: Option<f64>,
+    /// How far outside the path's bounding box the vehicle may go, m.
+    pub max_distance: f64,
+    /// Largest tilt of the body z axis from world up, degrees.
+    pub max_tilt_deg: f64,
+}
+
+impl Default for LimitsSpec {
+    fn default() -> Self {
+        LimitsSpec { ground: true, ground_z: None, max_distance: 10.0, max_tilt_deg: 90.0 }
+    }
+}
+
 /// A scenario file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -261,6 +283,8 @@ pub struct ScenarioSpec {
     pub recovery_optimal: RecoveryOptimalSpec,
     #[serde(default)]
     pub observer: ObserverSpec,
+    #[serde(default)]
+    pub limits: LimitsSpec,
     #[serde(default)]
     pub pid: PidGains,
     #[serde(default)]
@@ -298,6 +322,27 @@ impl Default for ToppSpec {
     }
 }
 
+/// The limits of `spec` around `path`: its bounding box (2001 samples) widened by `max_distance`, and the ground 2 m under its lowest point
+/// unless placed.
+fn limits(spec: &LimitsSpec, path: &crate::path::Path) -> Result<Limits> {
+    crate::error::positive("limits.max_distance", spec.max_distance)?;
+    if !(spec.max_tilt_deg > 0.0 && spec.max_tilt_deg <= 180.0) {
+        return Err(Error::field("limits.max_tilt_deg", spec.max_tilt_deg, "an angle in (0, 180] degrees"));
+    }
+    if let Some(z) = spec.ground_z {
+        finite("limits.ground_z", &[z])?;
+    }
+    let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
+    for k in 0..=2000 {
+        let p = path.position(path.duration() * k as f64 / 2000.0);
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    }
+    let ground_z = spec.ground.then(|| spec.ground_z.unwrap_or(lo.z - 2.0));
+    let margin = Vector3::repeat(spec.max_distance);
+    Ok(Limits { ground_z, region: Some((lo - margin, hi + margin)), max_tilt: spec.max_tilt_deg.to_radians() })
+}
+
 /// A validated scenario, ready to fly.
 #[derive(Clone, Debug)]
 pub struct Scenario {
@@ -313,6 +358,7 @@ pub struct Scenario {
     mu_max: Option<f64>,
     observer: Observer,
     observed: Vec<ControllerKind>,
+    limits: Limits,
 }
 
 /// One controller's flight with its path errors and metrics.
@@ -348,6 +394,9 @@ impl Scenario {
         let reference = Reference::new(path, law);
         let gains = Gains::new(spec.gains.kp.vector(), spec.gains.kd.vector())?;
         let rates = Rates::from_hz(spec.rates.physics_hz, spec.rates.control_hz)?;
+        if spec.duration < rates.control_dt() {
+            return Err(Error::field("duration", spec.duration, format!("at least one control period, {} s", rates.control_dt())));
+        }
         let weights = spec.allocation;
         positive("allocation.force", weights.force)?;
         positive("allocation.torque", weights.torque)?;
@@ -384,7 +433,11 @@ impl Scenario {
         if observed.contains(&ControllerKind::Pid) {
             return Err(Error::field("observer.controllers", "pid", "controllers with outputs to observe (the PID has its integral)"));
         }
-        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max, observer, observed };
+        let limits = limits(&spec.limits, reference.path())?;
+        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max, observer, observed, limits };
+        if let Some(reason) = s.limits.violation(&s.initial_state()) {
+            return Err(Error::field("start_offset", format!("{:?}", spec.start_offset), format!("a start within the [limits] ({reason})")));
+        }
         Disturbances::new(spec.disturbances.clone(), spec.sensor_noise, spec.duration, s.rates.physics_dt, spec.seed)?;
         for k in &s.controllers {
             s.controller(*k)?;
@@ -431,9 +484,18 @@ impl Scenario {
         let (v, g, w, r) = (&self.vehicle, self.spec.gravity, self.weights, self.reference.clone());
         let rc = self.spec.recovery.as_ref();
         let lag = rc.map_or(0.0, |r| r.rho_time_constant);
+        // A recovery controller the file does not list still flies, with the default μ_max;
+        // without a [recovery] table there is no k_rc to fly it with.
         let recovery = |variant, k_rc: f64| {
+            if rc.is_none() {
+                return Err(Error::field("recovery", "missing", "a [recovery] table with k_rc for the recovery controllers"));
+            }
             let lag = if variant == RecoveryVariant::Paper { 0.0 } else { lag };
-            Recovery::new(variant, k_rc, self.mu_max.expect("μ_max is set whenever a recovery controller is flown"), lag)
+            let mu_max = match self.mu_max {
+                Some(m) => m,
+                None => Regulation::default_mu_max(v, g, w, &self.reference)?,
+            };
+            Recovery::new(variant, k_rc, mu_max, lag)
         };
         let atlas = Atlas::new(self.spec.charts.max_distance)?;
         let observer = self.observed.contains(&kind).then_some(self.observer);
@@ -502,7 +564,7 @@ impl Scenario {
         let mut controller = self.controller(kind)?;
         let mut disturbances = self.disturbances();
         let holds = disturbances.hold_windows();
-        let flight = sim::fly_on(plant, controller.as_mut(), &self.rates, self.spec.duration, &mut disturbances);
+        let flight = sim::fly_on(plant, controller.as_mut(), &self.rates, self.spec.duration, &mut disturbances, &self.limits);
         let law = self.reference.time_law();
         let s_desired: Vec<f64> = flight.log.t.iter().map(|t| law.at(*t).s).collect();
         let positions: Vec<Vector3<f64>> = flight.log.states.iter().map(State::position).collect();

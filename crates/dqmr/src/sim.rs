@@ -16,7 +16,7 @@ use crate::motor::Motors;
 use crate::reference::Timing;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use crate::chart::Chart;
-use nalgebra::Vector6;
+use nalgebra::{Vector3, Vector6};
 
 /// Physics and control rates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -126,7 +126,7 @@ pub struct Flight {
 /// use dqmr::dynamics::{Environment, State};
 /// use dqmr::path::Path;
 /// use dqmr::reference::{Reference, TimeLaw};
-/// use dqmr::sim::{fly_on, NativePlant, Plant, Rates};
+/// use dqmr::sim::{fly_on, Limits, NativePlant, Plant, Rates};
 /// use dqmr::{disturbance::Disturbances, vehicle::RotorVector, Vehicle};
 /// use nalgebra::Vector3;
 ///
@@ -145,7 +145,7 @@ pub struct Flight {
 /// let hover = Reference::new(path, TimeLaw::new(1e6, 1.0, 1.0, 1.0)?); // starts moving at 10⁶ s
 /// let mut pd = Tracking::new(&v, 9.81, Default::default(), Gains::uniform(4.0, 4.0)?, hover)?;
 /// let mut plant = Pushed(NativePlant::new(&v, 9.81, State::at_rest(Vector3::zeros())));
-/// let flight = fly_on(&mut plant, &mut pd, &Rates::default(), 10.0, &mut Disturbances::none());
+/// let flight = fly_on(&mut plant, &mut pd, &Rates::default(), 10.0, &mut Disturbances::none(), &Limits::none());
 /// flight.outcome?;
 /// // PD without integral action settles where k_p e balances the push: e = F / (m k_p).
 /// let e = flight.log.states.last().unwrap().position().x;
@@ -214,18 +214,54 @@ pub fn fly(
     duration: f64,
     disturbances: &mut Disturbances,
 ) -> Flight {
-    fly_on(&mut NativePlant::new(vehicle, gravity, x0), controller, rates, duration, disturbances)
+    fly_on(&mut NativePlant::new(vehicle, gravity, x0), controller, rates, duration, disturbances, &Limits::none())
+}
+
+/// Where a flight counts as crashed: it stops there with the reason, keeping its log
+/// ([`crate::scenario`]'s `[limits]` sets them from the path).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// The ground plane's height (world z, m), if any.
+    pub ground_z: Option<f64>,
+    /// A box the vehicle must stay in (world, m): its lower and upper corners.
+    pub region: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// Largest angle between the body z axis and world up, rad (π: none).
+    pub max_tilt: f64,
+}
+
+impl Limits {
+    /// No limit at all.
+    pub fn none() -> Self {
+        Limits { ground_z: None, region: None, max_tilt: std::f64::consts::PI }
+    }
+
+    /// Why `x` is out of the limits, if it is.
+    pub fn violation(&self, x: &State) -> Option<String> {
+        let p = x.position();
+        if let Some(z) = self.ground_z.filter(|z| p.z < *z) {
+            return Some(format!("crashed: hit the ground at z = {z} m (position {:.3?})", p.as_slice()));
+        }
+        if let Some((lo, hi)) = self.region.filter(|(lo, hi)| (0..3).any(|i| p[i] < lo[i] || p[i] > hi[i])) {
+            return Some(format!("crashed: flew out of the region {:.2?}..{:.2?} m around the path (position {:.3?})", lo.as_slice(), hi.as_slice(), p.as_slice()));
+        }
+        let tilt = (x.attitude() * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+        (tilt > self.max_tilt).then(|| format!("crashed: tilted {:.1}° from upright, beyond {:.1}°", tilt.to_degrees(), self.max_tilt.to_degrees()))
+    }
 }
 
 /// Flies `controller` on `plant` for `duration` seconds: the controller at the control rate on
-/// the measured state, the plant at the physics rate under the disturbances.
-pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Rates, duration: f64, disturbances: &mut Disturbances) -> Flight {
+/// the measured state, the plant at the physics rate under the disturbances, stopped with the
+/// reason where the true state leaves `limits`.
+pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Rates, duration: f64, disturbances: &mut Disturbances, limits: &Limits) -> Flight {
     let dt_control = rates.control_dt();
     let steps = (duration / dt_control).round() as usize;
     let mut log = Log::default();
     for k in 0..steps {
         let t = k as f64 * dt_control;
         let x = plant.state();
+        if let Some(reason) = limits.violation(&x) {
+            return Flight { log, outcome: Err(Error::Diverged { t, reason }) };
+        }
         let estimate = disturbances.measure(&x);
         let cmd = match controller.command(t, &estimate) {
             Ok(c) => c,
@@ -444,7 +480,7 @@ mod tests {
         let run = |plant: &mut dyn Plant| {
             let mut c = tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0));
             let mut d = Disturbances::new(list.clone(), SensorNoise::default(), 2.0, rates.physics_dt, 0).unwrap();
-            fly_on(plant, &mut c, &rates, 2.0, &mut d)
+            fly_on(plant, &mut c, &rates, 2.0, &mut d, &Limits::none())
         };
         let mut rec = Recording { inner: NativePlant::new(&v, 9.81, x0), calls: vec![] };
         let recorded = run(&mut rec);
@@ -474,5 +510,24 @@ mod tests {
         assert!(a.states.last().unwrap().position() != c.states.last().unwrap().position());
         // The true state moves a little (the controller reacts to noise), but stays near.
         assert!(a.states.iter().all(|x| x.position().norm() < 0.05));
+    }
+}
+
+#[cfg(test)]
+mod limit_tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn limits_name_the_ground_the_region_and_the_tilt() {
+        let limits = Limits { ground_z: Some(-2.0), region: Some((Vector3::repeat(-10.0), Vector3::repeat(10.0))), max_tilt: 60f64.to_radians() };
+        let at = |p: Vector3<f64>, roll_deg: f64| State::from_pose(&p, &UnitQuaternion::from_euler_angles(roll_deg.to_radians(), 0.0, 0.3), Vector3::zeros(), Vector3::zeros());
+        assert_eq!(limits.violation(&at(Vector3::new(1.0, 2.0, -1.9), 59.0)), None);
+        assert!(limits.violation(&at(Vector3::new(1.0, 2.0, -2.1), 0.0)).unwrap().contains("hit the ground at z = -2"));
+        assert!(limits.violation(&at(Vector3::new(10.5, 0.0, 0.0), 0.0)).unwrap().contains("flew out of the region"));
+        // The tilt is the body z axis from world up, whatever the heading: 61° of roll is over 60°.
+        assert!(limits.violation(&at(Vector3::zeros(), 61.0)).unwrap().contains("tilted 61.0°"));
+        assert!(limits.violation(&at(Vector3::zeros(), 179.0)).unwrap().contains("tilted 179.0°"));
+        assert_eq!(Limits::none().violation(&at(Vector3::new(1e6, 0.0, -1e6), 179.0)), None);
     }
 }

@@ -166,7 +166,7 @@ impl Linearizing {
     /// reference at time `tau` and path progress `progress`.
     #[inline]
     pub fn command(&self, chart: &Chart, x: &State, mu: Vector6<f64>, tau: f64, progress: Timing) -> Result<Command> {
-        if !mu.iter().all(|m| m.is_finite()) {
+        if !(tau.is_finite() && mu.iter().all(|m| m.is_finite())) {
             return Err(Error::NotFinite(format!("μ = {:?} at τ = {tau}", mu.as_slice())));
         }
         let allocation = self.allocator.allocate(&self.wrench(chart, x, &mu)?);
@@ -255,7 +255,7 @@ pub(crate) fn local_minimum(start: f64, lo: f64, hi: f64, steps: usize, f: impl 
             let grid = (0..=16).map(|k| lo + (hi - lo) * k as f64 / 16.0);
             return grid.map(|x| (x, f(x).0)).fold((lo, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b }).0;
         }
-        let next = (x - g / h).clamp(lo, hi);
+        let next = (x - g / h).max(lo).min(hi);
         let done = (next - x).abs() < 1e-12;
         x = next;
         if done {

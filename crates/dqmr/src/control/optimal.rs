@@ -107,7 +107,7 @@ mod tests {
     use crate::dynamics::Environment;
     use crate::path::Path;
     use crate::reference::TimeLaw;
-    use crate::sim::{fly_on, NativePlant, Plant, Rates};
+    use crate::sim::{fly_on, Limits, NativePlant, Plant, Rates};
     use crate::topp::{Options, RotorMargin, Topp, WrenchSet};
     use crate::vehicle::RotorVector;
     use nalgebra::Vector3;
@@ -139,7 +139,7 @@ mod tests {
         let gains = Gains::uniform(4.0, 4.0).unwrap();
         let mut c = RecoveryOptimal::new(&v, 9.81, Default::default(), gains, observer, Reference::new(path, law), progress).unwrap();
         let mut plant = Pushed(NativePlant::new(&v, 9.81, State::at_rest(Vector3::zeros())), 1.0);
-        let flight = fly_on(&mut plant, &mut c, &Rates::default(), 10.0, &mut Disturbances::none());
+        let flight = fly_on(&mut plant, &mut c, &Rates::default(), 10.0, &mut Disturbances::none(), &Limits::none());
         flight.outcome.unwrap();
         let x: Vec<f64> = flight.log.t.iter().zip(&flight.log.states).filter(|(t, _)| **t > 9.0).map(|(_, s)| s.position().x).collect();
         (x[x.len() - 1], x.iter().fold(0.0f64, |a, b| a.max(b.abs())))

@@ -91,6 +91,9 @@ impl Pid {
 
 impl Controller for Pid {
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
+        if !t.is_finite() {
+            return Err(Error::field("t", t, "a finite time"));
+        }
         let d = self.reference.motion(t);
         let q = x.attitude();
         let e_p = d.position - x.position();

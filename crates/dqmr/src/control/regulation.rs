@@ -201,7 +201,8 @@ impl Regulation {
             self.tau_star = Some(t);
             return t;
         }
-        let (lo_bound, hi_bound) = (law.t0() + START_OFFSET, law.end_time());
+        // A schedule shorter than the offset (an absurd speed) leaves one point to search.
+        let (lo_bound, hi_bound) = (law.t0() + START_OFFSET, law.end_time().max(law.t0() + START_OFFSET));
         let prev = self.tau_star.unwrap_or(t).clamp(lo_bound, hi_bound);
         let w = self.options.window;
         // φ(τ) = ‖z − z_d(τ)‖²_P, φ' = −2 eᵀ P ż_d, φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d).
@@ -280,6 +281,9 @@ fn reach(tail: &Linearizing, chart: &Chart, x: &State, d: &Vector6<f64>, cap: f6
 
 impl Controller for Regulation {
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
+        if !t.is_finite() {
+            return Err(Error::field("t", t, "a finite time"));
+        }
         // The chart must hold the vehicle and the reference: checked at the previous step's
         // reference time before the search. On a re-anchoring τ* is searched in both charts, so
         // that the transfer starts from what the old chart would have applied.
