@@ -121,6 +121,9 @@ def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
         ({"recovery_optimal": {"rotor_range": [0.5, 0.2]}}, r"recovery_optimal.rotor_range = \[0.5, 0.2\]"),
         ({"observer": {"controllers": ["pid"]}}, "observer.controllers = pid"),
         ({"observer": {"bandwidth": 0.0}}, "observer.bandwidth = 0"),
+        ({"rates": [1000.0, 500.0, 7]}, r"rates = \[1000.0, 500.0, 7\]: expected a table \[rates\]"),
+        ({"gains": [1, 2, 3]}, r"gains = \[1, 2, 3\]: expected a table \[gains\]"),
+        ({"path__attitude": [5.0, 0.8]}, r"path.attitude = \[5.0, 0.8\]: expected a table \[path.attitude\]"),
         ({"vehicle__cant_deg": 5.0}, r"recovery-optimal: at s = .* no speed lets the vehicle go on"),
     ],
 )
@@ -254,3 +257,10 @@ def test_inputs_that_used_to_panic_give_errors_or_fly(paper):
     for name in ["tracking", "pid", "regulation"]:
         with pytest.raises(ValueError, match=r"NaN"):
             paper.controller(name).command(float("nan"), x)
+
+
+def test_metrics_json_has_no_nan_or_infinity():
+    from dqmr.report import _finite
+    cleaned = _finite({"a": float("inf"), "b": [1.0, float("nan")], "c": {"d": -float("inf"), "e": 2}})
+    assert cleaned == {"a": None, "b": [1.0, None], "c": {"d": None, "e": 2}}
+    json.dumps(cleaned, allow_nan=False)

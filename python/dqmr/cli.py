@@ -143,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     veh = sub.add_parser("vehicle", help="print a vehicle's actuation summary as JSON")
     veh.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     veh.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
+    parser.add_argument("--debug", action="store_true", help="on an error, show the Python traceback too")
     args = parser.parse_args(argv)
 
     from .scenario import Scenario
@@ -219,8 +220,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "vehicle":
             print(json.dumps(summary(_vehicle(args.spec, args.cant_deg)), indent=2))
             return 0
-    except (ValueError, OSError) as err:
-        print(f"dqmr: error: {err}", file=sys.stderr)
+    except Exception as err:  # one clear line for any failure; --debug for the traceback
+        if args.debug:
+            raise
+        kind = "" if isinstance(err, (ValueError, OSError)) else f"{type(err).__name__}: "
+        print(f"dqmr: error: {kind}{err}", file=sys.stderr)
         return 2
     return 1
 

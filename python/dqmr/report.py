@@ -70,6 +70,18 @@ def table(flights: dict) -> str:
     return "\n".join(lines)
 
 
+def _finite(value):
+    """``value`` with every non-finite float as None: JSON has no NaN or Infinity, and a metric
+    that is not a number is not one (the flight's ``error`` says why)."""
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
 def write(flights: dict, scenario, out: Path) -> list[Path]:
     """metrics.json, <controller>.csv and the figures under ``out``; returns what was written."""
     out.mkdir(parents=True, exist_ok=True)
@@ -81,7 +93,7 @@ def write(flights: dict, scenario, out: Path) -> list[Path]:
         "hold_windows_s": scenario.hold_windows,
     }
     written = [out / "metrics.json"]
-    (out / "metrics.json").write_text(json.dumps({**metrics, "_scenario": summary}, indent=2) + "\n")
+    (out / "metrics.json").write_text(json.dumps(_finite({**metrics, "_scenario": summary}), indent=2, allow_nan=False) + "\n")
     for name, f in flights.items():
         write_csv(f, out / f"{name}.csv")
         written.append(out / f"{name}.csv")

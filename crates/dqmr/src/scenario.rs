@@ -343,6 +343,25 @@ fn limits(spec: &LimitsSpec, path: &crate::path::Path) -> Result<Limits> {
     Ok(Limits { ground_z, region: Some((lo - margin, hi + margin)), max_tilt: spec.max_tilt_deg.to_radians() })
 }
 
+/// The tables of a scenario file, with the tables inside them.
+const TABLES: &[(&str, &[&str])] = &[
+    ("vehicle", &[]),
+    ("path", &["attitude"]),
+    ("timing", &[]),
+    ("rates", &[]),
+    ("gains", &[]),
+    ("regulation", &[]),
+    ("charts", &[]),
+    ("recovery", &[]),
+    ("recovery_optimal", &[]),
+    ("observer", &[]),
+    ("limits", &[]),
+    ("pid", &[]),
+    ("allocation", &[]),
+    ("sensor_noise", &[]),
+    ("topp", &[]),
+];
+
 /// A validated scenario, ready to fly.
 #[derive(Clone, Debug)]
 pub struct Scenario {
@@ -379,7 +398,21 @@ pub struct FlightResult {
 impl Scenario {
     /// Parses and validates a scenario.
     pub fn from_toml(text: &str) -> Result<Self> {
-        let spec: ScenarioSpec = toml::from_str(text).map_err(|e| Error::Parse(format!("scenario TOML: {e}")))?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse(format!("scenario TOML: {e}")))?;
+        // Serde takes a struct from an array too, field by field in order, dropping extras:
+        // `rates = [1000.0, 500.0, 7]` would pass as a table. Refuse it where a table is meant.
+        for (name, inner) in TABLES {
+            let Some(value) = table.get(*name) else { continue };
+            let toml::Value::Table(t) = value else {
+                return Err(Error::field(*name, value, format!("a table [{name}]")));
+            };
+            for sub in *inner {
+                if let Some(v) = t.get(*sub).filter(|v| !v.is_table()) {
+                    return Err(Error::field(format!("{name}.{sub}"), v, format!("a table [{name}.{sub}]")));
+                }
+            }
+        }
+        let spec: ScenarioSpec = toml::Value::Table(table).try_into().map_err(|e| Error::Parse(format!("scenario TOML: {e}")))?;
         Self::new(spec)
     }
 
