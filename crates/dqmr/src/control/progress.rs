@@ -2,8 +2,10 @@
 //! by the time-optimal path parameterization (docs/control.md, "Time-optimal recovery").
 //!
 //! Each control step the governor picks `s̈_r` inside the range that the rotors allow at
-//! `(s_r, ṡ_r²)` within the TOPP margin ([`Topp::acceleration_range`]), steering `ṡ_r` toward the
-//! smallest of three speeds:
+//! `(s_r, ṡ_r²)` ([`Topp::acceleration_range`]): the path's own wrench within the TOPP margin, and
+//! that wrench plus what the controller adds to it (the extra) within the rotor range given, so
+//! that the margin kept for feedback is spent knowingly. It steers `ṡ_r` toward the smallest of
+//! three speeds:
 //!
 //! - **the schedule's**, plus the speed from which the reference can still brake onto it,
 //!   `σ'(t) + W(σ(t) − s_r)`;
@@ -152,6 +154,7 @@ impl Progress {
     /// reference's own (feedback, the disturbance estimate): it is taken to be needed still, and
     /// the rotors' range left for `s̈_r` shrinks by it (low-passed). The first call starts on
     /// the schedule.
+    ///
     /// Refused for a time that is not finite or goes back.
     pub fn step(&mut self, t: f64, s_v: f64, v_v: f64, extra: Option<&Vector6<f64>>) -> Result<Timing> {
         if !t.is_finite() || self.last_t.is_some_and(|t_prev| t < t_prev) {
