@@ -50,10 +50,11 @@ CASES = {
 }
 
 #: λ after the release may be up to twice maneuver regulation's, which never hurries; where
-#: regulation's is a few millimetres, up to 1 cm. The lemniscate is the exception measured:
-#: the catch-up flies its turns at 2.3 times the nominal speed, and the PD's error (time
-#: constant 0.5 s) against the motors' lag grows to 3.4 cm (regulation: 0.9 cm).
-LAMBDA_LIMIT = {"lemniscate": 0.04}
+#: regulation's is a few millimetres, up to 1 cm. The helix and the lemniscate are the exceptions
+#: measured: the catch-up flies their turns at 2.3 times the nominal speed, and λ reaches 1.8 cm
+#: where regulation, at the nominal speed and with the observer these scenarios give it, keeps
+#: 0.7–0.8 cm (docs/control.md).
+LAMBDA_LIMIT = {"helix": 0.02, "lemniscate": 0.02}
 
 
 def schedule_arrival(s: dqmr.Scenario, t: np.ndarray) -> float:
@@ -116,17 +117,19 @@ def test_no_chatter(flights):
 
 
 def test_the_reference_waits_for_the_held_vehicle(flights):
-    """s_r leads the vehicle's own path point by the leash, not by the delay."""
+    """s_r leads the held vehicle's own path point by the probe, not by the delay."""
     s, f, _ = flights["paper"]
-    leash = s.spec.get("recovery_optimal", {}).get("leash", 0.25)
+    probe = s.spec.get("recovery_optimal", {}).get("probe", 0.1)
     start, release = max(s.hold_windows, key=lambda h: h[1])
     held = (f["t"] > start + 1.0) & (f["t"] < release)
     held_s, _ = s.path.closest(f["position"][held])
     lead = f["s_ref"][held] - held_s
-    # The braking curve's linear end settles with the rate c = k/4 = 2/s.
-    assert np.abs(lead - leash).max() < 0.005
+    # Thrown past the probe by the braking at the hold's start, it comes back on the braking
+    # curve's linear end (poles −12 and −3 /s), never as far as the leash.
+    leash = s.spec.get("recovery_optimal", {}).get("leash", 0.25)
+    assert lead.max() < leash
     settled = f["t"][held] > release - 2.0
-    assert np.abs(lead[settled] - leash).max() < 1e-3
+    assert np.abs(lead[settled] - probe).max() < 1e-3
     assert np.abs(f["s_ref_dot"][held][settled]).max() < 1e-3
 
 

@@ -190,6 +190,7 @@ fn rho_time_constant() -> f64 {
 #[allow(missing_docs)]
 pub struct RecoveryOptimalSpec {
     pub leash: f64,
+    pub probe: f64,
     pub brake: f64,
     pub gain: f64,
     pub jerk: f64,
@@ -202,7 +203,7 @@ pub struct RecoveryOptimalSpec {
 impl Default for RecoveryOptimalSpec {
     fn default() -> Self {
         let o = ProgressOptions::default();
-        RecoveryOptimalSpec { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve, rotor_range: [0.02, 0.97] }
+        RecoveryOptimalSpec { leash: o.leash, probe: o.probe, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve, rotor_range: [0.02, 0.97] }
     }
 }
 
@@ -548,7 +549,7 @@ impl Scenario {
             }
             ControllerKind::RecoveryOptimal => {
                 let o = &self.spec.recovery_optimal;
-                let options = ProgressOptions { leash: o.leash, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
+                let options = ProgressOptions { leash: o.leash, probe: o.probe, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
                 let end = r.path().duration();
                 let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
                 let [lo, hi] = o.rotor_range;

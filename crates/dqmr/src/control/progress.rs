@@ -10,8 +10,9 @@
 //! - **the schedule's**, plus the speed from which the reference can still brake onto it,
 //!   `σ'(t) + W(σ(t) − s_r)`;
 //! - **the vehicle's**, its own path point's speed plus `W(s_v + leash − s_r)`: s_r never leads
-//!   the vehicle by much more than `leash`, so a held, pushed-back or saturated vehicle is waited
-//!   for instead of left behind;
+//!   the vehicle by much more than `leash` (from `probe` for a vehicle standing still to `leash`
+//!   at the nominal pace), so a held, pushed-back or saturated vehicle is waited for instead of
+//!   left behind;
 //! - **the path's**, `√ K_hi(s_r)`, the upper end of the controllable set to rest at the path's
 //!   end: under the maximum-velocity curve, and always able to stop at the end.
 //!
@@ -19,7 +20,7 @@
 //! `brake` of what the rotors give at the speed it brakes to), made linear with slope `c = k/4`
 //! near `e = 0`, so that the last stretch of a merge is a smooth approach and not a bang-bang that
 //! would chatter: with the target's own rate `W'(e) ė` fed forward, `ë + (k + c) ė + k c e = 0`,
-//! poles at `−k` and `−c` (−8 and −2 /s). With `k` = `gain`,
+//! poles at `−k` and `−c` (−12 and −3 /s). With `k` = `gain`,
 //! `s̈_r = clamp(a_ff + k (v_target − ṡ_r), u_lo, u_hi)`, `a_ff` the target's own rate of change.
 //! On the schedule (`e = 0`, `ṡ_r = σ'`) this is `s̈_r = σ''`: the schedule itself.
 
@@ -32,8 +33,10 @@ use nalgebra::Vector6;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ProgressOptions {
     /// How far s_r may lead the vehicle's own path point, in path parameter (seconds of the
-    /// nominal schedule).
+    /// nominal schedule), once the vehicle moves at the nominal pace.
     pub leash: f64,
+    /// How far it may lead a vehicle that stands still (the leash grows with the pace between).
+    pub probe: f64,
     /// Fraction of the rotors' deceleration that the braking curves plan with, in (0, 1].
     pub brake: f64,
     /// Gain k of ṡ_r on its target speed, 1/s.
@@ -47,7 +50,7 @@ pub struct ProgressOptions {
 
 impl Default for ProgressOptions {
     fn default() -> Self {
-        ProgressOptions { leash: 0.25, brake: 0.7, gain: 8.0, jerk: 25.0, reserve: 0.02 }
+        ProgressOptions { leash: 0.25, probe: 0.1, brake: 0.7, gain: 12.0, jerk: 25.0, reserve: 0.02 }
     }
 }
 
@@ -55,6 +58,9 @@ impl ProgressOptions {
     /// Refused unless `leash >= 0`, `0 < brake <= 1` and `gain > 0`, all finite.
     pub fn validate(&self) -> Result<()> {
         crate::error::non_negative("recovery_optimal.leash", self.leash)?;
+        if !(self.probe > 0.0 && self.probe <= self.leash) {
+            return Err(Error::field("recovery_optimal.probe", self.probe, format!("a lead > 0 and at most the leash, {}", self.leash)));
+        }
         if !(self.brake > 0.0 && self.brake <= 1.0) {
             return Err(Error::field("recovery_optimal.brake", self.brake, "a fraction of the rotors' deceleration in (0, 1]"));
         }
@@ -178,7 +184,7 @@ impl Progress {
             }
         }
         self.last_t = Some(t);
-        let (a, (lo, hi), schedule) = self.acceleration(t, dt, s_v, v_v);
+        let (a, (lo, hi), schedule, capped) = self.acceleration(t, dt, s_v, v_v);
         // Jerk-limited where the rotors leave the choice, so that a switch of target (at a cusp
         // of the controllable set, at the start of braking) is a ramp and not a step of μ_d; the
         // limit is on the departure from the schedule's σ'', so that on the schedule its own
@@ -187,7 +193,9 @@ impl Progress {
         // K describes, and the grid interpolates between nodes) no s̈ is admissible, and the
         // binding limits swing from step to step: the target, a lower speed, is followed at the
         // jerk limit alone.
-        let step = self.options.jerk * dt.unwrap_or(f64::INFINITY);
+        // Not on the speed cap: there the braking is what keeps the state controllable, and a
+        // jerk limit would let it run past the maximum-velocity curve.
+        let step = if capped { f64::INFINITY } else { self.options.jerk * dt.unwrap_or(f64::INFINITY) };
         let smooth = schedule + (a - schedule).max(self.departure - step).min(self.departure + step);
         self.state.dds = if lo <= hi { smooth.max(lo).min(hi) } else { smooth };
         self.departure = self.state.dds - schedule;
@@ -198,8 +206,9 @@ impl Progress {
     }
 
     /// `s̈_r` toward the smallest of the three target speeds (module docs), for a step as long
-    /// as the last one, `dt`; the range the rotors allow; the schedule's mean σ'' over the step.
-    fn acceleration(&self, t: f64, dt: Option<f64>, s_v: f64, v_v: f64) -> (f64, (f64, f64), f64) {
+    /// as the last one, `dt`; the range the rotors allow; the schedule's mean σ'' over the step;
+    /// whether the speed cap is the target.
+    fn acceleration(&self, t: f64, dt: Option<f64>, s_v: f64, v_v: f64) -> (f64, (f64, f64), f64, bool) {
         let ProgressOptions { leash, brake, gain, .. } = self.options;
         let (s, v) = (self.state.s, self.state.ds);
         let mut sched = self.law.at(t);
@@ -227,13 +236,17 @@ impl Progress {
         let (w, dw) = approach(e, planned(if e >= 0.0 { sched.dds - lo_s } else { hi_s - sched.dds }), c);
         let schedule = (sched.ds + w, sched.dds + dw * (sched.ds - v));
         // No further than the leash ahead of the vehicle.
+        // The leash grows with the vehicle's pace, from `probe` standing still to `leash` at the
+        // nominal pace: a held vehicle is pulled by the PD toward a point `probe` ahead only, and
+        // at the release that pull, not a long one, starts it.
+        let leash = self.options.probe.max(leash * v_v.abs().min(1.0));
         let (w, dw) = approach(s_v + leash - s, planned(-range(v_v * v_v).0), c);
         let vehicle = (v_v + w, dw * (v_v - v));
         // Under the controllable set's upper end: d(√K)/dt = K'/2 on it.
         let (k, dk) = self.speed_cap(s);
         let path = (k.max(0.0).sqrt(), 0.5 * dk);
         let (target, ff) = [schedule, vehicle, path].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
-        (ff + gain * (target - v), (lo, hi), sched.dds)
+        (ff + gain * (target - v), (lo, hi), sched.dds, target == path.0)
     }
 }
 
@@ -284,7 +297,7 @@ mod tests {
             }
             if (12.0..16.0).contains(t) {
                 // Waiting: at the leash, still.
-                assert!((state.s - (s_hold + options.leash)).abs() < 1e-3 && state.ds.abs() < 1e-3, "t = {t}: {state:?}");
+                assert!((state.s - (s_hold + options.probe)).abs() < 1e-3 && state.ds.abs() < 1e-3, "t = {t}: {state:?}");
             }
         }
     }
@@ -293,7 +306,7 @@ mod tests {
     fn catches_up_no_faster_than_the_bound_and_close_to_it() {
         let (vehicle, path, law, rows) = fly(ProgressOptions::default());
         // Independent: TOPP-RA's catch-up bound from the held state at release.
-        let topp = Topp::new(&path, &vehicle, G, law.at(9.0).s + ProgressOptions::default().leash, 40.0, &Options { intervals: 2000, ..Options::default() }).unwrap();
+        let topp = Topp::new(&path, &vehicle, G, law.at(9.0).s + ProgressOptions::default().probe, 40.0, &Options { intervals: 2000, ..Options::default() }).unwrap();
         let bound = topp.catch_up(&law, 16.0, 0.0).unwrap().time - 16.0;
         // Back on schedule for good: |σ − s_r| < 0.05 from then on (5 cm on this stretch, where
         // the spiral flies 1.1 m per unit of s; the flights count 10 cm).
