@@ -65,7 +65,7 @@ def test_flights_agree_with_the_native_backend():
     # Differences come from the motor model (MuJoCo lags the thrust, dqmr the rotor speed),
     # xfrc_applied held over each step, and the soft weld; tolerances 1 cm in position, 5 mm in λ
     # and 2 cm in Δ over the 60 s (measured: 2.8 mm, 0.3 mm, 2.9 mm at most; recovery-optimal
-    # 0.7 mm, 0.1 mm, 0.6 mm, and the same recovery time and arrival to the control step).
+    # 1.7 mm, 0.1 mm, 1.6 mm, and the same recovery time and arrival to the control step).
     s = dqmr.Scenario.bundled("paper-mujoco")
     assert s.vehicle.rotor_drag.min() > 0
     for name in ["regulation", "recovery", "recovery-optimal"]:
