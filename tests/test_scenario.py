@@ -264,3 +264,15 @@ def test_metrics_json_has_no_nan_or_infinity():
     cleaned = _finite({"a": float("inf"), "b": [1.0, float("nan")], "c": {"d": -float("inf"), "e": 2}})
     assert cleaned == {"a": None, "b": [1.0, None], "c": {"d": None, "e": 2}}
     json.dumps(cleaned, allow_nan=False)
+
+
+def test_dicts_too_deep_or_with_huge_integers_are_refused_clearly(paper):
+    with pytest.raises(ValueError, match=r"seed = 18446744073709551616: expected an integer of at most 64 bits"):
+        variant(paper, seed=2**64)
+    deep = {}
+    node = deep
+    for _ in range(20000):
+        node["a"] = {}
+        node = node["a"]
+    with pytest.raises(ValueError, match=r"expected tables and arrays nested at most 64 deep"):
+        variant(paper, pid=deep)

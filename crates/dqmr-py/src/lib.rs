@@ -77,12 +77,21 @@ fn values<'a>(field: &str, a: &'a Arr) -> PyResult<&'a [f64]> {
     Ok(s)
 }
 
+/// How deep a dict may nest tables and arrays on its way to TOML.
+const MAX_DEPTH: usize = 64;
+
 fn to_toml(field: &str, obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
+    // Every level adds a `.key` or `[i]` to the field's name: its count is the depth. No
+    // scenario nests beyond a few levels, and a deep one would exhaust the stack.
+    if field.matches(['.', '[']).count() > MAX_DEPTH {
+        return Err(PyValueError::new_err(format!("{}…: expected tables and arrays nested at most {MAX_DEPTH} deep", &field[..field.len().min(60)])));
+    }
     if obj.is_instance_of::<PyBool>() {
         return Ok(toml::Value::Boolean(obj.extract()?));
     }
     if obj.is_instance_of::<PyInt>() {
-        return Ok(toml::Value::Integer(obj.extract()?));
+        let n = obj.extract::<i64>().map_err(|_| PyValueError::new_err(format!("{field} = {obj}: expected an integer of at most 64 bits (|n| < 2⁶³)")))?;
+        return Ok(toml::Value::Integer(n));
     }
     if obj.is_instance_of::<PyFloat>() {
         return Ok(toml::Value::Float(obj.extract()?));
