@@ -159,3 +159,11 @@ def test_time_law_schedule():
 def test_bad_paths(make, message):
     with pytest.raises(ValueError, match=message):
         make()
+
+
+def test_a_path_of_no_finite_length_is_refused():
+    # Rates so large that the arc length overflows (or comes out NaN) are refused at once.
+    with pytest.raises(ValueError, match=r"path = length (NaN|inf) m: expected a path that moves, of a finite length"):
+        dqmr.Spiral(kappa=1e300)
+    with pytest.raises(ValueError, match=r"path = length (NaN|inf) m"):
+        dqmr.Helix(zeta=1e300)

@@ -132,8 +132,9 @@ impl Path {
                 }
             }
         }
-        if path.length() < 1e-9 {
-            return Err(Error::field("path", format!("length {:e} m", path.length()), "a path that moves (zero-length path)"));
+        // NaN fails both comparisons: the test is written to catch it.
+        if !(path.length() >= 1e-9 && path.length() < 1e9) {
+            return Err(Error::field("path", format!("length {:e} m", path.length()), "a path that moves, of a finite length under 10⁶ km (check its rates and duration)"));
         }
         // One sample every 2 cm of arc (at least 256, at most MAX_SAMPLES), uniform in s.
         let n = ((path.length() / 0.02).ceil() as usize).clamp(256, MAX_SAMPLES);
