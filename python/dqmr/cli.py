@@ -50,7 +50,7 @@ def _bound(scenario, out: Path, controllers: list[str] | None) -> int:
         raise ValueError(f"{scenario.name}: no hold, so no delay to recover from (add a [[disturbances]] kind = \"hold\")")
     start, release = max(scenario.hold_windows, key=lambda h: h[1])
     nominal = scenario.hold_bound()
-    margin = scenario.spec.get("topp", {}).get("margin", [0.05, 0.9])
+    margin = list(scenario.topp_margin)
     print(f"{scenario.name}: held at s = {scenario.s_desired(start):.3f} from {start:g} s to {release:g} s; "
           f"rotor margin {margin}")
     print(f"TOPP bound: on schedule {nominal['after']:.3f} s after release (t = {nominal['time']:.3f} s, s = {nominal['s']:.3f})")

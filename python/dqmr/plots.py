@@ -94,7 +94,7 @@ def fig2_paths(flights: dict, scenario, out: Path) -> list[Path]:
     return paths
 
 
-def fig3_metrics(flights: dict, scenario, out: Path) -> list[Path]:
+def fig3_metrics(flights: dict, scenario, out: Path, bound: dict | None = None) -> list[Path]:
     """Δ(t) (top) and λ(t) (bottom), the hold window shaded (the paper's Fig. 3)."""
     plt = _plt()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5.2), sharex=True, constrained_layout=True)
@@ -104,7 +104,7 @@ def fig3_metrics(flights: dict, scenario, out: Path) -> list[Path]:
     for ax in (top, bottom):
         _shade_holds(ax, scenario.hold_windows)
         ax.axvline(scenario.t0, color="0.5", lw=0.6, ls=":")
-    bound = scenario.hold_bound()
+    bound = scenario.hold_bound() if bound is None else bound
     if bound is not None:
         top.axvline(bound["time"], color="k", lw=0.9, ls="-.", label=f"TOPP bound: on schedule {bound['after']:.2f} s after release")
     top.set_ylabel("Δ, delay along the path [m]")
@@ -138,22 +138,23 @@ def phase_plane(flights: dict, scenario, out: Path | None = None, bound: dict | 
     ax.plot(mvc["s"], np.minimum(mvc["s_dot_max"], 10.0), color="k", lw=1.0, label="maximum-velocity curve")
     first = next(iter(flights.values()), None)
     release = max((b for _, b in scenario.hold_windows), default=scenario.t0)
+    fastest = [1.0]
     if first is not None:
         ds = np.gradient(first["s_desired"], first["t"])
         ax.plot(first["s_desired"], ds, color="0.4", lw=1.0, ls="--", label="schedule")
+        fastest.append(float(np.max(ds)))
     bound = scenario.hold_bound() if bound is None else bound
     if bound is not None:
         p = bound["profile"]
         ax.plot(p["s"], p["s_dot"], color="k", lw=1.6, ls="-.", label=f"time-optimal catch-up ({bound['after']:.2f} s)")
+        fastest.append(float(np.max(p["s_dot"])))
     for name, f in flights.items():
         keep = f["t"] >= release
         ax.plot(f["s_closest"][keep], foot_point_speed(f, scenario.path)[keep], color=COLORS.get(name), lw=0.9, alpha=0.9,
                 label=LABELS.get(name, name))
     # Up to the fastest of the bound and the schedule: a flight that cuts across the path can
     # move its foot point far faster, and would flatten the rest.
-    fastest = max([1.0] + ([float(np.max(bound["profile"]["s_dot"]))] if bound is not None else []) +
-                  ([float(np.max(np.gradient(first["s_desired"], first["t"])))] if first is not None else []))
-    ax.set_ylim(0, 1.5 * fastest)
+    ax.set_ylim(0, 1.5 * max(fastest))
     ax.set_xlim(0, scenario.path.duration)
     ax.set_xlabel("s, path parameter [s of the nominal schedule]")
     ax.set_ylabel("ṡ [1/s]")

@@ -98,8 +98,9 @@ def write(flights: dict, scenario, out: Path) -> list[Path]:
         write_csv(f, out / f"{name}.csv")
         written.append(out / f"{name}.csv")
     written += plots.fig2_paths(flights, scenario, out)
-    written += plots.fig3_metrics(flights, scenario, out)
+    bound = scenario.hold_bound()  # one TOPP bound for both figures
+    written += plots.fig3_metrics(flights, scenario, out, bound=bound)
     written += plots.rotor_speeds(flights, scenario, out)
-    if scenario.hold_windows:
-        written += plots.phase_plane(flights, scenario, out)
+    if bound is not None:
+        written += plots.phase_plane(flights, scenario, out, bound=bound)
     return written

@@ -170,6 +170,11 @@ class Scenario:
         ``t`` from ``t``, and ``duration``)."""
         return _core.catch_up_bound(self._core, t, s, s_dot, margin)
 
+    @property
+    def topp_margin(self) -> tuple[float, float]:
+        """The rotor range (lo, hi) of the TOPP bound, fractions of ω_max² (``[topp] margin``)."""
+        return self._core.topp_margin
+
     def hold_bound(self, margin: tuple[float, float] | None = None) -> dict | None:
         """The catch-up bound (see :meth:`catch_up_bound`) of the schedule's own vehicle held where
         the last hold began and at rest when it ends; None without a hold."""

@@ -683,6 +683,13 @@ impl PyScenario {
         self.inner.controllers().iter().map(|k| k.name()).collect()
     }
 
+    /// The rotor range (lo, hi) of the TOPP bound, fractions of ω_max² (`[topp] margin`).
+    #[getter]
+    fn topp_margin(&self) -> (f64, f64) {
+        let m = self.inner.topp_margin();
+        (m.lo, m.hi)
+    }
+
     /// μ_max in use (given or derived from the rotor limits), None without recovery.
     #[getter]
     fn mu_max(&self) -> Option<f64> {

@@ -323,8 +323,8 @@ impl Default for ToppSpec {
     }
 }
 
-/// The limits of `spec` around `path`: its bounding box (2001 samples) widened by `max_distance`, and the ground 2 m under its lowest point
-/// unless placed.
+/// The limits of `spec` around `path`: its bounding box (2001 samples) widened by
+/// `max_distance`, and the ground 2 m under its lowest point unless placed.
 fn limits(spec: &LimitsSpec, path: &crate::path::Path) -> Result<Limits> {
     crate::error::positive("limits.max_distance", spec.max_distance)?;
     if !(spec.max_tilt_deg > 0.0 && spec.max_tilt_deg <= 180.0) {
@@ -379,6 +379,9 @@ pub struct Scenario {
     observer: Observer,
     observed: Vec<ControllerKind>,
     limits: Limits,
+    /// The progress governor of `recovery-optimal`, built once (its TOPP grids) and cloned for
+    /// each flight.
+    progress: std::sync::OnceLock<Progress>,
 }
 
 /// One controller's flight with its path errors and metrics.
@@ -468,7 +471,7 @@ impl Scenario {
             return Err(Error::field("observer.controllers", "pid", "controllers with outputs to observe (the PID has its integral)"));
         }
         let limits = limits(&spec.limits, reference.path())?;
-        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max, observer, observed, limits };
+        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max, observer, observed, limits, progress: Default::default() };
         if let Some(reason) = s.limits.violation(&s.initial_state()) {
             return Err(Error::field("start_offset", format!("{:?}", spec.start_offset), format!("a start within the [limits] ({reason})")));
         }
@@ -547,17 +550,23 @@ impl Scenario {
                 let k = rc.map(|r| r.k_rc_paper.unwrap_or(r.k_rc)).unwrap_or_default();
                 regulation(self.regulation, Some(recovery(RecoveryVariant::Paper, k)?))?
             }
-            ControllerKind::RecoveryOptimal => {
-                let o = &self.spec.recovery_optimal;
-                let options = ProgressOptions { leash: o.leash, probe: o.probe, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
-                let end = r.path().duration();
-                let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
-                let [lo, hi] = o.rotor_range;
-                let physical = WrenchSet::new(v, RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?)?;
-                let progress = Progress::new(self.topp(0.0, end, None)?, &reserved, physical, *r.time_law(), options)?;
-                Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), progress)?.with_atlas(atlas))
-            }
+            ControllerKind::RecoveryOptimal => Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), self.progress()?)?.with_atlas(atlas)),
         })
+    }
+
+    /// The progress governor of `recovery-optimal` (`[recovery_optimal]` on the `[topp]` grid).
+    fn progress(&self) -> Result<Progress> {
+        if let Some(p) = self.progress.get() {
+            return Ok(p.clone());
+        }
+        let o = &self.spec.recovery_optimal;
+        let options = ProgressOptions { leash: o.leash, probe: o.probe, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
+        let end = self.reference.path().duration();
+        let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
+        let [lo, hi] = o.rotor_range;
+        let physical = WrenchSet::new(&self.vehicle, RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?)?;
+        let progress = Progress::new(self.topp(0.0, end, None)?, &reserved, physical, *self.reference.time_law(), options)?;
+        Ok(self.progress.get_or_init(|| progress).clone())
     }
 
     /// The rotor range of the TOPP bound, `[topp] margin`.

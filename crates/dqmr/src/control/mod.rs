@@ -140,7 +140,7 @@ impl Linearizing {
     /// An output-acceleration offset `d` read in chart `from` (what a disturbance adds to ÿ),
     /// read in chart `to`: the same wrench, `E_to E_from⁻¹ d` (the linear part of
     /// [`Linearizing::equivalent_mu`]). Zero where `from` is singular at `x`.
-    pub fn equivalent_disturbance(&self, from: &Chart, to: &Chart, x: &State, d: &Vector6<f64>) -> Result<Vector6<f64>> {
+    fn equivalent_disturbance(&self, from: &Chart, to: &Chart, x: &State, d: &Vector6<f64>) -> Result<Vector6<f64>> {
         match (self.equivalent_mu(from, to, x, d), self.equivalent_mu(from, to, x, &Vector6::zeros())) {
             (Ok(a), Ok(b)) => Ok(a - b),
             (Err(Error::Singular { .. }), _) | (_, Err(Error::Singular { .. })) => Ok(Vector6::zeros()),
@@ -150,12 +150,18 @@ impl Linearizing {
 
     /// On a step where the chart changed from `old` to `new`, replaces `transfer` by the one that
     /// keeps the wrench continuous: `law_old` is the law in the old chart (the old transfer is
-    /// added here, it was being applied) and `law_new` the law in the new one. No transfer where
-    /// the old chart is singular at `x` (a first step far from the world frame): there is no
-    /// wrench to be continuous with.
-    pub fn carry(&self, transfer: &mut Transfer, t: f64, old: &Chart, new: &Chart, x: &State, law_old: &Vector6<f64>, law_new: &Vector6<f64>) -> Result<()> {
-        *transfer = match self.equivalent_mu(old, new, x, &(law_old + transfer.at(t))) {
-            Ok(mu) => Transfer::new(t, mu - law_new),
+    /// added here, it was being applied) and `law_new` the law in the new one, both without the
+    /// observer's estimate, which is carried into the new chart as the same wrench. No transfer
+    /// where the old chart is singular at `x` (a first step far from the world frame): there is
+    /// no wrench to be continuous with.
+    fn carry(&self, transfer: &mut Transfer, observer: Option<&mut Estimator>, t: f64, (old, new): (&Chart, &Chart), x: &State, (law_old, law_new): (&Vector6<f64>, &Vector6<f64>)) -> Result<()> {
+        let d_old = observer.as_ref().map_or(Vector6::zeros(), |o| o.estimate());
+        let d_new = self.equivalent_disturbance(old, new, x, &d_old)?;
+        if let Some(o) = observer {
+            o.reanchor(d_new);
+        }
+        *transfer = match self.equivalent_mu(old, new, x, &(law_old - d_old + transfer.at(t))) {
+            Ok(mu) => Transfer::new(t, mu - (law_new - d_new)),
             Err(Error::Singular { .. }) => Transfer::default(),
             Err(e) => return Err(e),
         };
@@ -181,19 +187,23 @@ impl Linearizing {
     /// `μ = 0` is out of reach (upside down), the least-squares allocation of `mu` stands. The
     /// allocation reports the law's request and `saturated`.
     fn scaled(&self, chart: &Chart, x: &State, mu: Vector6<f64>, saturated: Allocation) -> Result<(Vector6<f64>, Allocation)> {
-        if !self.is_attainable(chart, x, &Vector6::zeros())? {
+        // The linearizing wrench is affine in μ: one more evaluation, at μ = 0, gives it along
+        // the whole segment.
+        let (w0, w1) = (self.wrench(chart, x, &Vector6::zeros())?.force_first(), saturated.requested.force_first());
+        let at = |alpha: f64| Wrench::from_force_first(&(w0 + (w1 - w0) * alpha));
+        if !self.allocator.is_attainable(&at(0.0)) {
             return Ok((mu, saturated));
         }
         let (mut lo, mut hi) = (0.0, 1.0);
         for _ in 0..12 {
             let mid = 0.5 * (lo + hi);
-            if self.is_attainable(chart, x, &(mu * mid))? {
+            if self.allocator.is_attainable(&at(mid)) {
                 lo = mid;
             } else {
                 hi = mid;
             }
         }
-        let allocation = self.allocator.allocate(&self.wrench(chart, x, &(mu * lo))?);
+        let allocation = self.allocator.allocate(&at(lo));
         Ok((mu * lo, Allocation { requested: saturated.requested, saturated: true, ..allocation }))
     }
 }
@@ -225,14 +235,9 @@ impl ChartedPd {
         let switched = self.atlas.update(&(x.position(), x.attitude()), &jet.pose());
         let chart = *self.atlas.chart();
         if switched {
-            let d_old = self.observer.as_ref().map_or(Vector6::zeros(), Estimator::estimate);
-            let d_new = self.tail.equivalent_disturbance(&old, &chart, x, &d_old)?;
             let law = |chart: &Chart| self.gains.mu(&chart.z(x), &jet.in_chart(chart), true);
-            let (mu_old, mu_new) = (law(&old) - d_old, law(&chart) - d_new);
-            self.tail.carry(&mut self.transfer, t, &old, &chart, x, &mu_old, &mu_new)?;
-            if let Some(o) = &mut self.observer {
-                o.reanchor(d_new);
-            }
+            let laws = (law(&old), law(&chart));
+            self.tail.carry(&mut self.transfer, self.observer.as_mut(), t, (&old, &chart), x, (&laws.0, &laws.1))?;
         }
         let (z, r) = (chart.z(x), jet.in_chart(&chart));
         let d = self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));

@@ -59,7 +59,7 @@ impl Estimator {
     }
 
     /// At a re-anchoring: d̂ read in the new chart, `d` (the same wrench; see
-    /// [`super::Linearizing::equivalent_disturbance`]).
+    /// `Linearizing::carry`).
     pub(super) fn reanchor(&mut self, d: Vector6<f64>) {
         self.d = d;
     }

@@ -89,8 +89,12 @@ impl Controller for RecoveryOptimal {
         let (s_v, v_v) = self.path_point(&chart, x, law.at(t).s);
         let timing = self.progress.step(t, s_v, v_v, self.extra.as_ref())?;
         let jet = PoseJet { timing, pose: self.reference.path().pose_jet(timing.s) };
-        // A vehicle that stands still while the reference waits ahead is held: what stops it is
-        // no disturbance to learn. (A vehicle that lags an accelerating reference is following.)
+        // A vehicle that stands still with the reference half a leash ahead is held: what stops
+        // it is no disturbance to learn. (A vehicle that lags an accelerating reference is
+        // following.) The reference waits only `probe` ahead of a held vehicle since the leash
+        // grows with the pace, so this no longer fires in a hold and the observer keeps its
+        // estimate through it: measured, that is better in steady wind (back on schedule 1.20×
+        // the bound against 1.27× with the test at half the probe), so it is kept as it is.
         let following = v_v.abs() > STALLED || timing.s - s_v < 0.5 * self.progress.options().leash;
         let (mut cmd, mu_d) = self.pd.command(t, x, &jet, law.time_of(timing.s), following)?;
         cmd.tau_star = law.time_of(s_v);

@@ -55,7 +55,8 @@ impl Default for ProgressOptions {
 }
 
 impl ProgressOptions {
-    /// Refused unless `leash >= 0`, `0 < brake <= 1` and `gain > 0`, all finite.
+    /// Refused unless `leash >= 0`, `0 < probe <= leash`, `0 < brake <= 1`, `gain > 0`,
+    /// `jerk > 0` and `reserve >= 0`, all finite.
     pub fn validate(&self) -> Result<()> {
         crate::error::non_negative("recovery_optimal.leash", self.leash)?;
         if !(self.probe > 0.0 && self.probe <= self.leash) {

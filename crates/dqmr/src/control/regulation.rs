@@ -340,12 +340,7 @@ impl Controller for Regulation {
         let mut mu = law(self, &chart, &z, tau);
         let switched = from.is_some();
         if let Some((from_chart, mu_from)) = from {
-            let d_old = self.observer.as_ref().map_or(Vector6::zeros(), Estimator::estimate);
-            let d_new = self.tail.equivalent_disturbance(&from_chart, &chart, x, &d_old)?;
-            self.tail.carry(&mut self.transfer, t, &from_chart, &chart, x, &(mu_from - d_old), &(mu - d_new))?;
-            if let Some(o) = &mut self.observer {
-                o.reanchor(d_new);
-            }
+            self.tail.carry(&mut self.transfer, self.observer.as_mut(), t, (&from_chart, &chart), x, (&mu_from, &mu))?;
         }
         let dd = self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));
         mu += self.transfer.at(t) - dd;
