@@ -104,7 +104,7 @@ def test_lambda_and_delta_of_a_stop_on_a_segment():
     s_d = np.linspace(0, 5, 51)
     s_vehicle = np.minimum(s_d, 2.0)
     pos = seg.position(s_vehicle) + np.where(s_d[:, None] > 4.5, [0, 0.25, 0], 0)
-    e = dqmr.path_errors(seg, pos, s_d)
+    e = dqmr.path_errors(seg, s_d, pos, s_d)  # t = s_d: the schedule runs at 1 s of s per s
     assert np.allclose(e["delta"], 0.4 * (s_d - s_vehicle), atol=1e-12)
     assert np.allclose(e["lambda"], np.where(s_d > 4.5, 0.25, 0), atol=1e-12)
     t = s_d

@@ -8,12 +8,14 @@ from . import _core
 from .trajectories import Path
 
 
-def path_errors(path: Path, positions, s_desired, window: float = 1.0) -> dict:
-    """λ, Δ (positive when behind) and foot points of positions (N, 3) against the scheduled
-    path parameters s_desired (N)."""
+def path_errors(path: Path, t, positions, s_desired, window: float = 1.0) -> dict:
+    """λ, Δ (positive when behind) and foot points of positions (N, 3) at times t (N) against
+    the scheduled path parameters s_desired (N). The foot points follow the path's progress
+    over the whole log (docs/paths.md, "Foot points")."""
     pts = np.atleast_2d(np.asarray(positions, dtype=float))
     s = np.ascontiguousarray(np.atleast_1d(np.asarray(s_desired, dtype=float)))
-    return _core.path_errors(path._core, pts, s, window)
+    times = np.ascontiguousarray(np.atleast_1d(np.asarray(t, dtype=float)))
+    return _core.path_errors(path._core, times, pts, s, window)
 
 
 def settling_time(t, x, threshold: float, after: float = 0.0):

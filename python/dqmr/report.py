@@ -53,7 +53,7 @@ def write_csv(flight: dict, file: Path) -> None:
 def table(flights: dict) -> str:
     """The main metrics as a fixed-width table."""
     head = (f"{'controller':16} {'λ max after release':>19} {'λ rms':>8} {'Δ max':>8} {'Δ final':>9} {'back on schedule':>17} "
-            f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'saturated':>9}")
+            f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'skipped':>8} {'saturated':>9}")
     lines = [head, "-" * len(head)]
     fmt = lambda v, unit="": "never" if v is None else f"{v:.3f}{unit}"  # noqa: E731
     for name, f in flights.items():
@@ -63,7 +63,8 @@ def table(flights: dict) -> str:
         lines.append(
             f"{name:16} {fmt(m['lambda_max_after_release_m'], ' m'):>19} {fmt(m['lambda_rms_m']):>8} "
             f"{fmt(m['delta_max_m']):>8} {fmt(m['delta_final_m']):>9} {fmt(back, ' s'):>17} "
-            f"{'-' if bound is None else f'{bound:.2f} s':>10} {ratio:>6} {fmt(m['completion_time_s']):>8} {m['saturated_fraction']:>9.1%}"
+            f"{'-' if bound is None else f'{bound:.2f} s':>10} {ratio:>6} {fmt(m['completion_time_s']):>8} "
+            f"{fmt(m['path_skipped_m'], ' m'):>8} {m['saturated_fraction']:>9.1%}"
         )
         if f["error"]:
             lines.append(f"  stopped: {f['error']}")

@@ -551,18 +551,21 @@ impl PyReference {
     }
 }
 
-/// λ (34) and Δ (35) of positions (N, 3) against the scheduled parameters s_desired (N):
-/// dict of `lambda`, `delta` and `s_closest`.
+/// λ (34) and Δ (35) of positions (N, 3) at times t (N) against the scheduled parameters
+/// s_desired (N):
+/// dict of `lambda`, `delta`, `s_closest` and `jumps` (samples where the foot point moves to
+/// another branch).
 #[pyfunction]
-#[pyo3(signature = (path, positions, s_desired, window = 1.0))]
-fn path_errors<'py>(py: Python<'py>, path: &PyPath, positions: Arr2<'py>, s_desired: Arr<'py>, window: f64) -> PyResult<Bound<'py, PyDict>> {
+#[pyo3(signature = (path, t, positions, s_desired, window = 1.0))]
+fn path_errors<'py>(py: Python<'py>, path: &PyPath, t: Arr<'py>, positions: Arr2<'py>, s_desired: Arr<'py>, window: f64) -> PyResult<Bound<'py, PyDict>> {
     let pts = points("positions", &positions)?;
     let s_d = values("s_desired", &s_desired)?;
-    let e = metrics::path_errors(&path.inner, &pts, s_d, window).map_err(value_error)?;
+    let e = metrics::path_errors(&path.inner, values("t", &t)?, &pts, s_d, window).map_err(value_error)?;
     let d = PyDict::new(py);
     d.set_item("lambda", PyArray1::from_vec(py, e.lambda))?;
     d.set_item("delta", PyArray1::from_vec(py, e.delta))?;
     d.set_item("s_closest", PyArray1::from_vec(py, e.s_closest))?;
+    d.set_item("jumps", PyArray1::from_vec(py, e.jumps.iter().map(|&k| k as i64).collect()))?;
     Ok(d)
 }
 
@@ -655,6 +658,7 @@ fn metrics_dict<'py>(py: Python<'py>, m: &dqmr::metrics::FlightMetrics, error: O
     md.set_item("delta_recovery_time_s", m.delta_recovery_time_s)?;
     md.set_item("catch_up_bound_s", m.catch_up_bound_s)?;
     md.set_item("completion_time_s", m.completion_time_s)?;
+    md.set_item("path_skipped_m", m.path_skipped_m)?;
     md.set_item("saturated_fraction", m.saturated_fraction)?;
     md.set_item("mean_total_thrust_n", m.mean_total_thrust_n)?;
     md.set_item("rotor_speed_min_rad_s", m.rotor_speed_min_rad_s)?;

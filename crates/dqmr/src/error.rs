@@ -92,9 +92,8 @@ pub(crate) fn non_negative(field: &str, x: f64) -> Result<f64> {
 
 /// Every entry finite, or an error naming `field`.
 pub(crate) fn finite(field: &str, xs: &[f64]) -> Result<()> {
-    if xs.iter().all(|x| x.is_finite()) {
-        Ok(())
-    } else {
-        Err(Error::field(field, format!("{xs:?}"), "finite numbers (no NaN or infinity)"))
+    match xs.iter().position(|x| !x.is_finite()) {
+        None => Ok(()),
+        Some(i) => Err(Error::field(format!("{field}[{i}]"), xs[i], "a finite number (no NaN or infinity)")),
     }
 }

@@ -1,7 +1,8 @@
 //! The paper's metrics (34)–(35) and the statistics a report needs (docs/paths.md).
 //!
 //! - λ(t) (34): distance from the position to its foot point on the path, `|p − α(s⊥)|`, with
-//!   `s⊥` followed by a [`ClosestTracker`] (windowed, continuous along the flight).
+//!   `s⊥` the flight's foot points ([`foot_points`]: continuous along the path, jumping to
+//!   another branch only where the vehicle stays on it long enough to pay for the jump).
 //! - Δ(t) (35): arc length from the foot point to where the schedule wants the vehicle,
 //!   `L(s_d) − L(s⊥)`; signed, positive when behind.
 //!
@@ -10,12 +11,12 @@
 //! use nalgebra::Vector3;
 //! let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [10, 0, 0]\nspeed = 1").unwrap();
 //! // Half a metre beside the line at x = 2 while the schedule is at x = 3: 1 m behind.
-//! let e = metrics::path_errors(&path, &[Vector3::new(2.0, 0.5, 0.0)], &[3.0], 1.0).unwrap();
+//! let e = metrics::path_errors(&path, &[0.0], &[Vector3::new(2.0, 0.5, 0.0)], &[3.0], 1.0).unwrap();
 //! assert!((e.lambda[0] - 0.5).abs() < 1e-12 && (e.delta[0] - 1.0).abs() < 1e-12);
 //! ```
 
 use crate::error::{Error, Result};
-use crate::path::{ClosestTracker, Path};
+use crate::path::{foot_points, FootPoints, Path};
 use crate::reference::TimeLaw;
 use crate::sim::Log;
 use crate::vehicle::Vehicle;
@@ -30,27 +31,34 @@ pub struct PathErrors {
     pub delta: Vec<f64>,
     /// Foot-point parameters s⊥.
     pub s_closest: Vec<f64>,
+    /// Samples where the foot point jumps to another branch ([`foot_points`]).
+    pub jumps: Vec<usize>,
 }
 
-/// λ and Δ of `positions` against the scheduled parameters `s_desired`, in order of time.
-/// `window` is the tracker's search window in units of s.
-pub fn path_errors(path: &Path, positions: &[Vector3<f64>], s_desired: &[f64], window: f64) -> Result<PathErrors> {
-    if positions.len() != s_desired.len() {
-        return Err(Error::field("s_desired", format!("{} values", s_desired.len()), format!("one per position ({})", positions.len())));
+/// λ and Δ of `positions` sampled at times `t` (non-decreasing) against the scheduled
+/// parameters `s_desired`. `window` is the foot-point search window in units of s.
+pub fn path_errors(path: &Path, t: &[f64], positions: &[Vector3<f64>], s_desired: &[f64], window: f64) -> Result<PathErrors> {
+    for (field, n) in [("t", t.len()), ("s_desired", s_desired.len())] {
+        if n != positions.len() {
+            return Err(Error::field(field, format!("{n} values"), format!("one per position ({})", positions.len())));
+        }
     }
     if let Some(i) = positions.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
         return Err(Error::field(format!("positions[{i}]"), format!("{:?}", positions[i].as_slice()), "finite coordinates"));
     }
     crate::error::finite("s_desired", s_desired)?;
-    let mut tracker = ClosestTracker::new(window)?;
-    let mut out = PathErrors::default();
-    for (p, &s_d) in positions.iter().zip(s_desired) {
-        let c = tracker.update(path, p);
-        out.lambda.push(c.distance);
-        out.delta.push(path.arc_length(s_d) - path.arc_length(c.s));
-        out.s_closest.push(c.s);
+    crate::error::finite("t", t)?;
+    if let Some(i) = t.windows(2).position(|w| w[1] < w[0]) {
+        return Err(Error::field(format!("t[{}]", i + 1), t[i + 1], format!("at least t[{i}] = {} (times in order)", t[i])));
     }
-    Ok(out)
+    crate::error::positive("window", window)?;
+    let FootPoints { feet, jumps } = foot_points(path, t, positions, s_desired.first().copied().unwrap_or(0.0), window);
+    Ok(PathErrors {
+        lambda: feet.iter().map(|f| f.distance).collect(),
+        delta: feet.iter().zip(s_desired).map(|(f, &s_d)| path.arc_length(s_d) - path.arc_length(f.s)).collect(),
+        s_closest: feet.iter().map(|f| f.s).collect(),
+        jumps,
+    })
 }
 
 /// RMS, maximum of |x| and mean of a signal over a time window.
@@ -121,6 +129,9 @@ pub struct FlightMetrics {
     pub catch_up_bound_s: Option<f64>,
     /// When the foot point reaches the path's end with the vehicle on the path, s.
     pub completion_time_s: Option<f64>,
+    /// Arc length the foot point jumped forward over, m: the part of the path a vehicle that
+    /// cut across to a later branch did not fly (0 for one that followed the path).
+    pub path_skipped_m: f64,
     /// Fraction of control steps whose allocation was saturated.
     pub saturated_fraction: f64,
     /// Mean of the total rotor thrust Σ k_f w², N: a proxy of the energy spent.
@@ -152,6 +163,7 @@ impl FlightMetrics {
             delta_recovery_time_s: settling_time(t, &errors.delta, ON_SCHEDULE, release).map(|s| s - release),
             catch_up_bound_s: None,
             completion_time_s: completion,
+            path_skipped_m: errors.jumps.iter().map(|&k| path.arc_length(errors.s_closest[k]) - path.arc_length(errors.s_closest[k - 1])).filter(|l| *l > 0.0).sum(),
             saturated_fraction: if log.is_empty() { 0.0 } else { log.saturated.iter().filter(|s| **s).count() as f64 / log.len() as f64 },
             mean_total_thrust_n: if thrust.is_empty() { 0.0 } else { thrust.iter().sum::<f64>() / thrust.len() as f64 },
             rotor_speed_min_rad_s: if lo.is_finite() { lo } else { 0.0 },
@@ -172,7 +184,7 @@ mod tests {
         let path = paper_spiral(40.0);
         let held = path.position(4.0);
         let s_d: Vec<f64> = (0..100).map(|k| 4.0 + 0.07 * k as f64).collect();
-        let e = path_errors(&path, &vec![held; 100], &s_d, 1.0).unwrap();
+        let e = path_errors(&path, &s_d, &vec![held; 100], &s_d, 1.0).unwrap();
         for (k, s) in s_d.iter().enumerate() {
             assert!(e.lambda[k] < 1e-9);
             // |α'| = r sqrt(κ² + ζ²(1 + κs)²), integrated numerically here as an independent check.
@@ -187,7 +199,7 @@ mod tests {
     #[test]
     fn ahead_of_schedule_is_negative() {
         let path = paper_spiral(40.0);
-        let e = path_errors(&path, &[path.position(10.0)], &[8.0], 1.0).unwrap();
+        let e = path_errors(&path, &[0.0], &[path.position(10.0)], &[8.0], 1.0).unwrap();
         assert!(e.delta[0] < 0.0 && (e.delta[0] + (path.arc_length(10.0) - path.arc_length(8.0))).abs() < 1e-12);
     }
 
@@ -210,8 +222,12 @@ mod tests {
     #[test]
     fn mismatched_inputs_are_refused() {
         let path = paper_spiral(10.0);
-        assert!(path_errors(&path, &[Vector3::zeros()], &[], 1.0).unwrap_err().to_string().contains("one per position"));
-        assert!(path_errors(&path, &[Vector3::new(f64::NAN, 0.0, 0.0)], &[1.0], 1.0).unwrap_err().to_string().contains("positions[0]"));
-        assert!(path_errors(&path, &[Vector3::zeros()], &[1.0], 0.0).unwrap_err().to_string().contains("closest.window = 0"));
+        let err = |t: &[f64], p: &[Vector3<f64>], s: &[f64], w: f64| path_errors(&path, t, p, s, w).unwrap_err().to_string();
+        let origin = [Vector3::zeros()];
+        assert!(err(&[0.0], &origin, &[], 1.0).contains("s_desired = 0 values"));
+        assert!(err(&[], &origin, &[1.0], 1.0).contains("t = 0 values"));
+        assert!(err(&[0.0], &[Vector3::new(f64::NAN, 0.0, 0.0)], &[1.0], 1.0).contains("positions[0]"));
+        assert!(err(&[0.0, -1.0], &[origin[0]; 2], &[1.0; 2], 1.0).contains("t[1] = -1"));
+        assert!(err(&[0.0], &origin, &[1.0], 0.0).contains("window = 0"));
     }
 }

@@ -611,7 +611,7 @@ impl Scenario {
         let law = self.reference.time_law();
         let s_desired: Vec<f64> = flight.log.t.iter().map(|t| law.at(*t).s).collect();
         let positions: Vec<Vector3<f64>> = flight.log.states.iter().map(State::position).collect();
-        let errors = metrics::path_errors(self.reference.path(), &positions, &s_desired, 1.0)?;
+        let errors = metrics::path_errors(self.reference.path(), &flight.log.t, &positions, &s_desired, 1.0)?;
         let mut metrics = FlightMetrics::compute(&flight.log, &errors, self.reference.path(), law, &holds, &self.vehicle);
         metrics.catch_up_bound_s = self.release_bound(&flight.log, &errors, &holds);
         Ok(FlightResult { controller: kind, flight, s_desired, errors, metrics })

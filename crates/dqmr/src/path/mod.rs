@@ -17,9 +17,11 @@
 //! ```
 
 mod attitude;
+mod foot;
 mod shapes;
 
 pub use attitude::{AttitudeProfile, AttitudeSpec, Sinusoid, Yaw, YawMode};
+pub use foot::{foot_points, FootPoints, BACKWARD_COST, JUMP_COST};
 pub use shapes::{Circle, Lemniscate, Segment, Shape, Spiral, Spline};
 
 use crate::error::{Error, Result};
@@ -308,18 +310,30 @@ impl Path {
         (r.norm_squared(), 2.0 * r.dot(&j.d1), 2.0 * (j.d1.norm_squared() + r.dot(&j.d2)))
     }
 
-    /// The nearest point on `[lo, hi]`: a grid of `n` intervals, then safeguarded Newton on
-    /// `(α − p)·α' = 0` inside the best grid point's neighbourhood.
-    fn closest_in(&self, p: &Vector3<f64>, lo: f64, hi: f64, n: usize) -> Closest {
+    /// A local minimum of the distance on `[lo, hi]`: a grid of `n` ≤ 8 intervals, then
+    /// safeguarded Newton on `(α − p)·α' = 0` inside the chosen grid point's neighbourhood. The
+    /// grid point is the nearest one (of equally near ones, as a path that retraces itself has,
+    /// the one nearest `prefer`) or, with `descend`, the one reached by walking downhill from
+    /// the grid point nearest `prefer`: the minimum whose basin holds `prefer`.
+    fn closest_in(&self, p: &Vector3<f64>, lo: f64, hi: f64, n: usize, prefer: f64, descend: bool) -> Closest {
         let step = (hi - lo) / n as f64;
-        let (mut best, mut best_d2) = (lo, f64::INFINITY);
-        for k in 0..=n {
-            let s = lo + k as f64 * step;
-            let d2 = (self.position(s) - p).norm_squared();
-            if d2 < best_d2 {
-                (best, best_d2) = (s, d2);
-            }
+        let mut d2s = [f64::INFINITY; 9];
+        for (k, d2) in d2s.iter_mut().enumerate().take(n + 1) {
+            *d2 = (self.position(lo + k as f64 * step) - p).norm_squared();
         }
+        let pick = if descend {
+            let mut k = if step > 0.0 { (((prefer - lo) / step).round().max(0.0) as usize).min(n) } else { 0 };
+            loop {
+                let down = [k.wrapping_sub(1), k + 1].into_iter().filter(|&j| j <= n).min_by(|a, b| d2s[*a].total_cmp(&d2s[*b]));
+                match down {
+                    Some(j) if d2s[j] < d2s[k] => k = j,
+                    _ => break k,
+                }
+            }
+        } else {
+            (0..=n).fold(0, |b, k| if nearer(d2s[k], lo + k as f64 * step, d2s[b], lo + b as f64 * step, prefer) { k } else { b })
+        };
+        let (best, mut best_d2) = (lo + pick as f64 * step, d2s[pick]);
         let (a, b) = ((best - step).max(lo), (best + step).min(hi));
         let mut s = best;
         for _ in 0..20 {
@@ -344,8 +358,14 @@ impl Path {
     /// The nearest point of the whole path: the samples nearest to `p` in the R*-tree (one
     /// every 2 cm of arc), each refined by Newton between its neighbours, until no remaining
     /// sample can beat the best answer by more than the sample spacing. Logarithmic in the
-    /// path's length.
+    /// path's length. Among equally near points (a path flown over itself), the first.
     pub fn closest_global(&self, p: &Vector3<f64>) -> Closest {
+        self.closest_global_preferring(p, 0.0)
+    }
+
+    /// [`Path::closest_global`], choosing among equally near points (to 1e-9 relative) the one
+    /// whose parameter is nearest `prefer`.
+    pub fn closest_global_preferring(&self, p: &Vector3<f64>, prefer: f64) -> Closest {
         let mut best = Closest { s: 0.0, distance: f64::INFINITY };
         // Refine once per stretch of neighbouring samples (a far query meets many of them).
         let mut refined: Vec<f64> = Vec::new();
@@ -360,8 +380,8 @@ impl Path {
                 continue;
             }
             refined.push(s);
-            let c = self.closest_in(p, (s - self.sample_step).max(0.0), (s + self.sample_step).min(self.duration), 2);
-            if c.distance < best.distance {
+            let c = self.closest_in(p, (s - self.sample_step).max(0.0), (s + self.sample_step).min(self.duration), 2, prefer, false);
+            if nearer(c.distance, c.s, best.distance, best.s, prefer) {
                 best = c;
             }
         }
@@ -372,7 +392,35 @@ impl Path {
     pub fn closest_near(&self, p: &Vector3<f64>, hint: f64, window: f64) -> Closest {
         let lo = (hint - window).max(0.0);
         let hi = (hint + window).min(self.duration);
-        self.closest_in(p, lo, hi.max(lo), 8)
+        self.closest_in(p, lo, hi.max(lo), 8, hint, false)
+    }
+
+    /// The local minimum of the distance that `hint` leads to: downhill from `hint` on a grid
+    /// of the window around it (so another branch inside the window, at a crossing or a tight
+    /// hairpin, is not taken), the window sliding while the minimum sits on its edge. The
+    /// answer moves continuously along the path and its cost does not grow with the path's
+    /// length. After 64 slides, the global answer.
+    pub fn closest_following(&self, p: &Vector3<f64>, mut hint: f64, window: f64) -> Closest {
+        for _ in 0..MAX_SLIDES {
+            let (lo, hi) = ((hint - window).max(0.0), (hint + window).min(self.duration));
+            let c = self.closest_in(p, lo, hi.max(lo), 8, hint, true);
+            let at_edge = (c.s - (hint - window)).abs() < 1e-9 * window || (c.s - (hint + window)).abs() < 1e-9 * window;
+            if !at_edge {
+                return c;
+            }
+            hint = c.s;
+        }
+        self.closest_global(p)
+    }
+}
+
+/// Whether a point at distance `d` (or squared distance: the order is the same) and parameter
+/// `s` beats the best so far: nearer, or as near (to 1e-9 relative) and nearer `prefer` in s.
+fn nearer(d: f64, s: f64, best_d: f64, best_s: f64, prefer: f64) -> bool {
+    if best_d.is_finite() && (d - best_d).abs() <= 1e-9 * (1.0 + best_d) {
+        (s - prefer).abs() < (best_s - prefer).abs()
+    } else {
+        d < best_d
     }
 }
 
@@ -385,10 +433,9 @@ fn jet(p: &[Dual3<f64>; 3]) -> Jet<Vector3<f64>> {
     }
 }
 
-/// The foot point followed along a flight: each query searches a window around the previous
-/// answer and slides the window while the minimum sits on its edge, so the foot point moves
-/// continuously along the path and, on the path, the cost does not grow with its length. The
-/// first query searches globally.
+/// The foot point followed causally, one query at a time ([`Path::closest_following`] from the
+/// previous answer; the first query searches globally). The metrics of a whole flight use
+/// [`foot_points`] instead, which sees the flight's future too.
 ///
 /// Where a path comes back near itself (the loops of a spiral are `2π r κ/ζ` apart, 0.63 m for
 /// r = 1, κ = 0.05, ζ = 0.5), a vehicle pushed off the path can come nearer to another branch
@@ -423,19 +470,8 @@ impl ClosestTracker {
     pub fn update(&mut self, path: &Path, p: &Vector3<f64>) -> Closest {
         let c = match self.last {
             None => path.closest_global(p),
-            Some(mut hint) => {
-                let mut found = None;
-                for _ in 0..MAX_SLIDES {
-                    let c = path.closest_near(p, hint, self.window);
-                    let at_edge = (c.s - (hint - self.window)).abs() < 1e-9 * self.window
-                        || (c.s - (hint + self.window)).abs() < 1e-9 * self.window;
-                    if !at_edge {
-                        found = Some(c);
-                        break;
-                    }
-                    hint = c.s;
-                }
-                let c = found.unwrap_or_else(|| path.closest_global(p));
+            Some(hint) => {
+                let c = path.closest_following(p, hint, self.window);
                 if c.distance > REACQUIRE_ABOVE {
                     let g = path.closest_global(p);
                     if g.distance < REACQUIRE_RATIO * c.distance {

@@ -1,5 +1,6 @@
 use super::*;
 use crate::dq;
+use std::f64::consts::PI;
 
 /// The paper's spiral (33) with its attitude profile (docs/paper.md): r = 1, κ = 0.05, ζ = 0.5, 5° roll/pitch at 0.8 rad/s.
 pub(crate) fn paper_spiral(duration: f64) -> Path {
@@ -219,4 +220,133 @@ fn tangent_heading_is_defined_where_the_tangent_is_axis_aligned() {
 fn tangent_heading_needs_a_horizontal_tangent() {
     let err = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [0, 0, 2]\nspeed = 0.5\n[attitude]\nyaw = \"tangent\"").unwrap_err().to_string();
     assert!(err.contains("path.attitude.yaw") && err.contains("horizontal tangent"), "{err}");
+}
+
+/// Oracle for the foot points of a vehicle known to fly branch `s_true`: the nearest point of
+/// the path within ±`half` of it, by brute force on grids of 1e-3, 1e-5 and 1e-7 (independent
+/// of the Newton search in `closest_in`).
+fn foot_on_branch(path: &Path, p: &Vector3<f64>, s_true: f64, half: f64) -> f64 {
+    let argmin = |lo: f64, hi: f64, n: usize| {
+        (0..=n).map(|i| lo + (hi - lo) * i as f64 / n as f64).min_by(|a, b| (path.position(*a) - p).norm().total_cmp(&(path.position(*b) - p).norm())).unwrap()
+    };
+    let (lo, hi) = ((s_true - half).max(0.0), (s_true + half).min(path.duration()));
+    let coarse = argmin(lo, hi, ((hi - lo) / 1e-3) as usize);
+    let fine = argmin((coarse - 1e-3).max(lo), (coarse + 1e-3).min(hi), 200);
+    argmin((fine - 1e-5).max(lo), (fine + 1e-5).min(hi), 200)
+}
+
+/// Flies `positions(s)` along `s_true` (one sample per 10 ms) and checks the foot points
+/// against the branch oracle, except where `s_true` is in `ambiguous`. Returns the samples
+/// where the nearest point of the whole path is on another branch: the case must have some, or
+/// it would not test the rule.
+fn feet_follow_the_branch(path: &Path, s_true: &[f64], positions: &[Vector3<f64>], half: f64, ambiguous: std::ops::Range<f64>) -> usize {
+    let t: Vec<f64> = (0..s_true.len()).map(|k| k as f64 * 0.01).collect();
+    let feet = foot_points(path, &t, positions, s_true[0], 1.0).feet;
+    let mut elsewhere = 0;
+    for (k, (p, s)) in positions.iter().zip(s_true).enumerate().filter(|(_, (_, s))| !ambiguous.contains(*s)) {
+        let oracle = foot_on_branch(path, p, *s, half);
+        assert!((feet[k].s - oracle).abs() < 1e-5, "sample {k}: foot {} against the branch's {oracle}", feet[k].s);
+        // The oracle's s is good to 1e-7: its distance to |α'| 1e-7 on the path, far less off it.
+        let d = (path.position(oracle) - p).norm();
+        assert!((feet[k].distance - d).abs() < 1e-6, "sample {k}: distance {} against {d}", feet[k].distance);
+        if (path.closest_global(p).s - oracle).abs() > half {
+            elsewhere += 1;
+        }
+    }
+    elsewhere
+}
+
+#[test]
+fn feet_follow_the_flown_turn_of_a_figure_eight_in_wind() {
+    // A lemniscate flown twice, the vehicle blown 0.15 m downwind (+x) and 0.1 m crosswind:
+    // at the crossings and on the second turn another branch is as near or nearer.
+    let path = Path::from_toml("shape = \"lemniscate\"\na = 2.0\nzeta = 0.3\nduration = 41.89").unwrap();
+    let s: Vec<f64> = (0..4189).map(|k| k as f64 * 0.01).collect();
+    let offset = Vector3::new(0.15, 0.1, 0.0);
+    let positions: Vec<_> = s.iter().map(|&u| path.position(u) + offset).collect();
+    assert!(feet_follow_the_branch(&path, &s, &positions, 1.5, 0.0..0.0) > 2000);
+}
+
+#[test]
+fn feet_follow_the_flown_turn_of_a_circle_flown_three_times() {
+    let path = Path::from_toml("shape = \"circle\"\nradius = 2.0\nzeta = 0.3\nduration = 62.83").unwrap();
+    let s: Vec<f64> = (0..6283).map(|k| k as f64 * 0.01).collect();
+    let positions: Vec<_> = s.iter().map(|&u| path.position(u) * 1.04 + Vector3::new(0.0, 0.05, 0.0)).collect();
+    assert!(feet_follow_the_branch(&path, &s, &positions, 3.0, 0.0..0.0) > 4000);
+}
+
+#[test]
+fn feet_follow_a_path_that_doubles_back() {
+    // 6 m out along y = 0, a hairpin, 6 m back along y = 0.4, the vehicle 0.25 m toward the
+    // way back all along: on the way out the way back is nearer (0.15 m against 0.25 m) for
+    // long enough to pay a jump, and its foot point would meet the vehicle's at the hairpin.
+    // In the hairpin itself (0.4 m wide) the vehicle is nearer its far side, which it reaches
+    // a moment later: the foot point may take it early, and the test does not judge there.
+    let out = (0..=6).map(|k| format!("[{k}, {k}, 0, 1]"));
+    let back = (0..=6).map(|k| format!("[{}, {}, 0.4, 1]", 8 + k, 6 - k));
+    let waypoints: Vec<String> = out.chain(["[7, 6.5, 0.2, 1]".to_string()]).chain(back).collect();
+    let path = Path::from_toml(&format!("shape = \"spline\"\nwaypoints = [{}]", waypoints.join(", "))).unwrap();
+    let s: Vec<f64> = (0..1400).map(|k| k as f64 * 0.01).collect();
+    let positions: Vec<_> = s.iter().map(|&u| path.position(u) + Vector3::new(0.0, 0.25, 0.0)).collect();
+    let n = feet_follow_the_branch(&path, &s, &positions, 0.4, 6.0..8.0);
+    assert!(n > 400, "{n}");
+}
+
+#[test]
+fn a_push_across_a_loop_of_the_spiral_does_not_move_the_foot_point_there() {
+    // Pushed 0.45 m outward for about a second (the loops are 0.63 m apart: the outer loop is
+    // then 0.18 m away, nearer than its own), then back on its loop.
+    let path = paper_spiral(40.0);
+    let s: Vec<f64> = (0..4000).map(|k| k as f64 * 0.01).collect();
+    let positions: Vec<_> = s
+        .iter()
+        .map(|&u| {
+            let j = path.position_jet(u);
+            let outward = j.d1.cross(&Vector3::z()).normalize();
+            let bump = 0.45 * (-((u - 20.0) / 0.6).powi(2)).exp();
+            j.value + outward * bump
+        })
+        .collect();
+    assert!(feet_follow_the_branch(&path, &s, &positions, 3.0, 0.0..0.0) > 20);
+}
+
+#[test]
+fn a_hold_beside_a_crossing_does_not_move_the_foot_point() {
+    // Held 7 s at 8 cm from a crossing of the figure eight, on the side of the other branch.
+    let path = Path::from_toml("shape = \"lemniscate\"\na = 2.0\nzeta = 0.3\nduration = 41.89").unwrap();
+    let crossing = PI / 0.3; // (0, 0), at 135°; the branch at 2π/ζ crosses it at 45°
+    let other = path.position_jet(2.0 * PI / 0.3).d1.normalize();
+    let own = path.position_jet(crossing).d1.normalize();
+    let side = (other - own * own.dot(&other)).normalize();
+    let mut s = Vec::new();
+    let mut positions = Vec::new();
+    for k in 0..4189usize + 700 {
+        let u = (k.min(1047) + k.saturating_sub(1747)) as f64 * 0.01;
+        let held = (1047..1747).contains(&k);
+        s.push(u);
+        positions.push(path.position(u) + if held { side * 0.08 } else { Vector3::zeros() });
+    }
+    assert!(feet_follow_the_branch(&path, &s, &positions, 1.5, 0.0..0.0) >= 700);
+}
+
+#[test]
+fn a_vehicle_that_cuts_across_to_the_end_is_measured_on_the_end() {
+    // The spiral flown to s = 14, then straight across its loops to the end point in 3 s and
+    // held there 10 s: the foot point jumps once, to the end, as the vehicle gets there.
+    let path = paper_spiral(40.0);
+    let (from, to) = (path.position(14.0), path.position(40.0));
+    let mut positions: Vec<_> = (0..1400).map(|k| path.position(k as f64 * 0.01)).collect();
+    positions.extend((1..=300).map(|k| from + (to - from) * (k as f64 / 300.0)));
+    positions.extend(std::iter::repeat(to).take(1000));
+    let t: Vec<f64> = (0..positions.len()).map(|k| k as f64 * 0.01).collect();
+    let FootPoints { feet, jumps } = foot_points(&path, &t, &positions, 0.0, 1.0);
+    assert!(feet[1399].s > 13.9 && feet.last().unwrap().s == 40.0 && feet.last().unwrap().distance < 1e-9);
+    // It jumps only while crossing (to a loop it stays near long enough, then to the end), and
+    // always onto the branch that is then the nearest.
+    let moves: Vec<usize> = (1..feet.len()).filter(|&k| (feet[k].s - feet[k - 1].s).abs() > 1.0).collect();
+    assert_eq!(moves, jumps);
+    assert!(!jumps.is_empty() && jumps.iter().all(|&k| (1400..1700).contains(&k)), "{jumps:?}");
+    for &k in &jumps {
+        assert!((path.closest_global(&positions[k]).distance - feet[k].distance).abs() < 1e-9, "jump at {k}");
+    }
 }
