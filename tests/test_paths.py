@@ -167,3 +167,31 @@ def test_a_path_of_no_finite_length_is_refused():
         dqmr.Spiral(kappa=1e300)
     with pytest.raises(ValueError, match=r"path = length (NaN|inf) m"):
         dqmr.Helix(zeta=1e300)
+
+
+def test_a_figure_eight_in_wind_is_measured_on_the_turn_flown():
+    # The bundled lemniscate (two eights) in 2 m/s of wind, PD controllers without the
+    # observer: 0.1–0.17 m off the path, nearer the other branch at every crossing. Oracle: the
+    # vehicle follows its reference (at τ*, the schedule's time for tracking), so each foot point
+    # is the nearest point within ±1.5 s of parameter of the reference's (brute force on a 1 ms
+    # grid), and the flight ends on time.
+    spec = dqmr.scenario.base_spec("lemniscate-heading", dqmr.scenario.Path("."))
+    spec.update(disturbances=[{"kind": "wind", "velocity": [2.0, 0.0, 0.0]}], observer={"controllers": []})
+    s = dqmr.Scenario(spec)
+    grid = np.arange(0.0, s.path.duration, 1e-3)
+    points = s.path.position(grid)
+    for name in ["tracking", "regulation"]:
+        f = s.fly(name)
+        idx = np.arange(0, len(f["t"]), 50)
+        tau = np.where(np.isnan(f["tau_star"]), f["t"], f["tau_star"])[idx]
+        s_d = np.clip(s.s_desired(tau), 0.0, s.path.duration)
+        for i, sd in zip(idx, s_d):
+            near = np.abs(grid - sd) < 1.5
+            d = np.linalg.norm(points[near] - f["position"][i], axis=1)
+            assert abs(f["s_closest"][i] - grid[near][np.argmin(d)]) < 2e-3, (name, f["t"][i])
+        m = f["metrics"]
+        assert abs(m["delta_final_m"]) < 0.1 and m["path_skipped_m"] == 0.0
+        # On time, within the 5 cm of arc that count as the end (0.7 s of the slow final ramp)
+        # and the 2.8 s that regulation's drift in the wind costs it; a jump to the other turn
+        # would be 21 s early or never.
+        assert s.nominal_end_time - 1.0 < m["completion_time_s"] < s.nominal_end_time + 4.0, m
