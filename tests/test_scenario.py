@@ -147,6 +147,12 @@ def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
         rows = list(csv.DictReader((out / f"{name}.csv").open()))
         assert len(rows) == 30_000 and float(rows[-1]["t_s"]) == pytest.approx(59.998)
     assert metrics["tracking"]["lambda_max_after_release_m"] > 10 * metrics["regulation"]["lambda_max_after_release_m"]
+    # Provenance: the code and the scenario that made the numbers. Flying the recorded scenario
+    # again gives the same numbers (it is the whole scenario, not a name).
+    origin = metrics["_provenance"]
+    assert origin["dqmr"] == dqmr.provenance.version() and origin["build"] == dqmr.provenance.build()
+    assert origin["seed"] == 1 and origin["plant"] == {"tracking": {"backend": "native"}, "regulation": {"backend": "native"}}
+    assert dqmr.Scenario(origin["scenario"]).fly("regulation")["metrics"] == pytest.approx(metrics["regulation"], nan_ok=True)
     for fig in ["fig2_paths", "fig3_metrics", "rotor_speeds"]:
         assert (out / f"{fig}.png").stat().st_size > 20_000 and (out / f"{fig}.pdf").exists()
 

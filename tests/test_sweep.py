@@ -1,10 +1,12 @@
-"""Sweeps: results equal single runs, survive a kill, and record bad runs."""
+"""Sweeps: results equal single runs, survive a kill, never serve a stale result, refuse bad files."""
 
+import os
 import signal
 import sqlite3
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -64,7 +66,19 @@ def test_a_sweep_can_fly_both_plants(tmp_path):
     assert sweep.Sweep.from_toml(f).runs()[0].key != native.runs()[0].key
 
 
-def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
+def _processes_mentioning(text: str) -> list[int]:
+    """PIDs of live processes whose command line contains ``text`` (Linux /proc)."""
+    out = []
+    for d in Path("/proc").glob("[0-9]*"):
+        try:
+            if text in (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace"):
+                out.append(int(d.name))
+        except OSError:
+            pass
+    return out
+
+
+def test_killed_sweep_resumes_without_loss_or_reflying(tmp_path):
     f = write_sweep(tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\n'
                               'grid = { start = 2.0, stop = 6.0, num = 8 }\n')
     out = tmp_path / "out"
@@ -72,26 +86,71 @@ def test_killed_sweep_resumes_without_loss_or_duplicates(tmp_path):
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     db = out / "sweep.sqlite"
     deadline = time.time() + 120
-    while time.time() < deadline:
-        if db.exists() and sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0] >= 2:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    partial = sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]
-    assert 2 <= partial < 8
-    subprocess.run(cmd, check=True, capture_output=True)
-    keys = [k for (k,) in sqlite3.connect(db).execute("SELECT key FROM runs")]
-    assert len(keys) == 8 and len(set(keys)) == 8
-    assert {r.key for r in sweep.Sweep.from_toml(f).runs()} == set(keys)
+    try:
+        while time.time() < deadline:
+            if db.exists() and sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0] >= 2:
+                break
+            time.sleep(0.05)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    # Its pool worker dies with it (the worker's command line names the sweep file too).
+    deadline = time.time() + 10
+    while _processes_mentioning(str(f)) and time.time() < deadline:
+        time.sleep(0.1)
+    left = _processes_mentioning(str(f))
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, "a worker outlived its killed sweep"
+    before = dict(sqlite3.connect(db).execute("SELECT key, seconds FROM runs").fetchall())
+    assert 2 <= len(before) < 8
+    done = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    after = dict(sqlite3.connect(db).execute("SELECT key, seconds FROM runs").fetchall())
+    assert len(after) == 8 and set(after) == {r.key for r in sweep.Sweep.from_toml(f).runs()}
+    # A finished run is not flown again: its row, with the time its flight took, is the one
+    # written before the kill (a second flight would have written its own time).
+    assert all(after[k] == v for k, v in before.items())
+    assert f"{8 - len(before)} flown now, {len(before)} already there" in done
 
 
-def test_a_bad_value_fails_its_run_only(tmp_path):
+def test_a_changed_base_or_another_base_is_flown_again(tmp_path):
+    # The keys hash the whole scenario: change kp in the base file, or fly the same sweep on
+    # another bundled base, and nothing is served from the old database; the table then shows
+    # the new sweep's runs only.
+    f = write_sweep(tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "disturbances[0].duration"\nvalues = [3.0]\n')
+    out = tmp_path / "out"
+    first = sweep.run(sweep.Sweep.from_toml(f), out, workers=1, progress=False)
+    assert first.flown == 1
+    assert sweep.run(sweep.Sweep.from_toml(f), out, workers=1, progress=False).flown == 0
+    base = tmp_path / "base.toml"
+    base.write_text(base.read_text().replace("kp = 4.0", "kp = 9.0"))
+    sw = sweep.Sweep.from_toml(f)
+    again = sweep.run(sw, out, workers=1, progress=False)
+    assert again.flown == 1 and len(again.rows()) == 1
+    (row,) = again.rows()
+    assert row["metrics"] == dqmr.Scenario(sw.spec_of(sweep.Run("", row["params"], "tracking"))).fly("tracking")["metrics"]
+    assert row["metrics"] != first.rows()[0]["metrics"]
+    assert (out / "sweep.csv").read_text().count("\n") == 2  # the header and this sweep's run
+    assert sqlite3.connect(out / "sweep.sqlite").execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 2
+    keys = lambda b: {r.key for r in sweep.Sweep.from_dict({"base": b, "controllers": ["tracking"]}).runs()}  # noqa: E731
+    assert keys("paper").isdisjoint(keys("paper-mujoco"))
+
+
+def test_a_bad_value_refuses_the_sweep_before_anything_flies(tmp_path):
     f = write_sweep(tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kd"\nvalues = [4.0, -1.0]\n')
-    rows = sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=1, progress=False).rows()
-    status = {r["params"]["gains.kd"]: (r["status"], r["error"]) for r in rows}
-    assert status[4.0] == ("ok", None)
-    assert status[-1.0][0] == "error" and "gains.kd[0] = -1" in status[-1.0][1]
+    with pytest.raises(ValueError, match=r"1 of 2 runs are not valid scenarios, nothing was flown.*gains.kd\[0\] = -1"):
+        sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=1, progress=False)
+    assert sqlite3.connect(tmp_path / "out" / "sweep.sqlite").execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 0
+
+
+def test_a_damaged_database_is_named_and_left_alone(tmp_path):
+    f = write_sweep(tmp_path, 'controllers = ["tracking"]\n')
+    (tmp_path / "out").mkdir()
+    db = tmp_path / "out" / "sweep.sqlite"
+    db.write_bytes(b"this is not sqlite" * 100)
+    with pytest.raises(ValueError, match="sweep.sqlite: not a readable sweep database.*left as it is"):
+        sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=1, progress=False)
+    assert db.read_bytes() == b"this is not sqlite" * 100
 
 
 @pytest.mark.parametrize(
@@ -104,11 +163,27 @@ def test_a_bad_value_fails_its_run_only(tmp_path):
         ('[[parameters]]\npath = "gains.kp"\nvalues = [1.0]\ngrid = { start = 1, stop = 2, num = 2 }\n', "exactly one"),
         ('colour = "red"\n', "unknown field"),
         ('backend = "gazebo"\n', "sweep.backend = 'gazebo'"),
+        ('[[parameters]]\npath = "gains.kp"\nvalues = [4.0, 4.0]\n', "the value 4.0 is given twice"),
+        ('[[parameters]]\npath = "gains.kp"\nrandom = { low = 1.0, count = 2 }\n', r"random.high = missing"),
+        ('[[parameters]]\npath = "gains.kp"\nrandom = { low = 3.0, high = 1.0, count = 2 }\n', r"random.high = 1.0"),
+        ('[[parameters]]\npath = "gains.kp"\ngrid = { start = 1, stop = 2, num = 1e12 }\n', r"grid.num = 1000000000000"),
+        ('[[parameters]]\npath = "gains.kp"\ngrid = { start = "a", stop = 2, num = 3 }\n', r"grid.start = 'a'"),
+        ('[[parameters]]\npath = "gains.kp"\ngrid = [1, 2, 3]\n', r"grid = \[1, 2, 3\]: expected a table"),
+        ('[[parameters]]\npath = "gains.kp"\nvalues = 4.0\n', r"values = 4.0: expected a list"),
+        ('seed = "x"\n', "sweep.seed = 'x'"),
+        ('[[parameters]]\npath = "gains.kp"\ngrid = { start = 1, stop = 2, num = 2000 }\n'
+         '[[parameters]]\npath = "gains.kd"\ngrid = { start = 1, stop = 2, num = 2000 }\n', "4000000 runs"),
+        ('controllers = "tracking"\n', "sweep.controllers = 'tracking': expected a list"),
+        ('controllers = ["tracking", "tracking"]\n', "given twice"),
     ],
 )
 def test_bad_sweeps(tmp_path, body, message):
     with pytest.raises(ValueError, match=message):
         sweep.Sweep.from_toml(write_sweep(tmp_path, body))
+    # The command says it in one line and exits non-zero.
+    cli = subprocess.run([sys.executable, "-m", "dqmr.cli", "sweep", str(tmp_path / "sweep.toml"), "--out", str(tmp_path / "o")],
+                         capture_output=True, text=True)
+    assert cli.returncode != 0 and len(cli.stderr.strip().splitlines()) == 1 and "Traceback" not in cli.stderr
 
 
 def test_parquet_export_matches_the_database(tmp_path):

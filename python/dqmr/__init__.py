@@ -17,6 +17,7 @@ from ._core import (
     state_from_pose,
     z_coordinates,
 )
+from . import provenance
 from .scenario import Scenario
 from .metrics import path_errors, settling_time, window_stats
 from .trajectories import Circle, Helix, Lemniscate, Path, Reference, Segment, Spiral, Spline, TimeLaw

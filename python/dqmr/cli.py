@@ -164,7 +164,8 @@ def main(argv: list[str] | None = None) -> int:
             failed = [r for r in rows if r["status"] != "ok"]
             sweep_mod.summary_figures(sw_, results, args.out)
             tables = "sweep.csv" + (" and sweep.parquet" if (args.out / "sweep.parquet").exists() else "")
-            print(f"{len(rows)} runs in {args.out}/sweep.sqlite ({len(failed)} failed), tables in {args.out}/: {tables}")
+            print(f"{len(rows)} runs in {args.out}/sweep.sqlite ({results.flown} flown now, {len(rows) - results.flown} "
+                  f"already there; {len(failed)} failed), tables in {args.out}/: {tables}")
             for r in failed[:10]:
                 print(f"  {r['controller']} {r['params']}: {r['error']}")
             return 0

@@ -93,8 +93,12 @@ def write(flights: dict, scenario, out: Path) -> list[Path]:
         "nominal_end_time_s": scenario.nominal_end_time,
         "hold_windows_s": scenario.hold_windows,
     }
+    # Every flight of one call shares the scenario; the plant is each flight's own.
+    first = next(iter(flights.values()), {})
+    origin = {**first.get("provenance", {}), "plant": {name: f.get("provenance", {}).get("plant") for name, f in flights.items()}}
     written = [out / "metrics.json"]
-    (out / "metrics.json").write_text(json.dumps(_finite({**metrics, "_scenario": summary}), indent=2, allow_nan=False) + "\n")
+    doc = _finite({**metrics, "_scenario": summary, "_provenance": origin})
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     for name, f in flights.items():
         write_csv(f, out / f"{name}.csv")
         written.append(out / f"{name}.csv")

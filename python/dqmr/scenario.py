@@ -17,7 +17,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from . import _core
+from . import _core, provenance
 from .trajectories import Path as TrajectoryPath
 from .vehicles import Vehicle
 
@@ -205,14 +205,18 @@ class Scenario:
         """One flight: numpy arrays of the log (t, position, attitude, ..., lambda, delta),
         ``metrics`` and ``error`` (None, or why it stopped early; the log then ends there).
         ``backend``: "native" (the Rust simulator) or "mujoco" (docs/mujoco.md), stepped by
-        MuJoCo's ``integrator``."""
+        MuJoCo's ``integrator``. ``provenance``: dqmr's version and build, this scenario, the
+        seed and the plant (:mod:`dqmr.provenance`)."""
         if backend == "native":
-            return {**self._core.fly(controller), "backend": "native"}
-        if backend == "mujoco":
+            flight = {**self._core.fly(controller), "backend": "native"}
+        elif backend == "mujoco":
             from . import mujoco_backend
 
-            return mujoco_backend.fly(self, controller, integrator)
-        raise ValueError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
+            flight = mujoco_backend.fly(self, controller, integrator)
+        else:
+            raise ValueError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
+        flight["provenance"] = provenance.of(self.spec, backend, integrator)
+        return flight
 
     def run(self, controllers: Iterable[str] | None = None,
             progress: Callable[[str, int, int, float | None], None] | None = None,

@@ -23,9 +23,11 @@ A sweep file::
 
 Every combination of the parameters' values is flown with every controller, on local processes
 or on Ray. Each finished run is written at once to ``DIR/sweep.sqlite`` (parameters, metrics,
-status, error, duration); the same command on the same DIR runs only what is missing. A run
-whose scenario is invalid or whose flight fails is recorded with its error and does not stop
-the sweep. The table is exported to ``sweep.csv`` (and ``sweep.parquet`` with pyarrow).
+status, error, duration) under a key that hashes the run's whole scenario, its controller and
+plant, and dqmr's version and build; the same command on the same DIR runs only what is
+missing. The whole sweep is checked before anything flies; a flight that fails is recorded with
+its error and does not stop the sweep. This sweep's runs are exported to ``sweep.csv`` (and
+``sweep.parquet`` with pyarrow).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ import itertools
 import json
 import os
 import re
+import signal
 import sqlite3
 import sys
 import time
@@ -46,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import provenance
 from .scenario import Scenario, base_spec, read_toml
 
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
@@ -75,6 +79,38 @@ def set_field(spec: dict, path: str, value) -> None:
     elif not isinstance(node, dict):
         raise ValueError(f"parameters.path = {path!r}: {leaf!r} is not inside a table")
     node[leaf] = value
+
+
+def _table(p: dict, kind: str, field: str, keys: tuple[str, ...]) -> dict:
+    t = p[kind]
+    if not isinstance(t, dict):
+        raise ValueError(f"{field} = {t!r}: expected a table {{ {', '.join(f'{k} = ...' for k in keys)} }}")
+    for k in keys:
+        if k not in t:
+            raise ValueError(f"{field}.{k} = missing: expected {', '.join(keys)}")
+    unknown = set(t) - set(keys)
+    if unknown:
+        raise ValueError(f"{field}: unknown field(s) {sorted(unknown)}: expected {', '.join(keys)}")
+    return t
+
+
+def _number(t: dict, key: str, field: str) -> float:
+    v = t[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+        raise ValueError(f"{field}.{key} = {v!r}: expected a finite number")
+    return float(v)
+
+
+#: Most values one parameter, and most runs one sweep, may ask for: more is a typing error.
+MAX_VALUES = 100_000
+MAX_RUNS = 1_000_000
+
+
+def _count(t: dict, key: str, field: str) -> int:
+    v = t[key]
+    if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v) or not 1 <= v <= MAX_VALUES:
+        raise ValueError(f"{field}.{key} = {v!r}: expected a whole number from 1 to {MAX_VALUES}")
+    return int(v)
 
 
 #: Fields of a sweep file that choose the plant rather than the scenario, with their defaults;
@@ -112,10 +148,16 @@ class Sweep:
         if unknown:
             raise ValueError(f"sweep: unknown field(s) {sorted(unknown)}: expected {', '.join(sorted(fields))}")
         base_name = spec.get("base")
-        if base_name is None:
-            raise ValueError("sweep.base = missing: expected a bundled scenario name or a scenario file")
+        if not isinstance(base_name, str):
+            raise ValueError(f"sweep.base = {'missing' if base_name is None else repr(base_name)}: "
+                             "expected a bundled scenario name or a scenario file")
+        if not isinstance(spec.get("parameters", []), list):
+            raise ValueError("sweep.parameters: expected a list of [[parameters]] tables")
         base = Scenario(base_spec(base_name, folder))
-        rng = np.random.default_rng(spec.get("seed", 0))
+        seed = spec.get("seed", 0)
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**64:
+            raise ValueError(f"sweep.seed = {seed!r}: expected an integer from 0 to 2^64 - 1")
+        rng = np.random.default_rng(seed)
         parameters = []
         for i, p in enumerate(spec.get("parameters", [])):
             field = f"parameters[{i}]"
@@ -125,38 +167,60 @@ class Sweep:
             if len(kinds) != 1:
                 raise ValueError(f"{field}: expected exactly one of values, grid, random (got {kinds or 'none'})")
             if "values" in p:
+                if not isinstance(p["values"], list):
+                    raise ValueError(f"{field}.values = {p['values']!r}: expected a list of values")
                 values = list(p["values"])
             elif "grid" in p:
-                g = p["grid"]
-                values = np.linspace(g["start"], g["stop"], int(g["num"])).tolist()
+                g = _table(p, "grid", f"{field}.grid", ("start", "stop", "num"))
+                values = np.linspace(_number(g, "start", f"{field}.grid"), _number(g, "stop", f"{field}.grid"),
+                                     _count(g, "num", f"{field}.grid")).tolist()
             else:
-                r = p["random"]
-                values = rng.uniform(r["low"], r["high"], int(r["count"])).tolist()
+                r = _table(p, "random", f"{field}.random", ("low", "high", "count"))
+                low, high = _number(r, "low", f"{field}.random"), _number(r, "high", f"{field}.random")
+                if not low <= high:
+                    raise ValueError(f"{field}.random.high = {high!r}: expected at least low = {low!r}")
+                values = rng.uniform(low, high, _count(r, "count", f"{field}.random")).tolist()
             if not values:
                 raise ValueError(f"{field} ({p['path']}): empty list of values")
+            seen = set()
+            for v in values:
+                if json.dumps(v, sort_keys=True) in seen:
+                    raise ValueError(f"{field} ({p['path']}): the value {v!r} is given twice; each run is flown once, "
+                                     "so give each value once")
+                seen.add(json.dumps(v, sort_keys=True))
             _parse_path(p["path"])
             parameters.append((p["path"], values))
-        controllers = list(spec.get("controllers", base.controllers))
+        controllers = spec.get("controllers", base.controllers)
+        if not isinstance(controllers, list) or not all(isinstance(c, str) for c in controllers) or not controllers:
+            raise ValueError(f"sweep.controllers = {controllers!r}: expected a list of controller names, "
+                             'e.g. ["regulation", "recovery"]')
+        if len(set(controllers)) != len(controllers):
+            raise ValueError(f"sweep.controllers = {controllers!r}: a controller is given twice")
         plant = {k: spec.get(k, default) for k, default in PLANT.items()}
         if plant["backend"] not in ("native", "mujoco"):
             raise ValueError(f"sweep.backend = {plant['backend']!r}: expected 'native' or 'mujoco'")
+        total = len(controllers) * int(np.prod([len(v) for _, v in parameters]))
+        if total > MAX_RUNS:
+            raise ValueError(f"sweep: {total} runs (every combination of the parameters × {len(controllers)} controllers): "
+                             f"expected at most {MAX_RUNS}")
         sweep = cls(base.spec, controllers, parameters, plant)
         # Fail early on paths whose containers do not exist (values are checked per run).
-        for run in sweep.runs()[:1]:
-            sweep.spec_of(run)
+        sweep.spec_of(Run("", {p: v[0] for p, v in parameters}, controllers[0]))
         return sweep
 
     def runs(self) -> list[Run]:
-        """Every combination × every controller, each with a stable key."""
+        """Every combination × every controller. A run's key hashes everything its result
+        depends on: the whole scenario it flies (the base and every file it inherits merged
+        in), the controller, the plant, and dqmr's version and build; so a database never
+        serves a result of another scenario or of other code."""
         paths = [p for p, _ in self.parameters]
         out = []
         for combo in itertools.product(*(v for _, v in self.parameters)):
             params = dict(zip(paths, combo))
-            # The plant joins the key only when it is not the default, so older sweeps keep theirs.
-            plant = [self.plant] if self.plant != PLANT else []
             for c in self.controllers:
-                key = hashlib.sha1(json.dumps([params, c, *plant], sort_keys=True).encode()).hexdigest()[:16]
-                out.append(Run(key, params, c))
+                run = Run("", params, c)
+                what = [self.spec_of(run), c, self.plant_of(run), provenance.version(), provenance.build()]
+                out.append(Run(hashlib.sha1(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16], params, c))
         return out
 
     def spec_of(self, run: Run) -> dict:
@@ -180,26 +244,43 @@ def fly_run(spec: dict, run: Run, plant: dict | None = None) -> dict:
         flight = Scenario(spec).fly(run.controller, **(plant or {}))
         return {"status": "ok" if flight["error"] is None else "diverged", "metrics": flight["metrics"],
                 "error": flight["error"], "seconds": time.perf_counter() - start}
-    except ValueError as err:
-        return {"status": "error", "metrics": None, "error": str(err), "seconds": time.perf_counter() - start}
+    except Exception as err:  # noqa: BLE001 - any failure is this run's result, not the sweep's end
+        return {"status": "error", "metrics": None, "error": f"{type(err).__name__}: {err}",
+                "seconds": time.perf_counter() - start}
 
 
 def _worker_init() -> None:
     # One flight per core: BLAS threads would only compete with the other workers.
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
+    # A worker dies with the sweep that started it, even if that is killed (Linux).
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 class Results:
-    """The sweep's SQLite database: one row per finished run, committed as it arrives."""
+    """The sweep's SQLite database: one row per finished run, committed as it arrives. Opened
+    with a sweep's ``keys``, it shows that sweep's runs only (a DIR may hold runs of older
+    sweeps, or of the same sweep before its base or dqmr changed)."""
 
-    def __init__(self, file: Path):
-        self.db = sqlite3.connect(file)
-        self.db.execute(
-            "CREATE TABLE IF NOT EXISTS runs (key TEXT PRIMARY KEY, controller TEXT, params TEXT, status TEXT, "
-            "error TEXT, metrics TEXT, seconds REAL)"
-        )
-        self.db.commit()
+    def __init__(self, file: Path, keys: set[str] | None = None):
+        self.keys = keys
+        #: Runs flown by the last :func:`run` (the others were in the database already).
+        self.flown = 0
+        try:
+            self.db = sqlite3.connect(file)
+            self.db.execute(
+                "CREATE TABLE IF NOT EXISTS runs (key TEXT PRIMARY KEY, controller TEXT, params TEXT, status TEXT, "
+                "error TEXT, metrics TEXT, seconds REAL)"
+            )
+            self.db.commit()
+            self.db.execute("SELECT key, controller, params, status, error, metrics, seconds FROM runs LIMIT 1").fetchall()
+        except sqlite3.DatabaseError as err:
+            raise ValueError(f"{file}: not a readable sweep database ({err}); it was left as it is: "
+                             "move it away, or give another --out") from None
 
     def done(self) -> set[str]:
         return {k for (k,) in self.db.execute("SELECT key FROM runs")}
@@ -213,11 +294,13 @@ class Results:
         self.db.commit()
 
     def rows(self) -> list[dict]:
+        """The runs stored: of this sweep only, when the database was opened with its keys."""
         out = []
         for key, controller, params, status, error, metrics, seconds in self.db.execute(
                 "SELECT key, controller, params, status, error, metrics, seconds FROM runs ORDER BY key"):
-            out.append({"key": key, "controller": controller, "params": json.loads(params), "status": status,
-                        "error": error, "metrics": json.loads(metrics), "seconds": seconds})
+            if self.keys is None or key in self.keys:
+                out.append({"key": key, "controller": controller, "params": json.loads(params), "status": status,
+                            "error": error, "metrics": json.loads(metrics), "seconds": seconds})
         return out
 
     def table(self) -> tuple[list[str], list[list]]:
@@ -286,13 +369,29 @@ def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
         ray.shutdown()
 
 
+def check(sweep: Sweep, runs: list[Run]) -> None:
+    """Refuses the sweep, before anything flies, if any run's scenario is invalid."""
+    bad = []
+    for r in runs:
+        try:
+            Scenario(sweep.spec_of(r))
+        except ValueError as err:
+            bad.append((r, err))
+    if bad:
+        r, err = bad[0]
+        raise ValueError(f"sweep: {len(bad)} of {len(runs)} runs are not valid scenarios, nothing was flown; "
+                         f"the first, {r.params} with {r.controller}: {err}")
+
+
 def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True,
         ray_address: str | None = None) -> Results:
     """Flies every run not yet in ``out/sweep.sqlite`` on ``workers`` local processes (default:
     the number of cores), or on Ray when ``ray_address`` is given; returns the results."""
     out.mkdir(parents=True, exist_ok=True)
-    results = Results(out / "sweep.sqlite")
-    todo = [r for r in sweep.runs() if r.key not in results.done()]
+    runs = sweep.runs()
+    results = Results(out / "sweep.sqlite", {r.key for r in runs})
+    todo = [r for r in runs if r.key not in results.done()]
+    check(sweep, todo)
     workers = workers or os.cpu_count() or 1
     started = time.perf_counter()
     if progress:
@@ -304,6 +403,7 @@ def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = Tr
             _progress(i, len(todo), started)
     if progress:
         print(file=sys.stderr)
+    results.flown = len(todo)
     results.export_csv(out / "sweep.csv")
     if importlib.util.find_spec("pyarrow") is not None:
         results.export_parquet(out / "sweep.parquet")
