@@ -125,11 +125,28 @@ def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
         ({"gains": [1, 2, 3]}, r"gains = \[1, 2, 3\]: expected a table \[gains\]"),
         ({"path__attitude": [5.0, 0.8]}, r"path.attitude = \[5.0, 0.8\]: expected a table \[path.attitude\]"),
         ({"vehicle__cant_deg": 5.0}, r"recovery-optimal: at s = .* no speed lets the vehicle go on"),
+        # What a flight may cost, refused before it flies (docs/scenarios.md).
+        ({"duration": 1e9}, r"duration = 1000000000: expected at most 4000 s at physics_hz = 1000 and control_hz = 500"),
+        ({"rates": {"physics_hz": 1e9, "control_hz": 500.0}}, r"duration = 60: expected at most 0.2 s at physics_hz = 1000000000"),
+        ({"vehicle": {"preset": "neo11-tilted", "k_f": 1e200, "arm_length": 1e200}},
+         r"vehicle.rotors\[0\].k_f = 1e200: expected a rotor whose largest wrench"),
+        ({"gains": {"kp": "4", "kd": 4.0}}, r"invalid type: string \"4\", expected a gain \(a number\) or 6 gains"),
+        ({"gains": {"kp": [1.0, 2.0], "kd": 4.0}}, r"invalid length 2, expected 6 gains"),
+        ({"disturbances": [{"kind": "hold", "start": 9.0, "duration": 7.0}, {"kind": "gust", "start": 1.0}]},
+         r"disturbances\[1\]: missing field `duration`"),
     ],
 )
 def test_bad_scenarios_name_the_field(paper, changes, message):
     with pytest.raises(ValueError, match=message):
         variant(paper, **changes)
+
+
+def test_turbulence_of_a_long_time_scale_starts_at_once(paper):
+    # length / airspeed = 10⁵ s: the stationary state by a Lyapunov solve (the series it replaced
+    # needed 10⁸ terms and never returned); its statistics are tested in the core.
+    s = variant(paper, duration=1.0, disturbances=[{"kind": "turbulence", "sigma": 1.0, "length": 1000.0, "airspeed": 0.01}])
+    f = s.fly("tracking")
+    assert f["error"] is None and np.isfinite(f["metrics"]["lambda_max_m"])
 
 
 def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):

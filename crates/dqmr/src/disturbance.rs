@@ -5,7 +5,7 @@
 use crate::dq;
 use crate::dynamics::{Environment, State};
 use crate::error::{finite, non_negative, positive, Error, Result};
-use nalgebra::{Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 use rand_chacha::rand_core::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -151,13 +151,7 @@ impl ShapingFilter {
         let e = m.exp();
         let phi: Matrix2<f64> = e.fixed_view::<2, 2>(2, 2).transpose();
         let q: Matrix2<f64> = phi * e.fixed_view::<2, 2>(0, 2);
-        // Stationary covariance P = Σ Φᵏ Q Φᵀᵏ.
-        let (mut p, mut term) = (q, q);
-        while term.norm() > 1e-16 * p.norm() {
-            term = phi * term * phi.transpose();
-            p += term;
-        }
-        let x = factor(&p) * normal2(rng);
+        let x = factor(&stationary_covariance(&a, &b)) * normal2(rng);
         ShapingFilter { phi, noise: factor(&q), c, x }
     }
 
@@ -166,6 +160,17 @@ impl ShapingFilter {
         self.x = self.phi * self.x + self.noise * normal2(rng);
         out
     }
+}
+
+/// The stationary covariance P of `ẋ = A x + B w` (unit white noise), from the continuous
+/// Lyapunov equation `A P + P Aᵀ + B Bᵀ = 0` as one 4×4 solve; the sampled filter has the same.
+/// (Summing `Φᵏ Q Φᵀᵏ` instead takes T/dt terms: 10⁸ for a 1000 m scale at 0.01 m/s.)
+fn stationary_covariance(a: &Matrix2<f64>, b: &Vector2<f64>) -> Matrix2<f64> {
+    let i = Matrix2::identity();
+    let k: Matrix4<f64> = i.kronecker(a) + a.kronecker(&i);
+    let bb = b * b.transpose();
+    let vec_p = k.lu().solve(&-Vector4::new(bb[(0, 0)], bb[(1, 0)], bb[(0, 1)], bb[(1, 1)])).unwrap_or_else(Vector4::zeros);
+    Matrix2::new(vec_p[0], vec_p[2], vec_p[1], vec_p[3])
 }
 
 fn normal2(rng: &mut ChaCha8Rng) -> Vector2<f64> {
@@ -289,6 +294,35 @@ mod tests {
         // Lateral: R(τ) = σ² (1 − τ/(2T)) e^{−τ/T}, so R(T) = e⁻¹/2.
         let r = (0..n - lag).map(|k| w[k].y * w[k + lag].y).sum::<f64>() / ((n - lag) as f64 * sigma * sigma);
         assert!((r - 0.5 * (-1f64).exp()).abs() < 0.1, "lateral autocorrelation {r}");
+    }
+
+    #[test]
+    fn dryden_starts_stationary_at_any_time_scale() {
+        // The stationary covariance from the Lyapunov solve against the discrete sum it replaced
+        // (Σ Φᵏ Q Φᵀᵏ, summable where T/dt is small), and the output variance cᵀPc = σ² of the
+        // Dryden forms, up to T/dt = 10⁸ (1000 m at 0.01 m/s), which must also build at once.
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        for (t, dt) in [(0.5, 0.01), (5.0, 0.01), (1e5, 1e-3)] {
+            for lateral in [false, true] {
+                let f = ShapingFilter::new(lateral, 2.0, t, dt, &mut rng);
+                let (a, b) = if lateral {
+                    (Matrix2::new(0.0, 1.0, -1.0 / (t * t), -2.0 / t), Vector2::new(0.0, 1.0))
+                } else {
+                    (Matrix2::new(-1.0 / t, 0.0, 0.0, -1.0 / t), Vector2::new(1.0, 0.0))
+                };
+                let p = stationary_covariance(&a, &b);
+                assert!((f.c.dot(&(p * f.c)) / 4.0 - 1.0).abs() < 1e-9, "T = {t}, lateral {lateral}");
+                if t / dt < 1e4 {
+                    let q = f.noise * f.noise.transpose();
+                    let (mut sum, mut term) = (q, q);
+                    for _ in 0..200_000 {
+                        term = f.phi * term * f.phi.transpose();
+                        sum += term;
+                    }
+                    assert!((sum - p).norm() < 1e-6 * p.norm(), "T = {t}: {sum} against {p}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -83,12 +83,55 @@ impl ControllerKind {
 }
 
 /// Scalar or per-channel gain.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 #[allow(missing_docs)]
 pub enum GainSpec {
     Uniform(f64),
     PerChannel([f64; 6]),
+}
+
+// By hand, so that a wrong value says what a gain is (serde's untagged enum says only "data did
+// not match any variant").
+impl<'de> Deserialize<'de> for GainSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Visitor;
+        impl<'de> serde::de::Visitor<'de> for Visitor {
+            type Value = GainSpec;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a gain (a number) or 6 gains [x, y, z, roll, pitch, yaw]")
+            }
+            fn visit_f64<E: serde::de::Error>(self, v: f64) -> std::result::Result<GainSpec, E> {
+                Ok(GainSpec::Uniform(v))
+            }
+            fn visit_i64<E: serde::de::Error>(self, v: i64) -> std::result::Result<GainSpec, E> {
+                Ok(GainSpec::Uniform(v as f64))
+            }
+            fn visit_u64<E: serde::de::Error>(self, v: u64) -> std::result::Result<GainSpec, E> {
+                Ok(GainSpec::Uniform(v as f64))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<GainSpec, A::Error> {
+                let mut k = Vec::new();
+                while let Some(x) = seq.next_element::<f64>()? {
+                    k.push(x);
+                }
+                <[f64; 6]>::try_from(k.as_slice())
+                    .map(GainSpec::PerChannel)
+                    .map_err(|_| serde::de::Error::invalid_length(k.len(), &"6 gains [x, y, z, roll, pitch, yaw]"))
+            }
+        }
+        d.deserialize_any(Visitor)
+    }
+}
+
+/// `[[disturbances]]`, each entry parsed alone so that an error says which one.
+fn indexed_disturbances<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Vec<Disturbance>, D::Error> {
+    let entries = Vec::<toml::Value>::deserialize(d)?;
+    entries
+        .into_iter()
+        .enumerate()
+        .map(|(i, v)| Disturbance::deserialize(v).map_err(|e| serde::de::Error::custom(format!("disturbances[{i}]: {}", e.message()))))
+        .collect()
 }
 
 impl GainSpec {
@@ -290,7 +333,7 @@ pub struct ScenarioSpec {
     pub pid: PidGains,
     #[serde(default)]
     pub allocation: AllocationWeights,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "indexed_disturbances")]
     pub disturbances: Vec<Disturbance>,
     #[serde(default)]
     pub sensor_noise: SensorNoise,
@@ -420,6 +463,11 @@ impl Scenario {
         Self::new(spec)
     }
 
+    /// Most physics steps one flight may take (about a minute of computing).
+    pub const MAX_PHYSICS_STEPS: u64 = 200_000_000;
+    /// Most log rows (control steps) one flight may keep, about 600 bytes each.
+    pub const MAX_LOG_ROWS: u64 = 2_000_000;
+
     /// Validates a parsed scenario.
     pub fn new(spec: ScenarioSpec) -> Result<Self> {
         positive("duration", spec.duration)?;
@@ -433,6 +481,21 @@ impl Scenario {
         let rates = Rates::from_hz(spec.rates.physics_hz, spec.rates.control_hz)?;
         if spec.duration < rates.control_dt() {
             return Err(Error::field("duration", spec.duration, format!("at least one control period, {} s", rates.control_dt())));
+        }
+        // Bounds on what one flight may cost, stated before it flies (README, "What a flight checks").
+        let longest = (Self::MAX_PHYSICS_STEPS as f64 * rates.physics_dt).min(Self::MAX_LOG_ROWS as f64 * rates.control_dt());
+        if spec.duration > longest {
+            return Err(Error::field(
+                "duration",
+                spec.duration,
+                format!(
+                    "at most {longest} s at physics_hz = {} and control_hz = {} (a flight takes at most {} physics steps and keeps at most {} log rows, about 1.2 GB)",
+                    spec.rates.physics_hz,
+                    spec.rates.control_hz,
+                    Self::MAX_PHYSICS_STEPS,
+                    Self::MAX_LOG_ROWS
+                ),
+            ));
         }
         let weights = spec.allocation;
         positive("allocation.force", weights.force)?;

@@ -267,6 +267,12 @@ pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Ra
             Ok(c) => c,
             Err(e) => return Flight { log, outcome: Err(Error::Diverged { t, reason: e.to_string() }) },
         };
+        // μ is NaN by design for controllers without one (the PID); the linearizing ones check it.
+        let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+        if !(finite(cmd.speeds.as_slice()) && finite(cmd.allocation.requested.force_first().as_slice())) {
+            let reason = format!("the controller's command is not finite (wrench {:?}, rotor speeds {:?})", cmd.allocation.requested.force_first().as_slice(), cmd.speeds.as_slice());
+            return Flight { log, outcome: Err(Error::Diverged { t, reason }) };
+        }
         log.t.push(t);
         log.states.push(x);
         log.speeds.push(plant.speeds());
@@ -400,6 +406,34 @@ mod tests {
             }
             self.inner.command(t, x)
         }
+    }
+
+    /// Flies like `inner`, then from `t_nan` commands a NaN rotor speed without an error.
+    struct NanAt {
+        inner: Tracking,
+        t_nan: f64,
+    }
+
+    impl Controller for NanAt {
+        fn command(&mut self, t: f64, x: &State) -> Result<Command> {
+            let mut c = self.inner.command(t, x)?;
+            if t >= self.t_nan {
+                c.speeds[2] = f64::NAN;
+            }
+            Ok(c)
+        }
+    }
+
+    #[test]
+    fn a_non_finite_command_stops_the_flight_before_it_is_logged() {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        let mut c = NanAt { inner: tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0)), t_nan: 0.3 };
+        let rates = Rates { physics_dt: 1e-3, physics_per_control: 1 };
+        let flight = fly(&v, 9.81, State::at_rest(Vector3::zeros()), &mut c, &rates, 1.0, &mut Disturbances::none());
+        let err = flight.outcome.unwrap_err().to_string();
+        assert!(err.contains("t = 0.3000") && err.contains("command is not finite"), "{err}");
+        assert_eq!(flight.log.len(), 300);
+        assert!(flight.log.commands.iter().all(|w| w.iter().all(|x| x.is_finite())));
     }
 
     #[test]

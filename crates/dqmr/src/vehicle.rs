@@ -365,6 +365,9 @@ impl Vehicle {
     }
 }
 
+/// Largest wrench one rotor may make, N and N m.
+pub const MAX_ROTOR_WRENCH: f64 = 1e12;
+
 fn validate_rotor(field: &str, r: &Rotor) -> Result<()> {
     finite(&format!("{field}.position"), r.position.as_slice())?;
     let z = r.axis.into_inner();
@@ -377,6 +380,20 @@ fn validate_rotor(field: &str, r: &Rotor) -> Result<()> {
     positive(&format!("{field}.w_max"), r.w_max)?;
     if r.w_min >= r.w_max {
         return Err(Error::field(format!("{field}.w_min"), r.w_min, format!("less than w_max = {}", r.w_max)));
+    }
+    // Beyond this the allocation matrix and its decompositions overflow (a 1e200 arm hung the
+    // SVD); no vehicle comes near it.
+    let wrench = r.k_f * r.w_max * r.w_max * (1.0 + r.position.norm() + r.k_m);
+    if !(wrench.is_finite() && wrench < MAX_ROTOR_WRENCH) {
+        return Err(Error::field(
+            format!("{field}.k_f"),
+            format!("{:e}", r.k_f),
+            format!(
+                "a rotor whose largest wrench k_f w_max² (1 + |position| + k_m) is under {MAX_ROTOR_WRENCH:e} N, N m (got {wrench:e} with w_max = {}, |position| = {:e} m)",
+                r.w_max,
+                r.position.norm()
+            ),
+        ));
     }
     non_negative(&format!("{field}.tau_up"), r.tau_up)?;
     non_negative(&format!("{field}.tau_down"), r.tau_down)?;
