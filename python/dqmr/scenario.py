@@ -18,6 +18,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from . import _core, provenance
+from ._arrays import floats
 from .trajectories import Path as TrajectoryPath
 from .vehicles import Vehicle
 
@@ -42,31 +43,49 @@ def _merged(base: dict, over: dict) -> dict:
 
 
 def read_toml(file: str | Path) -> dict:
-    """A TOML file as a dict; a syntax error names the file."""
+    """A TOML file as a dict; an error (syntax, not UTF-8, nested too deep) names the file."""
     with Path(file).open("rb") as f:
         try:
             return tomllib.load(f)
         except tomllib.TOMLDecodeError as err:
             raise ValueError(f"{file}: {err}") from None
+        except UnicodeDecodeError as err:
+            raise ValueError(f"{file}: not UTF-8 text ({err})") from None
+        except RecursionError:
+            raise ValueError(f"{file}: arrays or tables nested too deep to read") from None
 
 
-def load_spec(file: str | Path) -> dict:
+#: Longest chain of ``base`` files (a scenario on a scenario on ...).
+MAX_BASE_DEPTH = 16
+
+
+def load_spec(file: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
     """The dict of a scenario file. A file with ``base = NAME`` (a bundled scenario, or a file
-    next to it) holds only what differs from that base."""
+    next to it) holds only what differs from that base; a chain of bases ends within
+    ``MAX_BASE_DEPTH`` files and never comes back to a file of its own."""
     file = Path(file)
+    chain = (*_chain, file.resolve())
+    if file.resolve() in _chain:
+        raise ValueError(f"{file}: base files form a cycle: {' -> '.join(p.name for p in chain)}")
+    if len(chain) > MAX_BASE_DEPTH:
+        raise ValueError(f"{file}: more than {MAX_BASE_DEPTH} base files in a chain")
     spec = read_toml(file)
     base = spec.pop("base", None)
-    return spec if base is None else _merged(base_spec(base, file.parent), spec)
+    if base is None:
+        return spec
+    if not isinstance(base, str):
+        raise ValueError(f"{file}: base = {base!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file name")
+    return _merged(base_spec(base, file.parent, chain), spec)
 
 
-def base_spec(name: str, folder: Path) -> dict:
+def base_spec(name: str, folder: Path, _chain: tuple[Path, ...] = ()) -> dict:
     """The spec of a bundled scenario by name, or of the file ``folder / name``."""
     if name in BUNDLED:
         with resources.as_file(resources.files("dqmr") / "scenarios" / f"{name}.toml") as p:
-            return load_spec(p)
+            return load_spec(p, _chain)
     if not (folder / name).is_file():
         raise ValueError(f"base = {name!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file in {folder}")
-    return load_spec(folder / name)
+    return load_spec(folder / name, _chain)
 
 
 class Scenario:
@@ -140,7 +159,7 @@ class Scenario:
     def s_desired(self, t):
         """The schedule σ(t), the path parameter asked for at time(s) ``t`` (a float for a
         float, an array for an array)."""
-        out = self._core.s_desired(np.atleast_1d(np.asarray(t, dtype=float)))
+        out = self._core.s_desired(np.atleast_1d(floats("t", t)))
         return float(out[0]) if np.ndim(t) == 0 else out
 
     @property

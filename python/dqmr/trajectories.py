@@ -18,10 +18,11 @@ from typing import Sequence
 import numpy as np
 
 from . import _core
+from ._arrays import floats
 
 
 def _vectorized(fn, x):
-    x = np.asarray(x, dtype=float)
+    x = floats("s", x)
     out = fn(np.ascontiguousarray(x.reshape(-1)))
     return out.reshape(x.shape + out.shape[1:])
 
@@ -84,12 +85,12 @@ class Path:
 
     def closest(self, points, window: float = 1.0):
         """Foot points (s, distance) of a sequence of points (N, 3), followed continuously."""
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        pts = np.atleast_2d(floats("points", points))
         return self._core.closest(pts, window)
 
     def closest_global(self, points):
         """Foot points (s, distance) of points (N, 3) over the whole path, each independently."""
-        pts = np.atleast_2d(np.asarray(points, dtype=float))
+        pts = np.atleast_2d(floats("points", points))
         return self._core.closest_global(pts)
 
     def __repr__(self) -> str:
@@ -147,9 +148,9 @@ class Spline(Path):
     ``attitude={"yaw": "waypoints"}`` flies the splined yaw."""
 
     def __init__(self, times: Sequence[float], points, yaw_deg: Sequence[float] | None = None, attitude=None):
-        t = np.asarray(times, dtype=float).reshape(-1, 1)
-        p = np.asarray(points, dtype=float).reshape(len(t), 3)
-        cols = [t, p] if yaw_deg is None else [t, p, np.asarray(yaw_deg, dtype=float).reshape(-1, 1)]
+        t = floats("times", times).reshape(-1, 1)
+        p = floats("points", points).reshape(len(t), 3)
+        cols = [t, p] if yaw_deg is None else [t, p, floats("yaw_deg", yaw_deg).reshape(-1, 1)]
         rows = np.hstack(cols).tolist()
         super().__init__(dict(shape="spline", waypoints=rows, attitude=_attitude(attitude)))
 
@@ -196,4 +197,4 @@ class Reference:
 
     def at(self, tau) -> dict:
         """dict of s (N), z = [y_d; ẏ_d] (N, 12), mu = ÿ_d (N, 6), jerk (N, 6)."""
-        return self._core.at(np.ascontiguousarray(np.atleast_1d(np.asarray(tau, dtype=float))))
+        return self._core.at(np.atleast_1d(floats("tau", tau)))

@@ -13,7 +13,7 @@ use dqmr::metrics;
 use dqmr::path::{ClosestTracker, Path, PathSpec};
 use dqmr::reference::{Reference, TimeLaw};
 use numpy::ndarray::Array3;
-use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3, PyArrayLike1, PyArrayLike2};
+use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
@@ -25,14 +25,37 @@ fn value_error(e: dqmr::Error) -> PyErr {
     PyValueError::new_err(e.to_string())
 }
 
-type Arr<'py> = PyArrayLike1<'py, f64, AllowTypeChange>;
+/// A float array-like argument of `D` dimensions (a list, any numeric dtype, any strides). A
+/// value that is not one is a ValueError saying what was expected (PyO3 adds the note "while
+/// processing 'x'" naming the argument), instead of numpy's bare "could not convert string to
+/// float" or a TypeError "dimensionality mismatch".
+struct Floats<'py, D: numpy::ndarray::Dimension>(numpy::PyArrayLike<'py, f64, D, AllowTypeChange>);
+
+impl<'py, D: numpy::ndarray::Dimension> std::ops::Deref for Floats<'py, D> {
+    type Target = numpy::PyArrayLike<'py, f64, D, AllowTypeChange>;
+    fn deref(&self) -> &Self::Target {
+        &self.0
+    }
+}
+
+impl<'a, 'py, D: numpy::ndarray::Dimension + 'py> FromPyObject<'a, 'py> for Floats<'py, D> {
+    type Error = PyErr;
+    fn extract(ob: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        numpy::PyArrayLike::extract(ob).map(Floats).map_err(|e| {
+            let dims = D::NDIM.map_or("an".to_string(), |n| format!("a {n}-D"));
+            PyValueError::new_err(format!("expected {dims} array of numbers ({})", e.value(ob.py()).to_string().replace('\n', " ")))
+        })
+    }
+}
+
+type Arr<'py> = Floats<'py, numpy::ndarray::Ix1>;
 type MatrixAndVector<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>);
 type VectorPair<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 type VectorTriple<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
 
 /// A 1-D float array of exactly `n` finite entries, or a ValueError naming `field`.
 fn vector<const N: usize>(field: &str, a: &Arr) -> PyResult<[f64; N]> {
-    let s = a.as_slice().map_err(|_| PyValueError::new_err(format!("{field}: expected a contiguous 1-D array")))?;
+    let s = contiguous(a);
     if s.len() != N {
         return Err(PyValueError::new_err(format!("{field}: expected {N} numbers, got {}", s.len())));
     }
@@ -40,7 +63,7 @@ fn vector<const N: usize>(field: &str, a: &Arr) -> PyResult<[f64; N]> {
         return Err(PyValueError::new_err(format!("{field} = {s:?}: expected finite numbers (no NaN or infinity)")));
     }
     let mut out = [0.0; N];
-    out.copy_from_slice(s);
+    out.copy_from_slice(&s);
     Ok(out)
 }
 
@@ -53,7 +76,7 @@ fn matrix<'py>(py: Python<'py>, rows: usize, cols: usize, f: impl Fn(usize, usiz
 }
 
 /// Python object → TOML value, so keyword overrides go through the same validation as files.
-type Arr2<'py> = PyArrayLike2<'py, f64, AllowTypeChange>;
+type Arr2<'py> = Floats<'py, numpy::ndarray::Ix2>;
 
 /// The rows of an (N, 3) array as points, or a ValueError naming `field`.
 fn points(field: &str, a: &Arr2) -> PyResult<Vec<Vector3<f64>>> {
@@ -68,9 +91,17 @@ fn points(field: &str, a: &Arr2) -> PyResult<Vec<Vector3<f64>>> {
     Ok(pts)
 }
 
+/// The entries of a 1-D array, copied only where it is not contiguous (a column `log[:, 0]`).
+fn contiguous<'a>(a: &'a Arr) -> Values<'a> {
+    match a.as_slice() {
+        Ok(s) => std::borrow::Cow::Borrowed(s),
+        Err(_) => std::borrow::Cow::Owned(a.as_array().to_vec()),
+    }
+}
+
 /// A 1-D array of finite numbers, or a ValueError naming `field`.
-fn values<'a>(field: &str, a: &'a Arr) -> PyResult<&'a [f64]> {
-    let s = a.as_slice().map_err(|_| PyValueError::new_err(format!("{field}: expected a contiguous 1-D array")))?;
+fn values<'a>(field: &str, a: &'a Arr) -> PyResult<Values<'a>> {
+    let s = contiguous(a);
     if let Some(i) = s.iter().position(|x| !x.is_finite()) {
         return Err(PyValueError::new_err(format!("{field}[{i}] = {}: expected finite numbers", s[i])));
     }
@@ -327,13 +358,13 @@ impl PyVehicle {
     }
 
     fn rotor_vector(&self, field: &str, a: &Arr) -> PyResult<dqmr::vehicle::RotorVector> {
-        let s = a.as_slice().map_err(|_| PyValueError::new_err(format!("{field}: expected a contiguous 1-D array")))?;
+        let s = contiguous(a);
         let n = self.inner.n_rotors();
         if s.len() != n || !s.iter().all(|x| x.is_finite()) {
             return Err(PyValueError::new_err(format!("{field} = {s:?}: expected {n} finite numbers, one per rotor")));
         }
         let mut w = dqmr::vehicle::RotorVector::zeros();
-        w.as_mut_slice()[..n].copy_from_slice(s);
+        w.as_mut_slice()[..n].copy_from_slice(&s);
         Ok(w)
     }
 }
@@ -560,7 +591,7 @@ impl PyReference {
 fn path_errors<'py>(py: Python<'py>, path: &PyPath, t: Arr<'py>, positions: Arr2<'py>, s_desired: Arr<'py>, window: f64) -> PyResult<Bound<'py, PyDict>> {
     let pts = points("positions", &positions)?;
     let s_d = values("s_desired", &s_desired)?;
-    let e = metrics::path_errors(&path.inner, values("t", &t)?, &pts, s_d, window).map_err(value_error)?;
+    let e = metrics::path_errors(&path.inner, &values("t", &t)?, &pts, &s_d, window).map_err(value_error)?;
     let d = PyDict::new(py);
     d.set_item("lambda", PyArray1::from_vec(py, e.lambda))?;
     d.set_item("delta", PyArray1::from_vec(py, e.delta))?;
@@ -569,7 +600,9 @@ fn path_errors<'py>(py: Python<'py>, path: &PyPath, t: Arr<'py>, positions: Arr2
     Ok(d)
 }
 
-fn same_length<'a>(t: &'a Arr, x: &'a Arr) -> PyResult<(&'a [f64], &'a [f64])> {
+type Values<'a> = std::borrow::Cow<'a, [f64]>;
+
+fn same_length<'a>(t: &'a Arr, x: &'a Arr) -> PyResult<(Values<'a>, Values<'a>)> {
     let (t, x) = (values("t", t)?, values("x", x)?);
     if t.len() != x.len() {
         return Err(PyValueError::new_err(format!("x: expected {} values, one per time, got {}", t.len(), x.len())));
@@ -582,14 +615,14 @@ fn same_length<'a>(t: &'a Arr, x: &'a Arr) -> PyResult<(&'a [f64], &'a [f64])> {
 #[pyo3(signature = (t, x, threshold, after = 0.0))]
 fn settling_time(t: Arr<'_>, x: Arr<'_>, threshold: f64, after: f64) -> PyResult<Option<f64>> {
     let (t, x) = same_length(&t, &x)?;
-    Ok(metrics::settling_time(t, x, threshold, after))
+    Ok(metrics::settling_time(&t, &x, threshold, after))
 }
 
 /// dict of rms, max_abs, mean and samples of x over from <= t <= to; None if empty.
 #[pyfunction]
 fn window_stats<'py>(py: Python<'py>, t: Arr<'py>, x: Arr<'py>, from: f64, to: f64) -> PyResult<Option<Bound<'py, PyDict>>> {
     let (t, x) = same_length(&t, &x)?;
-    metrics::window_stats(t, x, from, to)
+    metrics::window_stats(&t, &x, from, to)
         .map(|s| {
             let d = PyDict::new(py);
             d.set_item("rms", s.rms)?;

@@ -191,12 +191,15 @@ impl Shape {
     pub fn closed_form_arc_length(&self, s: f64) -> Option<f64> {
         match self {
             Shape::Spiral(p) if p.kappa > 0.0 => {
-                let z = p.zeta.abs();
-                let f = |u: f64| {
-                    let q = (u * u + p.kappa * p.kappa).sqrt();
-                    0.5 * (u * q + p.kappa * p.kappa * (u + q).ln())
-                };
-                Some(p.r / (z * p.kappa) * (f(z * (1.0 + p.kappa * s)) - f(z)))
+                // L = r/(ζκ) [F(w) − F(ζ)], F(u) = ½(u q + κ² ln(u + q)), q = √(u² + κ²),
+                // w = ζ(1 + κs); the difference written in d = w − ζ = ζκs, which the plain
+                // form loses to cancellation as κs → 0 (22.2 m instead of 20 at κ = 1e-17).
+                let (z, k) = (p.zeta.abs(), p.kappa);
+                let w = z * (1.0 + k * s);
+                let (qz, qw) = ((z * z + k * k).sqrt(), (w * w + k * k).sqrt());
+                let ratio = (w + z) / (qw + qz); // (q_w − q_z) / d
+                let x = z * k * s * (1.0 + ratio) / (z + qz); // (w + q_w)/(ζ + q_z) − 1
+                Some(0.5 * p.r * s * (qw + z * ratio) + 0.5 * p.r * k / z * x.ln_1p())
             }
             Shape::Spiral(p) => Some(p.r * p.zeta.abs() * s),
             Shape::Circle(c) => Some((c.radius * c.radius * c.zeta * c.zeta + c.climb * c.climb).sqrt() * s),

@@ -131,10 +131,14 @@ fn arc_length_against_quadrature_and_its_inverse() {
             assert!((path.parameter_at_length(l) - s).abs() < 1e-9, "{name}: L⁻¹(L({s}))");
         }
     }
-    // The spiral's closed form against the table the other shapes use (same GL5 rule).
-    let spiral = paper_spiral(40.0);
-    let table_value: f64 = (0..400).map(|i| spiral.speed_integral(i as f64 * 0.1, (i + 1) as f64 * 0.1)).sum();
-    assert!((spiral.arc_length(40.0) - table_value).abs() < 1e-9);
+    // The spiral's closed form against the table the other shapes use (same GL5 rule), from
+    // the paper's κ down to where the plain closed form cancelled (22.2 m for 20 at 1e-17).
+    for kappa in [0.05, 1e-3, 1e-9, 1e-17] {
+        let spiral = Path::from_toml(&format!("shape = \"spiral\"\nr = 1.0\nkappa = {kappa:e}\nzeta = 0.5\nduration = 40.0")).unwrap();
+        let table_value: f64 = (0..400).map(|i| spiral.speed_integral(i as f64 * 0.1, (i + 1) as f64 * 0.1)).sum();
+        assert!((spiral.arc_length(40.0) - table_value).abs() < 1e-9 * table_value, "κ = {kappa}: {} against {table_value}", spiral.arc_length(40.0));
+        assert!((spiral.arc_length(7.3) - (0..73).map(|i| spiral.speed_integral(i as f64 * 0.1, (i + 1) as f64 * 0.1)).sum::<f64>()).abs() < 1e-9);
+    }
 }
 
 #[test]

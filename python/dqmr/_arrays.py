@@ -1,0 +1,17 @@
+"""Array-likes in, float arrays out, with errors that name the argument."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def floats(field: str, x) -> np.ndarray:
+    """``x`` as a C-contiguous float array (any array-like: lists, columns ``log[:, 0]``, ints);
+    a ValueError naming ``field`` if it holds something that is not a number."""
+    try:
+        a = np.asarray(x, dtype=float)
+    except (TypeError, ValueError) as err:
+        text = repr(x)
+        raise ValueError(f"{field} = {text[:60]}{'...' if len(text) > 60 else ''}: expected numbers ({err})") from None
+    # np.ascontiguousarray would make a scalar 1-D.
+    return a if a.flags.c_contiguous else np.ascontiguousarray(a)

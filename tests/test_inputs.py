@@ -1,0 +1,75 @@
+"""Bad files and bad arrays: each ends in one ValueError that names the file or the argument.
+Array-likes of any layout give the same numbers as the contiguous float array (the oracle)."""
+
+import numpy as np
+import pytest
+
+import dqmr
+
+
+@pytest.mark.parametrize(
+    "files, message",
+    [
+        ({"a.toml": 'base = "a.toml"\n'}, r"a.toml: base files form a cycle: a.toml -> a.toml"),
+        ({"a.toml": 'base = "b.toml"\n', "b.toml": 'base = "a.toml"\n'}, r"base files form a cycle: a.toml -> b.toml -> a.toml"),
+        ({"a.toml": "base = 1.5\n"}, r"a.toml: base = 1.5: expected a bundled scenario"),
+        ({"a.toml": 'base = "nowhere.toml"\n'}, r"base = 'nowhere.toml': expected a bundled scenario .* or a file in"),
+        ({"a.toml": b'base = "paper"\nname = "\xff\xfe"\n'}, r"a.toml: not UTF-8 text"),
+        ({"a.toml": 'base = "paper"\nstart_offset = ' + "[" * 1000 + "]" * 1000 + "\n"}, r"a.toml: arrays or tables nested too deep"),
+        ({"a.toml": 'base = "paper"\nduration = \n'}, r"a.toml: Invalid value"),
+    ],
+)
+def test_bad_scenario_files_name_the_file(tmp_path, files, message):
+    for name, text in files.items():
+        (tmp_path / name).write_bytes(text if isinstance(text, bytes) else text.encode())
+    with pytest.raises(ValueError, match=message):
+        dqmr.Scenario.from_toml(tmp_path / "a.toml")
+
+
+def test_a_long_chain_of_bases_is_refused(tmp_path):
+    for i in range(20):
+        (tmp_path / f"s{i}.toml").write_text(f'base = "s{i + 1}.toml"\n' if i < 19 else 'base = "paper"\n')
+    with pytest.raises(ValueError, match="more than 16 base files"):
+        dqmr.Scenario.from_toml(tmp_path / "s0.toml")
+
+
+def test_columns_lists_and_integers_give_the_numbers_of_contiguous_floats():
+    log = dqmr.Scenario.paper().fly("regulation")
+    t_col = np.column_stack([log["t"], log["lambda"]])  # columns of a 2-D array: strided views
+    assert not t_col[:, 0].flags.c_contiguous
+    assert dqmr.settling_time(t_col[:, 0], t_col[:, 1], 0.05, 16.0) == dqmr.settling_time(log["t"].copy(), log["lambda"].copy(), 0.05, 16.0)
+    assert dqmr.window_stats(t_col[:, 0], t_col[:, 1], 10, 20) == dqmr.window_stats(log["t"].copy(), log["lambda"].copy(), 10, 20)
+    v = dqmr.Vehicle.preset("neo11-tilted")
+    x = np.column_stack([log["x"][5000], log["x"][6000]])[:, 0]
+    assert not x.flags.c_contiguous
+    for a, b in zip(dqmr.linearize(v, x), dqmr.linearize(v, log["x"][5000].copy())):
+        assert np.array_equal(a, b)
+    path = dqmr.Scenario.paper().path
+    assert np.array_equal(path.position([0, 1, 2]), path.position(np.array([0.0, 1.0, 2.0])))
+    p = log["position"][::7]
+    e = dqmr.path_errors(path, log["t"][::7], p, log["s_desired"][::7])
+    f = dqmr.path_errors(path, log["t"][::7].copy(), p.copy(), log["s_desired"][::7].copy())
+    assert all(np.array_equal(e[k], f[k]) for k in e)
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda v, p: dqmr.linearize(v, ["a"] * 14), "x"),
+        (lambda v, p: dqmr.linearize(v, [[1.0] * 14]), "x"),
+        (lambda v, p: dqmr.linearizing_input(v, np.r_[1.0, np.zeros(13)], mu="fast"), "mu"),
+        (lambda v, p: dqmr.state_from_pose(["x", 0, 0], [1, 0, 0, 0]), "position"),
+        (lambda v, p: dqmr.Scenario.paper().controller("tracking").command(0.0, ["a"] * 14), "x"),
+        (lambda v, p: dqmr.settling_time(["a", "b"], [1, 2], 0.1), "t"),
+        (lambda v, p: dqmr.window_stats([0, 1], ["b", "c"], 0, 1), "x"),
+        (lambda v, p: dqmr.path_errors(p, [0.0], [["a", 0, 0]], [0.0]), "positions"),
+        (lambda v, p: p.position("one"), "s"),
+        (lambda v, p: p.closest([[0, 0]]), "points"),
+    ],
+)
+def test_a_value_that_is_not_numbers_names_the_argument(call, name):
+    v, p = dqmr.Vehicle.preset("neo11-tilted"), dqmr.Spiral()
+    with pytest.raises(ValueError) as err:
+        call(v, p)
+    said = str(err.value) + " ".join(getattr(err.value, "__notes__", []))
+    assert name in said and "Traceback" not in said, said
