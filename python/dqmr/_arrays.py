@@ -8,6 +8,8 @@ import numpy as np
 def floats(field: str, x) -> np.ndarray:
     """``x`` as a C-contiguous float array (any array-like: lists, columns ``log[:, 0]``, ints);
     a ValueError naming ``field`` if it holds something that is not a number."""
+    if np.iscomplexobj(x):
+        raise ValueError(f"{field}: expected real numbers, got complex ones")
     try:
         a = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as err:

@@ -76,7 +76,7 @@ class Path:
         return _vectorized(self._core.output_derivatives, s)
 
     def arc_length(self, s):
-        """L(s) from s = 0, m."""
+        """L(s) from s = 0, m; s is clamped to [0, duration], as L⁻¹ is."""
         return _vectorized(self._core.arc_length, s)
 
     def parameter_at_length(self, length):
@@ -107,14 +107,14 @@ class Spiral(Path):
     def __init__(self, r=1.0, kappa=0.05, zeta=0.5, theta_in_deg=0.0, center=(0.0, 0.0, 0.0),
                  duration=40.0, attitude=None):
         super().__init__(dict(shape="spiral", r=r, kappa=kappa, zeta=zeta, theta_in_deg=theta_in_deg,
-                              center=list(center), duration=duration, attitude=_attitude(attitude)))
+                              center=floats("center", center).tolist(), duration=duration, attitude=_attitude(attitude)))
 
 
 class Circle(Path):
     """A horizontal circle flown at ζ rad/s."""
 
     def __init__(self, radius=1.0, zeta=0.5, phase_deg=0.0, center=(0.0, 0.0, 0.0), duration=20.0, attitude=None):
-        super().__init__(dict(shape="circle", radius=radius, zeta=zeta, phase_deg=phase_deg, center=list(center),
+        super().__init__(dict(shape="circle", radius=radius, zeta=zeta, phase_deg=phase_deg, center=floats("center", center).tolist(),
                               duration=duration, attitude=_attitude(attitude)))
 
 
@@ -124,14 +124,14 @@ class Helix(Path):
     def __init__(self, radius=1.0, zeta=0.5, climb=0.1, phase_deg=0.0, center=(0.0, 0.0, 0.0), duration=20.0,
                  attitude=None):
         super().__init__(dict(shape="helix", radius=radius, zeta=zeta, climb=climb, phase_deg=phase_deg,
-                              center=list(center), duration=duration, attitude=_attitude(attitude)))
+                              center=floats("center", center).tolist(), duration=duration, attitude=_attitude(attitude)))
 
 
 class Lemniscate(Path):
     """A figure eight (Gerono): a [sin ζs, sin ζs cos ζs] about ``center``."""
 
     def __init__(self, a=1.0, zeta=0.5, center=(0.0, 0.0, 0.0), duration=25.0, attitude=None):
-        super().__init__(dict(shape="lemniscate", a=a, zeta=zeta, center=list(center), duration=duration,
+        super().__init__(dict(shape="lemniscate", a=a, zeta=zeta, center=floats("center", center).tolist(), duration=duration,
                               attitude=_attitude(attitude)))
 
 
@@ -139,7 +139,7 @@ class Segment(Path):
     """A straight line from ``start`` to ``end`` at ``speed`` m/s."""
 
     def __init__(self, start, end, speed=0.5, attitude=None):
-        super().__init__(dict(shape="segment", start=list(start), end=list(end), speed=speed,
+        super().__init__(dict(shape="segment", start=floats("start", start).tolist(), end=floats("end", end).tolist(), speed=speed,
                               attitude=_attitude(attitude)))
 
 

@@ -41,6 +41,10 @@ impl<'py, D: numpy::ndarray::Dimension> std::ops::Deref for Floats<'py, D> {
 impl<'a, 'py, D: numpy::ndarray::Dimension + 'py> FromPyObject<'a, 'py> for Floats<'py, D> {
     type Error = PyErr;
     fn extract(ob: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
+        // numpy would drop the imaginary part with only a warning.
+        if ob.cast::<numpy::PyUntypedArray>().is_ok_and(|a| numpy::PyArrayDescrMethods::kind(&numpy::PyUntypedArrayMethods::dtype(&*a)) == b'c') || ob.is_instance_of::<pyo3::types::PyComplex>() {
+            return Err(PyValueError::new_err("expected real numbers, got complex ones"));
+        }
         numpy::PyArrayLike::extract(ob).map(Floats).map_err(|e| {
             let dims = D::NDIM.map_or("an".to_string(), |n| format!("a {n}-D"));
             PyValueError::new_err(format!("expected {dims} array of numbers ({})", e.value(ob.py()).to_string().replace('\n', " ")))
@@ -150,7 +154,7 @@ fn to_toml(field: &str, obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
         }
         return to_toml(field, &list);
     }
-    Err(PyValueError::new_err(format!("{field}: cannot use a value of type {}", obj.get_type().name()?)))
+    Err(PyValueError::new_err(format!("{field} = {}: expected a number, a string, a boolean, a list or a table (got a {})", obj.repr()?, obj.get_type().name()?)))
 }
 
 fn spec_from_table(t: toml::Table) -> PyResult<VehicleSpec> {

@@ -419,13 +419,34 @@ mod neo11 {
 }
 
 /// Inertia as given in a file: the diagonal `[Jxx, Jyy, Jzz]` or the full matrix.
-#[derive(Clone, Debug, PartialEq, Deserialize, Serialize)]
+#[derive(Clone, Debug, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum InertiaSpec {
     /// Principal moments.
     Diagonal([f64; 3]),
     /// Full symmetric matrix, row by row.
     Full([[f64; 3]; 3]),
+}
+
+// Through a TOML value, so that a wrong one says what an inertia is (serde's untagged enum says
+// only "data did not match any variant").
+impl<'de> Deserialize<'de> for InertiaSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let value = toml::Value::deserialize(d)?;
+        let number = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+        let row = |v: &toml::Value| -> Option<[f64; 3]> {
+            let a = v.as_array().filter(|a| a.len() == 3)?;
+            Some([number(&a[0])?, number(&a[1])?, number(&a[2])?])
+        };
+        let rows = value.as_array().filter(|a| a.len() == 3);
+        if let Some(d) = row(&value) {
+            return Ok(InertiaSpec::Diagonal(d));
+        }
+        if let Some([a, b, c]) = rows.and_then(|r| Some([row(&r[0])?, row(&r[1])?, row(&r[2])?])) {
+            return Ok(InertiaSpec::Full([a, b, c]));
+        }
+        Err(serde::de::Error::custom(format!("inertia = {value}: expected [Jxx, Jyy, Jzz] or a 3×3 matrix [[...], [...], [...]] in kg m²")))
+    }
 }
 
 impl InertiaSpec {

@@ -264,8 +264,10 @@ impl Path {
         self.arc_length(self.duration)
     }
 
-    /// Arc length `L(s)` from s = 0, m (closed form where the shape has one).
+    /// Arc length `L(s)` from s = 0, m (closed form where the shape has one), with `s` clamped
+    /// to `[0, duration]` like its inverse (beyond the ends the shape's formula is no path).
     pub fn arc_length(&self, s: f64) -> f64 {
+        let s = s.clamp(0.0, self.duration);
         if let Some(l) = self.shape.closed_form_arc_length(s) {
             return l;
         }

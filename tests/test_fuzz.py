@@ -1,0 +1,222 @@
+"""Generated hostile input, as a careless or hostile user would give it: mutations of the bundled
+scenarios (deleted fields, wrong types, NaN, ±inf, −0, huge and tiny values, unknown keys, deep
+nesting, long and non-ASCII strings, tables as arrays, base chains) and wrong arguments for the
+public functions (shapes, dtypes, strings, non-finite values).
+
+Oracle, for every case: a finished flight (or call) whose numbers are all finite, a flight that
+stopped with its reason in ``error``, or one ``ValueError`` that names a field or says what was
+expected. Never a panic, another exception, or a non-finite number without an error. Slow cases
+are caught by the bounds the scenario states (docs/scenarios.md), not by timing here.
+
+``make test`` runs a fixed-seed budget of about a minute. For thousands of cases::
+
+    DQMR_FUZZ_EXAMPLES=3000 .venv/bin/python -m pytest tests/test_fuzz.py
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+import dqmr
+from dqmr.scenario import BUNDLED, base_spec
+
+EXAMPLES = int(os.environ.get("DQMR_FUZZ_EXAMPLES", "2000"))
+BUDGET = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
+                  suppress_health_check=list(HealthCheck))
+
+#: What "names a field or says what was expected" looks like in dqmr's errors.
+CLEAR = re.compile(r"[\w\]]+ = |expected|unknown field|missing field|invalid type|invalid length|not a|no |is not|cannot|needs|while processing '")
+
+SCALARS = st.one_of(
+    st.sampled_from([math.nan, math.inf, -math.inf, -0.0, 0.0, 1e308, -1e308, 5e-324, 1e-300, 1e300, -1.0,
+                     2**63, 2**64 + 1, -(2**63), True, "", "x" * 10_000, "ü—∂\u202e", [], {}, [1.0, 2.0], {"a": 1}]),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.integers(min_value=-(2**70), max_value=2**70),
+    st.text(max_size=40),
+    st.lists(st.floats(), max_size=7),
+)
+
+
+def _short(name: str) -> dict:
+    """A bundled scenario cut to 7 s with a hold and a push inside it, so a case flies fast."""
+    spec = base_spec(name, Path("."))
+    spec["duration"] = 7.0
+    spec["disturbances"] = [{"kind": "hold", "start": 5.5, "duration": 0.5},
+                            {"kind": "pulse", "start": 6.2, "duration": 0.2, "force": [2.0, 0.0, 0.0]}]
+    spec.setdefault("timing", {})["t0"] = 1.0
+    return spec
+
+
+BASES = {name: _short(name) for name in BUNDLED}
+
+
+def _paths(node, prefix=()):
+    """Every key path into a spec (tables and arrays), leaves and containers."""
+    items = node.items() if isinstance(node, dict) else enumerate(node) if isinstance(node, list) else ()
+    for k, v in items:
+        yield (*prefix, k)
+        yield from _paths(v, (*prefix, k))
+
+
+def _parent(spec, path):
+    node = spec
+    for k in path[:-1]:
+        node = node[k]
+    return node
+
+
+@st.composite
+def mutated_scenarios(draw):
+    """A bundled scenario with one to three mutations, and the controller to fly."""
+    spec = copy.deepcopy(BASES[draw(st.sampled_from(sorted(BASES)))])
+    for _ in range(draw(st.integers(1, 3))):
+        paths = list(_paths(spec))
+        if not paths:
+            break
+        path = draw(st.sampled_from(paths))
+        parent, key = _parent(spec, path), path[-1]
+        kind = draw(st.sampled_from(["scale"] * 4 + ["replace"] * 3 + ["delete", "unknown", "as_array", "deep"]))
+        value = parent[key]
+        if kind == "scale" and isinstance(value, (int, float)) and not isinstance(value, bool):
+            # Valid-looking extremes, which fly: the physics at its edges.
+            parent[key] = value * draw(st.sampled_from([0.0, -1.0, 1e-9, 1e-3, 0.3, 0.9, 1.1, 3.0, 1e3, 1e9]))
+        elif kind in ("scale", "replace"):
+            parent[key] = draw(SCALARS)
+        elif kind == "delete":
+            del parent[key]
+        elif kind == "unknown" and isinstance(parent, dict):
+            parent[draw(st.text(min_size=1, max_size=12))] = draw(SCALARS)
+        elif kind == "as_array" and isinstance(parent[key], dict):
+            parent[key] = list(parent[key].values())
+        elif kind == "deep":
+            deep = 1.0
+            for _ in range(draw(st.integers(10, 200))):
+                deep = [deep] if draw(st.booleans()) else {"a": deep}
+            parent[key] = deep
+    controllers = spec.get("controllers")
+    names = [c for c in controllers if isinstance(c, str)] if isinstance(controllers, list) else []
+    name = draw(st.sampled_from(names or ["tracking"]) | st.sampled_from(["recovery-optimal", "pid", "lqr"]))
+    return spec, name
+
+
+def _finite(value, where="") -> None:
+    """Every number in a result (arrays, dicts, tuples) is finite; None stands for "no value"."""
+    if value is None or isinstance(value, (str, bool)):
+        return
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _finite(v, f"{where}.{k}")
+    elif isinstance(value, (list, tuple)):
+        for i, v in enumerate(value):
+            _finite(v, f"{where}[{i}]")
+    elif isinstance(value, np.ndarray):
+        if value.dtype.kind == "f":
+            assert np.isfinite(value).all(), f"{where}: non-finite entries"
+    elif isinstance(value, (int, float, np.floating, np.integer)):
+        assert math.isfinite(value), f"{where} = {value}"
+
+
+def _clear(err: BaseException) -> None:
+    """One ValueError (or, for a Python argument of the wrong type, a TypeError) that says what
+    it wanted; never a panic or an internal error."""
+    said = str(err) + " " + " ".join(getattr(err, "__notes__", []))
+    assert type(err).__name__ != "PanicException", said
+    assert isinstance(err, (ValueError, TypeError)), f"{type(err).__name__}: {said}"
+    assert said.strip() and CLEAR.search(said), f"unclear: {said[:300]}"
+
+
+#: Log columns that must be finite in every row the flight kept (μ, τ*, ρ are NaN where a
+#: controller has none: the PID has no μ, tracking no τ*).
+STATE_COLUMNS = ("t", "position", "velocity", "attitude", "omega", "rotor_speeds", "rotor_commands",
+                 "lambda", "delta", "s_closest")
+
+
+@BUDGET
+@given(mutated_scenarios())
+def test_a_mutated_scenario_flies_finite_numbers_or_names_the_field(case):
+    spec, name = case
+    try:
+        scenario = dqmr.Scenario(spec)
+        flight = scenario.fly(name)
+    except Exception as err:  # noqa: BLE001 - the oracle judges every exception
+        _clear(err)
+        event(f"refused: {str(err)[:40]}")
+        return
+    event("flew" if flight["error"] is None else f"stopped: {flight['error'].split(':')[0][:30]}")
+    for key in STATE_COLUMNS:
+        _finite(flight[key], key)
+    _finite({k: v for k, v in flight["metrics"].items() if k != "error"}, "metrics")
+    assert flight["error"] is None or flight["error"].strip()
+    assert flight["metrics"]["error"] == flight["error"]
+
+
+def _arrays():
+    """Array-likes of every wrong kind: shapes, dtypes, strings, non-finite entries."""
+    shapes = st.sampled_from([(), (0,), (1,), (3,), (4,), (6,), (14,), (2, 3), (5, 3), (3, 5), (2, 14), (14, 1)])
+    floats = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, 1.0, -1.0, 0.5])
+    numeric = st.tuples(shapes, st.lists(floats, min_size=70, max_size=70)).map(
+        lambda sv: np.resize(np.array(sv[1]), sv[0]))
+    typed = numeric.flatmap(lambda a: st.sampled_from([a, a.astype(np.float32), a.astype(complex),
+                                                       np.nan_to_num(a).astype(np.int64), a.tolist(), a.T]))
+    return typed | SCALARS | st.sampled_from([None, ["a"] * 14, np.array(["x"] * 3), np.zeros((3, 0))])
+
+
+VEHICLE = dqmr.Vehicle.preset("neo11-tilted")
+PATH = dqmr.Spiral()
+PAPER = dqmr.Scenario.paper()
+
+#: Every public call that takes arrays, with two generated arguments a and b.
+CALLS = {
+    "linearize": lambda a, b: dqmr.linearize(VEHICLE, a),
+    "linearizing_input": lambda a, b: dqmr.linearizing_input(VEHICLE, a, b),
+    "state_derivative": lambda a, b: dqmr.state_derivative(VEHICLE, a, b),
+    "z_coordinates": lambda a, b: dqmr.z_coordinates(a),
+    "state_from_pose": lambda a, b: dqmr.state_from_pose(a, b),
+    "path_errors": lambda a, b: dqmr.path_errors(PATH, a, b, a),
+    "settling_time": lambda a, b: dqmr.settling_time(a, b, 0.1),
+    "window_stats": lambda a, b: dqmr.window_stats(a, b, 0.0, 1.0),
+    "position": lambda a, b: PATH.position(a),
+    "arc_length": lambda a, b: PATH.arc_length(a),
+    "closest": lambda a, b: PATH.closest(a),
+    "closest_global": lambda a, b: PATH.closest_global(a),
+    "command": lambda a, b: PAPER.controller("regulation").command(0.0, a),
+    "command_at": lambda a, b: PAPER.controller("recovery-optimal").command(a, b),
+    "s_desired": lambda a, b: PAPER.s_desired(a),
+    "hover_speeds": lambda a, b: VEHICLE.hover_speeds(a),
+    "catch_up_bound": lambda a, b: PAPER.catch_up_bound(16.0, a, b),
+    "spiral": lambda a, b: dqmr.Spiral(r=a, kappa=b).length,
+    "segment": lambda a, b: dqmr.Segment(a, b, speed=1.0).length,
+    "preset": lambda a, b: dqmr.Vehicle.preset("neo11-tilted", cant_deg=a, mass=b).hover_speeds(),
+}
+
+
+@BUDGET
+@given(st.sampled_from(sorted(CALLS)), _arrays(), _arrays())
+def test_a_public_call_returns_finite_numbers_or_names_the_argument(name, a, b):
+    try:
+        out = CALLS[name](a, b)
+    except Exception as err:  # noqa: BLE001 - the oracle judges every exception
+        _clear(err)
+        return
+    _finite(out, name)
+
+
+def test_the_oracle_rejects_what_it_should():
+    # The checks themselves, on known bad outcomes: a non-finite number, an unclear error, an
+    # exception of another kind.
+    with pytest.raises(AssertionError):
+        _finite({"a": [1.0, np.array([0.0, np.nan])]})
+    with pytest.raises(AssertionError):
+        _clear(ValueError("something went wrong"))
+    with pytest.raises(AssertionError):
+        _clear(KeyError("duration"))
+    _clear(ValueError("duration = -1: expected a finite number > 0"))
