@@ -73,3 +73,25 @@ def test_a_value_that_is_not_numbers_names_the_argument(call, name):
         call(v, p)
     said = str(err.value) + " ".join(getattr(err.value, "__notes__", []))
     assert name in said and "Traceback" not in said, said
+
+
+@pytest.mark.parametrize(
+    "files, where, message",
+    [
+        ({"a.toml": 'base = "paper"\nname = "mine"\n\n[gains]\nkp = "4"\n'}, "a.toml:5:1", r'string "4", expected a gain'),
+        ({"a.toml": 'base = "paper"\n[[disturbances]]\nkind = "hold"\nstart = 9.0\nduration = 7.0\n\n'
+                    '[[disturbances]]\nkind = "gust"\nstart = 1.0\n'}, "a.toml:7:1", r"disturbances\[1\]: missing field `duration`"),
+        ({"a.toml": 'base = "b.toml"\n', "b.toml": 'base = "paper"\n[gains]\nkd = -1.0\n'}, "b.toml:3:1",
+         r"gains.kd\[0\] = -1: .* \(inherited by .*a.toml\)"),
+        ({"a.toml": 'base = "paper"\nvehicle.mass = -3\n'}, "a.toml:2:9", r"vehicle.mass = -3"),  # at `mass`
+    ],
+)
+def test_an_error_in_a_file_points_at_the_line_that_set_the_field(tmp_path, files, where, message):
+    # Oracle: the line and column counted by hand in the texts above.
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    with pytest.raises(ValueError) as err:
+        dqmr.Scenario.from_toml(tmp_path / "a.toml")
+    said = str(err.value)
+    assert said.startswith(str(tmp_path / where) + ": "), said
+    assert __import__("re").search(message, said) and "\n" not in said, said

@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import copy
+import re
 import time
 import tomllib
 from importlib import resources
@@ -59,33 +60,74 @@ def read_toml(file: str | Path) -> dict:
 MAX_BASE_DEPTH = 16
 
 
-def load_spec(file: str | Path, _chain: tuple[Path, ...] = ()) -> dict:
+def load_spec(file: str | Path) -> dict:
     """The dict of a scenario file. A file with ``base = NAME`` (a bundled scenario, or a file
     next to it) holds only what differs from that base; a chain of bases ends within
     ``MAX_BASE_DEPTH`` files and never comes back to a file of its own."""
-    file = Path(file)
-    chain = (*_chain, file.resolve())
-    if file.resolve() in _chain:
-        raise ValueError(f"{file}: base files form a cycle: {' -> '.join(p.name for p in chain)}")
+    return _load(Path(file), ())[0]
+
+
+def _load(file: Path, chain: tuple[Path, ...]) -> tuple[dict, list[Path]]:
+    """The merged spec of ``file`` and the files it came from, ``file`` first, then its bases."""
+    if file.resolve() in chain:
+        names = [p.name for p in (*chain, file.resolve())]
+        raise ValueError(f"{file}: base files form a cycle: {' -> '.join(names)}")
+    chain = (*chain, file.resolve())
     if len(chain) > MAX_BASE_DEPTH:
         raise ValueError(f"{file}: more than {MAX_BASE_DEPTH} base files in a chain")
     spec = read_toml(file)
     base = spec.pop("base", None)
     if base is None:
-        return spec
+        return spec, [file]
     if not isinstance(base, str):
         raise ValueError(f"{file}: base = {base!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file name")
-    return _merged(base_spec(base, file.parent, chain), spec)
+    base_file = _base_file(base, file.parent)
+    merged, files = _load(base_file, chain)
+    return _merged(merged, spec), [file, *files]
 
 
-def base_spec(name: str, folder: Path, _chain: tuple[Path, ...] = ()) -> dict:
-    """The spec of a bundled scenario by name, or of the file ``folder / name``."""
+def _base_file(name: str, folder: Path) -> Path:
     if name in BUNDLED:
-        with resources.as_file(resources.files("dqmr") / "scenarios" / f"{name}.toml") as p:
-            return load_spec(p, _chain)
+        return Path(str(resources.files("dqmr") / "scenarios" / f"{name}.toml"))
     if not (folder / name).is_file():
         raise ValueError(f"base = {name!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file in {folder}")
-    return load_spec(folder / name, _chain)
+    return folder / name
+
+
+def base_spec(name: str, folder: Path) -> dict:
+    """The spec of a bundled scenario by name, or of the file ``folder / name``."""
+    return _load(_base_file(name, folder), ())[0]
+
+
+#: The field an error is about: ``gains.kd[0] = -1: ...``, ``disturbances[1]: ...`` or serde's
+#: ``... in `gains.kp```.
+_FIELD = re.compile(r"^(?:scenario TOML: )?([A-Za-z_][\w-]*(?:\[\d+\])*(?:\.[A-Za-z_][\w-]*(?:\[\d+\])*)*)(?: = |: )")
+_IN = re.compile(r"in `([^`]+)`")
+
+
+def located(message: str, files: list[Path]) -> str:
+    """``message`` (about a field) prefixed with ``file:line:column`` where that field is set:
+    in the scenario file, or in the base file it inherits it from (then said so)."""
+    message = " ".join(message.split())
+    m = _FIELD.match(message) or _IN.search(message)
+    if m is None:
+        return f"{files[0]}: {message}"
+    parts = re.findall(r"[^.\[]+|\[\d+\]", m.group(1))
+    for n in range(len(parts), 0, -1):
+        field = "".join(p if p.startswith("[") or i == 0 else f".{p}" for i, p in enumerate(parts[:n]))
+        for i, f in enumerate(files):
+            at = _positions(f).get(field)
+            if at is not None:
+                inherited = "" if i == 0 else f" (inherited by {files[0]})"
+                return f"{f}:{at[0]}:{at[1]}: {message}{inherited}"
+    return f"{files[0]}: {message}"
+
+
+def _positions(file: Path) -> dict[str, tuple[int, int]]:
+    try:
+        return {p: (line, col) for p, line, col in _core.toml_key_positions(file.read_text(encoding="utf-8"))}
+    except (OSError, ValueError):
+        return {}
 
 
 class Scenario:
@@ -97,8 +139,13 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, file: str | Path) -> "Scenario":
-        """A scenario from a TOML file (see :func:`load_spec` for ``base``)."""
-        return cls(load_spec(file))
+        """A scenario from a TOML file (see :func:`load_spec` for ``base``). An error about a
+        field starts with ``file:line:column`` where the field is set."""
+        spec, files = _load(Path(file), ())
+        try:
+            return cls(spec)
+        except ValueError as err:
+            raise ValueError(located(str(err), files)) from None
 
     @classmethod
     def load(cls, source: str | Path) -> "Scenario":
@@ -110,7 +157,7 @@ class Scenario:
         """One of the scenarios shipped with dqmr (see ``BUNDLED``)."""
         if name not in BUNDLED:
             raise ValueError(f"scenario = {name!r}: expected one of {', '.join(BUNDLED)}")
-        return cls(base_spec(name, Path(".")))
+        return cls.from_toml(_base_file(name, Path(".")))
 
     @classmethod
     def paper(cls) -> "Scenario":

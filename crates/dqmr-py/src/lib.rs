@@ -89,8 +89,8 @@ fn points(field: &str, a: &Arr2) -> PyResult<Vec<Vector3<f64>>> {
         return Err(PyValueError::new_err(format!("{field}: expected an (N, 3) array, got shape {:?}", a.shape())));
     }
     let pts: Vec<Vector3<f64>> = a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect();
-    if let Some(i) = pts.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
-        return Err(PyValueError::new_err(format!("{field}[{i}] = {:?}: expected finite coordinates", pts[i].as_slice())));
+    if let Some(i) = pts.iter().position(|p| !p.iter().all(|x| x.abs() <= dqmr::path::MAX_COORDINATE)) {
+        return Err(PyValueError::new_err(format!("{field}[{i}] = {:?}: expected finite coordinates within ±1e100 m", pts[i].as_slice())));
     }
     Ok(pts)
 }
@@ -604,6 +604,12 @@ fn path_errors<'py>(py: Python<'py>, path: &PyPath, t: Arr<'py>, positions: Arr2
     Ok(d)
 }
 
+/// `(field path, line, column)` of every key in a TOML text, for errors that point at a line.
+#[pyfunction]
+fn toml_key_positions(text: &str) -> PyResult<Vec<(String, usize, usize)>> {
+    dqmr::spans::key_positions(text).map_err(value_error)
+}
+
 type Values<'a> = std::borrow::Cow<'a, [f64]>;
 
 fn same_length<'a>(t: &'a Arr, x: &'a Arr) -> PyResult<(Values<'a>, Values<'a>)> {
@@ -933,6 +939,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyController>()?;
     m.add_class::<mujoco::MujocoPlant>()?;
     m.add_function(wrap_pyfunction!(path_errors, m)?)?;
+    m.add_function(wrap_pyfunction!(toml_key_positions, m)?)?;
     for f in [wrap_pyfunction!(topp::catch_up_bound, m)?, wrap_pyfunction!(topp::max_velocity_curve, m)?, wrap_pyfunction!(topp::time_optimal_profile, m)?, wrap_pyfunction!(topp::topp_sets, m)?] {
         m.add_function(f)?;
     }

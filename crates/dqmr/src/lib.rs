@@ -36,6 +36,7 @@ pub mod path;
 pub mod reference;
 pub mod scenario;
 pub mod sim;
+pub mod spans;
 pub mod topp;
 pub mod vehicle;
 

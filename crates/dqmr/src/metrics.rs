@@ -16,7 +16,7 @@
 //! ```
 
 use crate::error::{Error, Result};
-use crate::path::{foot_points, FootPoints, Path};
+use crate::path::{foot_points, FootPoints, Path, MAX_COORDINATE};
 use crate::reference::TimeLaw;
 use crate::sim::Log;
 use crate::vehicle::Vehicle;
@@ -43,8 +43,8 @@ pub fn path_errors(path: &Path, t: &[f64], positions: &[Vector3<f64>], s_desired
             return Err(Error::field(field, format!("{n} values"), format!("one per position ({})", positions.len())));
         }
     }
-    if let Some(i) = positions.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
-        return Err(Error::field(format!("positions[{i}]"), format!("{:?}", positions[i].as_slice()), "finite coordinates"));
+    if let Some(i) = positions.iter().position(|p| !p.iter().all(|x| x.abs() <= MAX_COORDINATE)) {
+        return Err(Error::field(format!("positions[{i}]"), format!("{:?}", positions[i].as_slice()), format!("finite coordinates within ±{MAX_COORDINATE:e} m")));
     }
     crate::error::finite("s_desired", s_desired)?;
     crate::error::finite("t", t)?;

@@ -32,6 +32,10 @@ use rstar::RTree;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
+/// Largest coordinate, m, of a point given to the closest-point searches: beyond it a squared
+/// distance overflows (the searches then return infinity).
+pub const MAX_COORDINATE: f64 = 1e100;
+
 /// A point of the path and its parameter, for the spatial index.
 type Sample = GeomWithData<[f64; 3], f64>;
 
