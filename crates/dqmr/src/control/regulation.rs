@@ -150,6 +150,9 @@ pub struct Regulation {
     observer: Option<Estimator>,
 }
 
+/// Most samples of the schedule [`Regulation::default_mu_max`] probes.
+pub const MU_MAX_SAMPLES: usize = 2000;
+
 impl Regulation {
     /// Maneuver regulation of `reference`, refused unless the vehicle is fully actuated.
     pub fn new(
@@ -218,7 +221,7 @@ impl Regulation {
     }
 
     /// A default μ_max from the rotor limits around the nominal trajectory: along the schedule
-    /// every 0.5 s, at the state the reference describes, the radius of the largest ball of μ
+    /// every 0.5 s (at 2000 even times on a schedule longer than 1000 s), at the state the reference describes, the radius of the largest ball of μ
     /// (centred at 0) that the rotors can deliver exactly, probed along the 12 axis directions
     /// and the 60 diagonal ones `(±e_i ± e_j)/√2` by bisection; the smallest radius met. μ is
     /// read in the chart a controller would use there.
@@ -236,11 +239,14 @@ impl Regulation {
             }
         }
         let law = reference.time_law();
-        let samples = ((law.end_time() - law.t0()) / 0.5).ceil() as usize;
+        // Every 0.5 s, but no more than MU_MAX_SAMPLES samples (a 10⁶ s schedule took 32 s).
+        let span = law.end_time() - law.t0();
+        let samples = ((span / 0.5).ceil() as usize).min(MU_MAX_SAMPLES);
+        let step = (span / samples.max(1) as f64).max(0.5);
         let mut radius = f64::INFINITY;
         let mut atlas = Atlas::default();
         for k in 0..=samples {
-            let x = reference.state(law.t0() + START_OFFSET + 0.5 * k as f64);
+            let x = reference.state(law.t0() + START_OFFSET + step * k as f64);
             let pose = (x.position(), x.attitude());
             atlas.update(&pose, &pose);
             for d in &directions {
