@@ -131,6 +131,10 @@ def test_a_changed_base_or_another_base_is_flown_again(tmp_path):
     assert row["metrics"] == dqmr.Scenario(sw.spec_of(sweep.Run("", row["params"], "tracking"))).fly("tracking")["metrics"]
     assert row["metrics"] != first.rows()[0]["metrics"]
     assert (out / "sweep.csv").read_text().count("\n") == 2  # the header and this sweep's run
+    # Each row says which code and which scenario made it.
+    (stored,) = sqlite3.connect(out / "sweep.sqlite").execute("SELECT provenance FROM runs WHERE key = ?", (row["key"],)).fetchone()
+    stored = __import__("json").loads(stored)
+    assert stored["build"] == dqmr.provenance.build() and stored["scenario"]["gains"]["kp"] == 9.0
     assert sqlite3.connect(out / "sweep.sqlite").execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 2
     keys = lambda b: {r.key for r in sweep.Sweep.from_dict({"base": b, "controllers": ["tracking"]}).runs()}  # noqa: E731
     assert keys("paper").isdisjoint(keys("paper-mujoco"))

@@ -274,8 +274,11 @@ class Results:
             self.db = sqlite3.connect(file)
             self.db.execute(
                 "CREATE TABLE IF NOT EXISTS runs (key TEXT PRIMARY KEY, controller TEXT, params TEXT, status TEXT, "
-                "error TEXT, metrics TEXT, seconds REAL)"
+                "error TEXT, metrics TEXT, seconds REAL, provenance TEXT)"
             )
+            # Databases of older sweeps have no provenance column.
+            if "provenance" not in [c[1] for c in self.db.execute("PRAGMA table_info(runs)")]:
+                self.db.execute("ALTER TABLE runs ADD COLUMN provenance TEXT")
             self.db.commit()
             self.db.execute("SELECT key, controller, params, status, error, metrics, seconds FROM runs LIMIT 1").fetchall()
         except sqlite3.DatabaseError as err:
@@ -285,11 +288,14 @@ class Results:
     def done(self) -> set[str]:
         return {k for (k,) in self.db.execute("SELECT key FROM runs")}
 
-    def add(self, run: Run, result: dict) -> None:
+    def add(self, run: Run, result: dict, origin: dict) -> None:
+        """Stores a finished run with its provenance (dqmr's version and build, the whole
+        scenario, the seed, the plant)."""
         self.db.execute(
-            "INSERT OR REPLACE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?)",
+            "INSERT OR REPLACE INTO runs (key, controller, params, status, error, metrics, seconds, provenance) "
+            "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
             (run.key, run.controller, json.dumps(run.params), result["status"], result["error"],
-             json.dumps(result["metrics"]), result["seconds"]),
+             json.dumps(result["metrics"]), result["seconds"], json.dumps(origin)),
         )
         self.db.commit()
 
@@ -398,7 +404,7 @@ def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = Tr
         _progress(0, len(todo), started)
     flights = _local(sweep, todo, workers) if ray_address is None else _ray(sweep, todo, workers, ray_address)
     for i, (r, result) in enumerate(flights, 1):
-        results.add(r, result)
+        results.add(r, result, provenance.of(sweep.spec_of(r), **sweep.plant_of(r)))
         if progress:
             _progress(i, len(todo), started)
     if progress:
