@@ -44,12 +44,54 @@ fn regulation_stays_on_the_path_and_keeps_the_delay() {
     // About the 7 s hold late, plus the restart from rest.
     let late = mr.completion_time_s.unwrap() - nominal_end();
     assert!((7.0..11.0).contains(&late), "{late}");
-    // Before release the delay Δ grows at the path speed × the time held.
+    // While the vehicle is held its foot point stays, so Δ grows by exactly the arc the
+    // schedule runs: L(σ(16 s)) − L(σ(9 s)), from the schedule and the path's arc length alone
+    // (4.64 m). The vehicle was already 0.12 m behind when grabbed (regulation's lag from the
+    // start, from rotor drag). A hold of the wrong length, a Δ of the wrong sign or a foot
+    // point that moves during the hold is off by far more than the 1 mm allowed.
     let f = &flights()["regulation"];
-    let i = f.flight.log.t.iter().position(|t| *t >= 15.99).unwrap();
-    let path = Scenario::from_toml(&paper_text()).unwrap().reference().path().clone();
-    let expected = path.arc_length(f.s_desired[i]) - path.arc_length(f.errors.s_closest[i]);
-    assert!((f.errors.delta[i] - expected).abs() < 1e-9 && f.errors.delta[i] > 4.0, "{}", f.errors.delta[i]);
+    let at = |time: f64| f.flight.log.t.iter().position(|t| *t >= time).unwrap();
+    let (grabbed, released) = (at(9.0), at(15.99));
+    let scenario = Scenario::from_toml(&paper_text()).unwrap();
+    let (path, law) = (scenario.reference().path(), scenario.reference().time_law());
+    let (t9, t16) = (f.flight.log.t[grabbed], f.flight.log.t[released]);
+    let ran = path.arc_length(law.at(t16).s) - path.arc_length(law.at(t9).s);
+    let grew = f.errors.delta[released] - f.errors.delta[grabbed];
+    assert!((grew - ran).abs() < 1e-3 && (4.5..4.8).contains(&ran), "Δ grew {grew} while the schedule ran {ran}");
+    assert!((0.0..0.2).contains(&f.errors.delta[grabbed]), "{}", f.errors.delta[grabbed]);
+}
+
+#[test]
+fn regulation_without_feedforward_never_starts() {
+    // (30) drops μ_d: a vehicle at rest on the path has zero error, so zero μ, and stays
+    // (docs/control.md). Oracle: the foot point never leaves the start, Δ ends at the whole
+    // path's length, and nothing completes.
+    let s = Scenario::from_toml(&paper_text()).unwrap();
+    let f = s.fly(dqmr::scenario::ControllerKind::RegulationNoFeedforward).unwrap();
+    let moved = f.errors.s_closest.iter().fold(0.0f64, |m, s| m.max(*s));
+    assert!(moved < 0.01, "the foot point reached s = {moved}");
+    let length = s.reference().path().length();
+    assert!((f.errors.delta.last().unwrap() - length).abs() < 0.01 * length && f.metrics.completion_time_s.is_none(), "{:?}", f.metrics);
+}
+
+#[test]
+fn the_recovery_terms_keep_their_invariants_along_the_flight() {
+    // The saturation-aware (31): ρ ∈ [0, 1] and τ* ≤ τ_ref ≤ t at every step after t0 (its
+    // definition, docs/control.md), and it does recover: ρ held away from 0 after the release
+    // (0.07–0.09 measured, μ_max = 0.4 leaves little room; pure regulation would be 0).
+    // (32) as printed: ρ = k_rc |‖μ‖ − μ_max| is not bounded by 1, and τ_ref runs past t,
+    // as the docs state; pinned so that a change of either is seen.
+    let f = &flights()["recovery"].flight.log;
+    let after_t0 = |t: &f64| *t > 5.0 + 1e-3;
+    for k in (0..f.t.len()).filter(|&k| after_t0(&f.t[k])) {
+        assert!((0.0..=1.0).contains(&f.rho[k]), "ρ = {} at t = {}", f.rho[k], f.t[k]);
+        assert!(f.tau_star[k] <= f.tau[k] + 1e-12 && f.tau[k] <= f.t[k] + 1e-12, "τ* {} τ_ref {} t {}", f.tau_star[k], f.tau[k], f.t[k]);
+    }
+    let released: Vec<f64> = (0..f.t.len()).filter(|&k| f.t[k] > 16.5 && f.t[k] < 30.0).map(|k| f.rho[k]).collect();
+    assert!(released.iter().sum::<f64>() / released.len() as f64 > 0.03);
+    let p = &flights()["recovery-paper"].flight.log;
+    assert!(p.rho.iter().copied().fold(0.0, f64::max) > 1.0);
+    assert!((0..p.t.len()).any(|k| p.tau[k] > p.t[k] + 1.0), "(32) as printed no longer runs ahead");
 }
 
 #[test]

@@ -151,7 +151,7 @@ pub struct Regulation {
 }
 
 /// Most samples of the schedule [`Regulation::default_mu_max`] probes.
-pub const MU_MAX_SAMPLES: usize = 2000;
+const MU_MAX_SAMPLES: usize = 2000;
 
 impl Regulation {
     /// Maneuver regulation of `reference`, refused unless the vehicle is fully actuated.
