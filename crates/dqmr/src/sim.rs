@@ -376,21 +376,32 @@ mod tests {
     #[test]
     fn hold_freezes_the_pose_while_the_controller_runs() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
-        let mut c = tracking(&v, hover_reference([0.0, 0.0, 0.0], 0.0));
+        // A reference that moves during the hold, so that the commands change while held.
+        let moving = || {
+            let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [5, 0, 0]\nspeed = 0.5").unwrap();
+            Reference::new(path, TimeLaw::new(0.2, 0.5, 1.0, 10.0).unwrap())
+        };
+        let mut c = tracking(&v, moving());
         let x0 = State::at_rest(Vector3::new(0.3, 0.0, 0.0));
         let mut d = Disturbances::new(vec![Disturbance::Hold { start: 0.5, duration: 1.0 }], SensorNoise::default(), 3.0, 1e-3, 0).unwrap();
         let flight = fly(&v, 9.81, x0, &mut c, &Rates::default(), 3.0, &mut d);
         let log = &flight.log;
         let during: Vec<usize> = (0..log.len()).filter(|&i| log.t[i] > 0.51 && log.t[i] < 1.49).collect();
         let frozen = log.states[during[0]];
+        // Oracle for "the controller keeps running": a second tracking controller, fed the
+        // frozen state at the same times, commands exactly what was logged, and those commands
+        // change over the hold (the reference moves on).
+        let mut replay = tracking(&v, moving());
         for &i in &during {
             assert!(log.held[i]);
             assert_eq!(log.states[i].pose, frozen.pose);
             assert_eq!((log.states[i].omega, log.states[i].v), (Vector3::zeros(), Vector3::zeros()));
-            assert!(log.commands[i] != log.commands[during[0] - 30], "the controller keeps commanding");
+            assert_eq!(log.commands[i], replay.command(log.t[i], &frozen).unwrap().speeds, "t = {}", log.t[i]);
         }
-        // Released, it flies on to the target.
-        assert!(log.states.last().unwrap().position().norm() < 0.05);
+        let (first, last) = (log.commands[during[0]], log.commands[*during.last().unwrap()]);
+        assert!((first - last).norm() > 1.0, "the commands did not change while held: {}", (first - last).norm());
+        // Released, it flies on after the reference.
+        assert!(log.states.last().unwrap().position().x > 0.5);
     }
 
     /// Flies like `inner` until `t_fail`, then reports the attitude singularity.
@@ -544,6 +555,11 @@ mod tests {
         assert!(a.states.last().unwrap().position() != c.states.last().unwrap().position());
         // The true state moves a little (the controller reacts to noise), but stays near.
         assert!(a.states.iter().all(|x| x.position().norm() < 0.05));
+        // And it is the true state that is logged: it moves by at most its speed times the
+        // control period from one row to the next (0.1 mm here), where a noisy log would jump
+        // by the noise, 1 cm.
+        let steps = a.states.windows(2).map(|w| (w[1].position() - w[0].position()).norm()).fold(0.0, f64::max);
+        assert!(steps < 1e-3, "largest step of the logged position {steps} m");
     }
 }
 
