@@ -28,7 +28,7 @@ def main() -> int:
         group = name.split("/")[0]
         note = ""
         if group.startswith("closed_loop_") and group.endswith("s"):
-            simulated = float(group[len("closed_loop_"):-1])
+            simulated = float(group[len("closed_loop_") : -1])
             note = f"{simulated / (m[name] * 1e-9):.0f}× real time"
         print(f"| {name} | {m[name] / 1000:.3f} µs | {m[name] / base:.2f} | {note} |")
     return 0

@@ -70,7 +70,7 @@ def test_round_headings_fly_with_every_controller(name, spiral_lambda):
         step = np.abs(np.diff(f["rotor_commands"], axis=0)).max(axis=1)
         near = np.zeros(len(step), bool)
         for k in sw:
-            near[k - 1:k + 2] = True
+            near[k - 1 : k + 2] = True
         assert step[near].max() <= 2.0 * np.percentile(step[~near], 99.9), (c, step[near].max(), np.percentile(step[~near], 99.9))
         assert np.all(np.isfinite(f["omega"])) and np.abs(np.diff(f["omega"], axis=0)).max() < 0.05
     assert turned > 80.0  # the charts met attitudes far apart

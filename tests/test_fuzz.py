@@ -30,15 +30,40 @@ import dqmr
 from dqmr.scenario import BUNDLED, base_spec
 
 EXAMPLES = int(os.environ.get("DQMR_FUZZ_EXAMPLES", "2000"))
-BUDGET = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None,
-                  suppress_health_check=list(HealthCheck))
+BUDGET = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None, suppress_health_check=list(HealthCheck))
 
 #: What "names a field or says what was expected" looks like in dqmr's errors.
-CLEAR = re.compile(r"[\w\]]+ = |expected|unknown field|missing field|invalid type|invalid length|not a|no |is not|cannot|needs|while processing '")
+CLEAR = re.compile(
+    r"[\w\]]+ = |expected|unknown field|missing field|invalid type|invalid length|not a|no |is not|cannot|needs|while processing '"
+)
 
 SCALARS = st.one_of(
-    st.sampled_from([math.nan, math.inf, -math.inf, -0.0, 0.0, 1e308, -1e308, 5e-324, 1e-300, 1e300, -1.0,
-                     2**63, 2**64 + 1, -(2**63), True, "", "x" * 10_000, "ü—∂\u202e", [], {}, [1.0, 2.0], {"a": 1}]),
+    st.sampled_from(
+        [
+            math.nan,
+            math.inf,
+            -math.inf,
+            -0.0,
+            0.0,
+            1e308,
+            -1e308,
+            5e-324,
+            1e-300,
+            1e300,
+            -1.0,
+            2**63,
+            2**64 + 1,
+            -(2**63),
+            True,
+            "",
+            "x" * 10_000,
+            "ü—∂\u202e",
+            [],
+            {},
+            [1.0, 2.0],
+            {"a": 1},
+        ]
+    ),
     st.floats(allow_nan=True, allow_infinity=True),
     st.integers(min_value=-(2**70), max_value=2**70),
     st.text(max_size=40),
@@ -50,8 +75,10 @@ def _short(name: str) -> dict:
     """A bundled scenario cut to 7 s with a hold and a push inside it, so a case flies fast."""
     spec = base_spec(name, Path("."))
     spec["duration"] = 7.0
-    spec["disturbances"] = [{"kind": "hold", "start": 5.5, "duration": 0.5},
-                            {"kind": "pulse", "start": 6.2, "duration": 0.2, "force": [2.0, 0.0, 0.0]}]
+    spec["disturbances"] = [
+        {"kind": "hold", "start": 5.5, "duration": 0.5},
+        {"kind": "pulse", "start": 6.2, "duration": 0.2, "force": [2.0, 0.0, 0.0]},
+    ]
     spec.setdefault("timing", {})["t0"] = 1.0
     return spec
 
@@ -136,8 +163,18 @@ def _clear(err: BaseException) -> None:
 
 #: Log columns that must be finite in every row the flight kept (μ, τ*, ρ are NaN where a
 #: controller has none: the PID has no μ, tracking no τ*).
-STATE_COLUMNS = ("t", "position", "velocity", "attitude", "omega", "rotor_speeds", "rotor_commands",
-                 "lambda", "delta", "s_closest")
+STATE_COLUMNS = (
+    "t",
+    "position",
+    "velocity",
+    "attitude",
+    "omega",
+    "rotor_speeds",
+    "rotor_commands",
+    "lambda",
+    "delta",
+    "s_closest",
+)
 
 
 @BUDGET
@@ -163,10 +200,12 @@ def _arrays():
     """Array-likes of every wrong kind: shapes, dtypes, strings, non-finite entries."""
     shapes = st.sampled_from([(), (0,), (1,), (3,), (4,), (6,), (14,), (2, 3), (5, 3), (3, 5), (2, 14), (14, 1)])
     floats = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, 1.0, -1.0, 0.5])
-    numeric = st.tuples(shapes, st.lists(floats, min_size=70, max_size=70)).map(
-        lambda sv: np.resize(np.array(sv[1]), sv[0]))
-    typed = numeric.flatmap(lambda a: st.sampled_from([a, a.astype(np.float32), a.astype(complex),
-                                                       np.nan_to_num(a).astype(np.int64), a.tolist(), a.T]))
+    numeric = st.tuples(shapes, st.lists(floats, min_size=70, max_size=70)).map(lambda sv: np.resize(np.array(sv[1]), sv[0]))
+    typed = numeric.flatmap(
+        lambda a: st.sampled_from(
+            [a, a.astype(np.float32), a.astype(complex), np.nan_to_num(a).astype(np.int64), a.tolist(), a.T]
+        )
+    )
     return typed | SCALARS | st.sampled_from([None, ["a"] * 14, np.array(["x"] * 3), np.zeros((3, 0))])
 
 

@@ -15,7 +15,10 @@ import dqmr
         ({"a.toml": "base = 1.5\n"}, r"a.toml: base = 1.5: expected a bundled scenario"),
         ({"a.toml": 'base = "nowhere.toml"\n'}, r"base = 'nowhere.toml': expected a bundled scenario .* or a file in"),
         ({"a.toml": b'base = "paper"\nname = "\xff\xfe"\n'}, r"a.toml: not UTF-8 text"),
-        ({"a.toml": 'base = "paper"\nstart_offset = ' + "[" * 1000 + "]" * 1000 + "\n"}, r"a.toml: arrays or tables nested too deep"),
+        (
+            {"a.toml": 'base = "paper"\nstart_offset = ' + "[" * 1000 + "]" * 1000 + "\n"},
+            r"a.toml: arrays or tables nested too deep",
+        ),
         ({"a.toml": 'base = "paper"\nduration = \n'}, r"a.toml: Invalid value"),
     ],
 )
@@ -37,7 +40,9 @@ def test_columns_lists_and_integers_give_the_numbers_of_contiguous_floats():
     log = dqmr.Scenario.paper().fly("regulation")
     t_col = np.column_stack([log["t"], log["lambda"]])  # columns of a 2-D array: strided views
     assert not t_col[:, 0].flags.c_contiguous
-    assert dqmr.settling_time(t_col[:, 0], t_col[:, 1], 0.05, 16.0) == dqmr.settling_time(log["t"].copy(), log["lambda"].copy(), 0.05, 16.0)
+    assert dqmr.settling_time(t_col[:, 0], t_col[:, 1], 0.05, 16.0) == dqmr.settling_time(
+        log["t"].copy(), log["lambda"].copy(), 0.05, 16.0
+    )
     assert dqmr.window_stats(t_col[:, 0], t_col[:, 1], 10, 20) == dqmr.window_stats(log["t"].copy(), log["lambda"].copy(), 10, 20)
     v = dqmr.Vehicle.preset("neo11-tilted")
     x = np.column_stack([log["x"][5000], log["x"][6000]])[:, 0]
@@ -79,10 +84,19 @@ def test_a_value_that_is_not_numbers_names_the_argument(call, name):
     "files, where, message",
     [
         ({"a.toml": 'base = "paper"\nname = "mine"\n\n[gains]\nkp = "4"\n'}, "a.toml:5:1", r'string "4", expected a gain'),
-        ({"a.toml": 'base = "paper"\n[[disturbances]]\nkind = "hold"\nstart = 9.0\nduration = 7.0\n\n'
-                    '[[disturbances]]\nkind = "gust"\nstart = 1.0\n'}, "a.toml:7:1", r"disturbances\[1\]: missing field `duration`"),
-        ({"a.toml": 'base = "b.toml"\n', "b.toml": 'base = "paper"\n[gains]\nkd = -1.0\n'}, "b.toml:3:1",
-         r"gains.kd\[0\] = -1: .* \(inherited by .*a.toml\)"),
+        (
+            {
+                "a.toml": 'base = "paper"\n[[disturbances]]\nkind = "hold"\nstart = 9.0\nduration = 7.0\n\n'
+                '[[disturbances]]\nkind = "gust"\nstart = 1.0\n'
+            },
+            "a.toml:7:1",
+            r"disturbances\[1\]: missing field `duration`",
+        ),
+        (
+            {"a.toml": 'base = "b.toml"\n', "b.toml": 'base = "paper"\n[gains]\nkd = -1.0\n'},
+            "b.toml:3:1",
+            r"gains.kd\[0\] = -1: .* \(inherited by .*a.toml\)",
+        ),
         ({"a.toml": 'base = "paper"\nvehicle.mass = -3\n'}, "a.toml:2:9", r"vehicle.mass = -3"),  # at `mass`
     ],
 )

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from conftest import random_state
 
 import dqmr
-from conftest import random_state
 
 
 def ydot(vehicle, x):
@@ -23,9 +23,13 @@ def ydd_numeric(vehicle, x, u):
 
 def gravity_body(x, m, g=dqmr.GRAVITY):
     w, v = x[0], x[1:4]
-    r = np.array([[1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] - w * v[2]), 2 * (v[0] * v[2] + w * v[1])],
-                  [2 * (v[0] * v[1] + w * v[2]), 1 - 2 * (v[0] ** 2 + v[2] ** 2), 2 * (v[1] * v[2] - w * v[0])],
-                  [2 * (v[0] * v[2] - w * v[1]), 2 * (v[1] * v[2] + w * v[0]), 1 - 2 * (v[0] ** 2 + v[1] ** 2)]])
+    r = np.array(
+        [
+            [1 - 2 * (v[1] ** 2 + v[2] ** 2), 2 * (v[0] * v[1] - w * v[2]), 2 * (v[0] * v[2] + w * v[1])],
+            [2 * (v[0] * v[1] + w * v[2]), 1 - 2 * (v[0] ** 2 + v[2] ** 2), 2 * (v[1] * v[2] - w * v[0])],
+            [2 * (v[0] * v[2] - w * v[1]), 2 * (v[1] * v[2] + w * v[0]), 1 - 2 * (v[0] ** 2 + v[1] ** 2)],
+        ]
+    )
     return r.T @ np.array([0.0, 0.0, -m * g])
 
 
@@ -51,7 +55,7 @@ def test_determinant_of_e(tilted, rng):
     for _ in range(50):
         x = random_state(rng)
         E, _ = dqmr.linearize(tilted, x)
-        expected = x[0] ** 2 / (64 * tilted.mass ** 3 * np.linalg.det(tilted.inertia))
+        expected = x[0] ** 2 / (64 * tilted.mass**3 * np.linalg.det(tilted.inertia))
         assert np.linalg.det(E) == pytest.approx(expected, rel=1e-9)
 
 

@@ -132,8 +132,10 @@ def test_bad_plant_input_is_refused_clearly():
     with pytest.raises(ValueError, match="plant: built for another vehicle or gravity than the scenario's"):
         s._core.fly("regulation", mb.Plant(s.vehicle, 9.7, 1e-3).core)
     # A model that is not the vehicle's: no actuators.
-    bare = mujoco.MjModel.from_xml_string('<mujoco><worldbody><body name="vehicle"><freejoint/><geom size=".1"/></body></worldbody>'
-                                          '<equality><weld name="hold" body1="vehicle"/></equality></mujoco>')
+    bare = mujoco.MjModel.from_xml_string(
+        '<mujoco><worldbody><body name="vehicle"><freejoint/><geom size=".1"/></body></worldbody>'
+        '<equality><weld name="hold" body1="vehicle"/></equality></mujoco>'
+    )
     with pytest.raises(ValueError, match="0 actuators and 0 actuator states, expected 6"):
         dqmr._core.MujocoPlant(s.vehicle, 9.81, bare, mujoco.MjData(bare), 1)
     with pytest.raises(ValueError, match="mj_step: a null address"):
@@ -142,22 +144,33 @@ def test_bad_plant_input_is_refused_clearly():
 
 def test_export_mjcf_command(tmp_path):
     out = tmp_path / "neo.xml"
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11-tilted", "--inertia", *map(str, PHYSICAL),
-                          "--out", str(out)], capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11-tilted", "--inertia", *map(str, PHYSICAL), "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr
     model = mujoco.MjModel.from_xml_path(str(out))
     assert model.nu == 6 and model.nsite == 6
-    bad = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--out", str(out)], capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--out", str(out)], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "A + B >= C" in bad.stderr
     # A scenario's model: its path drawn, the vehicle starting at the path's first pose.
     s = dqmr.Scenario.bundled("paper-mujoco")
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "--scenario", "paper-mujoco", "--out", str(out)],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "export-mjcf", "--scenario", "paper-mujoco", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr
     model = mujoco.MjModel.from_xml_path(str(out))
     assert np.allclose(model.qpos0[:7], s._core.initial_pose()) and model.ngeom > 300 and model.opt.timestep == 1e-3
-    both = subprocess.run([sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--scenario", "paper", "--out", str(out)],
-                          capture_output=True, text=True)
+    both = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "export-mjcf", "neo11", "--scenario", "paper", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
     assert both.returncode == 2 and "not both" in both.stderr
 
 
@@ -169,8 +182,11 @@ def test_cli_paper_flies_on_mujoco(tmp_path):
     outs = {}
     for backend, command in commands.items():
         out = tmp_path / backend
-        run = subprocess.run([sys.executable, "-m", "dqmr.cli", *command, "--out", str(out), "--controllers", "regulation"],
-                             capture_output=True, text=True)
+        run = subprocess.run(
+            [sys.executable, "-m", "dqmr.cli", *command, "--out", str(out), "--controllers", "regulation"],
+            capture_output=True,
+            text=True,
+        )
         assert run.returncode == 0, run.stderr
         outs[backend] = __import__("json").loads((out / "metrics.json").read_text())["regulation"]
         assert (out / "regulation.csv").exists() and (out / "fig3_metrics.png").exists()
@@ -182,15 +198,20 @@ def test_cli_paper_flies_on_mujoco(tmp_path):
 def test_compare_command_reports_the_backends_apart(tmp_path):
     # dqmr compare flies both plants; its numbers are those of the flights it flew, rebuilt here
     # from the same scenario flown through the Python API.
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "compare", "--out", str(tmp_path), "--controllers", "regulation"],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "compare", "--out", str(tmp_path), "--controllers", "regulation"],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr
     d = __import__("json").loads((tmp_path / "compare.json").read_text())["regulation"]
     s = dqmr.Scenario.bundled("paper-mujoco")
     n, m = s.fly("regulation"), s.fly("regulation", "mujoco")
     assert d["position_m"] == pytest.approx(np.linalg.norm(n["position"] - m["position"], axis=1).max(), rel=1e-9)
     assert 1e-5 < d["position_m"] < 0.01 and d["errors"] == [None, None]
-    assert d["completion_time_s"] == pytest.approx(m["metrics"]["completion_time_s"] - n["metrics"]["completion_time_s"], abs=1e-9)
+    assert d["completion_time_s"] == pytest.approx(
+        m["metrics"]["completion_time_s"] - n["metrics"]["completion_time_s"], abs=1e-9
+    )
     assert (tmp_path / "backends.png").exists() and "regulation" in run.stdout
 
 
@@ -200,8 +221,32 @@ def test_render_writes_the_expected_frames(tmp_path):
         pytest.skip("no libEGL on this machine: offscreen rendering needs it (Debian: libegl1)")
     out = tmp_path / "flight.mp4"
     env = {**os.environ, "MUJOCO_GL": "egl"}
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "render", "--out", str(out), "--controllers", "tracking", "regulation",
-                          "--fps", "5", "--size", "160", "96", "--until", "3.0", "--layout", "side-by-side", "--draft"], capture_output=True, text=True, env=env)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dqmr.cli",
+            "render",
+            "--out",
+            str(out),
+            "--controllers",
+            "tracking",
+            "regulation",
+            "--fps",
+            "5",
+            "--size",
+            "160",
+            "96",
+            "--until",
+            "3.0",
+            "--layout",
+            "side-by-side",
+            "--draft",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert run.returncode == 0, run.stderr
     import imageio_ffmpeg
 
@@ -213,8 +258,23 @@ def test_render_without_a_gl_backend_says_so(tmp_path):
     if ctypes.util.find_library("OSMesa") is not None:
         pytest.skip("OSMesa is installed here, so MUJOCO_GL=osmesa works and there is no error to see")
     env = {**os.environ, "MUJOCO_GL": "osmesa"}
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "render", "--out", str(tmp_path / "x.mp4"), "--controllers", "tracking",
-                          "--until", "1"], capture_output=True, text=True, env=env)
+    run = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "dqmr.cli",
+            "render",
+            "--out",
+            str(tmp_path / "x.mp4"),
+            "--controllers",
+            "tracking",
+            "--until",
+            "1",
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+    )
     assert run.returncode == 2 and "no OpenGL backend" in run.stderr
 
 

@@ -12,8 +12,9 @@ SHAPES = {
     "helix": lambda: dqmr.Helix(radius=1.0, zeta=0.9, climb=0.3, duration=15.0),
     "lemniscate": lambda: dqmr.Lemniscate(a=1.5, zeta=0.5, duration=25.0, attitude={"yaw": "tangent"}),
     "segment": lambda: dqmr.Segment([0, 0, 1], [2, -1, 3], speed=0.4),
-    "spline": lambda: dqmr.Spline([0, 1, 3, 4.5], [[0, 0, 1], [1, 1, 1], [2, 0, 1.5], [3, 1, 1]], yaw_deg=[0, 30, 10, -20],
-                                  attitude={"yaw": "waypoints"}),
+    "spline": lambda: dqmr.Spline(
+        [0, 1, 3, 4.5], [[0, 0, 1], [1, 1, 1], [2, 0, 1.5], [3, 1, 1]], yaw_deg=[0, 30, 10, -20], attitude={"yaw": "waypoints"}
+    ),
 }
 
 
@@ -149,8 +150,10 @@ def test_time_law_schedule():
         (lambda: dqmr.Spiral(r=-1.0), "path.r = -1"),
         (lambda: dqmr.Circle(duration=0.0), "path.duration = 0"),
         (lambda: dqmr.TimeLaw(5.0, 2.0, -0.5, 40.0), "timing.speed = -0.5"),
-        (lambda: dqmr.Path({"shape": "spiral", "r": 1, "kappa": 0.1, "zeta": 1, "duration": 5, "radius": 2}),
-         "no `radius` for shape 'spiral'"),
+        (
+            lambda: dqmr.Path({"shape": "spiral", "r": 1, "kappa": 0.1, "zeta": 1, "duration": 5, "radius": 2}),
+            "no `radius` for shape 'spiral'",
+        ),
         (lambda: dqmr.Circle(attitude={"roll_amp": 3}), "unknown field `roll_amp`"),
         (lambda: SHAPES["spiral"]().position([0.0, np.inf]), r"s\[1\] = inf"),
         (lambda: SHAPES["spiral"]().closest([[0, 0]]), r"\(N, 3\)"),

@@ -39,11 +39,15 @@ CASES = {
     "hold 20 s + 5 s": on_paper(disturbances=hold(20.0, 5.0)),
     "hold 30 s + 3 s": on_paper(disturbances=hold(30.0, 3.0)),
     "a second hold": on_paper(disturbances=hold(9.0, 7.0) + hold(30.0, 3.0)),
-    "a push in the catch-up": on_paper(disturbances=PAPER["disturbances"] + [{"kind": "pulse", "start": 24.0, "duration": 0.5, "force": [0.0, -8.0, 0.0]}]),
+    "a push in the catch-up": on_paper(
+        disturbances=PAPER["disturbances"] + [{"kind": "pulse", "start": 24.0, "duration": 0.5, "force": [0.0, -8.0, 0.0]}]
+    ),
     "cant 10°": on_paper(vehicle={"cant_deg": 10.0}, path={"attitude": {"roll_amp_deg": 2.0, "pitch_amp_deg": 2.0}}),
     "cant 30°": on_paper(vehicle={"cant_deg": 30.0}),
     "wind 1.5 m/s": on_paper(disturbances=PAPER["disturbances"] + [{"kind": "wind", "velocity": [1.5, 0.0, 0.0]}]),
-    "gust in the catch-up": on_paper(disturbances=PAPER["disturbances"] + [{"kind": "gust", "start": 22.0, "duration": 2.0, "peak": [3.0, 0.0, 0.0]}]),
+    "gust in the catch-up": on_paper(
+        disturbances=PAPER["disturbances"] + [{"kind": "gust", "start": 22.0, "duration": 2.0, "peak": [3.0, 0.0, 0.0]}]
+    ),
     "helix": with_hold("helix-heading", 12.0, 5.0),
     "lemniscate": with_hold("lemniscate-heading", 12.0, 5.0),
     "circle": with_hold("circle-heading", 12.0, 5.0),
@@ -97,7 +101,7 @@ def test_back_on_schedule_near_the_bound_and_on_time(flights, name):
 def test_regulation_stays_late_where_the_optimal_recovery_does_not(flights):
     """The other side of the comparison: the paper's maneuver regulation is never back within
     twice the bound on these cases, the reason for this controller."""
-    for name, (s, f, reg) in flights.items():
+    for name, (_, _, reg) in flights.items():
         back = reg["metrics"]["delta_recovery_time_s"]
         bound = reg["metrics"]["catch_up_bound_s"]
         assert back is None or back > 1.2 * bound, name
@@ -107,8 +111,10 @@ def test_no_chatter(flights):
     """ṡ_r, μ and the rotor commands change smoothly from step to step: the second difference of
     the commands is as small as regulation's except where the schedule's own σ'' steps."""
     s, f, reg = flights["paper"]
+
     def second_difference(x):
         return np.abs(np.diff(x, 2, axis=0)).max(axis=1)
+
     mine, theirs = second_difference(f["rotor_commands"]), second_difference(reg["rotor_commands"])
     assert np.percentile(mine, 99) < 0.5, np.percentile(mine, 99)
     assert np.percentile(mine, 50) <= 2 * np.percentile(theirs, 50) + 1e-3
@@ -140,8 +146,10 @@ def test_the_observer_for_the_papers_controllers_removes_the_drag_drift():
     plain = dqmr.Scenario(PAPER)
     observed = dqmr.Scenario(on_paper(observer={"controllers": ["regulation", "recovery-optimal"]}))
     held = PAPER["disturbances"][0]["duration"]
+
     def late(s):
         return s.fly("regulation")["metrics"]["completion_time_s"] - s.nominal_end_time
+
     assert late(plain) > held + 1.5
     assert abs(late(observed) - held) < 0.3, late(observed)
 

@@ -1,8 +1,8 @@
 """Scenarios and the CLI end to end, from Python."""
 
 import copy
-import importlib.util
 import csv
+import importlib.util
 import json
 import subprocess
 import sys
@@ -32,9 +32,18 @@ def variant(scenario, **changes):
 def test_ideal_plant_follows_the_linear_design(paper):
     # Hover only (the motion starts after the flight), from 0.3 m off, on an ideal plant: each
     # output error must be e0 (1 + 2t) exp(-2t) for k_p = k_d = 4 (critically damped).
-    s = variant(paper, controllers=["tracking"], duration=4.0, start_offset=[0.3, -0.2, 0.1], disturbances=[],
-                timing={"t0": 100.0, "ramp": 2.0}, rates={"physics_hz": 10000.0, "control_hz": 10000.0},
-                vehicle__drag=0.0, vehicle__tau_up=0.0, vehicle__tau_down=0.0)
+    s = variant(
+        paper,
+        controllers=["tracking"],
+        duration=4.0,
+        start_offset=[0.3, -0.2, 0.1],
+        disturbances=[],
+        timing={"t0": 100.0, "ramp": 2.0},
+        rates={"physics_hz": 10000.0, "control_hz": 10000.0},
+        vehicle__drag=0.0,
+        vehicle__tau_up=0.0,
+        vehicle__tau_down=0.0,
+    )
     f = s.fly("tracking")
     assert f["error"] is None and not f["saturated"].any()
     z = np.array([dqmr.z_coordinates(x) for x in f["x"]])
@@ -49,8 +58,14 @@ def test_flight_log_shapes_and_metrics(paper):
     f = paper.fly("regulation")
     n = len(f["t"])
     assert n == 30_000 and f["error"] is None
-    for key, shape in [("position", (n, 3)), ("attitude", (n, 4)), ("x", (n, 14)), ("mu", (n, 6)),
-                       ("rotor_speeds", (n, 6)), ("wrench_requested", (n, 6))]:
+    for key, shape in [
+        ("position", (n, 3)),
+        ("attitude", (n, 4)),
+        ("x", (n, 14)),
+        ("mu", (n, 6)),
+        ("rotor_speeds", (n, 6)),
+        ("wrench_requested", (n, 6)),
+    ]:
         assert f[key].shape == shape, key
     # λ (34) and Δ (35) rebuilt from their definitions: the distance to α(s⊥), and the arc
     # length between s⊥ and the schedule by the spiral's closed form (r = 1, κ = 0.05, ζ = 0.5).
@@ -79,8 +94,10 @@ def test_flight_log_shapes_and_metrics(paper):
 
 
 def test_same_seed_same_flight(paper):
-    windy = [{"kind": "hold", "start": 9.0, "duration": 7.0},
-             {"kind": "turbulence", "sigma": 0.5, "length": 10.0, "airspeed": 2.0}]
+    windy = [
+        {"kind": "hold", "start": 9.0, "duration": 7.0},
+        {"kind": "turbulence", "sigma": 0.5, "length": 10.0, "airspeed": 2.0},
+    ]
     a = variant(paper, disturbances=windy, controllers=["recovery"], duration=20.0).fly("recovery")
     b = variant(paper, disturbances=windy, controllers=["recovery"], duration=20.0).fly("recovery")
     c = variant(paper, disturbances=windy, controllers=["recovery"], duration=20.0, seed=2).fly("recovery")
@@ -97,7 +114,9 @@ def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
     assert "diverged at t = 6.0020 s" in f["error"] and "crashed" in f["error"], f["error"]
     assert len(f["t"]) == 3001 and f["t"][-1] == pytest.approx(6.0)
     assert f["metrics"]["error"] == f["error"]
-    g = variant(paper, disturbances=kick, controllers=["tracking"], limits={"ground": False, "max_distance": 1e300, "max_tilt_deg": 180.0}).fly("tracking")
+    g = variant(
+        paper, disturbances=kick, controllers=["tracking"], limits={"ground": False, "max_distance": 1e300, "max_tilt_deg": 180.0}
+    ).fly("tracking")
     assert "diverged at t = 6.0040 s" in g["error"] and "not finite" in g["error"]
     assert len(g["t"]) == 3002 and g["t"][-1] == pytest.approx(6.002)
 
@@ -127,13 +146,20 @@ def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
         ({"vehicle__cant_deg": 5.0}, r"recovery-optimal: at s = .* no speed lets the vehicle go on"),
         # What a flight may cost, refused before it flies (docs/scenarios.md).
         ({"duration": 1e9}, r"duration = 1000000000: expected at most 4000 s at physics_hz = 1000 and control_hz = 500"),
-        ({"rates": {"physics_hz": 1e9, "control_hz": 500.0}}, r"duration = 60: expected at most 0.2 s at physics_hz = 1000000000"),
-        ({"vehicle": {"preset": "neo11-tilted", "k_f": 1e200, "arm_length": 1e200}},
-         r"vehicle.rotors\[0\].k_f = 1e200: expected a rotor whose largest wrench"),
+        (
+            {"rates": {"physics_hz": 1e9, "control_hz": 500.0}},
+            r"duration = 60: expected at most 0.2 s at physics_hz = 1000000000",
+        ),
+        (
+            {"vehicle": {"preset": "neo11-tilted", "k_f": 1e200, "arm_length": 1e200}},
+            r"vehicle.rotors\[0\].k_f = 1e200: expected a rotor whose largest wrench",
+        ),
         ({"gains": {"kp": "4", "kd": 4.0}}, r"invalid type: string \"4\", expected a gain \(a number\) or 6 gains"),
         ({"gains": {"kp": [1.0, 2.0], "kd": 4.0}}, r"invalid length 2, expected 6 gains"),
-        ({"disturbances": [{"kind": "hold", "start": 9.0, "duration": 7.0}, {"kind": "gust", "start": 1.0}]},
-         r"disturbances\[1\]: missing field `duration`"),
+        (
+            {"disturbances": [{"kind": "hold", "start": 9.0, "duration": 7.0}, {"kind": "gust", "start": 1.0}]},
+            r"disturbances\[1\]: missing field `duration`",
+        ),
     ],
 )
 def test_bad_scenarios_name_the_field(paper, changes, message):
@@ -151,15 +177,24 @@ def test_turbulence_of_a_long_time_scale_starts_at_once(paper):
 
 def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
     out = tmp_path / "paper"
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "paper", "--out", str(out), "--controllers", "tracking", "regulation"],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "paper", "--out", str(out), "--controllers", "tracking", "regulation"],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr
     assert "λ max after release" in run.stdout and "[2/2] flying regulation" in run.stderr
     metrics = json.loads((out / "metrics.json").read_text())
     for name in ["tracking", "regulation"]:
         m = metrics[name]
-        for key in ["lambda_max_after_release_m", "lambda_rms_m", "delta_final_m", "delta_max_m", "completion_time_s",
-                    "saturated_fraction"]:
+        for key in [
+            "lambda_max_after_release_m",
+            "lambda_rms_m",
+            "delta_final_m",
+            "delta_max_m",
+            "completion_time_s",
+            "saturated_fraction",
+        ]:
             assert key in m
         rows = list(csv.DictReader((out / f"{name}.csv").open()))
         assert len(rows) == 30_000 and float(rows[-1]["t_s"]) == pytest.approx(59.998)
@@ -177,14 +212,16 @@ def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
 def test_cli_run_reports_bad_files(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text("duration = 10\n")
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "run", str(bad), "--out", str(tmp_path / "o")],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "run", str(bad), "--out", str(tmp_path / "o")], capture_output=True, text=True
+    )
     assert run.returncode == 2 and "missing field" in run.stderr
 
 
 def test_cli_bench_times_each_controller():
-    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "bench", "--controllers", "tracking", "recovery"],
-                         capture_output=True, text=True)
+    run = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "bench", "--controllers", "tracking", "recovery"], capture_output=True, text=True
+    )
     assert run.returncode == 0, run.stderr
     rows = [line.split() for line in run.stdout.splitlines() if line.split()[:1] in (["tracking"], ["recovery"])]
     assert [r[0] for r in rows] == ["tracking", "recovery"]
@@ -206,8 +243,10 @@ def test_cli_bench_times_each_controller():
 
 def test_a_scenario_file_can_extend_another(tmp_path):
     # base = NAME: tables merge key by key, lists replace; a file next to it works as a base too.
-    (tmp_path / "mine.toml").write_text('base = "paper"\nduration = 20.0\n[vehicle]\ncant_deg = 25.0\n'
-                                        '[[disturbances]]\nkind = "hold"\nstart = 10.0\nduration = 2.0\n')
+    (tmp_path / "mine.toml").write_text(
+        'base = "paper"\nduration = 20.0\n[vehicle]\ncant_deg = 25.0\n'
+        '[[disturbances]]\nkind = "hold"\nstart = 10.0\nduration = 2.0\n'
+    )
     (tmp_path / "child.toml").write_text('base = "mine.toml"\nname = "child"\n')
     paper = dqmr.Scenario.paper().spec
     s = dqmr.Scenario.from_toml(tmp_path / "child.toml")
@@ -219,7 +258,12 @@ def test_a_scenario_file_can_extend_another(tmp_path):
     # A table of another kind replaces the base's instead of merging into it: a circle keeps none
     # of the spiral's keys, while a [path] of the same shape merges.
     (tmp_path / "circle.toml").write_text('base = "paper"\n[path]\nshape = "circle"\nradius = 2.0\nzeta = 0.3\nduration = 20.0\n')
-    assert dqmr.Scenario.from_toml(tmp_path / "circle.toml").spec["path"] == {"shape": "circle", "radius": 2.0, "zeta": 0.3, "duration": 20.0}
+    assert dqmr.Scenario.from_toml(tmp_path / "circle.toml").spec["path"] == {
+        "shape": "circle",
+        "radius": 2.0,
+        "zeta": 0.3,
+        "duration": 20.0,
+    }
     (tmp_path / "spiral.toml").write_text('base = "paper"\n[path]\nshape = "spiral"\nr = 1.5\n')
     assert dqmr.Scenario.from_toml(tmp_path / "spiral.toml").spec["path"] == {**paper["path"], "r": 1.5}
     (tmp_path / "bad.toml").write_text('base = "nope.toml"\n')
@@ -253,7 +297,14 @@ def test_crashes_stop_the_flight_with_their_reason(paper):
     assert flipped["error"] is not None and "crashed" in flipped["error"], flipped["error"]
     assert flipped["metrics"]["error"] == flipped["error"]
     # Off: no ground, a wide region; the same heavy flight then falls through.
-    free = variant(paper, gravity=98.1, controllers=["tracking"], duration=5.0, disturbances=[], limits={"ground": False, "max_distance": 1e4}).fly("tracking")
+    free = variant(
+        paper,
+        gravity=98.1,
+        controllers=["tracking"],
+        duration=5.0,
+        disturbances=[],
+        limits={"ground": False, "max_distance": 1e4},
+    ).fly("tracking")
     assert free["error"] is None and free["position"][:, 2].min() < -50.0
     with pytest.raises(ValueError, match=r"start_offset = \[1e\+?200, 0(\.0)?, 0(\.0)?\].*within the \[limits\]"):
         variant(paper, start_offset=[1e200, 0.0, 0.0])
@@ -269,10 +320,14 @@ def test_inputs_that_used_to_panic_give_errors_or_fly(paper):
     with pytest.raises(ValueError, match=r"recovery = missing"):
         dqmr.Scenario(spec).fly("recovery")
     # Moments tiny but positive definite: the inverse no longer goes through the determinant.
-    tiny = variant(paper, vehicle__inertia=[1e-160, 1e-160, 1e-160], controllers=["tracking"], duration=1.0, disturbances=[]).fly("tracking")
+    tiny = variant(paper, vehicle__inertia=[1e-160, 1e-160, 1e-160], controllers=["tracking"], duration=1.0, disturbances=[]).fly(
+        "tracking"
+    )
     assert tiny["error"] is None or "crashed" in tiny["error"] or "not finite" in tiny["error"]
     # An absurd speed leaves regulation one point to search, not a clamp with min > max.
-    fast = variant(paper, timing={"t0": 5.0, "ramp": 2.0, "speed": 1e20}, controllers=["regulation"], duration=8.0, disturbances=[]).fly("regulation")
+    fast = variant(
+        paper, timing={"t0": 5.0, "ramp": 2.0, "speed": 1e20}, controllers=["regulation"], duration=8.0, disturbances=[]
+    ).fly("regulation")
     assert fast["error"] is None or isinstance(fast["error"], str)
     with pytest.raises(ValueError, match=r"duration = 0.0009: expected at least one control period"):
         variant(paper, duration=0.0009)
@@ -284,6 +339,7 @@ def test_inputs_that_used_to_panic_give_errors_or_fly(paper):
 
 def test_metrics_json_has_no_nan_or_infinity():
     from dqmr.report import _finite
+
     cleaned = _finite({"a": float("inf"), "b": [1.0, float("nan")], "c": {"d": -float("inf"), "e": 2}})
     assert cleaned == {"a": None, "b": [1.0, None], "c": {"d": None, "e": 2}}
     json.dumps(cleaned, allow_nan=False)

@@ -29,8 +29,10 @@ def write_sweep(tmp_path, body):
 
 
 def test_sweep_equals_the_same_runs_one_by_one(tmp_path):
-    f = write_sweep(tmp_path, 'controllers = ["regulation", "recovery"]\n'
-                              '[[parameters]]\npath = "disturbances[0].duration"\nvalues = [3.0, 5.0]\n')
+    f = write_sweep(
+        tmp_path,
+        'controllers = ["regulation", "recovery"]\n[[parameters]]\npath = "disturbances[0].duration"\nvalues = [3.0, 5.0]\n',
+    )
     sw = sweep.Sweep.from_toml(f)
     results = sweep.run(sw, tmp_path / "out", workers=2, progress=False)
     rows = results.rows()
@@ -49,9 +51,11 @@ def test_a_sweep_can_fly_both_plants(tmp_path):
     # one on each; and a whole sweep on MuJoCo keys its runs apart from the native ones.
     pytest.importorskip("mujoco", reason="MuJoCo (the mujoco extra) is not installed")
     f = tmp_path / "sweep.toml"
-    f.write_text('base = "paper-mujoco"\ncontrollers = ["regulation"]\n'
-                 '[[parameters]]\npath = "duration"\nvalues = [20.0]\n'
-                 '[[parameters]]\npath = "backend"\nvalues = ["native", "mujoco"]\n')
+    f.write_text(
+        'base = "paper-mujoco"\ncontrollers = ["regulation"]\n'
+        '[[parameters]]\npath = "duration"\nvalues = [20.0]\n'
+        '[[parameters]]\npath = "backend"\nvalues = ["native", "mujoco"]\n'
+    )
     sw = sweep.Sweep.from_toml(f)
     rows = sweep.run(sw, tmp_path / "out", workers=2, progress=False).rows()
     by = {r["params"]["backend"]: r["metrics"] for r in rows}
@@ -79,8 +83,9 @@ def _processes_mentioning(text: str) -> list[int]:
 
 
 def test_killed_sweep_resumes_without_loss_or_reflying(tmp_path):
-    f = write_sweep(tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\n'
-                              'grid = { start = 2.0, stop = 6.0, num = 8 }\n')
+    f = write_sweep(
+        tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\ngrid = { start = 2.0, stop = 6.0, num = 8 }\n'
+    )
     out = tmp_path / "out"
     cmd = [sys.executable, "-m", "dqmr.cli", "sweep", str(f), "--out", str(out), "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -132,7 +137,9 @@ def test_a_changed_base_or_another_base_is_flown_again(tmp_path):
     assert row["metrics"] != first.rows()[0]["metrics"]
     assert (out / "sweep.csv").read_text().count("\n") == 2  # the header and this sweep's run
     # Each row says which code and which scenario made it.
-    (stored,) = sqlite3.connect(out / "sweep.sqlite").execute("SELECT provenance FROM runs WHERE key = ?", (row["key"],)).fetchone()
+    (stored,) = (
+        sqlite3.connect(out / "sweep.sqlite").execute("SELECT provenance FROM runs WHERE key = ?", (row["key"],)).fetchone()
+    )
     stored = __import__("json").loads(stored)
     assert stored["build"] == dqmr.provenance.build() and stored["scenario"]["gains"]["kp"] == 9.0
     assert sqlite3.connect(out / "sweep.sqlite").execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 2
@@ -175,8 +182,11 @@ def test_a_damaged_database_is_named_and_left_alone(tmp_path):
         ('[[parameters]]\npath = "gains.kp"\ngrid = [1, 2, 3]\n', r"grid = \[1, 2, 3\]: expected a table"),
         ('[[parameters]]\npath = "gains.kp"\nvalues = 4.0\n', r"values = 4.0: expected a list"),
         ('seed = "x"\n', "sweep.seed = 'x'"),
-        ('[[parameters]]\npath = "gains.kp"\ngrid = { start = 1, stop = 2, num = 2000 }\n'
-         '[[parameters]]\npath = "gains.kd"\ngrid = { start = 1, stop = 2, num = 2000 }\n', "4000000 runs"),
+        (
+            '[[parameters]]\npath = "gains.kp"\ngrid = { start = 1, stop = 2, num = 2000 }\n'
+            '[[parameters]]\npath = "gains.kd"\ngrid = { start = 1, stop = 2, num = 2000 }\n',
+            "4000000 runs",
+        ),
         ('controllers = "tracking"\n', "sweep.controllers = 'tracking': expected a list"),
         ('controllers = ["tracking", "tracking"]\n', "given twice"),
     ],
@@ -185,8 +195,11 @@ def test_bad_sweeps(tmp_path, body, message):
     with pytest.raises(ValueError, match=message):
         sweep.Sweep.from_toml(write_sweep(tmp_path, body))
     # The command says it in one line and exits non-zero.
-    cli = subprocess.run([sys.executable, "-m", "dqmr.cli", "sweep", str(tmp_path / "sweep.toml"), "--out", str(tmp_path / "o")],
-                         capture_output=True, text=True)
+    cli = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "sweep", str(tmp_path / "sweep.toml"), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+    )
     assert cli.returncode != 0 and len(cli.stderr.strip().splitlines()) == 1 and "Traceback" not in cli.stderr
 
 
@@ -204,9 +217,14 @@ def test_parquet_export_matches_the_database(tmp_path):
 
 def test_ray_gives_the_same_results_as_local_processes(tmp_path):
     pytest.importorskip("ray", reason="Ray (the sweep extra) is not installed")
-    f = write_sweep(tmp_path, 'controllers = ["regulation", "recovery"]\nseed = 3\n[[parameters]]\n'
-                              'path = "disturbances[0].start"\nrandom = { low = 7.0, high = 11.0, count = 2 }\n')
+    f = write_sweep(
+        tmp_path,
+        'controllers = ["regulation", "recovery"]\nseed = 3\n[[parameters]]\n'
+        'path = "disturbances[0].start"\nrandom = { low = 7.0, high = 11.0, count = 2 }\n',
+    )
     sw = sweep.Sweep.from_toml(f)
     local = {r["key"]: r["metrics"] for r in sweep.run(sw, tmp_path / "local", workers=2, progress=False).rows()}
-    on_ray = {r["key"]: r["metrics"] for r in sweep.run(sw, tmp_path / "ray", workers=2, progress=False, ray_address="local").rows()}
+    on_ray = {
+        r["key"]: r["metrics"] for r in sweep.run(sw, tmp_path / "ray", workers=2, progress=False, ray_address="local").rows()
+    }
     assert len(local) == 4 and local == on_ray

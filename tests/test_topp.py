@@ -10,8 +10,6 @@ import pytest
 import dqmr
 
 ta = pytest.importorskip("toppra")
-import toppra.algorithm  # noqa: E402
-import toppra.constraint  # noqa: E402
 from toppra.interpolator import AbstractGeometricPath  # noqa: E402
 
 MARGIN = (0.05, 0.9)
@@ -44,11 +42,13 @@ class Identity(AbstractGeometricPath):
 
 def rotation(path, s):
     w, x, y, z = path.attitude(np.array([s]))[0]
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def body_rate(path, s, h=1e-5):
@@ -99,16 +99,26 @@ def toppra_instance(scenario, grid, discretization="interpolation"):
     F = np.vstack([F1, -F1])
     g = np.concatenate([np.full(6, MARGIN[1]), np.full(6, -MARGIN[0])])
     c = ta.constraint.SecondOrderConstraint(
-        inverse_dynamics(scenario), lambda q: F, lambda q: g, dof=1,
-        discretization_scheme=ta.constraint.DiscretizationType(SCHEMES[discretization]))
+        inverse_dynamics(scenario),
+        lambda q: F,
+        lambda q: g,
+        dof=1,
+        discretization_scheme=ta.constraint.DiscretizationType(SCHEMES[discretization]),
+    )
     return ta.algorithm.TOPPRA([c], Identity(grid[0], grid[-1]), gridpoints=grid, solver_wrapper="seidel")
 
 
 def helix_scenario():
     """The paper's scenario on a climbing helix with tangent yaw and a roll sinusoid."""
     spec = copy.deepcopy(dqmr.Scenario.paper().spec)
-    spec["path"] = {"shape": "helix", "radius": 1.5, "zeta": 0.6, "climb": 0.15, "duration": 20.0,
-                    "attitude": {"yaw": "tangent", "roll_amp_deg": 4.0, "roll_freq": 1.0}}
+    spec["path"] = {
+        "shape": "helix",
+        "radius": 1.5,
+        "zeta": 0.6,
+        "climb": 0.15,
+        "duration": 20.0,
+        "attitude": {"yaw": "tangent", "roll_amp_deg": 4.0, "roll_freq": 1.0},
+    }
     return spec
 
 

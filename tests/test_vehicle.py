@@ -112,8 +112,9 @@ def test_bad_vehicle_fields_name_the_field(kwargs, message):
 def test_bad_rotor_axis_and_unknown_preset():
     rotor = {"position": [0.2, 0, 0], "axis": [0, 0, 0], "spin": "ccw"}
     with pytest.raises(ValueError, match=r"vehicle.rotors\[0\].axis"):
-        dqmr.Vehicle.from_dict({"mass": 1.0, "inertia": [0.01, 0.01, 0.02], "k_f": 1e-5, "k_m": 0.01,
-                                "w_max": 900.0, "rotors": [rotor]})
+        dqmr.Vehicle.from_dict(
+            {"mass": 1.0, "inertia": [0.01, 0.01, 0.02], "k_f": 1e-5, "k_m": 0.01, "w_max": 900.0, "rotors": [rotor]}
+        )
     with pytest.raises(ValueError, match="vehicle.preset = octo"):
         dqmr.Vehicle.preset("octo")
     with pytest.raises(OSError):
@@ -138,5 +139,7 @@ def test_cli_vehicle_summary():
     out = subprocess.run([sys.executable, "-m", "dqmr.cli", "vehicle", "neo11"], capture_output=True, text=True, check=True)
     s = json.loads(out.stdout)
     assert s["rank"] == 6 and s["lateral_force_fraction_of_weight"] == pytest.approx(0.044, abs=0.005)
-    bad = subprocess.run([sys.executable, "-m", "dqmr.cli", "vehicle", "neo11", "--cant-deg", "10"], capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "vehicle", "neo11", "--cant-deg", "10"], capture_output=True, text=True
+    )
     assert bad.returncode == 2 and "vehicle.cant_deg" in bad.stderr

@@ -8,6 +8,7 @@ States are ``x = [q_r(4), q_d(4), omega(3), v(3)]``: the pose as a unit dual qua
 Wrenches are ``[f; tau]`` for the allocation matrix and ``u = [tau; f]`` for the paper's input (17).
 """
 
+from . import provenance
 from ._core import (
     GRAVITY,
     Vehicle,
@@ -17,13 +18,13 @@ from ._core import (
     state_from_pose,
     z_coordinates,
 )
-from . import provenance
-from .scenario import Scenario
 from .metrics import path_errors, settling_time, window_stats
+from .scenario import Scenario
 from .trajectories import Circle, Helix, Lemniscate, Path, Reference, Segment, Spiral, Spline, TimeLaw
 from .vehicles import PRESETS, summary
 
 __all__ = [
+    "provenance",
     "GRAVITY",
     "PRESETS",
     "Circle",

@@ -21,8 +21,9 @@ def rotorpy_real_time_factor(rate_hz: float, seconds: float = 5.0) -> float | No
     from rotorpy.vehicles.crazyflie_params import quad_params
     from rotorpy.vehicles.multirotor import Multirotor
 
-    env = Environment(vehicle=Multirotor(quad_params), controller=SE3Control(quad_params),
-                      trajectory=ThreeDCircularTraj(), sim_rate=rate_hz)
+    env = Environment(
+        vehicle=Multirotor(quad_params), controller=SE3Control(quad_params), trajectory=ThreeDCircularTraj(), sim_rate=rate_hz
+    )
     start = time.perf_counter()
     env.run(t_final=seconds, use_mocap=False, terminate=False, plot=False, animate_bool=False, verbose=False)
     return seconds / (time.perf_counter() - start)
@@ -59,10 +60,13 @@ def mujoco_steps(scenario: Scenario, controller: str, flights: int = 3) -> dict 
         return 1e6 * sorted(times)[len(times) // 2] / len(log["t"])
 
     rates = scenario.spec["rates"]
-    out = {"controller": controller, "physics_per_control": rates["physics_hz"] / rates["control_hz"],
-           "native_us": per_step(lambda: scenario.fly(controller))}
+    out = {
+        "controller": controller,
+        "physics_per_control": rates["physics_hz"] / rates["control_hz"],
+        "native_us": per_step(lambda: scenario.fly(controller)),
+    }
     for integrator in ("RK4", "Euler"):
-        out[f"mujoco_{integrator}_us"] = per_step(lambda: scenario.fly(controller, "mujoco", integrator))
+        out[f"mujoco_{integrator}_us"] = per_step(lambda integrator=integrator: scenario.fly(controller, "mujoco", integrator))
         plant = mujoco_backend.Plant.of(scenario, integrator)
         thrusts = scenario.vehicle.rotor_constants[0] * scenario.vehicle.hover_speeds(scenario.gravity) ** 2
         plant.data.ctrl[:] = plant.data.act[:] = thrusts  # hovering, as in flight
@@ -81,8 +85,10 @@ def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | str 
         "-" * 64,
     ]
     for r in rows:
-        lines.append(f"{r['controller']:16} {r['controller_step_ns'] / 1000:>9.3f} µs {r['step_ratio']:>11.2f} "
-                     f"{r['flight_s']:>7.3f} s {r['real_time_factor']:>11.0f}×")
+        lines.append(
+            f"{r['controller']:16} {r['controller_step_ns'] / 1000:>9.3f} µs {r['step_ratio']:>11.2f} "
+            f"{r['flight_s']:>7.3f} s {r['real_time_factor']:>11.0f}×"
+        )
     base = sorted(r["baseline_rk4_ns"] for r in rows)[len(rows) // 2]
     lines.append(f"baseline: bare RK4 step of the rigid body, median {base / 1000:.3f} µs")
     lines.append("flights: the whole scenario at its own rates, λ and Δ included")
@@ -96,8 +102,10 @@ def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | str 
         lines.append(f"  native             {m['native_us']:>7.2f} µs   1.00×")
         for integrator in ("RK4", "Euler"):
             us = m[f"mujoco_{integrator}_us"]
-            lines.append(f"  MuJoCo {integrator:<11} {us:>7.2f} µs {us / m['native_us']:>6.2f}×   "
-                         f"(bare mj_step {m[f'mj_step_{integrator}_us']:.2f} µs, ×{k:.0f} = {k * m[f'mj_step_{integrator}_us']:.2f} µs)")
+            lines.append(
+                f"  MuJoCo {integrator:<11} {us:>7.2f} µs {us / m['native_us']:>6.2f}×   "
+                f"(bare mj_step {m[f'mj_step_{integrator}_us']:.2f} µs, ×{k:.0f} = {k * m[f'mj_step_{integrator}_us']:.2f} µs)"
+            )
     rotorpy = rotorpy_real_time_factor(control_hz) if control_hz else None
     if rotorpy is None:
         lines.append("RotorPy: not installed, no side-by-side run (pip install rotorpy to add it)")

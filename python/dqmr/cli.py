@@ -47,12 +47,13 @@ def _bound(scenario, out: Path, controllers: list[str] | None) -> int:
     from . import plots
 
     if not scenario.hold_windows:
-        raise ValueError(f"{scenario.name}: no hold, so no delay to recover from (add a [[disturbances]] kind = \"hold\")")
+        raise ValueError(f'{scenario.name}: no hold, so no delay to recover from (add a [[disturbances]] kind = "hold")')
     start, release = max(scenario.hold_windows, key=lambda h: h[1])
     nominal = scenario.hold_bound()
     margin = list(scenario.topp_margin)
-    print(f"{scenario.name}: held at s = {scenario.s_desired(start):.3f} from {start:g} s to {release:g} s; "
-          f"rotor margin {margin}")
+    print(
+        f"{scenario.name}: held at s = {scenario.s_desired(start):.3f} from {start:g} s to {release:g} s; rotor margin {margin}"
+    )
     print(f"TOPP bound: on schedule {nominal['after']:.3f} s after release (t = {nominal['time']:.3f} s, s = {nominal['s']:.3f})")
     flights = scenario.run(controllers, progress=_progress)
     print(f"\n{'controller':16} {'bound from its state':>20} {'back on schedule':>17} {'ratio':>6}")
@@ -62,11 +63,19 @@ def _bound(scenario, out: Path, controllers: list[str] | None) -> int:
         back, bound = m["delta_recovery_time_s"], m["catch_up_bound_s"]
         ratio = back / bound if back is not None and bound else None
         rows[name] = {"catch_up_bound_s": bound, "delta_recovery_time_s": back, "ratio": ratio}
-        print(f"{name:16} {'-' if bound is None else f'{bound:.3f} s':>20} {'never' if back is None else f'{back:.3f} s':>17} "
-              f"{'-' if ratio is None else f'{ratio:.2f}':>6}")
+        print(
+            f"{name:16} {'-' if bound is None else f'{bound:.3f} s':>20} {'never' if back is None else f'{back:.3f} s':>17} "
+            f"{'-' if ratio is None else f'{ratio:.2f}':>6}"
+        )
     out.mkdir(parents=True, exist_ok=True)
-    summary = {"scenario": scenario.name, "hold_s": [start, release], "margin": margin,
-               "bound_after_release_s": nominal["after"], "meeting_s": nominal["s"], "controllers": rows}
+    summary = {
+        "scenario": scenario.name,
+        "hold_s": [start, release],
+        "margin": margin,
+        "bound_after_release_s": nominal["after"],
+        "meeting_s": nominal["s"],
+        "controllers": rows,
+    }
     (out / "bound.json").write_text(json.dumps(summary, indent=2) + "\n")
     written = plots.phase_plane(flights, scenario, out, bound=nominal)
     print(f"\nwrote {out}/bound.json and {', '.join(p.name for p in written)}")
@@ -80,15 +89,22 @@ def _paper(backend: str):
 
     if backend != "mujoco":
         return Scenario.paper()
-    print("MuJoCo: flying paper-mujoco, the paper's scenario with Izz = Ixx + Iyy "
-          "(RotorS' inertia is not a rigid body's; docs/mujoco.md)", file=sys.stderr)
+    print(
+        "MuJoCo: flying paper-mujoco, the paper's scenario with Izz = Ixx + Iyy "
+        "(RotorS' inertia is not a rigid body's; docs/mujoco.md)",
+        file=sys.stderr,
+    )
     return Scenario.bundled("paper-mujoco")
 
 
 def _backend_options(parser, help_text: str) -> None:
     parser.add_argument("--backend", choices=["native", "mujoco"], default="native", help=help_text)
-    parser.add_argument("--integrator", choices=INTEGRATORS, default="RK4",
-                        help="MuJoCo's integrator with --backend mujoco (default: RK4, as native)")
+    parser.add_argument(
+        "--integrator",
+        choices=INTEGRATORS,
+        default="RK4",
+        help="MuJoCo's integrator with --backend mujoco (default: RK4, as native)",
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,9 +118,13 @@ def main(argv: list[str] | None = None) -> int:
     paper = sub.add_parser("paper", help="reproduce the paper's experiment (the bundled scenario)")
     paper.add_argument("--out", type=Path, default=Path("out/paper"), help="output folder (default: out/paper)")
     paper.add_argument("--controllers", nargs="+", help="fly only these")
-    _backend_options(paper, "the plant (default: native); mujoco flies the bundled paper-mujoco, the same with a rigid body's inertia")
-    bd = sub.add_parser("bound", help="the time-optimal catch-up bound after a scenario's last hold, "
-                        "and the phase plane with each controller's flight")
+    _backend_options(
+        paper, "the plant (default: native); mujoco flies the bundled paper-mujoco, the same with a rigid body's inertia"
+    )
+    bd = sub.add_parser(
+        "bound",
+        help="the time-optimal catch-up bound after a scenario's last hold, and the phase plane with each controller's flight",
+    )
     bd.add_argument("scenario", help="scenario file or bundled name")
     bd.add_argument("--out", type=Path, required=True, help="output folder (bound.json, phase_plane.png/pdf)")
     bd.add_argument("--controllers", nargs="+", help="fly these (default: the scenario's list)")
@@ -112,9 +132,15 @@ def main(argv: list[str] | None = None) -> int:
     sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep.py)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
     sw.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
-    sw.add_argument("--ray", metavar="ADDRESS", default=None,
-                    help="run on a Ray cluster at ADDRESS, or 'local' to start one here (needs the sweep extra)")
-    cmp_ = sub.add_parser("compare", help="fly a scenario on both plants, native and MuJoCo, and report how far apart the flights are")
+    sw.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        default=None,
+        help="run on a Ray cluster at ADDRESS, or 'local' to start one here (needs the sweep extra)",
+    )
+    cmp_ = sub.add_parser(
+        "compare", help="fly a scenario on both plants, native and MuJoCo, and report how far apart the flights are"
+    )
     cmp_.add_argument("scenario", nargs="?", default="paper-mujoco", help="scenario file or bundled name (default: paper-mujoco)")
     cmp_.add_argument("--out", type=Path, required=True, help="output folder (compare.json, backends.png/pdf)")
     cmp_.add_argument("--controllers", nargs="+", help="compare only these")
@@ -122,21 +148,32 @@ def main(argv: list[str] | None = None) -> int:
     bench = sub.add_parser("bench", help="time the controllers and whole flights on this machine")
     bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
     bench.add_argument("--controllers", nargs="+", help="time only these")
-    rd = sub.add_parser("render", help="write an MP4 of a scenario's flights, overlaid or side by side (MuJoCo offscreen, MUJOCO_GL=egl)")
-    rd.add_argument("scenario", type=Path, nargs="?", default=None, help="scenario file (default: the paper's; paper-mujoco on MuJoCo)")
+    rd = sub.add_parser(
+        "render", help="write an MP4 of a scenario's flights, overlaid or side by side (MuJoCo offscreen, MUJOCO_GL=egl)"
+    )
+    rd.add_argument(
+        "scenario", type=Path, nargs="?", default=None, help="scenario file (default: the paper's; paper-mujoco on MuJoCo)"
+    )
     rd.add_argument("--out", type=Path, required=True, help="the .mp4 to write")
     rd.add_argument("--controllers", nargs="+", help="render only these")
     _backend_options(rd, "which plant flies them")
     rd.add_argument("--fps", type=int, default=30)
     rd.add_argument("--size", type=int, nargs=2, default=[960, 540], metavar=("W", "H"), help="frame size in pixels")
     rd.add_argument("--until", type=float, default=None, help="render only the first UNTIL seconds")
-    rd.add_argument("--layout", choices=["overlay", "side-by-side"], default="overlay",
-                    help="all vehicles in one view, or one panel per controller (default: overlay)")
+    rd.add_argument(
+        "--layout",
+        choices=["overlay", "side-by-side"],
+        default="overlay",
+        help="all vehicles in one view, or one panel per controller (default: overlay)",
+    )
     rd.add_argument("--draft", action="store_true", help="no shadows or multisampling: about 3 times faster with software GL")
     mj = sub.add_parser("export-mjcf", help="write a vehicle's MuJoCo model (open it with python -m mujoco.viewer)")
     mj.add_argument("spec", nargs="?", default=None, help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
-    mj.add_argument("--scenario", default=None,
-                    help="instead, a scenario file or bundled name: its vehicle, gravity and physics step, its path drawn, the vehicle at its start")
+    mj.add_argument(
+        "--scenario",
+        default=None,
+        help="instead, a scenario file or bundled name: its vehicle, gravity and physics step, its path drawn, the vehicle at its start",
+    )
     mj.add_argument("--out", type=Path, required=True, help="the .xml file to write")
     mj.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
     mj.add_argument("--inertia", type=float, nargs=3, default=None, help="principal moments, kg m² (MuJoCo needs A + B >= C)")
@@ -164,8 +201,10 @@ def main(argv: list[str] | None = None) -> int:
             failed = [r for r in rows if r["status"] != "ok"]
             sweep_mod.summary_figures(sw_, results, args.out)
             tables = "sweep.csv" + (" and sweep.parquet" if (args.out / "sweep.parquet").exists() else "")
-            print(f"{len(rows)} runs in {args.out}/sweep.sqlite ({results.flown} flown now, {len(rows) - results.flown} "
-                  f"already there; {len(failed)} failed), tables in {args.out}/: {tables}")
+            print(
+                f"{len(rows)} runs in {args.out}/sweep.sqlite ({results.flown} flown now, {len(rows) - results.flown} "
+                f"already there; {len(failed)} failed), tables in {args.out}/: {tables}"
+            )
             for r in failed[:10]:
                 print(f"  {r['controller']} {r['params']}: {r['error']}")
             return 0
@@ -185,8 +224,9 @@ def main(argv: list[str] | None = None) -> int:
             control_hz = scenario.spec["rates"]["control_hz"]
             rows = bench_mod.run(scenario, args.controllers)
             try:
-                mj = bench_mod.mujoco_steps(Scenario.load(args.scenario) if args.scenario else _paper("mujoco"),
-                                            (args.controllers or ["recovery"])[0])
+                mj = bench_mod.mujoco_steps(
+                    Scenario.load(args.scenario) if args.scenario else _paper("mujoco"), (args.controllers or ["recovery"])[0]
+                )
             except ValueError as err:  # a scenario MuJoCo cannot fly still gets its native figures
                 mj = str(err)
             print(bench_mod.table(rows, control_hz, mj))
@@ -196,8 +236,16 @@ def main(argv: list[str] | None = None) -> int:
 
             scenario = Scenario.load(args.scenario) if args.scenario else _paper(args.backend)
             flights = scenario.run(args.controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
-            frames = render_mod.render(scenario, flights, args.out, fps=args.fps, size=tuple(args.size), duration=args.until,
-                                       layout=args.layout, draft=args.draft)
+            frames = render_mod.render(
+                scenario,
+                flights,
+                args.out,
+                fps=args.fps,
+                size=tuple(args.size),
+                duration=args.until,
+                layout=args.layout,
+                draft=args.draft,
+            )
             print(f"wrote {args.out} ({frames} frames at {args.fps} fps)")
             return 0
         if args.command == "export-mjcf":
@@ -214,7 +262,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.inertia is not None:
                 if args.spec not in PRESETS:
                     raise ValueError("--inertia applies to presets only; put inertia in the vehicle file")
-                vehicle = Vehicle.preset(args.spec, inertia=args.inertia, **({} if args.cant_deg is None else {"cant_deg": args.cant_deg}))
+                vehicle = Vehicle.preset(
+                    args.spec, inertia=args.inertia, **({} if args.cant_deg is None else {"cant_deg": args.cant_deg})
+                )
             args.out.write_text(mjcf(vehicle))
             print(f"wrote {args.out}")
             return 0

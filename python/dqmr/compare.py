@@ -40,7 +40,9 @@ def table(diffs: dict) -> str:
     lines = [f"{'controller':16} {'max |Δp|':>10} {'max |Δλ|':>10} {'max |ΔΔ|':>10} {'done later':>10}", "-" * 60]
     for name, d in diffs.items():
         done = "—" if d["completion_time_s"] is None else f"{d['completion_time_s']:+.3f} s"
-        lines.append(f"{name:16} {d['position_m'] * 1e3:>7.2f} mm {d['lambda_m'] * 1e3:>7.2f} mm {d['delta_m'] * 1e3:>7.2f} mm {done:>10}")
+        lines.append(
+            f"{name:16} {d['position_m'] * 1e3:>7.2f} mm {d['lambda_m'] * 1e3:>7.2f} mm {d['delta_m'] * 1e3:>7.2f} mm {done:>10}"
+        )
         for backend, err in zip(("native", "mujoco"), d["errors"]):
             if err:
                 lines.append(f"  {backend} stopped: {err}")
@@ -57,8 +59,13 @@ def write(flights: dict, diffs: dict, scenario, out: Path) -> list[Path]:
         mj = flights["mujoco"][name]
         n = min(len(native["t"]), len(mj["t"]))
         color = plots.COLORS.get(name)
-        ax_p.semilogy(native["t"][:n], np.linalg.norm(native["position"][:n] - mj["position"][:n], axis=1) + 1e-9,
-                      color=color, lw=1.0, label=plots.LABELS.get(name, name))
+        ax_p.semilogy(
+            native["t"][:n],
+            np.linalg.norm(native["position"][:n] - mj["position"][:n], axis=1) + 1e-9,
+            color=color,
+            lw=1.0,
+            label=plots.LABELS.get(name, name),
+        )
         ax_l.plot(native["t"], native["lambda"], color=color, lw=1.0)
         ax_l.plot(mj["t"], mj["lambda"], color=color, lw=1.0, ls="--")
     for ax in (ax_p, ax_l):

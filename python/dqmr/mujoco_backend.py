@@ -31,8 +31,9 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str
         raise ValueError(
             f"vehicle.inertia = {np.round(np.diag(J), 6).tolist()}: MuJoCo needs principal moments with A + B >= C, "
             f"which every rigid body satisfies; these have {moments[0] + moments[1]:.4g} < {moments[2]:.4g} "
-            "(RotorS' Neo 11 values break it: give a physical inertia, e.g. inertia = [0.0609, 0.0688, 0.1297])")
-    pos, axes, spins = vehicle.rotor_positions, vehicle.rotor_axes, vehicle.spins
+            "(RotorS' Neo 11 values break it: give a physical inertia, e.g. inertia = [0.0609, 0.0688, 0.1297])"
+        )
+    spins = vehicle.spins
     w_min, w_max = vehicle.speed_limits
     k_f, k_m, tau = vehicle.rotor_constants
     arms = _airframe(vehicle, ".3 .3 .3 1", sites=True)
@@ -77,7 +78,8 @@ def path_trace(path, samples: int = 400) -> tuple[str, float]:
     geoms = "\n".join(
         f'    <geom type="capsule" fromto="{a[0]:.4f} {a[1]:.4f} {a[2]:.4f} {b[0]:.4f} {b[1]:.4f} {b[2]:.4f}" '
         f'size="0.006" rgba="0 0 0 .5" contype="0" conaffinity="0"/>'
-        for a, b in zip(p[:-1], p[1:]) if np.linalg.norm(b - a) > 1e-9
+        for a, b in zip(p[:-1], p[1:])
+        if np.linalg.norm(b - a) > 1e-9
     )
     return geoms, p[:, 2].min() - 1.0
 
@@ -88,12 +90,16 @@ def _airframe(vehicle, rgba: str, sites: bool) -> str:
     parts = [f'      <geom type="cylinder" size="0.08 0.03" rgba="{rgba}" mass="0" contype="0" conaffinity="0"/>']
     for i, (p, a, s) in enumerate(zip(vehicle.rotor_positions, vehicle.rotor_axes, vehicle.spins)):
         disc = ".2 .5 .9 .6" if s > 0 else ".9 .4 .2 .6"
-        parts.append(f'      <geom type="capsule" fromto="0 0 0 {p[0]:.6g} {p[1]:.6g} {p[2]:.6g}" size="0.012" rgba="{rgba}" mass="0" contype="0" conaffinity="0"/>')
+        parts.append(
+            f'      <geom type="capsule" fromto="0 0 0 {p[0]:.6g} {p[1]:.6g} {p[2]:.6g}" size="0.012" rgba="{rgba}" mass="0" contype="0" conaffinity="0"/>'
+        )
         where = f'pos="{p[0]:.6g} {p[1]:.6g} {p[2]:.6g}" zaxis="{a[0]:.9g} {a[1]:.9g} {a[2]:.9g}"'
         if sites:
             parts.append(f'      <site name="rotor{i}" {where} type="cylinder" size="0.1 0.005" rgba="{disc}"/>')
         else:
-            parts.append(f'      <geom {where} type="cylinder" size="0.1 0.005" rgba="{disc}" mass="0" contype="0" conaffinity="0"/>')
+            parts.append(
+                f'      <geom {where} type="cylinder" size="0.1 0.005" rgba="{disc}" mass="0" contype="0" conaffinity="0"/>'
+            )
     return "\n".join(parts)
 
 
@@ -131,7 +137,7 @@ class Plant:
         self.core = _core.MujocoPlant(vehicle, gravity, self.model, self.data, _mj_step_address())
 
     @classmethod
-    def of(cls, scenario, integrator: str = "RK4") -> "Plant":
+    def of(cls, scenario, integrator: str = "RK4") -> Plant:
         """The plant of ``scenario``: its vehicle, gravity and physics step."""
         return cls(scenario.vehicle, scenario.gravity, scenario.physics_dt, integrator)
 

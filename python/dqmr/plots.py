@@ -106,7 +106,9 @@ def fig3_metrics(flights: dict, scenario, out: Path, bound: dict | None = None) 
         ax.axvline(scenario.t0, color="0.5", lw=0.6, ls=":")
     bound = scenario.hold_bound() if bound is None else bound
     if bound is not None:
-        top.axvline(bound["time"], color="k", lw=0.9, ls="-.", label=f"TOPP bound: on schedule {bound['after']:.2f} s after release")
+        top.axvline(
+            bound["time"], color="k", lw=0.9, ls="-.", label=f"TOPP bound: on schedule {bound['after']:.2f} s after release"
+        )
     top.set_ylabel("Δ, delay along the path [m]")
     bottom.set_ylabel("λ, distance to the path [m]")
     bottom.set_yscale("symlog", linthresh=1e-2)
@@ -150,8 +152,14 @@ def phase_plane(flights: dict, scenario, out: Path | None = None, bound: dict | 
         fastest.append(float(np.max(p["s_dot"])))
     for name, f in flights.items():
         keep = f["t"] >= release
-        ax.plot(f["s_closest"][keep], foot_point_speed(f, scenario.path)[keep], color=COLORS.get(name), lw=0.9, alpha=0.9,
-                label=LABELS.get(name, name))
+        ax.plot(
+            f["s_closest"][keep],
+            foot_point_speed(f, scenario.path)[keep],
+            color=COLORS.get(name),
+            lw=0.9,
+            alpha=0.9,
+            label=LABELS.get(name, name),
+        )
     # Up to the fastest of the bound and the schedule: a flight that cuts across the path can
     # move its foot point far faster, and would flatten the rest.
     ax.set_ylim(0, 1.5 * max(fastest))

@@ -19,7 +19,7 @@ from .mujoco_backend import _airframe, path_trace
 
 def _rgba(hex_color: str, alpha: float = 1.0) -> str:
     h = hex_color.lstrip("#")
-    return " ".join(f"{int(h[i:i + 2], 16) / 255:.3f}" for i in (0, 2, 4)) + f" {alpha}"
+    return " ".join(f"{int(h[i : i + 2], 16) / 255:.3f}" for i in (0, 2, 4)) + f" {alpha}"
 
 
 def scene(scenario, names: list[str], size: tuple[int, int] = (1280, 720), draft: bool = False) -> str:
@@ -31,7 +31,7 @@ def scene(scenario, names: list[str], size: tuple[int, int] = (1280, 720), draft
         for n in names
     )
     return f"""<mujoco model="replay">
-  <visual>{'<quality shadowsize="0" offsamples="0"/>' if draft else ''}<global offwidth="{max(size[0], 1280)}" offheight="{max(size[1], 720)}"/></visual>
+  <visual>{'<quality shadowsize="0" offsamples="0"/>' if draft else ""}<global offwidth="{max(size[0], 1280)}" offheight="{max(size[1], 720)}"/></visual>
   <worldbody>
     <light pos="0 0 10" dir="0 0 -1" diffuse=".8 .8 .8"/>
     <geom name="ground" type="plane" size="20 20 0.01" pos="0 0 {low:.3f}" rgba=".93 .93 .93 1" contype="0" conaffinity="0"/>
@@ -64,14 +64,15 @@ def _stamp(image: np.ndarray, label: np.ndarray, row: int, col: int = 0) -> None
     h = min(label.shape[0], image.shape[0] - row)
     w = min(label.shape[1], image.shape[1] - col)
     if h > 0 and w > 0:
-        image[row:row + h, col:col + w] = label[:h, :w]
+        image[row : row + h, col : col + w] = label[:h, :w]
 
 
 LAYOUTS = ("overlay", "side-by-side")
 
 
-def frames(scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (960, 540), layout: str = "overlay",
-           draft: bool = False):
+def frames(
+    scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (960, 540), layout: str = "overlay", draft: bool = False
+):
     """The frames of ``flights`` (controller name -> log) at ``times``, as RGB arrays of
     ``size`` (W, H): all vehicles in one view (``overlay``) or one panel per controller
     (``side-by-side``, the same camera in each), labelled, with the time and the hold shown."""
@@ -90,13 +91,17 @@ def frames(scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (
         data = mujoco.MjData(model)
         renderer = mujoco.Renderer(model, size[1], width)
     except Exception as err:
-        raise ValueError(f"no OpenGL backend for offscreen rendering (MUJOCO_GL={os.environ['MUJOCO_GL']}): "
-                         f"{type(err).__name__}: {err}; install libEGL (Debian: libegl1) and use MUJOCO_GL=egl, "
-                         "or libOSMesa with MUJOCO_GL=osmesa") from None
+        raise ValueError(
+            f"no OpenGL backend for offscreen rendering (MUJOCO_GL={os.environ['MUJOCO_GL']}): "
+            f"{type(err).__name__}: {err}; install libEGL (Debian: libegl1) and use MUJOCO_GL=egl, "
+            "or libOSMesa with MUJOCO_GL=osmesa"
+        ) from None
     camera = mujoco.MjvCamera()
     p = scenario.path.position(np.linspace(0, scenario.path.duration, 200))
     camera.lookat[:] = p.mean(axis=0)
-    camera.distance = (1.2 + 0.6 * max(1.0, size[1] / width)) * np.ptp(p[:, :2], axis=0).max() + 1.0  # the path fills a panel of any shape
+    camera.distance = (1.2 + 0.6 * max(1.0, size[1] / width)) * np.ptp(
+        p[:, :2], axis=0
+    ).max() + 1.0  # the path fills a panel of any shape
     camera.elevation, camera.azimuth = -40.0, 120.0
     ground = model.geom("ground").id
     line = max(size[1] // 18, 10)
@@ -128,8 +133,16 @@ def frames(scenario, flights: dict, times: np.ndarray, size: tuple[int, int] = (
         renderer.close()
 
 
-def render(scenario, flights: dict, out: Path, fps: int = 30, size: tuple[int, int] = (960, 540),
-           duration: float | None = None, layout: str = "overlay", draft: bool = False) -> int:
+def render(
+    scenario,
+    flights: dict,
+    out: Path,
+    fps: int = 30,
+    size: tuple[int, int] = (960, 540),
+    duration: float | None = None,
+    layout: str = "overlay",
+    draft: bool = False,
+) -> int:
     """Writes an MP4 of ``flights`` (controller name -> log) to ``out`` (see :func:`frames`);
     returns the frame count."""
     import imageio_ffmpeg
@@ -141,7 +154,9 @@ def render(scenario, flights: dict, out: Path, fps: int = 30, size: tuple[int, i
     writer = None
     for k, frame in enumerate(frames(scenario, flights, times, size, layout, draft)):
         if writer is None:
-            writer = imageio_ffmpeg.write_frames(str(out), (frame.shape[1], frame.shape[0]), fps=fps, quality=7, macro_block_size=2)
+            writer = imageio_ffmpeg.write_frames(
+                str(out), (frame.shape[1], frame.shape[0]), fps=fps, quality=7, macro_block_size=2
+            )
             writer.send(None)
         writer.send(frame)
         if k % 30 == 0 or k == len(times) - 1:

@@ -52,8 +52,10 @@ def write_csv(flight: dict, file: Path) -> None:
 
 def table(flights: dict) -> str:
     """The main metrics as a fixed-width table."""
-    head = (f"{'controller':16} {'λ max after release':>19} {'λ rms':>8} {'Δ max':>8} {'Δ final':>9} {'back on schedule':>17} "
-            f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'skipped':>8} {'saturated':>9}")
+    head = (
+        f"{'controller':16} {'λ max after release':>19} {'λ rms':>8} {'Δ max':>8} {'Δ final':>9} {'back on schedule':>17} "
+        f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'skipped':>8} {'saturated':>9}"
+    )
     lines = [head, "-" * len(head)]
     fmt = lambda v, unit="": "never" if v is None else f"{v:.3f}{unit}"  # noqa: E731
     for name, f in flights.items():

@@ -11,12 +11,12 @@ from __future__ import annotations
 import copy
 import re
 import time
-import tomllib
+from collections.abc import Callable, Iterable
 from importlib import resources
 from pathlib import Path
-from typing import Callable, Iterable
 
 import numpy as np
+import tomllib
 
 from . import _core, provenance
 from ._arrays import floats
@@ -138,7 +138,7 @@ class Scenario:
         self._core = _core.Scenario.from_dict(spec)
 
     @classmethod
-    def from_toml(cls, file: str | Path) -> "Scenario":
+    def from_toml(cls, file: str | Path) -> Scenario:
         """A scenario from a TOML file (see :func:`load_spec` for ``base``). An error about a
         field starts with ``file:line:column`` where the field is set."""
         spec, files = _load(Path(file), ())
@@ -148,19 +148,19 @@ class Scenario:
             raise ValueError(located(str(err), files)) from None
 
     @classmethod
-    def load(cls, source: str | Path) -> "Scenario":
+    def load(cls, source: str | Path) -> Scenario:
         """A bundled scenario by name, or a scenario file."""
         return cls.bundled(str(source)) if str(source) in BUNDLED else cls.from_toml(source)
 
     @classmethod
-    def bundled(cls, name: str) -> "Scenario":
+    def bundled(cls, name: str) -> Scenario:
         """One of the scenarios shipped with dqmr (see ``BUNDLED``)."""
         if name not in BUNDLED:
             raise ValueError(f"scenario = {name!r}: expected one of {', '.join(BUNDLED)}")
         return cls.from_toml(_base_file(name, Path(".")))
 
     @classmethod
-    def paper(cls) -> "Scenario":
+    def paper(cls) -> Scenario:
         """The paper's experiment: spiral, 7 s forced stop from t = 9 s."""
         return cls.bundled("paper")
 
@@ -255,14 +255,14 @@ class Scenario:
         (1e4 where nothing limits the speed)."""
         return _core.max_velocity_curve(self._core, s0, self.path.duration if s1 is None else s1, margin)
 
-    def time_optimal_profile(self, s0: float, s_dot0: float, s1: float, s_dot1: float,
-                             margin: tuple[float, float] | None = None) -> dict:
+    def time_optimal_profile(
+        self, s0: float, s_dot0: float, s1: float, s_dot1: float, margin: tuple[float, float] | None = None
+    ) -> dict:
         """The time-optimal profile from (s0, s_dot0) to (s1, s_dot1): arrays ``s``, ``s_dot``,
         ``s_ddot`` (per interval), ``t``, and ``duration``; ValueError if none exists."""
         return _core.time_optimal_profile(self._core, s0, s_dot0, s1, s_dot1, margin)
 
-    def topp_sets(self, s0: float, s_dot0: float, s1: float, s_dot1: float,
-                  margin: tuple[float, float] | None = None) -> dict:
+    def topp_sets(self, s0: float, s_dot0: float, s1: float, s_dot1: float, margin: tuple[float, float] | None = None) -> dict:
         """TOPP-RA's sets of s_dot² on the grid: ``controllable`` to s_dot1 at s1, ``reachable``
         from s_dot0 at s0, each (N, 2) [lo, hi] with NaN where empty, and ``s``."""
         return _core.topp_sets(self._core, s0, s_dot0, s1, s_dot1, margin)
@@ -284,9 +284,13 @@ class Scenario:
         flight["provenance"] = provenance.of(self.spec, backend, integrator)
         return flight
 
-    def run(self, controllers: Iterable[str] | None = None,
-            progress: Callable[[str, int, int, float | None], None] | None = None,
-            backend: str = "native", integrator: str = "RK4") -> dict[str, dict]:
+    def run(
+        self,
+        controllers: Iterable[str] | None = None,
+        progress: Callable[[str, int, int, float | None], None] | None = None,
+        backend: str = "native",
+        integrator: str = "RK4",
+    ) -> dict[str, dict]:
         """Flies every controller (or those given), in order; ``progress(name, i, n, seconds)``
         is called before each flight (seconds None) and after it."""
         names = list(controllers) if controllers is not None else self.controllers

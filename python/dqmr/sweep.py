@@ -138,19 +138,21 @@ class Sweep:
     plant: dict = field(default_factory=lambda: dict(PLANT))
 
     @classmethod
-    def from_toml(cls, file: str | Path) -> "Sweep":
+    def from_toml(cls, file: str | Path) -> Sweep:
         return cls.from_dict(read_toml(file), Path(file).parent)
 
     @classmethod
-    def from_dict(cls, spec: dict, folder: Path = Path(".")) -> "Sweep":
+    def from_dict(cls, spec: dict, folder: Path = Path(".")) -> Sweep:
         fields = {"base", "controllers", "seed", "parameters", *PLANT}
         unknown = set(spec) - fields
         if unknown:
             raise ValueError(f"sweep: unknown field(s) {sorted(unknown)}: expected {', '.join(sorted(fields))}")
         base_name = spec.get("base")
         if not isinstance(base_name, str):
-            raise ValueError(f"sweep.base = {'missing' if base_name is None else repr(base_name)}: "
-                             "expected a bundled scenario name or a scenario file")
+            raise ValueError(
+                f"sweep.base = {'missing' if base_name is None else repr(base_name)}: "
+                "expected a bundled scenario name or a scenario file"
+            )
         if not isinstance(spec.get("parameters", []), list):
             raise ValueError("sweep.parameters: expected a list of [[parameters]] tables")
         base = Scenario(base_spec(base_name, folder))
@@ -172,8 +174,9 @@ class Sweep:
                 values = list(p["values"])
             elif "grid" in p:
                 g = _table(p, "grid", f"{field}.grid", ("start", "stop", "num"))
-                values = np.linspace(_number(g, "start", f"{field}.grid"), _number(g, "stop", f"{field}.grid"),
-                                     _count(g, "num", f"{field}.grid")).tolist()
+                values = np.linspace(
+                    _number(g, "start", f"{field}.grid"), _number(g, "stop", f"{field}.grid"), _count(g, "num", f"{field}.grid")
+                ).tolist()
             else:
                 r = _table(p, "random", f"{field}.random", ("low", "high", "count"))
                 low, high = _number(r, "low", f"{field}.random"), _number(r, "high", f"{field}.random")
@@ -185,15 +188,17 @@ class Sweep:
             seen = set()
             for v in values:
                 if json.dumps(v, sort_keys=True) in seen:
-                    raise ValueError(f"{field} ({p['path']}): the value {v!r} is given twice; each run is flown once, "
-                                     "so give each value once")
+                    raise ValueError(
+                        f"{field} ({p['path']}): the value {v!r} is given twice; each run is flown once, so give each value once"
+                    )
                 seen.add(json.dumps(v, sort_keys=True))
             _parse_path(p["path"])
             parameters.append((p["path"], values))
         controllers = spec.get("controllers", base.controllers)
         if not isinstance(controllers, list) or not all(isinstance(c, str) for c in controllers) or not controllers:
-            raise ValueError(f"sweep.controllers = {controllers!r}: expected a list of controller names, "
-                             'e.g. ["regulation", "recovery"]')
+            raise ValueError(
+                f'sweep.controllers = {controllers!r}: expected a list of controller names, e.g. ["regulation", "recovery"]'
+            )
         if len(set(controllers)) != len(controllers):
             raise ValueError(f"sweep.controllers = {controllers!r}: a controller is given twice")
         plant = {k: spec.get(k, default) for k, default in PLANT.items()}
@@ -201,8 +206,10 @@ class Sweep:
             raise ValueError(f"sweep.backend = {plant['backend']!r}: expected 'native' or 'mujoco'")
         total = len(controllers) * int(np.prod([len(v) for _, v in parameters]))
         if total > MAX_RUNS:
-            raise ValueError(f"sweep: {total} runs (every combination of the parameters × {len(controllers)} controllers): "
-                             f"expected at most {MAX_RUNS}")
+            raise ValueError(
+                f"sweep: {total} runs (every combination of the parameters × {len(controllers)} controllers): "
+                f"expected at most {MAX_RUNS}"
+            )
         sweep = cls(base.spec, controllers, parameters, plant)
         # Fail early on paths whose containers do not exist (values are checked per run).
         sweep.spec_of(Run("", {p: v[0] for p, v in parameters}, controllers[0]))
@@ -242,11 +249,19 @@ def fly_run(spec: dict, run: Run, plant: dict | None = None) -> dict:
     start = time.perf_counter()
     try:
         flight = Scenario(spec).fly(run.controller, **(plant or {}))
-        return {"status": "ok" if flight["error"] is None else "diverged", "metrics": flight["metrics"],
-                "error": flight["error"], "seconds": time.perf_counter() - start}
+        return {
+            "status": "ok" if flight["error"] is None else "diverged",
+            "metrics": flight["metrics"],
+            "error": flight["error"],
+            "seconds": time.perf_counter() - start,
+        }
     except Exception as err:  # noqa: BLE001 - any failure is this run's result, not the sweep's end
-        return {"status": "error", "metrics": None, "error": f"{type(err).__name__}: {err}",
-                "seconds": time.perf_counter() - start}
+        return {
+            "status": "error",
+            "metrics": None,
+            "error": f"{type(err).__name__}: {err}",
+            "seconds": time.perf_counter() - start,
+        }
 
 
 def _worker_init() -> None:
@@ -282,8 +297,9 @@ class Results:
             self.db.commit()
             self.db.execute("SELECT key, controller, params, status, error, metrics, seconds FROM runs LIMIT 1").fetchall()
         except sqlite3.DatabaseError as err:
-            raise ValueError(f"{file}: not a readable sweep database ({err}); it was left as it is: "
-                             "move it away, or give another --out") from None
+            raise ValueError(
+                f"{file}: not a readable sweep database ({err}); it was left as it is: move it away, or give another --out"
+            ) from None
 
     def done(self) -> set[str]:
         return {k for (k,) in self.db.execute("SELECT key FROM runs")}
@@ -294,8 +310,16 @@ class Results:
         self.db.execute(
             "INSERT OR REPLACE INTO runs (key, controller, params, status, error, metrics, seconds, provenance) "
             "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-            (run.key, run.controller, json.dumps(run.params), result["status"], result["error"],
-             json.dumps(result["metrics"]), result["seconds"], json.dumps(origin)),
+            (
+                run.key,
+                run.controller,
+                json.dumps(run.params),
+                result["status"],
+                result["error"],
+                json.dumps(result["metrics"]),
+                result["seconds"],
+                json.dumps(origin),
+            ),
         )
         self.db.commit()
 
@@ -303,10 +327,20 @@ class Results:
         """The runs stored: of this sweep only, when the database was opened with its keys."""
         out = []
         for key, controller, params, status, error, metrics, seconds in self.db.execute(
-                "SELECT key, controller, params, status, error, metrics, seconds FROM runs ORDER BY key"):
+            "SELECT key, controller, params, status, error, metrics, seconds FROM runs ORDER BY key"
+        ):
             if self.keys is None or key in self.keys:
-                out.append({"key": key, "controller": controller, "params": json.loads(params), "status": status,
-                            "error": error, "metrics": json.loads(metrics), "seconds": seconds})
+                out.append(
+                    {
+                        "key": key,
+                        "controller": controller,
+                        "params": json.loads(params),
+                        "status": status,
+                        "error": error,
+                        "metrics": json.loads(metrics),
+                        "seconds": seconds,
+                    }
+                )
         return out
 
     def table(self) -> tuple[list[str], list[list]]:
@@ -315,8 +349,18 @@ class Results:
         params = sorted({p for r in rows for p in r["params"]})
         metrics = sorted({m for r in rows if r["metrics"] for m in r["metrics"] if m != "error"})
         header = ["key", "controller", *params, "status", "error", "seconds", *metrics]
-        body = [[r["key"], r["controller"], *(r["params"].get(p) for p in params), r["status"], r["error"], r["seconds"],
-                 *((r["metrics"] or {}).get(k) for k in metrics)] for r in rows]
+        body = [
+            [
+                r["key"],
+                r["controller"],
+                *(r["params"].get(p) for p in params),
+                r["status"],
+                r["error"],
+                r["seconds"],
+                *((r["metrics"] or {}).get(k) for k in metrics),
+            ]
+            for r in rows
+        ]
         return header, body
 
     def export_csv(self, file: Path) -> None:
@@ -362,8 +406,13 @@ def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
         raise ValueError("--ray needs Ray: pip install 'dqmr[sweep]'") from None
     local = address == "local"
     threads = {v: "1" for v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-    ray.init(address=None if local else address, num_cpus=workers if local else None, include_dashboard=False,
-             log_to_driver=False, runtime_env={"env_vars": threads})
+    ray.init(
+        address=None if local else address,
+        num_cpus=workers if local else None,
+        include_dashboard=False,
+        log_to_driver=False,
+        runtime_env={"env_vars": threads},
+    )
     try:
         remote = ray.remote(num_cpus=1)(fly_run)
         pending = {remote.remote(sweep.spec_of(r), r, sweep.plant_of(r)): r for r in todo}
@@ -385,12 +434,13 @@ def check(sweep: Sweep, runs: list[Run]) -> None:
             bad.append((r, err))
     if bad:
         r, err = bad[0]
-        raise ValueError(f"sweep: {len(bad)} of {len(runs)} runs are not valid scenarios, nothing was flown; "
-                         f"the first, {r.params} with {r.controller}: {err}")
+        raise ValueError(
+            f"sweep: {len(bad)} of {len(runs)} runs are not valid scenarios, nothing was flown; "
+            f"the first, {r.params} with {r.controller}: {err}"
+        )
 
 
-def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True,
-        ray_address: str | None = None) -> Results:
+def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True, ray_address: str | None = None) -> Results:
     """Flies every run not yet in ``out/sweep.sqlite`` on ``workers`` local processes (default:
     the number of cores), or on Ray when ``ray_address`` is given; returns the results."""
     out.mkdir(parents=True, exist_ok=True)
@@ -426,15 +476,22 @@ def summary_figures(sweep: Sweep, results: Results, out: Path) -> list[Path]:
     written = []
     if sweep.parameters:
         first = sweep.parameters[0][0]
-        keys = [("delta_final_m", "final Δ [m]"), ("lambda_max_after_release_m", "λ max after release [m]"),
-                ("completion_time_s", "completion time [s]")]
+        keys = [
+            ("delta_final_m", "final Δ [m]"),
+            ("lambda_max_after_release_m", "λ max after release [m]"),
+            ("completion_time_s", "completion time [s]"),
+        ]
         fig, axes = plt.subplots(1, 3, figsize=(11, 3.4), constrained_layout=True)
         backends = sorted({sweep.plant_of(Run("", r["params"], r["controller"]))["backend"] for r in rows})
         for ax, (key, label) in zip(axes, keys):
             for c, b in itertools.product(sweep.controllers, backends):
-                pts = sorted((r["params"][first], r["metrics"][key]) for r in rows
-                             if r["controller"] == c and r["metrics"][key] is not None
-                             and sweep.plant_of(Run("", r["params"], c))["backend"] == b)
+                pts = sorted(
+                    (r["params"][first], r["metrics"][key])
+                    for r in rows
+                    if r["controller"] == c
+                    and r["metrics"][key] is not None
+                    and sweep.plant_of(Run("", r["params"], c))["backend"] == b
+                )
                 if pts:
                     x, y = zip(*pts)
                     name = plots.LABELS.get(c, c) + ("" if len(backends) == 1 else f" ({b})")
@@ -446,8 +503,11 @@ def summary_figures(sweep: Sweep, results: Results, out: Path) -> list[Path]:
         plt.close(fig)
     fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
     for c in sweep.controllers:
-        pts = [(r["metrics"]["completion_time_s"], r["metrics"]["lambda_max_after_release_m"]) for r in rows
-               if r["controller"] == c and r["metrics"]["completion_time_s"] is not None]
+        pts = [
+            (r["metrics"]["completion_time_s"], r["metrics"]["lambda_max_after_release_m"])
+            for r in rows
+            if r["controller"] == c and r["metrics"]["completion_time_s"] is not None
+        ]
         if pts:
             x, y = zip(*pts)
             ax.scatter(x, y, color=plots.COLORS.get(c), label=plots.LABELS.get(c, c), s=12)

@@ -12,8 +12,8 @@ s and return arrays shaped like the input with the trailing dimensions of the qu
 from __future__ import annotations
 
 import csv
+from collections.abc import Sequence
 from pathlib import Path as FilePath
-from typing import Sequence
 
 import numpy as np
 
@@ -36,13 +36,13 @@ class Path:
         self._core = _core.Path.from_dict(self.spec)
 
     @classmethod
-    def _wrap(cls, core: _core.Path, spec: dict) -> "Path":
+    def _wrap(cls, core: _core.Path, spec: dict) -> Path:
         path = cls.__new__(cls)
         path.spec, path._core = dict(spec), core
         return path
 
     @classmethod
-    def from_toml(cls, file: str | FilePath) -> "Path":
+    def from_toml(cls, file: str | FilePath) -> Path:
         """A path from a TOML file holding a ``[path]`` table (or only the path's keys)."""
         import tomllib
 
@@ -104,43 +104,85 @@ def _attitude(attitude: dict | None) -> dict:
 class Spiral(Path):
     """Eq. (33): r (1 + κ s) [cos(ζ s + θ_in), sin(ζ s + θ_in)] about ``center``."""
 
-    def __init__(self, r=1.0, kappa=0.05, zeta=0.5, theta_in_deg=0.0, center=(0.0, 0.0, 0.0),
-                 duration=40.0, attitude=None):
-        super().__init__(dict(shape="spiral", r=r, kappa=kappa, zeta=zeta, theta_in_deg=theta_in_deg,
-                              center=floats("center", center).tolist(), duration=duration, attitude=_attitude(attitude)))
+    def __init__(self, r=1.0, kappa=0.05, zeta=0.5, theta_in_deg=0.0, center=(0.0, 0.0, 0.0), duration=40.0, attitude=None):
+        super().__init__(
+            dict(
+                shape="spiral",
+                r=r,
+                kappa=kappa,
+                zeta=zeta,
+                theta_in_deg=theta_in_deg,
+                center=floats("center", center).tolist(),
+                duration=duration,
+                attitude=_attitude(attitude),
+            )
+        )
 
 
 class Circle(Path):
     """A horizontal circle flown at ζ rad/s."""
 
     def __init__(self, radius=1.0, zeta=0.5, phase_deg=0.0, center=(0.0, 0.0, 0.0), duration=20.0, attitude=None):
-        super().__init__(dict(shape="circle", radius=radius, zeta=zeta, phase_deg=phase_deg, center=floats("center", center).tolist(),
-                              duration=duration, attitude=_attitude(attitude)))
+        super().__init__(
+            dict(
+                shape="circle",
+                radius=radius,
+                zeta=zeta,
+                phase_deg=phase_deg,
+                center=floats("center", center).tolist(),
+                duration=duration,
+                attitude=_attitude(attitude),
+            )
+        )
 
 
 class Helix(Path):
     """A circle climbing at ``climb`` m/s."""
 
-    def __init__(self, radius=1.0, zeta=0.5, climb=0.1, phase_deg=0.0, center=(0.0, 0.0, 0.0), duration=20.0,
-                 attitude=None):
-        super().__init__(dict(shape="helix", radius=radius, zeta=zeta, climb=climb, phase_deg=phase_deg,
-                              center=floats("center", center).tolist(), duration=duration, attitude=_attitude(attitude)))
+    def __init__(self, radius=1.0, zeta=0.5, climb=0.1, phase_deg=0.0, center=(0.0, 0.0, 0.0), duration=20.0, attitude=None):
+        super().__init__(
+            dict(
+                shape="helix",
+                radius=radius,
+                zeta=zeta,
+                climb=climb,
+                phase_deg=phase_deg,
+                center=floats("center", center).tolist(),
+                duration=duration,
+                attitude=_attitude(attitude),
+            )
+        )
 
 
 class Lemniscate(Path):
     """A figure eight (Gerono): a [sin ζs, sin ζs cos ζs] about ``center``."""
 
     def __init__(self, a=1.0, zeta=0.5, center=(0.0, 0.0, 0.0), duration=25.0, attitude=None):
-        super().__init__(dict(shape="lemniscate", a=a, zeta=zeta, center=floats("center", center).tolist(), duration=duration,
-                              attitude=_attitude(attitude)))
+        super().__init__(
+            dict(
+                shape="lemniscate",
+                a=a,
+                zeta=zeta,
+                center=floats("center", center).tolist(),
+                duration=duration,
+                attitude=_attitude(attitude),
+            )
+        )
 
 
 class Segment(Path):
     """A straight line from ``start`` to ``end`` at ``speed`` m/s."""
 
     def __init__(self, start, end, speed=0.5, attitude=None):
-        super().__init__(dict(shape="segment", start=floats("start", start).tolist(), end=floats("end", end).tolist(), speed=speed,
-                              attitude=_attitude(attitude)))
+        super().__init__(
+            dict(
+                shape="segment",
+                start=floats("start", start).tolist(),
+                end=floats("end", end).tolist(),
+                speed=speed,
+                attitude=_attitude(attitude),
+            )
+        )
 
 
 class Spline(Path):
@@ -155,7 +197,7 @@ class Spline(Path):
         super().__init__(dict(shape="spline", waypoints=rows, attitude=_attitude(attitude)))
 
     @classmethod
-    def from_csv(cls, file: str | FilePath, attitude=None) -> "Spline":
+    def from_csv(cls, file: str | FilePath, attitude=None) -> Spline:
         """Waypoints from a CSV with a header: t, x, y, z and optionally yaw_deg."""
         with open(file, newline="") as f:
             reader = csv.DictReader(f)

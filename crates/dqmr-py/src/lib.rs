@@ -4,14 +4,14 @@
 
 use dqmr::allocation::{AllocationWeights, Allocator};
 use dqmr::dynamics::{RigidBody, State};
-use dqmr::scenario::{ControllerKind, FlightResult, Scenario};
 use dqmr::linearize as lin;
-use dqmr::{dq, Vehicle, VehicleSpec, Wrench};
-use nalgebra::{UnitQuaternion, Vector3, Vector6};
-use numpy::ndarray::Array2;
 use dqmr::metrics;
 use dqmr::path::{ClosestTracker, Path, PathSpec};
 use dqmr::reference::{Reference, TimeLaw};
+use dqmr::scenario::{ControllerKind, FlightResult, Scenario};
+use dqmr::{dq, Vehicle, VehicleSpec, Wrench};
+use nalgebra::{UnitQuaternion, Vector3, Vector6};
+use numpy::ndarray::Array2;
 use numpy::ndarray::Array3;
 use numpy::{AllowTypeChange, IntoPyArray, PyArray1, PyArray2, PyArray3};
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -42,7 +42,9 @@ impl<'a, 'py, D: numpy::ndarray::Dimension + 'py> FromPyObject<'a, 'py> for Floa
     type Error = PyErr;
     fn extract(ob: pyo3::Borrowed<'a, 'py, PyAny>) -> PyResult<Self> {
         // numpy would drop the imaginary part with only a warning.
-        if ob.cast::<numpy::PyUntypedArray>().is_ok_and(|a| numpy::PyArrayDescrMethods::kind(&numpy::PyUntypedArrayMethods::dtype(&*a)) == b'c') || ob.is_instance_of::<pyo3::types::PyComplex>() {
+        if ob.cast::<numpy::PyUntypedArray>().is_ok_and(|a| numpy::PyArrayDescrMethods::kind(&numpy::PyUntypedArrayMethods::dtype(&*a)) == b'c')
+            || ob.is_instance_of::<pyo3::types::PyComplex>()
+        {
             return Err(PyValueError::new_err("expected real numbers, got complex ones"));
         }
         numpy::PyArrayLike::extract(ob).map(Floats).map_err(|e| {
@@ -146,10 +148,7 @@ fn to_toml(field: &str, obj: &Bound<'_, PyAny>) -> PyResult<toml::Value> {
     if obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>() || obj.hasattr("tolist")? {
         let list = if obj.hasattr("tolist")? { obj.call_method0("tolist")? } else { obj.clone() };
         if let Ok(items) = list.try_iter() {
-            let values = items
-                .enumerate()
-                .map(|(i, item)| to_toml(&format!("{field}[{i}]"), &item?))
-                .collect::<PyResult<Vec<_>>>()?;
+            let values = items.enumerate().map(|(i, item)| to_toml(&format!("{field}[{i}]"), &item?)).collect::<PyResult<Vec<_>>>()?;
             return Ok(toml::Value::Array(values));
         }
         return to_toml(field, &list);
@@ -256,10 +255,7 @@ impl PyVehicle {
     #[getter]
     fn speed_limits<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
         let r = self.inner.rotors();
-        (
-            PyArray1::from_vec(py, r.iter().map(|r| r.w_min).collect()),
-            PyArray1::from_vec(py, r.iter().map(|r| r.w_max).collect()),
-        )
+        (PyArray1::from_vec(py, r.iter().map(|r| r.w_min).collect()), PyArray1::from_vec(py, r.iter().map(|r| r.w_max).collect()))
     }
 
     /// Per-rotor (k_f, k_m, tau_up) arrays: thrust coefficient N s², drag ratio m, motor time
@@ -345,14 +341,7 @@ impl PyVehicle {
 
     fn __repr__(&self) -> String {
         let v = &self.inner;
-        format!(
-            "Vehicle('{}', mass={} kg, {} rotors, rank {}, smallest singular value {:.3e})",
-            v.name(),
-            v.mass(),
-            v.n_rotors(),
-            v.rank(),
-            v.singular_values()[5]
-        )
+        format!("Vehicle('{}', mass={} kg, {} rotors, rank {}, smallest singular value {:.3e})", v.name(), v.mass(), v.n_rotors(), v.rank(), v.singular_values()[5])
     }
 }
 
@@ -415,10 +404,7 @@ fn z_coordinates<'py>(py: Python<'py>, x: Arr<'py>) -> PyResult<Bound<'py, PyArr
 fn attitude(field: &str, q: &Arr) -> PyResult<UnitQuaternion<f64>> {
     let q = dq::from_wxyz(&vector::<4>(field, q)?);
     if (q.norm() - 1.0).abs() > 1e-6 {
-        return Err(PyValueError::new_err(format!(
-            "{field} = [{}, {}, {}, {}]: expected a unit quaternion [w, x, y, z] (norm {})",
-            q.w, q.i, q.j, q.k, q.norm()
-        )));
+        return Err(PyValueError::new_err(format!("{field} = [{}, {}, {}, {}]: expected a unit quaternion [w, x, y, z] (norm {})", q.w, q.i, q.j, q.k, q.norm())));
     }
     Ok(UnitQuaternion::from_quaternion(q))
 }
@@ -659,10 +645,13 @@ fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult
     d.set_item("error", r.flight.outcome.as_ref().err().map(|e| e.to_string()))?;
     d.set_item("t", PyArray1::from_slice(py, &log.t))?;
     d.set_item("position", matrix(py, rows, 3, |i, k| log.states[i].position()[k]))?;
-    d.set_item("attitude", matrix(py, rows, 4, |i, k| {
-        let q = log.states[i].attitude();
-        [q.w, q.i, q.j, q.k][k]
-    }))?;
+    d.set_item(
+        "attitude",
+        matrix(py, rows, 4, |i, k| {
+            let q = log.states[i].attitude();
+            [q.w, q.i, q.j, q.k][k]
+        }),
+    )?;
     d.set_item("velocity", matrix(py, rows, 3, |i, k| log.states[i].velocity_world()[k]))?;
     d.set_item("omega", matrix(py, rows, 3, |i, k| log.states[i].omega[k]))?;
     d.set_item("x", matrix(py, rows, 14, |i, k| log.states[i].to_vector()[k]))?;
@@ -940,7 +929,12 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<mujoco::MujocoPlant>()?;
     m.add_function(wrap_pyfunction!(path_errors, m)?)?;
     m.add_function(wrap_pyfunction!(toml_key_positions, m)?)?;
-    for f in [wrap_pyfunction!(topp::catch_up_bound, m)?, wrap_pyfunction!(topp::max_velocity_curve, m)?, wrap_pyfunction!(topp::time_optimal_profile, m)?, wrap_pyfunction!(topp::topp_sets, m)?] {
+    for f in [
+        wrap_pyfunction!(topp::catch_up_bound, m)?,
+        wrap_pyfunction!(topp::max_velocity_curve, m)?,
+        wrap_pyfunction!(topp::time_optimal_profile, m)?,
+        wrap_pyfunction!(topp::topp_sets, m)?,
+    ] {
         m.add_function(f)?;
     }
     m.add_function(wrap_pyfunction!(settling_time, m)?)?;

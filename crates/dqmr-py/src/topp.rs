@@ -3,9 +3,9 @@
 
 use super::{value_error, PyScenario};
 use dqmr::topp::{Interval, Profile, RotorMargin};
-use numpy::{PyArray1, PyArray2};
 use numpy::ndarray::Array2;
 use numpy::IntoPyArray;
+use numpy::{PyArray1, PyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -61,7 +61,15 @@ pub(crate) fn max_velocity_curve<'py>(py: Python<'py>, scenario: &PyScenario, s0
 /// interval), `t`, `duration`.
 #[pyfunction]
 #[pyo3(signature = (scenario, s0, s_dot0, s1, s_dot1, margin = None))]
-pub(crate) fn time_optimal_profile<'py>(py: Python<'py>, scenario: &PyScenario, s0: f64, s_dot0: f64, s1: f64, s_dot1: f64, margin: Option<(f64, f64)>) -> PyResult<Bound<'py, PyDict>> {
+pub(crate) fn time_optimal_profile<'py>(
+    py: Python<'py>,
+    scenario: &PyScenario,
+    s0: f64,
+    s_dot0: f64,
+    s1: f64,
+    s_dot1: f64,
+    margin: Option<(f64, f64)>,
+) -> PyResult<Bound<'py, PyDict>> {
     let topp = scenario.inner.topp(s0, s1, self::margin(margin)?).map_err(value_error)?;
     profile_dict(py, &topp.profile(s_dot0, s_dot1).map_err(value_error)?)
 }

@@ -4,21 +4,16 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dqmr::allocation::{AllocationWeights, Allocator};
-use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
 use dqmr::path::{ClosestTracker, Path};
 use dqmr::reference::{Reference, TimeLaw};
+use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::{linearize, Vehicle, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use std::hint::black_box;
 
 fn flying_state() -> State {
-    State::from_pose(
-        &Vector3::new(0.4, -0.2, 1.0),
-        &UnitQuaternion::from_euler_angles(0.08, -0.05, 0.6),
-        Vector3::new(0.2, -0.1, 0.3),
-        Vector3::new(0.5, 0.2, -0.1),
-    )
+    State::from_pose(&Vector3::new(0.4, -0.2, 1.0), &UnitQuaternion::from_euler_angles(0.08, -0.05, 0.6), Vector3::new(0.2, -0.1, 0.3), Vector3::new(0.5, 0.2, -0.1))
 }
 
 fn benches(c: &mut Criterion) {

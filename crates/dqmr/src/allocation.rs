@@ -181,13 +181,7 @@ impl<const N: usize> BoxLsq<N> {
         for i in 0..self.n {
             speeds[i] = (s[i] * self.scale[i]).max(0.0).sqrt();
         }
-        Allocation {
-            speeds,
-            delivered: Wrench::from_force_first(&(self.a * s)),
-            requested: *requested,
-            saturated: !feasible,
-            iterations,
-        }
+        Allocation { speeds, delivered: Wrench::from_force_first(&(self.a * s)), requested: *requested, saturated: !feasible, iterations }
     }
 
     /// Primal active-set method for `min ½ sᵀHs + gᵀs` on the box `[lo, hi]`, from `start`
@@ -301,13 +295,7 @@ pub(crate) mod tests {
             b[n + i] = -lo2[i] / hi2[i];
         }
         let c = CscMatrix::from(c_rows.iter().map(|r| r.iter()));
-        let settings = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .tol_gap_abs(1e-12)
-            .tol_gap_rel(1e-12)
-            .tol_feas(1e-12)
-            .build()
-            .unwrap();
+        let settings = DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-12).tol_gap_rel(1e-12).tol_feas(1e-12).build().unwrap();
         let mut solver = DefaultSolver::new(&p, &q, &c, &b, &[NonnegativeConeT(2 * n)], settings).unwrap();
         solver.solve();
         (0..n).map(|i| solver.solution.x[i] * hi2[i]).collect()
@@ -353,7 +341,12 @@ pub(crate) mod tests {
             let axis = [sign * c.sin() * th.sin(), -sign * c.sin() * th.cos(), c.cos()];
             text += &format!(
                 "[[rotors]]\nposition = [{}, {}, 0.0]\naxis = [{}, {}, {}]\nspin = \"{}\"\n",
-                0.3 * th.cos(), 0.3 * th.sin(), axis[0], axis[1], axis[2], if i % 2 == 0 { "ccw" } else { "cw" }
+                0.3 * th.cos(),
+                0.3 * th.sin(),
+                axis[0],
+                axis[1],
+                axis[2],
+                if i % 2 == 0 { "ccw" } else { "cw" }
             );
         }
         VehicleSpec::from_toml(&text).unwrap().build().unwrap()

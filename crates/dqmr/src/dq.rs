@@ -37,10 +37,7 @@ pub fn cross(p: &Quaternion<f64>, q: &Quaternion<f64>) -> Quaternion<f64> {
 /// The dual cross product, as (7) with (3) in place of (4).
 #[inline]
 pub fn dual_cross(p: &DualQuaternion<f64>, q: &DualQuaternion<f64>) -> DualQuaternion<f64> {
-    DualQuaternion::from_real_and_dual(
-        cross(&p.real, &q.real),
-        cross(&p.real, &q.dual) + cross(&p.dual, &q.real),
-    )
+    DualQuaternion::from_real_and_dual(cross(&p.real, &q.real), cross(&p.real, &q.dual) + cross(&p.dual, &q.real))
 }
 
 /// The swap `(q_r + ε q_d)^S = q_d + ε q_r` used in (13).
@@ -114,11 +111,7 @@ pub fn renormalize(q: &DualQuaternion<f64>) -> DualQuaternion<f64> {
 
 /// Eq. (9)/(11): `d/dt q̂ = ½ q̂ ⊗ ω̂` with the body twist `ω̂ = ω + ε v`.
 #[inline]
-pub fn kinematics(
-    q: &DualQuaternion<f64>,
-    omega: &Vector3<f64>,
-    v: &Vector3<f64>,
-) -> DualQuaternion<f64> {
+pub fn kinematics(q: &DualQuaternion<f64>, omega: &Vector3<f64>, v: &Vector3<f64>) -> DualQuaternion<f64> {
     let w = pure(omega);
     DualQuaternion::from_real_and_dual(q.real * w * 0.5, (q.real * pure(v) + q.dual * w) * 0.5)
 }
@@ -202,8 +195,7 @@ mod tests {
     }
 
     fn dq_close(a: &DualQuaternion<f64>, b: &DualQuaternion<f64>, tol: f64) -> bool {
-        (to_wxyz(&a.real) - to_wxyz(&b.real)).norm() <= tol
-            && (to_wxyz(&a.dual) - to_wxyz(&b.dual)).norm() <= tol
+        (to_wxyz(&a.real) - to_wxyz(&b.real)).norm() <= tol && (to_wxyz(&a.dual) - to_wxyz(&b.dual)).norm() <= tol
     }
 
     proptest! {

@@ -369,12 +369,8 @@ mod tests {
         let x = State::from_pose(&Vector3::new(0.5, -1.0, 2.0), &q, Vector3::new(0.4, -0.7, 1.3), Vector3::new(1.2, 0.3, -0.6));
         let u = Wrench { force: Vector3::new(2.0, -1.0, 30.0), torque: Vector3::new(0.05, -0.02, 0.1) };
         let twist = DualQuaternion::from_real_and_dual(dq::pure(&x.omega), dq::pure(&x.v));
-        let m = |a: &DualQuaternion<f64>| {
-            DualQuaternion::from_real_and_dual(a.real * body.mass, dq::pure(&(body.inertia * a.dual.imag())))
-        };
-        let m_inv = |a: &DualQuaternion<f64>| {
-            DualQuaternion::from_real_and_dual(a.real / body.mass, dq::pure(&(body.inertia_inv * a.dual.imag())))
-        };
+        let m = |a: &DualQuaternion<f64>| DualQuaternion::from_real_and_dual(a.real * body.mass, dq::pure(&(body.inertia * a.dual.imag())));
+        let m_inv = |a: &DualQuaternion<f64>| DualQuaternion::from_real_and_dual(a.real / body.mass, dq::pure(&(body.inertia_inv * a.dual.imag())));
         let wrench = DualQuaternion::from_real_and_dual(dq::pure(&(u.force + body.gravity_body(&x.pose))), dq::pure(&u.torque));
         let rhs = m_inv(&(wrench - dq::dual_cross(&twist, &m(&dq::swap(&twist)))));
         let d = body.derivative(&x, &u);

@@ -165,12 +165,7 @@ impl PoseJet {
         let mut z = ZVector::zeros();
         z.fixed_rows_mut::<6>(0).copy_from(&y.value);
         z.fixed_rows_mut::<6>(6).copy_from(&(y.d1 * t.ds));
-        ReferenceSample {
-            s: t.s,
-            z,
-            mu: y.d2 * (t.ds * t.ds) + y.d1 * t.dds,
-            jerk: y.d3 * (t.ds * t.ds * t.ds) + y.d2 * (3.0 * t.ds * t.dds),
-        }
+        ReferenceSample { s: t.s, z, mu: y.d2 * (t.ds * t.ds) + y.d1 * t.dds, jerk: y.d3 * (t.ds * t.ds * t.ds) + y.d2 * (3.0 * t.ds * t.dds) }
     }
 }
 
@@ -320,7 +315,11 @@ mod tests {
                 let (mut lo, mut hi) = (law.t0(), law.end_time());
                 for _ in 0..100 {
                     let mid = 0.5 * (lo + hi);
-                    if law.at(mid).s >= s { hi = mid } else { lo = mid }
+                    if law.at(mid).s >= s {
+                        hi = mid
+                    } else {
+                        lo = mid
+                    }
                 }
                 hi
             };
@@ -359,10 +358,7 @@ mod tests {
             let qv = nalgebra::Vector3::new(y[0], y[1], y[2]);
             let q0 = (1.0 - qv.norm_squared()).sqrt();
             let dv = nalgebra::Vector3::new(y[3], y[4], y[5]);
-            let pose = nalgebra::DualQuaternion::from_real_and_dual(
-                nalgebra::Quaternion::from_parts(q0, qv),
-                nalgebra::Quaternion::from_parts(-dv.dot(&qv) / q0, dv),
-            );
+            let pose = nalgebra::DualQuaternion::from_real_and_dual(nalgebra::Quaternion::from_parts(q0, qv), nalgebra::Quaternion::from_parts(-dv.dot(&qv) / q0, dv));
             assert!((dq::position(&pose) - r.path().position(sample.s)).norm() < 1e-12);
             assert!(dq::attitude(&pose).angle_to(&r.path().attitude(sample.s)) < 1e-7);
         }

@@ -76,9 +76,7 @@ impl ControllerKind {
 
     /// The kind of a name.
     pub fn from_name(name: &str) -> Result<Self> {
-        Self::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| {
-            Error::field("controllers", name, format!("one of {}", Self::ALL.map(|k| k.name()).join(", ")))
-        })
+        Self::ALL.into_iter().find(|k| k.name() == name).ok_or_else(|| Error::field("controllers", name, format!("one of {}", Self::ALL.map(|k| k.name()).join(", "))))
     }
 }
 
@@ -115,9 +113,7 @@ impl<'de> Deserialize<'de> for GainSpec {
                 while let Some(x) = seq.next_element::<f64>()? {
                     k.push(x);
                 }
-                <[f64; 6]>::try_from(k.as_slice())
-                    .map(GainSpec::PerChannel)
-                    .map_err(|_| serde::de::Error::invalid_length(k.len(), &"6 gains [x, y, z, roll, pitch, yaw]"))
+                <[f64; 6]>::try_from(k.as_slice()).map(GainSpec::PerChannel).map_err(|_| serde::de::Error::invalid_length(k.len(), &"6 gains [x, y, z, roll, pitch, yaw]"))
             }
         }
         d.deserialize_any(Visitor)
@@ -127,11 +123,7 @@ impl<'de> Deserialize<'de> for GainSpec {
 /// `[[disturbances]]`, each entry parsed alone so that an error says which one.
 fn indexed_disturbances<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Vec<Disturbance>, D::Error> {
     let entries = Vec::<toml::Value>::deserialize(d)?;
-    entries
-        .into_iter()
-        .enumerate()
-        .map(|(i, v)| Disturbance::deserialize(v).map_err(|e| serde::de::Error::custom(format!("disturbances[{i}]: {}", e.message()))))
-        .collect()
+    entries.into_iter().enumerate().map(|(i, v)| Disturbance::deserialize(v).map_err(|e| serde::de::Error::custom(format!("disturbances[{i}]: {}", e.message())))).collect()
 }
 
 impl GainSpec {
@@ -529,12 +521,36 @@ impl Scenario {
             return Err(Error::field("topp.intervals", spec.topp.intervals, "at least 2 grid intervals"));
         }
         let observer = Observer::new(spec.observer.bandwidth, spec.observer.limit)?;
-        let observed = spec.observer.controllers.iter().map(|n| ControllerKind::from_name(n).map_err(|_| Error::field("observer.controllers", n, "controllers with outputs to observe: tracking, regulation, regulation-30, recovery, recovery-paper, recovery-optimal"))).collect::<Result<Vec<_>>>()?;
+        let observed = spec
+            .observer
+            .controllers
+            .iter()
+            .map(|n| {
+                ControllerKind::from_name(n).map_err(|_| {
+                    Error::field("observer.controllers", n, "controllers with outputs to observe: tracking, regulation, regulation-30, recovery, recovery-paper, recovery-optimal")
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
         if observed.contains(&ControllerKind::Pid) {
             return Err(Error::field("observer.controllers", "pid", "controllers with outputs to observe (the PID has its integral)"));
         }
         let limits = limits(&spec.limits, reference.path())?;
-        let s = Scenario { spec: spec.clone(), vehicle, reference, gains, rates, weights, pid, regulation, controllers, mu_max, observer, observed, limits, progress: Default::default() };
+        let s = Scenario {
+            spec: spec.clone(),
+            vehicle,
+            reference,
+            gains,
+            rates,
+            weights,
+            pid,
+            regulation,
+            controllers,
+            mu_max,
+            observer,
+            observed,
+            limits,
+            progress: Default::default(),
+        };
         if let Some(reason) = s.limits.violation(&s.initial_state()) {
             return Err(Error::field("start_offset", format!("{:?}", spec.start_offset), format!("a start within the [limits] ({reason})")));
         }
@@ -575,8 +591,7 @@ impl Scenario {
     }
 
     fn disturbances(&self) -> Disturbances {
-        Disturbances::new(self.spec.disturbances.clone(), self.spec.sensor_noise, self.spec.duration, self.rates.physics_dt, self.spec.seed)
-            .expect("validated in Scenario::new")
+        Disturbances::new(self.spec.disturbances.clone(), self.spec.sensor_noise, self.spec.duration, self.rates.physics_dt, self.spec.seed).expect("validated in Scenario::new")
     }
 
     /// A fresh controller of `kind`.
@@ -599,7 +614,8 @@ impl Scenario {
         };
         let atlas = Atlas::new(self.spec.charts.max_distance)?;
         let observer = self.observed.contains(&kind).then_some(self.observer);
-        let regulation = |options, recovery| Ok::<_, Error>(Box::new(Regulation::new(v, g, w, self.gains, r.clone(), options, recovery)?.with_atlas(atlas).with_observer(observer)));
+        let regulation =
+            |options, recovery| Ok::<_, Error>(Box::new(Regulation::new(v, g, w, self.gains, r.clone(), options, recovery)?.with_atlas(atlas).with_observer(observer)));
         Ok(match kind {
             ControllerKind::Tracking => Box::new(Tracking::new(v, g, w, self.gains, r.clone())?.with_atlas(atlas).with_observer(observer)),
             ControllerKind::Pid => Box::new(Pid::new(v, g, w, self.pid, r.clone())?),
@@ -695,4 +711,3 @@ impl Scenario {
         self.catch_up_bound(log.t[i], s, s_dot, None).ok().map(|c| c.time - log.t[i])
     }
 }
-

@@ -7,6 +7,7 @@
 //! motors keep running, as in the paper's experiment; on release the vehicle starts from rest
 //! where it was held.
 
+use crate::chart::Chart;
 use crate::control::Controller;
 use crate::disturbance::Disturbances;
 use crate::dq::DualQuaternion;
@@ -15,7 +16,6 @@ use crate::error::{positive, Error, Result};
 use crate::motor::Motors;
 use crate::reference::Timing;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use crate::chart::Chart;
 use nalgebra::{Vector3, Vector6};
 
 /// Physics and control rates.
@@ -205,15 +205,7 @@ impl Plant for NativePlant {
 
 /// Flies `controller` on the native plant from `x0` for `duration` seconds, motors starting at
 /// the hover speeds.
-pub fn fly(
-    vehicle: &Vehicle,
-    gravity: f64,
-    x0: State,
-    controller: &mut dyn Controller,
-    rates: &Rates,
-    duration: f64,
-    disturbances: &mut Disturbances,
-) -> Flight {
+pub fn fly(vehicle: &Vehicle, gravity: f64, x0: State, controller: &mut dyn Controller, rates: &Rates, duration: f64, disturbances: &mut Disturbances) -> Flight {
     fly_on(&mut NativePlant::new(vehicle, gravity, x0), controller, rates, duration, disturbances, &Limits::none())
 }
 
@@ -270,7 +262,8 @@ pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Ra
         // μ is NaN by design for controllers without one (the PID); the linearizing ones check it.
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(finite(cmd.speeds.as_slice()) && finite(cmd.allocation.requested.force_first().as_slice())) {
-            let reason = format!("the controller's command is not finite (wrench {:?}, rotor speeds {:?})", cmd.allocation.requested.force_first().as_slice(), cmd.speeds.as_slice());
+            let reason =
+                format!("the controller's command is not finite (wrench {:?}, rotor speeds {:?})", cmd.allocation.requested.force_first().as_slice(), cmd.speeds.as_slice());
             return Flight { log, outcome: Err(Error::Diverged { t, reason }) };
         }
         log.t.push(t);
@@ -516,10 +509,7 @@ mod tests {
     #[test]
     fn any_plant_gets_every_physics_step_with_its_hold_and_forces() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
-        let list = vec![
-            Disturbance::Hold { start: 0.5, duration: 0.25 },
-            Disturbance::Pulse { start: 1.0, duration: 0.1, force: [2.0, 0.0, 0.0], torque: [0.0; 3] },
-        ];
+        let list = vec![Disturbance::Hold { start: 0.5, duration: 0.25 }, Disturbance::Pulse { start: 1.0, duration: 0.1, force: [2.0, 0.0, 0.0], torque: [0.0; 3] }];
         let rates = Rates { physics_dt: 1e-3, physics_per_control: 4 };
         let x0 = State::at_rest(Vector3::new(0.1, 0.0, 0.0));
         let run = |plant: &mut dyn Plant| {

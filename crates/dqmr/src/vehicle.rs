@@ -152,11 +152,7 @@ impl Vehicle {
             return Err(Error::field("vehicle.inertia", format!("{inertia:?}"), "a symmetric matrix"));
         }
         if inertia.cholesky().is_none() {
-            return Err(Error::field(
-                "vehicle.inertia",
-                format!("{:?}", inertia.symmetric_eigenvalues().as_slice()),
-                "a positive-definite matrix (all eigenvalues > 0)",
-            ));
+            return Err(Error::field("vehicle.inertia", format!("{:?}", inertia.symmetric_eigenvalues().as_slice()), "a positive-definite matrix (all eigenvalues > 0)"));
         }
         if rotors.is_empty() || rotors.len() > MAX_ROTORS {
             return Err(Error::field("vehicle.rotors", rotors.len(), format!("1 to {MAX_ROTORS} rotors")));
@@ -226,12 +222,7 @@ impl Vehicle {
         if self.is_fully_actuated() {
             Ok(())
         } else {
-            Err(Error::NotFullyActuated {
-                vehicle: self.name.clone(),
-                rank: self.rank,
-                sigma_min: self.singular_values[5],
-                needed_by: needed_by.to_string(),
-            })
+            Err(Error::NotFullyActuated { vehicle: self.name.clone(), rank: self.rank, sigma_min: self.singular_values[5], needed_by: needed_by.to_string() })
         }
     }
 
@@ -276,10 +267,7 @@ impl Vehicle {
         let achieved = &used * &u;
         let residual = (achieved - nalgebra::DVector::from_column_slice(target.as_slice())).norm();
         if residual > 1e-9 * target.norm() {
-            return Err(Error::Infeasible(format!(
-                "vehicle '{}' cannot produce its hover wrench: residual {residual:.3e} N",
-                self.name
-            )));
+            return Err(Error::Infeasible(format!("vehicle '{}' cannot produce its hover wrench: residual {residual:.3e} N", self.name)));
         }
         let mut w = RotorVector::zeros();
         for (i, r) in self.rotors.iter().enumerate() {
@@ -304,9 +292,7 @@ impl Vehicle {
     /// Returns 0 when even hovering is out of reach.
     pub fn lateral_force(&self, heading: f64, g: f64) -> f64 {
         use clarabel::algebra::CscMatrix;
-        use clarabel::solver::{
-            DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT,
-        };
+        use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
         let n = self.n_rotors();
         let (lo, hi) = self.squared_speed_bounds();
         // Unknowns [s_1..s_n, t] with w_i² = s_i w_max,i² keep the problem well scaled.
@@ -352,9 +338,7 @@ impl Vehicle {
     /// The lateral force available at hover in every horizontal direction: the minimum of
     /// [`Self::lateral_force`] over `directions` equally spaced headings. N.
     pub fn max_lateral_force(&self, directions: usize) -> f64 {
-        (0..directions.max(1))
-            .map(|k| self.lateral_force(std::f64::consts::TAU * k as f64 / directions.max(1) as f64, GRAVITY))
-            .fold(f64::INFINITY, f64::min)
+        (0..directions.max(1)).map(|k| self.lateral_force(std::f64::consts::TAU * k as f64 / directions.max(1) as f64, GRAVITY)).fold(f64::INFINITY, f64::min)
     }
 
     /// Largest steady roll or pitch angle (rad) that can be held at hover: the tilt at which the
@@ -551,29 +535,13 @@ impl VehicleSpec {
     /// Builds the vehicle, validating every field.
     pub fn build(&self) -> Result<Vehicle> {
         let (default_name, rotors, mass, inertia) = match (&self.preset, &self.rotors) {
-            (Some(_), Some(_)) => {
-                return Err(Error::field(
-                    "vehicle.rotors",
-                    "a rotor list",
-                    "either `preset` or `rotors`, not both",
-                ))
-            }
-            (None, None) => {
-                return Err(Error::field("vehicle", "no preset and no rotors", "`preset = \"...\"` or a `[[rotors]]` list"))
-            }
+            (Some(_), Some(_)) => return Err(Error::field("vehicle.rotors", "a rotor list", "either `preset` or `rotors`, not both")),
+            (None, None) => return Err(Error::field("vehicle", "no preset and no rotors", "`preset = \"...\"` or a `[[rotors]]` list")),
             (Some(p), None) => self.preset_parts(p)?,
             (None, Some(rs)) => {
                 let mass = self.mass.ok_or_else(|| Error::field("vehicle.mass", "missing", "the mass in kg"))?;
-                let inertia = self
-                    .inertia
-                    .as_ref()
-                    .ok_or_else(|| Error::field("vehicle.inertia", "missing", "[Jxx, Jyy, Jzz] or a 3×3 matrix in kg m²"))?
-                    .matrix();
-                let rotors = rs
-                    .iter()
-                    .enumerate()
-                    .map(|(i, r)| custom_rotor(i, r, &r.motor.or(&self.motor)))
-                    .collect::<Result<Vec<_>>>()?;
+                let inertia = self.inertia.as_ref().ok_or_else(|| Error::field("vehicle.inertia", "missing", "[Jxx, Jyy, Jzz] or a 3×3 matrix in kg m²"))?.matrix();
+                let rotors = rs.iter().enumerate().map(|(i, r)| custom_rotor(i, r, &r.motor.or(&self.motor))).collect::<Result<Vec<_>>>()?;
                 ("custom".to_string(), rotors, mass, inertia)
             }
         };
@@ -593,18 +561,14 @@ impl VehicleSpec {
             "neo11" => neo11::CANT_DEG,
             "neo11-tilted" => self.cant_deg.unwrap_or(neo11::TILTED_CANT_DEG),
             "hex-coplanar" => 0.0,
-            other => {
-                return Err(Error::field("vehicle.preset", other, "one of 'neo11', 'neo11-tilted', 'hex-coplanar'"))
-            }
+            other => return Err(Error::field("vehicle.preset", other, "one of 'neo11', 'neo11-tilted', 'hex-coplanar'")),
         };
         if !(cant_deg.is_finite() && (0.0..90.0).contains(&cant_deg)) {
             return Err(Error::field("vehicle.cant_deg", cant_deg, "an angle in [0, 90) degrees"));
         }
         let arm = positive("vehicle.arm_length", self.arm_length.unwrap_or(neo11::ARM))?;
         let mass = self.mass.unwrap_or(neo11::MASS);
-        let inertia = self.inertia.as_ref().map(InertiaSpec::matrix).unwrap_or_else(|| {
-            Matrix3::from_diagonal(&Vector3::from(neo11::INERTIA))
-        });
+        let inertia = self.inertia.as_ref().map(InertiaSpec::matrix).unwrap_or_else(|| Matrix3::from_diagonal(&Vector3::from(neo11::INERTIA)));
         let m = &self.motor;
         let rotors = hexarotor(arm, cant_deg.to_radians(), &m.or(&neo11_motor()))?;
         Ok((preset.to_string(), rotors, mass, inertia))
@@ -652,9 +616,7 @@ fn custom_rotor(i: usize, r: &RotorSpec, m: &MotorSpec) -> Result<Rotor> {
 }
 
 fn motor_rotor(field: &str, position: Vector3<f64>, axis: Vector3<f64>, spin: Spin, m: &MotorSpec) -> Result<Rotor> {
-    let need = |v: Option<f64>, name: &str| {
-        v.ok_or_else(|| Error::field(format!("{field}.{name}"), "missing", "a value (per rotor or for the whole vehicle)"))
-    };
+    let need = |v: Option<f64>, name: &str| v.ok_or_else(|| Error::field(format!("{field}.{name}"), "missing", "a value (per rotor or for the whole vehicle)"));
     Ok(Rotor {
         position,
         axis: Unit::new_unchecked(axis),
@@ -724,19 +686,14 @@ mod tests {
         // The first design estimated about 4% of the weight at the RotorS ±5° cant, 18.6% at 20° and 29.6%
         // at 30°; this LP, worst direction of 72, gives 4.4%, 18.2% and 28.9% (docs/vehicles.md).
         let weight = neo11::MASS * GRAVITY;
-        let tilted = |deg: f64| {
-            VehicleSpec { preset: Some("neo11-tilted".into()), cant_deg: Some(deg), ..Default::default() }
-                .build()
-                .unwrap()
-        };
+        let tilted = |deg: f64| VehicleSpec { preset: Some("neo11-tilted".into()), cant_deg: Some(deg), ..Default::default() }.build().unwrap();
         for (deg, design) in [(5.0, 0.04), (20.0, 0.186), (30.0, 0.296)] {
             let v = tilted(deg);
             let f = v.max_lateral_force(72);
             assert!((f / weight - design).abs() < 0.01, "{deg}°: {}", f / weight);
             // Independent check with the allocator, in the worst direction: just inside the LP
             // optimum the wrench is exactly attainable, just outside it is not.
-            let heading = (0..72).map(|k| std::f64::consts::TAU * k as f64 / 72.0)
-                .min_by(|a, b| v.lateral_force(*a, GRAVITY).total_cmp(&v.lateral_force(*b, GRAVITY))).unwrap();
+            let heading = (0..72).map(|k| std::f64::consts::TAU * k as f64 / 72.0).min_by(|a, b| v.lateral_force(*a, GRAVITY).total_cmp(&v.lateral_force(*b, GRAVITY))).unwrap();
             let alloc = crate::allocation::Allocator::new(&v, Default::default());
             let ask = |scale: f64| {
                 let mut w = v.hover_wrench(GRAVITY);

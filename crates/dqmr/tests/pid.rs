@@ -5,7 +5,7 @@ use dqmr::disturbance::{Disturbance, Disturbances, SensorNoise};
 use dqmr::dynamics::State;
 use dqmr::path::Path;
 use dqmr::reference::{Reference, TimeLaw};
-use dqmr::sim::{fly, Flight, Rates, Log};
+use dqmr::sim::{fly, Flight, Log, Rates};
 use dqmr::{Vehicle, Wrench};
 use nalgebra::{Matrix3, Vector3, Vector6};
 
@@ -21,11 +21,31 @@ fn pushed(c: &mut dyn Controller, v: &Vehicle, rates: &Rates, duration: f64, sta
     fly(v, G, State::at_rest(Vector3::zeros()), c, rates, duration, &mut d)
 }
 
-struct Emulated { mass: f64, inertia: Matrix3<f64>, allocator: Allocator, gains: PidGains, reference: Reference, ip: Vector3<f64>, ir: Vector3<f64>, last: Option<(f64, bool)>, freeze: bool }
+struct Emulated {
+    mass: f64,
+    inertia: Matrix3<f64>,
+    allocator: Allocator,
+    gains: PidGains,
+    reference: Reference,
+    ip: Vector3<f64>,
+    ir: Vector3<f64>,
+    last: Option<(f64, bool)>,
+    freeze: bool,
+}
 
 impl Emulated {
     fn new(v: &Vehicle, gains: PidGains, reference: Reference, freeze: bool) -> Self {
-        Emulated { mass: v.mass(), inertia: *v.inertia(), allocator: Allocator::new(v, AllocationWeights::default()), gains, reference, ip: Vector3::zeros(), ir: Vector3::zeros(), last: None, freeze }
+        Emulated {
+            mass: v.mass(),
+            inertia: *v.inertia(),
+            allocator: Allocator::new(v, AllocationWeights::default()),
+            gains,
+            reference,
+            ip: Vector3::zeros(),
+            ir: Vector3::zeros(),
+            last: None,
+            freeze,
+        }
     }
 }
 
@@ -56,7 +76,16 @@ impl Controller for Emulated {
         let torque = j * alpha + x.omega.cross(&(j * x.omega));
         let allocation = self.allocator.allocate(&Wrench { force, torque });
         self.last = Some((t, allocation.saturated));
-        Ok(Command { speeds: allocation.speeds, mu: Vector6::repeat(f64::NAN), allocation, tau: t, progress: self.reference.time_law().at(t), tau_star: f64::NAN, rho: f64::NAN, chart: Chart::world() })
+        Ok(Command {
+            speeds: allocation.speeds,
+            mu: Vector6::repeat(f64::NAN),
+            allocation,
+            tau: t,
+            progress: self.reference.time_law().at(t),
+            tau_star: f64::NAN,
+            rho: f64::NAN,
+            chart: Chart::world(),
+        })
     }
 }
 
@@ -66,34 +95,44 @@ fn integral(log: &Log, k: usize, m: f64, g: &PidGains) -> Vector3<f64> {
     (x.attitude() * log.requested[k].force / m - Vector3::z() * G + x.position() * kp + x.velocity_world() * kd) / ki
 }
 
+
+fn integral_r(log: &Log, k: usize, v: &Vehicle, g: &PidGains) -> Vector3<f64> {
+    let x = &log.states[k];
+    let [kp, ki, kd] = g.attitude;
+    let q_err = x.attitude().inverse();
+    let sign = if q_err.w < 0.0 { -1.0 } else { 1.0 };
+    let e_r = q_err.imag() * (2.0 * sign);
+    let j = v.inertia();
+    let tau = log.requested[k].torque - x.omega.cross(&(j * x.omega));
+    (j.try_inverse().unwrap() * tau - e_r * kp + x.omega * kd) / ki
+}
+
 #[test]
 fn explore() {
     let v = Vehicle::preset("neo11-tilted").unwrap();
     let g = PidGains::default();
     let rates = Rates::default();
-    for f in [7.0, 8.0, 10.0, 12.0] {
-        for len in [1.0, 1.5, 2.0] {
-        let (start, dur) = (1.0, 10.0);
+    let (f, start, len, dur) = (8.0, 1.0, 1.0, 10.0);
+    let mut pid = Pid::new(&v, G, Default::default(), g, hover()).unwrap();
+    let a = pushed(&mut pid, &v, &rates, dur, start, len, [f, 0.0, 0.0]);
+    let l = &a.log;
+    let sats: Vec<usize> = (0..l.len()).filter(|&k| l.saturated[k]).collect();
+    println!("sat steps {:?}", sats.iter().map(|&k| l.t[k]).collect::<Vec<_>>());
+    let rel = 1000;
+    let withheld: f64 = (1..=rel).filter(|&k| l.saturated[k-1]).map(|k| -l.states[k].position().x * 0.002).sum();
+    println!("withheld {withheld} I@rel {:?} Ir@rel {:?}", integral(l, rel, v.mass(), &g), integral_r(l, rel, &v, &g));
+    let onset = sats[0];
+    println!("I onset {:?} before {:?}", integral(l, onset, v.mass(), &g), integral(l, onset-1, v.mass(), &g));
+    let maxr = (0..l.len()).map(|k| integral_r(l, k, &v, &g).amax()).fold(0.0, f64::max);
+    println!("max Ir {maxr}");
+    // torque
+    for tq in [0.02, 0.05, 0.1] {
         let mut pid = Pid::new(&v, G, Default::default(), g, hover()).unwrap();
-        let a = pushed(&mut pid, &v, &rates, dur, start, len, [f, 0.0, 0.0]);
-        let mut same = Emulated::new(&v, g, hover(), true);
-        let b = pushed(&mut same, &v, &rates, dur, start, len, [f, 0.0, 0.0]);
-        let mut unf = Emulated::new(&v, g, hover(), false);
-        let c = pushed(&mut unf, &v, &rates, dur, start, len, [f, 0.0, 0.0]);
-        a.outcome.as_ref().unwrap(); c.outcome.as_ref().unwrap();
-        let diff = a.log.states.iter().zip(&b.log.states).map(|(p, q)| (p.to_vector() - q.to_vector()).amax()).fold(0.0, f64::max);
-        let rel = ((start + len) / 0.002).round() as usize;
-        let stats = |fl: &Flight| {
-            let l = &fl.log;
-            let sat_push = (0..rel).filter(|&k| l.saturated[k]).count();
-            let sat_after = (rel..l.len()).filter(|&k| l.saturated[k]).count();
-            let xmax = l.states.iter().map(|s| s.position().x).fold(f64::MIN, f64::max);
-            let xmin = l.states[rel..].iter().map(|s| s.position().x).fold(f64::MAX, f64::min);
-            let last_sat = (0..l.len()).rev().find(|&k| l.saturated[k]).unwrap_or(0);
-            format!("sat {sat_push}/{sat_after} last_sat t={:.3} xmax {xmax:.3} x@rel {:.3} I@rel {:.4} minI {:.4} overshoot {xmin:.4} end {:.2e}", l.t[last_sat], l.states[rel].position().x, integral(l, rel, v.mass(), &g).x,
-               (0..l.len()).map(|k| integral(l, k, v.mass(), &g).x).fold(f64::MAX, f64::min), l.states.last().unwrap().position().x)
-        };
-        println!("F={f} len={len} diff {diff:e}\n  real {}\n  unfr {}", stats(&a), stats(&c));
-        }
+        let mut d = Disturbances::new(vec![Disturbance::Pulse { start: 0.0, duration: 30.0, force: [0.0;3], torque: [tq, 0.0, 0.0] }], SensorNoise::default(), 30.0, rates.physics_dt, 0).unwrap();
+        let b = fly(&v, G, State::at_rest(Vector3::zeros()), &mut pid, &rates, 30.0, &mut d);
+        let l = &b.log; let k = l.len()-1;
+        let x = l.states[k];
+        let qe = x.attitude().inverse();
+        println!("tq {tq} sat {} pos {:?} e_r {:?} Ir {:?} expected e_r {}", l.saturated.iter().filter(|s| **s).count(), x.position(), qe.imag()*2.0, integral_r(l, k, &v, &g), (-tq/0.0609 + 2.0*0.2)/16.0);
     }
 }

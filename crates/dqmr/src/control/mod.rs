@@ -34,8 +34,8 @@ use crate::error::{Error, Result};
 use crate::linearize::{self, ZVector};
 use crate::reference::{PoseJet, Reference, ReferenceSample, Timing};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use observer::Estimator;
 use nalgebra::Vector6;
+use observer::Estimator;
 
 /// Diagonal PD gains on the six output channels `[vec q_r; vec q_d]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -154,7 +154,15 @@ impl Linearizing {
     /// observer's estimate, which is carried into the new chart as the same wrench. No transfer
     /// where the old chart is singular at `x` (a first step far from the world frame): there is
     /// no wrench to be continuous with.
-    fn carry(&self, transfer: &mut Transfer, observer: Option<&mut Estimator>, t: f64, (old, new): (&Chart, &Chart), x: &State, (law_old, law_new): (&Vector6<f64>, &Vector6<f64>)) -> Result<()> {
+    fn carry(
+        &self,
+        transfer: &mut Transfer,
+        observer: Option<&mut Estimator>,
+        t: f64,
+        (old, new): (&Chart, &Chart),
+        x: &State,
+        (law_old, law_new): (&Vector6<f64>, &Vector6<f64>),
+    ) -> Result<()> {
         let d_old = observer.as_ref().map_or(Vector6::zeros(), |o| o.estimate());
         let d_new = self.equivalent_disturbance(old, new, x, &d_old)?;
         if let Some(o) = observer {

@@ -74,11 +74,7 @@ impl Estimator {
                 let dt = t - t_prev;
                 let innovation = y_dot - self.v;
                 self.v += (mu + self.d + innovation * (2.0 * w)) * dt;
-                self.d = if frozen {
-                    self.d * (-dt / RELEASE).exp()
-                } else {
-                    (self.d + innovation * (w * w * dt)).map(|d| d.clamp(-limit, limit))
-                };
+                self.d = if frozen { self.d * (-dt / RELEASE).exp() } else { (self.d + innovation * (w * w * dt)).map(|d| d.clamp(-limit, limit)) };
             }
             _ => self.v = y_dot,
         }

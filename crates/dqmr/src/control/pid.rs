@@ -10,11 +10,11 @@
 
 use super::{Command, Controller};
 use crate::allocation::{AllocationWeights, Allocator};
+use crate::chart::Chart;
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::reference::Reference;
 use crate::vehicle::{Vehicle, Wrench};
-use crate::chart::Chart;
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 
@@ -119,6 +119,15 @@ impl Controller for Pid {
         let torque = j * alpha + x.omega.cross(&(j * x.omega));
         let allocation = self.allocator.allocate(&Wrench { force, torque });
         self.last = Some((t, allocation.saturated));
-        Ok(Command { speeds: allocation.speeds, mu: Vector6::repeat(f64::NAN), allocation, tau: t, progress: self.reference.time_law().at(t), tau_star: f64::NAN, rho: f64::NAN, chart: Chart::world() })
+        Ok(Command {
+            speeds: allocation.speeds,
+            mu: Vector6::repeat(f64::NAN),
+            allocation,
+            tau: t,
+            progress: self.reference.time_law().at(t),
+            tau_star: f64::NAN,
+            rho: f64::NAN,
+            chart: Chart::world(),
+        })
     }
 }

@@ -22,8 +22,8 @@
 //!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
 
 use super::{Command, Controller, Estimator, Gains, Linearizing, Observer};
-use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::allocation::AllocationWeights;
+use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::linearize::ZVector;
@@ -70,9 +70,7 @@ impl LyapunovP {
     /// `uᵀ P v`.
     #[inline]
     pub fn dot(&self, u: &ZVector, v: &ZVector) -> f64 {
-        (0..6)
-            .map(|i| self.a[i] * u[i] * v[i] + self.b[i] * (u[i] * v[i + 6] + u[i + 6] * v[i]) + self.c[i] * u[i + 6] * v[i + 6])
-            .sum()
+        (0..6).map(|i| self.a[i] * u[i] * v[i] + self.b[i] * (u[i] * v[i + 6] + u[i + 6] * v[i]) + self.c[i] * u[i + 6] * v[i + 6]).sum()
     }
 }
 

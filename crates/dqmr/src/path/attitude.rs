@@ -63,12 +63,7 @@ impl AttitudeProfile {
         let (sr, cr) = (self.roll.at(s) * 0.5).sin_cos();
         let (sp, cp) = (self.pitch.at(s) * 0.5).sin_cos();
         let (sy, cy) = (psi * 0.5).sin_cos();
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
+        [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
     }
 }
 

@@ -111,16 +111,8 @@ impl Path {
             return Err(Error::field("path.attitude.yaw", "\"waypoints\"", "\"constant\" or \"tangent\" for a path without waypoints"));
         }
         let steps = ((duration * 16.0).ceil() as usize).clamp(64, 1 << 22);
-        let mut path = Path {
-            shape,
-            attitude,
-            duration,
-            table: Vec::new(),
-            table_step: duration / steps as f64,
-            index: Arc::new(RTree::new()),
-            sample_step: 0.0,
-            sample_spacing: 0.0,
-        };
+        let mut path =
+            Path { shape, attitude, duration, table: Vec::new(), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sample_spacing: 0.0 };
         let mut table = Vec::with_capacity(steps + 1);
         table.push(0.0);
         for i in 0..steps {
@@ -344,7 +336,13 @@ impl Path {
         let mut s = best;
         for _ in 0..20 {
             let (_, g, h) = self.squared_distance(s, p);
-            let next = if h > 0.0 { s - g / h } else if g > 0.0 { a } else { b };
+            let next = if h > 0.0 {
+                s - g / h
+            } else if g > 0.0 {
+                a
+            } else {
+                b
+            };
             let next = next.clamp(a, b);
             if (next - s).abs() < 1e-13 * (1.0 + s.abs()) {
                 s = next;
@@ -548,9 +546,7 @@ impl PathSpec {
             "lemniscate" => &["a", "zeta", "center", "duration"],
             "segment" => &["start", "end", "speed"],
             "spline" => &["waypoints"],
-            other => {
-                return Err(Error::field("path.shape", other, "one of spiral, circle, helix, lemniscate, segment, spline"))
-            }
+            other => return Err(Error::field("path.shape", other, "one of spiral, circle, helix, lemniscate, segment, spline")),
         };
         let given = [
             ("duration", self.duration.is_some()),
@@ -597,11 +593,7 @@ impl PathSpec {
             "lemniscate" => (Shape::Lemniscate(Lemniscate { a: need(self.a, "a")?, zeta: need(self.zeta, "zeta")?, center }), need(self.duration, "duration")?),
             "segment" => {
                 let missing = |key: &str| Error::field(format!("path.{key}"), "missing", "a point [x, y, z] in m");
-                let g = Segment {
-                    start: self.start.ok_or_else(|| missing("start"))?,
-                    end: self.end.ok_or_else(|| missing("end"))?,
-                    speed: need(self.speed, "speed")?,
-                };
+                let g = Segment { start: self.start.ok_or_else(|| missing("start"))?, end: self.end.ok_or_else(|| missing("end"))?, speed: need(self.speed, "speed")? };
                 shapes::validate(&Shape::Segment(g.clone()))?;
                 let len = (Vector3::from(g.end) - Vector3::from(g.start)).norm();
                 let duration = len / g.speed;

@@ -91,9 +91,7 @@ impl Spline {
             return Err(Error::field(format!("path.waypoints[{i}].t"), times[i], format!("a time after the previous waypoint's {}", times[i - 1])));
         }
         let knots: Vec<f64> = times.iter().map(|t| t - times[0]).collect();
-        let channels: Vec<Vec<f64>> = (0..4)
-            .map(|c| (0..times.len()).map(|i| if c < 3 { points[i][c] } else { yaw.map_or(0.0, |y| y[i]) }).collect())
-            .collect();
+        let channels: Vec<Vec<f64>> = (0..4).map(|c| (0..times.len()).map(|i| if c < 3 { points[i][c] } else { yaw.map_or(0.0, |y| y[i]) }).collect()).collect();
         let per_channel: Vec<Vec<[f64; 4]>> = channels.iter().map(|v| natural_cubic(&knots, v)).collect();
         let coefficients = (0..knots.len() - 1).map(|k| [per_channel[0][k], per_channel[1][k], per_channel[2][k], per_channel[3][k]]).collect();
         Ok(Spline { knots, coefficients })

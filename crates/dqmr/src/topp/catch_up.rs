@@ -56,9 +56,8 @@ impl Topp {
             let ds = if m == last { 0.0 } else { law.at(tau[m]).ds };
             self.profile_to(m, x0, ds * ds).map(|p| (tau[m] - t - p.duration, p))
         };
-        let end = meet(last).ok_or_else(|| {
-            Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin"))
-        })?;
+        let end = meet(last)
+            .ok_or_else(|| Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin")))?;
         let ok = |m: usize| m == last || meet(m).is_some_and(|(slack, _)| slack >= 0.0);
         let (mut lo, mut hi) = (0, last);
         while hi - lo > 1 {

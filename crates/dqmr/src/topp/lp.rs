@@ -89,12 +89,7 @@ mod tests {
         let (mut feasible, mut empty) = (0, 0);
         for _ in 0..500 {
             // A box keeps the polygon bounded; random cuts may empty it.
-            let mut rows = vec![
-                Row { e: 1.0, k: 0.0, r: 2.0 },
-                Row { e: -1.0, k: 0.0, r: 2.0 },
-                Row { e: 0.0, k: 1.0, r: 2.0 },
-                Row { e: 0.0, k: -1.0, r: 2.0 },
-            ];
+            let mut rows = vec![Row { e: 1.0, k: 0.0, r: 2.0 }, Row { e: -1.0, k: 0.0, r: 2.0 }, Row { e: 0.0, k: 1.0, r: 2.0 }, Row { e: 0.0, k: -1.0, r: 2.0 }];
             for _ in 0..8 {
                 let (e, k) = (uniform(), uniform());
                 rows.push(Row { e, k, r: e.hypot(k) * (0.4 + 0.5 * uniform()) });

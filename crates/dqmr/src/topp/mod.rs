@@ -285,12 +285,7 @@ impl Topp {
             // Eliminate u: x + 2Δu ∈ K_{i+1}, x >= 0, node i's rotor limits.
             sys.clear();
             sys.extend_from_slice(&self.rows[i]);
-            sys.extend([
-                Row { e: d2, k: 1.0, r: next.hi },
-                Row { e: -d2, k: -1.0, r: -next.lo },
-                Row { e: 0.0, k: -1.0, r: 0.0 },
-                Row { e: 0.0, k: 1.0, r: X_CAP },
-            ]);
+            sys.extend([Row { e: d2, k: 1.0, r: next.hi }, Row { e: -d2, k: -1.0, r: -next.lo }, Row { e: 0.0, k: -1.0, r: 0.0 }, Row { e: 0.0, k: 1.0, r: X_CAP }]);
             k[i] = project(&sys).map(|(lo, hi)| Interval { lo, hi });
         }
         k
@@ -311,12 +306,7 @@ impl Topp {
             // (β − α/2Δ) x + (α/2Δ) y <= γ; eliminate x ∈ L_i.
             sys.clear();
             sys.extend(self.rows[i].iter().map(|r| Row { e: r.k - r.e / d2, k: r.e / d2, r: r.r }));
-            sys.extend([
-                Row { e: 1.0, k: 0.0, r: here.hi },
-                Row { e: -1.0, k: 0.0, r: -here.lo },
-                Row { e: 0.0, k: -1.0, r: 0.0 },
-                Row { e: 0.0, k: 1.0, r: X_CAP },
-            ]);
+            sys.extend([Row { e: 1.0, k: 0.0, r: here.hi }, Row { e: -1.0, k: 0.0, r: -here.lo }, Row { e: 0.0, k: -1.0, r: 0.0 }, Row { e: 0.0, k: 1.0, r: X_CAP }]);
             l[i + 1] = project(&sys).map(|(lo, hi)| Interval { lo, hi }).and_then(|y| self.feasible[i + 1].and_then(|x| intersect(x, y)));
         }
         l
@@ -329,10 +319,7 @@ impl Topp {
         crate::error::non_negative("s_dot1", s_dot1)?;
         let last = self.s.len() - 1;
         self.profile_to(last, s_dot0 * s_dot0, s_dot1 * s_dot1).ok_or_else(|| {
-            Error::Infeasible(format!(
-                "TOPP: no admissible profile from ṡ = {s_dot0} at s = {:.4} to ṡ = {s_dot1} at s = {:.4} within the rotor margin",
-                self.s[0], self.s[last]
-            ))
+            Error::Infeasible(format!("TOPP: no admissible profile from ṡ = {s_dot0} at s = {:.4} to ṡ = {s_dot1} at s = {:.4} within the rotor margin", self.s[0], self.s[last]))
         })
     }
 

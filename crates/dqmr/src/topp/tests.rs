@@ -27,12 +27,8 @@ fn bounds(v: &Vehicle, margin: RotorMargin, i: usize) -> (f64, f64) {
 
 /// A straight horizontal segment at constant attitude (level, yaw 30°), 1 m per unit of s.
 fn segment(length: f64) -> Path {
-    Path::from_toml(&format!(
-        "shape = \"segment\"\nstart = [0, 0, 1]\nend = [{}, {}, 1]\nspeed = 1.0\n[attitude]\nyaw = \"constant\"\nyaw_deg = 30.0",
-        0.6 * length,
-        0.8 * length
-    ))
-    .unwrap()
+    Path::from_toml(&format!("shape = \"segment\"\nstart = [0, 0, 1]\nend = [{}, {}, 1]\nspeed = 1.0\n[attitude]\nyaw = \"constant\"\nyaw_deg = 30.0", 0.6 * length, 0.8 * length))
+        .unwrap()
 }
 
 /// The along-path acceleration range on the segment, rotor by rotor: `w² = A⁻¹(a u + c)` is
@@ -102,12 +98,12 @@ fn mvc_by_clarabel(path: &Path, v: &Vehicle, margin: RotorMargin, s: f64) -> f64
     let mut q = vec![0.0; n + 2];
     q[n + 1] = -1.0;
     let settings = DefaultSettingsBuilder::default().verbose(false).tol_gap_abs(1e-10).tol_gap_rel(1e-10).build().unwrap();
-    let mut solver = DefaultSolver::new(&CscMatrix::zeros((n + 2, n + 2)), &q, &CscMatrix::from(rows.iter().map(|r| r.iter())), &b, &[ZeroConeT(6), NonnegativeConeT(2 * n)], settings).unwrap();
+    let mut solver =
+        DefaultSolver::new(&CscMatrix::zeros((n + 2, n + 2)), &q, &CscMatrix::from(rows.iter().map(|r| r.iter())), &b, &[ZeroConeT(6), NonnegativeConeT(2 * n)], settings).unwrap();
     solver.solve();
     assert_eq!(solver.solution.status, SolverStatus::Solved);
     solver.solution.x[n + 1]
 }
-
 
 #[test]
 fn max_velocity_curve_matches_a_general_lp() {

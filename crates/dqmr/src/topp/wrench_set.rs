@@ -44,7 +44,6 @@ impl RotorMargin {
         let half = (0.5 * (self.hi - self.lo) - fraction).max(0.005);
         RotorMargin { lo: mid - half, hi: mid + half }
     }
-
 }
 
 /// The attainable wrenches `[f; τ]` (force first) as `nᵀW <= h`, normals of unit length.
@@ -83,7 +82,11 @@ impl WrenchSet {
             // The generalized cross product: n_k = (−1)^k det(the 5 generators without row k).
             let normal = Vector6::from_fn(|k, _| {
                 let minor = Matrix5::from_fn(|r, c| cols[c][if r < k { r } else { r + 1 }]);
-                if k % 2 == 0 { minor.determinant() } else { -minor.determinant() }
+                if k % 2 == 0 {
+                    minor.determinant()
+                } else {
+                    -minor.determinant()
+                }
             });
             // Five generators that span less than a hyperplane define no facet.
             if normal.norm() <= 1e-9 * scale.powi(5) {
