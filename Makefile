@@ -5,7 +5,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 
-.PHONY: demo test test-rust test-python bench install clean
+.PHONY: demo test lint test-rust test-python bench install clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -22,7 +22,14 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-test: test-rust test-python
+test: lint test-rust test-python
+
+# The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
+lint: $(STAMP)
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff check python tests benches
+	$(VENV)/bin/ruff format --check python tests benches
 
 test-rust:
 	cargo test --workspace

@@ -218,9 +218,12 @@ def test_cli_run_reports_bad_files(tmp_path):
     assert run.returncode == 2 and "missing field" in run.stderr
 
 
-def test_cli_bench_times_each_controller():
+def test_cli_bench_prints_a_row_per_controller():
+    # Structure only, one sample each: timing belongs to `make bench`, not to the test suite.
     run = subprocess.run(
-        [sys.executable, "-m", "dqmr.cli", "bench", "--controllers", "tracking", "recovery"], capture_output=True, text=True
+        [sys.executable, "-m", "dqmr.cli", "bench", "--controllers", "tracking", "recovery", "--samples", "1"],
+        capture_output=True,
+        text=True,
     )
     assert run.returncode == 0, run.stderr
     rows = [line.split() for line in run.stdout.splitlines() if line.split()[:1] in (["tracking"], ["recovery"])]

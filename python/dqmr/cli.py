@@ -148,6 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     bench = sub.add_parser("bench", help="time the controllers and whole flights on this machine")
     bench.add_argument("--scenario", type=Path, default=None, help="scenario file (default: the paper's)")
     bench.add_argument("--controllers", nargs="+", help="time only these")
+    bench.add_argument("--samples", type=int, default=15, help="timed samples per figure, medians taken (default: 15)")
     rd = sub.add_parser(
         "render", help="write an MP4 of a scenario's flights, overlaid or side by side (MuJoCo offscreen, MUJOCO_GL=egl)"
     )
@@ -222,10 +223,12 @@ def main(argv: list[str] | None = None) -> int:
 
             scenario = Scenario.load(args.scenario) if args.scenario else Scenario.paper()
             control_hz = scenario.spec["rates"]["control_hz"]
-            rows = bench_mod.run(scenario, args.controllers)
+            rows = bench_mod.run(scenario, args.controllers, samples=args.samples)
             try:
                 mj = bench_mod.mujoco_steps(
-                    Scenario.load(args.scenario) if args.scenario else _paper("mujoco"), (args.controllers or ["recovery"])[0]
+                    Scenario.load(args.scenario) if args.scenario else _paper("mujoco"),
+                    (args.controllers or ["recovery"])[0],
+                    flights=min(args.samples, 3),
                 )
             except ValueError as err:  # a scenario MuJoCo cannot fly still gets its native figures
                 mj = str(err)
