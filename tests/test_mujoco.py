@@ -60,6 +60,16 @@ def test_unphysical_inertia_is_refused_clearly():
         mb.mjcf(dqmr.Vehicle.preset("neo11-tilted"))
 
 
+def test_motors_with_two_time_constants_are_refused_on_mujoco():
+    # MuJoCo's filter actuator has one time constant; a vehicle that spins down slower than it
+    # spins up would fly differently there, so it is refused rather than flown with tau_up alone.
+    inertia = [0.0609, 0.0688, 0.1297]
+    slow_down = dqmr.Vehicle.preset("neo11-tilted", inertia=inertia, tau_up=0.0125, tau_down=0.025)
+    with pytest.raises(ValueError, match=r"rotors\[0\].tau_down = 0.025: expected tau_up = 0.0125 on MuJoCo"):
+        mb.mjcf(slow_down)
+    assert "dyntype" in mb.mjcf(dqmr.Vehicle.preset("neo11-tilted", inertia=inertia, tau_up=0.02, tau_down=0.02))
+
+
 def test_flights_agree_with_the_native_backend():
     # The paper's experiment (hold and release included, rotor drag on) as paper-mujoco flies it.
     # Differences come from the motor model (MuJoCo lags the thrust, dqmr the rotor speed),
@@ -191,8 +201,12 @@ def test_cli_paper_flies_on_mujoco(tmp_path):
         outs[backend] = __import__("json").loads((out / "metrics.json").read_text())["regulation"]
         assert (out / "regulation.csv").exists() and (out / "fig3_metrics.png").exists()
         assert ("flying paper-mujoco" in run.stderr) == (backend == "mujoco")
-    for key in ["lambda_max_after_release_m", "delta_max_m", "completion_time_s"]:
-        assert outs["mujoco"][key] == pytest.approx(outs["native"][key], abs=0.02), key
+    # The plants agree to 0.1 mm of λ (0.018 m), 0.5 mm of Δ max (12.3 m) and one control step of
+    # arrival (measured). The tolerances are a few times that, far below what a wrong frame, a
+    # factor 2 or a missing rotor drag on one plant would change (λ doubles, arrival moves by
+    # seconds).
+    for key, tol in [("lambda_max_after_release_m", 1e-3), ("delta_max_m", 5e-3), ("completion_time_s", 0.01)]:
+        assert outs["mujoco"][key] == pytest.approx(outs["native"][key], abs=tol), key
 
 
 def test_compare_command_reports_the_backends_apart(tmp_path):

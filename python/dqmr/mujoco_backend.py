@@ -36,6 +36,12 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str
     spins = vehicle.spins
     w_min, w_max = vehicle.speed_limits
     k_f, k_m, tau = vehicle.rotor_constants
+    up, down = vehicle.motor_time_constants
+    for i in np.flatnonzero(np.abs(up - down) > 1e-12 * np.maximum(up, 1.0)):
+        raise ValueError(
+            f"vehicle.rotors[{i}].tau_down = {down[i]:g}: expected tau_up = {up[i]:g} on MuJoCo, whose filter actuator has "
+            "one time constant (the native plant flies spin-up and spin-down apart)"
+        )
     arms = _airframe(vehicle, ".3 .3 .3 1", sites=True)
     actuators = "\n".join(
         f'    <general name="thrust{i}" site="rotor{i}" gear="0 0 1 0 0 {-s * k_m[i]:.9g}" '

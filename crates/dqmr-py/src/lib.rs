@@ -270,6 +270,13 @@ impl PyVehicle {
         )
     }
 
+    /// Per-rotor motor time constants (spin-up tau_up, spin-down tau_down), s.
+    #[getter]
+    fn motor_time_constants<'py>(&self, py: Python<'py>) -> VectorPair<'py> {
+        let r = self.inner.rotors();
+        (PyArray1::from_vec(py, r.iter().map(|r| r.tau_up).collect()), PyArray1::from_vec(py, r.iter().map(|r| r.tau_down).collect()))
+    }
+
     /// Per-rotor drag coefficient against the air, N/(rad/s · m/s).
     #[getter]
     fn rotor_drag<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
