@@ -170,7 +170,11 @@ impl<const N: usize> BoxLsq<N> {
     fn allocate(&self, requested: &Wrench) -> Allocation {
         let target = requested.force_first();
         let exact = self.pinv * target;
-        let feasible = (0..self.n).all(|i| exact[i] >= self.lo[i] && exact[i] <= self.hi[i]);
+        // A⁺t solves the weighted problem only where it reproduces t: with fewer than six
+        // independent rotors (a quadrotor) it is the unweighted least squares instead (its
+        // objective was 4.6 times the optimum on a 4-rotor vehicle).
+        let reproduces = (self.a * exact - target).norm() <= 1e-9 * (1.0 + target.norm());
+        let feasible = reproduces && (0..self.n).all(|i| exact[i] >= self.lo[i] && exact[i] <= self.hi[i]);
         let (s, iterations) = if feasible {
             (exact, 0)
         } else {
@@ -333,48 +337,48 @@ pub(crate) mod tests {
 
     /// A tilted octorotor (eight rotors, canted ±25° about their arms) from a vehicle file.
     pub(crate) fn octorotor() -> Vehicle {
+        multirotor(8)
+    }
+
+    /// `n` rotors on a 0.3 m circle, canted ±25° about their arms, spins alternating.
+    fn multirotor(n: usize) -> Vehicle {
         let mut text = String::from("mass = 4.0\ninertia = [0.09, 0.09, 0.17]\nk_f = 1.269e-5\nk_m = 0.016754\nw_max = 1047.2\n");
-        for i in 0..8 {
-            let th = std::f64::consts::TAU * i as f64 / 8.0;
+        for i in 0..n {
+            let th = std::f64::consts::TAU * i as f64 / n as f64;
             let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
             let c = 25f64.to_radians();
             let axis = [sign * c.sin() * th.sin(), -sign * c.sin() * th.cos(), c.cos()];
-            text += &format!(
-                "[[rotors]]\nposition = [{}, {}, 0.0]\naxis = [{}, {}, {}]\nspin = \"{}\"\n",
-                0.3 * th.cos(),
-                0.3 * th.sin(),
-                axis[0],
-                axis[1],
-                axis[2],
-                if i % 2 == 0 { "ccw" } else { "cw" }
-            );
+            let spin = if i % 2 == 0 { "ccw" } else { "cw" };
+            text += &format!("[[rotors]]\nposition = [{}, {}, 0.0]\naxis = [{}, {}, {}]\nspin = \"{spin}\"\n", 0.3 * th.cos(), 0.3 * th.sin(), axis[0], axis[1], axis[2]);
         }
         VehicleSpec::from_toml(&text).unwrap().build().unwrap()
     }
 
     #[test]
-    fn eight_rotors_match_clarabel() {
-        let v = octorotor();
-        assert_eq!(v.rank(), 6);
-        let alloc = Allocator::new(&v, AllocationWeights::default());
-        let (_, hi2) = v.squared_speed_bounds();
-        for (fx, fz, tz) in [(3.0, 40.0, 0.1), (20.0, 45.0, -0.8), (-5.0, 120.0, 2.0), (0.0, 5.0, 0.0)] {
-            let wrench = Wrench { force: Vector3::new(fx, -0.3 * fx, fz), torque: Vector3::new(0.05, -0.02, tz) };
-            let out = alloc.allocate(&wrench);
-            // With more rotors than wrench components the optimum is a face, not a point (the
-            // ε term that picks one is below clarabel's tolerance): compare objectives.
-            let reference = reference(&v, AllocationWeights::default(), &wrench);
-            let mut u = RotorVector::zeros();
-            u.as_mut_slice()[..8].copy_from_slice(&reference);
-            let objective = |w: &Wrench| {
-                let e = (wrench - *w).force_first();
-                (e.fixed_rows::<3>(0).norm_squared() + 100.0 * e.fixed_rows::<3>(3).norm_squared()).sqrt()
-            };
-            let ours = objective(&out.delivered);
-            let theirs = objective(&v.wrench(&u));
-            assert!(ours <= theirs + 1e-6 * (1.0 + wrench.force_first().norm()), "{ours} vs {theirs}");
-            for i in 0..8 {
-                assert!(out.speeds[i] * out.speeds[i] <= hi2[i] * (1.0 + 1e-12));
+    fn every_kernel_and_weighting_matches_clarabel() {
+        // The 4-, 8- and 12-slot kernels (the 6-slot one is the proptest above), with the
+        // default weights and with force weighed above torque. With more rotors than wrench
+        // components the optimum is a face, not a point (the ε term that picks one is below
+        // clarabel's tolerance): compare the weighted objectives, which both minimize.
+        for n in [4, 8, 12] {
+            let v = multirotor(n);
+            assert_eq!(v.rank(), n.min(6), "{n} rotors");
+            let (_, hi2) = v.squared_speed_bounds();
+            for weights in [AllocationWeights::default(), AllocationWeights { force: 10.0, torque: 1.0 }] {
+                let alloc = Allocator::new(&v, weights);
+                for (fx, fz, tz) in [(3.0, 40.0, 0.1), (20.0, 45.0, -0.8), (-5.0, 120.0, 2.0), (0.0, 5.0, 0.0)] {
+                    let wrench = Wrench { force: Vector3::new(fx, -0.3 * fx, fz), torque: Vector3::new(0.05, -0.02, tz) };
+                    let out = alloc.allocate(&wrench);
+                    let mut u = RotorVector::zeros();
+                    u.as_mut_slice()[..n].copy_from_slice(&reference(&v, weights, &wrench));
+                    let objective = |w: &Wrench| {
+                        let e = (wrench - *w).force_first();
+                        ((weights.force * e.fixed_rows::<3>(0).norm()).powi(2) + (weights.torque * e.fixed_rows::<3>(3).norm()).powi(2)).sqrt()
+                    };
+                    let (ours, theirs) = (objective(&out.delivered), objective(&v.wrench(&u)));
+                    assert!(ours <= theirs + 1e-6 * (1.0 + wrench.force_first().norm()), "{n} rotors, {weights:?}: {ours} vs {theirs}");
+                    assert!((0..n).all(|i| out.speeds[i] * out.speeds[i] <= hi2[i] * (1.0 + 1e-12)));
+                }
             }
         }
     }
