@@ -94,6 +94,10 @@ impl Controller for Pid {
         if !t.is_finite() {
             return Err(Error::field("t", t, "a finite time"));
         }
+        // A time that goes back would un-integrate the error.
+        if let Some((t_prev, _)) = self.last.filter(|(t_prev, _)| t < *t_prev) {
+            return Err(Error::field("t", t, format!("a time at or after the previous one, {t_prev}")));
+        }
         let d = self.reference.motion(t);
         let q = x.attitude();
         let e_p = d.position - x.position();
