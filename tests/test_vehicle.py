@@ -38,10 +38,31 @@ def test_allocation_matrix_columns_from_geometry(tilted):
 def test_lateral_force_of_the_rotors_neo11_is_about_4_percent():
     v = dqmr.Vehicle.preset("neo11")
     assert v.max_lateral_force() / (v.mass * dqmr.GRAVITY) == pytest.approx(0.04, abs=0.01)
-    # A larger cant gives more; it grows like sin(cant) for small angles.
+    # A larger cant gives more.
     f10 = dqmr.Vehicle.preset("neo11-tilted", cant_deg=10).max_lateral_force()
     f20 = dqmr.Vehicle.preset("neo11-tilted", cant_deg=20).max_lateral_force()
-    assert f20 / f10 == pytest.approx(np.sin(np.radians(20)) / np.sin(np.radians(10)), rel=0.05)
+    assert f20 > 1.8 * f10
+
+
+@pytest.mark.parametrize(
+    "overrides", [{"preset": "neo11"}, *({"preset": "neo11-tilted", "cant_deg": c} for c in (10.0, 20.0, 35.0))]
+)
+def test_lateral_force_is_the_lp_optimum_by_a_second_solver(overrides):
+    # Oracle: the same LP (max t with A w² = [t cos h, t sin h, m g, 0, 0, 0] inside the rotor
+    # limits) solved by HiGHS through scipy, against the core's clarabel. Both solve to 1e-7 or
+    # better; a wrong row order, a missing torque row or a wrong bound moves the optimum by
+    # percent.
+    from scipy.optimize import linprog
+
+    v = dqmr.Vehicle.preset(overrides["preset"], **{k: x for k, x in overrides.items() if k != "preset"})
+    A, (w_min, w_max) = v.allocation_matrix(), v.speed_limits
+    for h in np.radians([0.0, 17.0, 30.0, 90.0, 200.0]):
+        eq = np.hstack([A, -np.array([[np.cos(h)], [np.sin(h)], [0], [0], [0], [0]])])
+        rhs = [0, 0, v.mass * dqmr.GRAVITY, 0, 0, 0]
+        bounds = [(lo**2, hi**2) for lo, hi in zip(w_min, w_max)] + [(0, None)]
+        best = linprog(np.r_[np.zeros(6), -1.0], A_eq=eq, b_eq=rhs, bounds=bounds, method="highs")
+        assert best.status == 0
+        assert v.lateral_force(h) == pytest.approx(best.x[-1], rel=1e-6, abs=1e-9), np.degrees(h)
 
 
 def test_allocate_is_exact_inside_and_saturates_outside(tilted):
