@@ -5,7 +5,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use dqmr::allocation::{AllocationWeights, Allocator};
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
-use dqmr::path::{ClosestTracker, Path};
+use dqmr::path::{foot_points, ClosestTracker, Path};
 use dqmr::reference::{Reference, TimeLaw};
 use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::{linearize, Vehicle, Wrench};
@@ -106,6 +106,20 @@ fn path_benches(c: &mut Criterion) {
                     k += 1;
                     let s = s0 + 1e-3 * (k % 1000) as f64;
                     tracker.update(&path, black_box(&(path.position(s) + offset)))
+                })
+            });
+        }
+        // The metrics' foot points of a whole 10 s log at 1 kHz (per sample: divide by 10 000),
+        // 3 cm off the path and 30 cm off (where every sample also asks the R*-tree for another
+        // branch), against the causal tracker on the same log.
+        for (label, offset) in [("tracked", Vector3::new(0.02, -0.01, 0.02)), ("off_path", Vector3::new(0.2, -0.1, 0.2))] {
+            let t: Vec<f64> = (0..10_000).map(|k| k as f64 * 1e-3).collect();
+            let points: Vec<Vector3<f64>> = t.iter().map(|&u| path.position(s0 + u) + offset).collect();
+            g.bench_function(format!("foot_points_10k_{label}_{name}"), |b| b.iter(|| foot_points(&path, &t, black_box(&points), s0, 1.0)));
+            g.bench_function(format!("tracker_10k_{label}_{name}"), |b| {
+                b.iter(|| {
+                    let mut tracker = ClosestTracker::new(1.0).unwrap();
+                    black_box(&points).iter().map(|p| tracker.update(&path, p).distance).sum::<f64>()
                 })
             });
         }
