@@ -118,7 +118,7 @@ pub struct FlightMetrics {
     pub lambda_max_m: f64,
     /// Δ at the end of the log, m.
     pub delta_final_m: f64,
-    /// Largest Δ, m.
+    /// Largest delay Δ, m; 0 for a flight never behind its schedule.
     pub delta_max_m: f64,
     /// From the last release until |Δ| stays below [`ON_SCHEDULE`], s.
     pub delta_recovery_time_s: Option<f64>,
@@ -143,7 +143,8 @@ pub struct FlightMetrics {
 }
 
 impl FlightMetrics {
-    /// Metrics of a logged flight with its path errors.
+    /// Metrics of a logged flight with its path errors, which must have one row per log row
+    /// (as [`path_errors`] of the log gives).
     pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle) -> Self {
         let release = holds.iter().map(|h| h.1).fold(law.t0(), f64::max);
         let t = &log.t;
@@ -163,7 +164,13 @@ impl FlightMetrics {
             delta_recovery_time_s: settling_time(t, &errors.delta, ON_SCHEDULE, release).map(|s| s - release),
             catch_up_bound_s: None,
             completion_time_s: completion,
-            path_skipped_m: errors.jumps.iter().map(|&k| path.arc_length(errors.s_closest[k]) - path.arc_length(errors.s_closest[k - 1])).filter(|l| *l > 0.0).sum(),
+            path_skipped_m: errors
+                .jumps
+                .iter()
+                .filter(|&&k| k > 0)
+                .map(|&k| path.arc_length(errors.s_closest[k]) - path.arc_length(errors.s_closest[k - 1]))
+                .filter(|l| *l > 0.0)
+                .sum(),
             saturated_fraction: if log.is_empty() { 0.0 } else { log.saturated.iter().filter(|s| **s).count() as f64 / log.len() as f64 },
             mean_total_thrust_n: if thrust.is_empty() { 0.0 } else { thrust.iter().sum::<f64>() / thrust.len() as f64 },
             rotor_speed_min_rad_s: if lo.is_finite() { lo } else { 0.0 },
