@@ -201,12 +201,17 @@ def _arrays():
     shapes = st.sampled_from([(), (0,), (1,), (3,), (4,), (6,), (14,), (2, 3), (5, 3), (3, 5), (2, 14), (14, 1)])
     floats = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, 1.0, -1.0, 0.5])
     numeric = st.tuples(shapes, st.lists(floats, min_size=70, max_size=70)).map(lambda sv: np.resize(np.array(sv[1]), sv[0]))
-    typed = numeric.flatmap(
-        lambda a: st.sampled_from(
-            [a, a.astype(np.float32), a.astype(complex), np.nan_to_num(a).astype(np.int64), a.tolist(), a.T]
-        )
+    return (
+        numeric.flatmap(lambda a: st.sampled_from(_retyped(a)))
+        | SCALARS
+        | st.sampled_from([None, ["a"] * 14, np.array(["x"] * 3), np.zeros((3, 0))])
     )
-    return typed | SCALARS | st.sampled_from([None, ["a"] * 14, np.array(["x"] * 3), np.zeros((3, 0))])
+
+
+def _retyped(a: np.ndarray) -> list:
+    """``a`` as other dtypes and layouts (the casts overflow on purpose: no warnings for that)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return [a, a.astype(np.float32), a.astype(complex), np.nan_to_num(a).astype(np.int64), a.tolist(), a.T]
 
 
 VEHICLE = dqmr.Vehicle.preset("neo11-tilted")
