@@ -358,3 +358,9 @@ def test_dicts_too_deep_or_with_huge_integers_are_refused_clearly(paper):
         node = node["a"]
     with pytest.raises(ValueError, match=r"expected tables and arrays nested at most 64 deep"):
         variant(paper, pid=deep)
+
+
+def test_python_m_dqmr_is_the_command_and_says_its_version():
+    run = subprocess.run([sys.executable, "-m", "dqmr", "--version"], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == f"dqmr {dqmr.provenance.version()} (build {dqmr.provenance.build()})"

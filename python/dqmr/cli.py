@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from . import provenance
 from ._core import Vehicle
 from .mujoco_backend import INTEGRATORS
 from .vehicles import PRESETS, summary
@@ -109,6 +110,7 @@ def _backend_options(parser, help_text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="dqmr", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"dqmr {provenance.version()} (build {provenance.build()})")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="fly a scenario file and write its metrics, logs and figures")
     run.add_argument("scenario", type=Path, help="scenario TOML file")
