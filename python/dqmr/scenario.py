@@ -113,10 +113,11 @@ def located(message: str, files: list[Path]) -> str:
     if m is None:
         return f"{files[0]}: {message}"
     parts = re.findall(r"[^.\[]+|\[\d+\]", m.group(1))
+    positions = [_positions(f) for f in files]
     for n in range(len(parts), 0, -1):
         field = "".join(p if p.startswith("[") or i == 0 else f".{p}" for i, p in enumerate(parts[:n]))
         for i, f in enumerate(files):
-            at = _positions(f).get(field)
+            at = positions[i].get(field)
             if at is not None:
                 inherited = "" if i == 0 else f" (inherited by {files[0]})"
                 return f"{f}:{at[0]}:{at[1]}: {message}{inherited}"

@@ -187,11 +187,12 @@ class Sweep:
                 raise ValueError(f"{field} ({p['path']}): empty list of values")
             seen = set()
             for v in values:
-                if json.dumps(v, sort_keys=True) in seen:
+                key = json.dumps(v, sort_keys=True)
+                if key in seen:
                     raise ValueError(
                         f"{field} ({p['path']}): the value {v!r} is given twice; each run is flown once, so give each value once"
                     )
-                seen.add(json.dumps(v, sort_keys=True))
+                seen.add(key)
             _parse_path(p["path"])
             parameters.append((p["path"], values))
         controllers = spec.get("controllers", base.controllers)

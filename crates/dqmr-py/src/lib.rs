@@ -92,7 +92,7 @@ fn points(field: &str, a: &Arr2) -> PyResult<Vec<Vector3<f64>>> {
     }
     let pts: Vec<Vector3<f64>> = a.rows().into_iter().map(|r| Vector3::new(r[0], r[1], r[2])).collect();
     if let Some(i) = pts.iter().position(|p| !p.iter().all(|x| x.abs() <= dqmr::path::MAX_COORDINATE)) {
-        return Err(PyValueError::new_err(format!("{field}[{i}] = {:?}: expected finite coordinates within ±1e100 m", pts[i].as_slice())));
+        return Err(PyValueError::new_err(format!("{field}[{i}] = {:?}: expected finite coordinates within ±{:e} m", pts[i].as_slice(), dqmr::path::MAX_COORDINATE)));
     }
     Ok(pts)
 }

@@ -474,7 +474,7 @@ impl Scenario {
         if spec.duration < rates.control_dt() {
             return Err(Error::field("duration", spec.duration, format!("at least one control period, {} s", rates.control_dt())));
         }
-        // Bounds on what one flight may cost, stated before it flies (README, "What a flight checks").
+        // Bounds on what one flight may cost, stated before it flies (docs/scenarios.md).
         let longest = (Self::MAX_PHYSICS_STEPS as f64 * rates.physics_dt).min(Self::MAX_LOG_ROWS as f64 * rates.control_dt());
         if spec.duration > longest {
             return Err(Error::field(

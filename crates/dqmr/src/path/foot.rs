@@ -39,6 +39,8 @@ const MAX_TRACKS: usize = 8;
 struct Track {
     id: u32,
     foot: Closest,
+    /// `L(foot.s)`, for the backward cost of the next step.
+    arc: f64,
     cost: f64,
 }
 
@@ -79,7 +81,8 @@ pub struct FootPoints {
 /// ```
 pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, window: f64) -> FootPoints {
     let Some(first) = points.first() else { return FootPoints::default() };
-    let mut tracks = vec![Track { id: 0, foot: path.closest_following(first, start.clamp(0.0, path.duration()), window), cost: 0.0 }];
+    let foot = path.closest_following(first, start.clamp(0.0, path.duration()), window);
+    let mut tracks = vec![Track { id: 0, foot, arc: path.arc_length(foot.s), cost: 0.0 }];
     let mut next_id = 1;
     let mut entries: Vec<Entry> = Vec::with_capacity(points.len());
     let mut offsets: Vec<usize> = Vec::with_capacity(points.len() + 1);
@@ -89,9 +92,10 @@ pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, 
         let (best_id, best_cost) = cheapest(&tracks);
         for track in &mut tracks {
             if k > 0 {
-                let before = track.foot.s;
-                track.foot = path.closest_following(p, before, window);
-                track.cost += BACKWARD_COST * (path.arc_length(before) - path.arc_length(track.foot.s)).max(0.0);
+                track.foot = path.closest_following(p, track.foot.s, window);
+                let arc = path.arc_length(track.foot.s);
+                track.cost += BACKWARD_COST * (track.arc - arc).max(0.0);
+                track.arc = arc;
             }
             let from = if best_cost + JUMP_COST < track.cost {
                 track.cost = best_cost + JUMP_COST;
@@ -111,7 +115,7 @@ pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, 
             let new_branch = tracks.iter().all(|tr| (tr.foot.s - g.s).abs() > 0.5 * window);
             if new_branch && g.distance < nearest * (1.0 - 1e-6) {
                 // Starting elsewhere than the schedule's branch costs a jump too.
-                tracks.push(Track { id: next_id, foot: g, cost: best_cost + JUMP_COST + g.distance * dt });
+                tracks.push(Track { id: next_id, foot: g, arc: path.arc_length(g.s), cost: best_cost + JUMP_COST + g.distance * dt });
                 entries.push(Entry { id: next_id, from: best_id, foot: g });
                 next_id += 1;
             }
