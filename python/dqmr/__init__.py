@@ -19,7 +19,7 @@ from ._core import (
     z_coordinates,
 )
 from .metrics import flight_metrics, path_errors, settling_time, window_stats
-from .scenario import Scenario
+from .scenario import Scenario, fly_many
 from .trajectories import Circle, Helix, Lemniscate, Path, Reference, Segment, Spiral, Spline, TimeLaw
 from .vehicles import PRESETS, summary
 
@@ -41,6 +41,7 @@ __all__ = [
     "TimeLaw",
     "Vehicle",
     "flight_metrics",
+    "fly_many",
     "path_errors",
     "settling_time",
     "window_stats",

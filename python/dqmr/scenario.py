@@ -11,7 +11,7 @@ from __future__ import annotations
 import copy
 import re
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from importlib import resources
 from pathlib import Path
 
@@ -407,3 +407,24 @@ class Scenario:
             if progress:
                 progress(name, i, len(controllers), time.perf_counter() - start)
         return out
+
+
+def fly_many(
+    scenarios: Sequence[Scenario], controllers: str | Sequence[str], keep: str | int = "metrics", threads: int | None = None
+) -> list[dict]:
+    """Flies ``controllers[i]`` on ``scenarios[i]`` for every i (or the one controller named on
+    every scenario), natively, in one call on ``threads`` threads (default: one per core) with
+    the GIL released; one dict per flight, in order, each the numbers :meth:`Scenario.fly` gives
+    for the same flight. ``keep``: "metrics" (``controller``, ``error``, ``metrics``; the log is
+    dropped as each flight ends), "full" (the whole log as in :meth:`Scenario.fly`), or an
+    integer n (every n-th row of it; the metrics still see every row). ``metrics`` is None where
+    a flight could not start, ``error`` says why."""
+    names = [controllers] * len(scenarios) if isinstance(controllers, str) else list(controllers)
+    if threads is not None and (not isinstance(threads, int) or isinstance(threads, bool) or threads < 1):
+        raise ValueError(f"threads = {threads!r}: expected a number of threads >= 1, or None for one per core")
+    flights = _core.fly_many([s._core for s in scenarios], names, keep, threads or 0)
+    origins = {id(s): provenance.of(s.resolved) for s in scenarios}
+    for f, s in zip(flights, scenarios):
+        f["backend"] = "native"
+        f["provenance"] = origins[id(s)]
+    return flights

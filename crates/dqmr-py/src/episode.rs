@@ -88,7 +88,7 @@ impl PyEpisodes {
         }
         let episodes = seeds.iter().map(|seed| episode(&s, *seed)).collect::<PyResult<Vec<_>>>()?;
         let width = action.width(s.vehicle().n_rotors());
-        Ok(PyEpisodes { scenario: s, inner: Episodes::new(episodes, threads), action, width })
+        Ok(PyEpisodes { scenario: s, inner: Episodes::new(episodes, threads).map_err(value_error)?, action, width })
     }
 
     /// Starts episode `index` again with `seed`, on `scenario` instead of this batch's if given

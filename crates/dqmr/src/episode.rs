@@ -25,6 +25,9 @@ use crate::error::{Error, Result};
 use crate::path::{ClosestTracker, Path};
 use crate::reference::TimeLaw;
 use crate::sim::{Limits, NativePlant, Plant, Rates, Stepper};
+use rayon::prelude::*;
+use rayon::ThreadPool;
+use std::sync::Arc;
 
 /// λ and Δ now (m), and the foot point's path parameter.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -209,42 +212,36 @@ impl Episode {
     }
 }
 
-/// Many episodes stepped together, split across `threads` (scoped threads, no pool kept).
+/// Many episodes stepped together on a pool of threads kept between steps.
 #[derive(Clone, Debug)]
 pub struct Episodes {
     /// The episodes, in order.
     pub episodes: Vec<Episode>,
-    threads: usize,
+    pool: Arc<ThreadPool>,
 }
 
+/// Fewest episodes per task: a step is about a microsecond, a task hand-over a few.
+const PER_TASK: usize = 32;
+
 impl Episodes {
-    /// `episodes` stepped on up to `threads` threads (at least 1).
-    pub fn new(episodes: Vec<Episode>, threads: usize) -> Self {
-        Episodes { episodes, threads: threads.max(1) }
+    /// `episodes` stepped on a pool of `threads` threads (0: one per core).
+    pub fn new(episodes: Vec<Episode>, threads: usize) -> Result<Self> {
+        Ok(Episodes { episodes, pool: Arc::new(crate::batch::pool(threads)?) })
     }
 
     /// Steps every episode that is not done with its output (`outputs[i]` for episode i); each
     /// episode's result in order (an error for one that ended, now or before).
     pub fn step(&mut self, outputs: &[Output]) -> Vec<Result<()>> {
         assert_eq!(outputs.len(), self.episodes.len(), "one output per episode");
-        let chunk = self.episodes.len().div_ceil(self.threads).max(1);
         let mut results: Vec<Result<()>> = vec![Ok(()); self.episodes.len()];
-        let run = |episodes: &mut [Episode], outputs: &[Output], results: &mut [Result<()>]| {
-            for ((e, o), r) in episodes.iter_mut().zip(outputs).zip(results) {
-                *r = e.step(*o).map(|_| ());
-            }
-        };
-        std::thread::scope(|scope| {
-            let mut chunks = self.episodes.chunks_mut(chunk).zip(outputs.chunks(chunk)).zip(results.chunks_mut(chunk));
-            // The first share on this thread: one spawn fewer per call.
-            let first = chunks.next();
-            for ((episodes, outputs), results) in chunks {
-                scope.spawn(move || run(episodes, outputs, results));
-            }
-            if let Some(((episodes, outputs), results)) = first {
-                run(episodes, outputs, results);
-            }
-        });
+        let step = |((e, o), r): ((&mut Episode, &Output), &mut Result<()>)| *r = e.step(*o).map(|_| ());
+        if self.episodes.len() <= PER_TASK {
+            // Too few to share: the hand-over to the pool would cost more than the steps.
+            self.episodes.iter_mut().zip(outputs).zip(&mut results).for_each(step);
+        } else {
+            let episodes = &mut self.episodes;
+            self.pool.install(|| episodes.par_iter_mut().zip(outputs).zip(&mut results).with_min_len(PER_TASK).for_each(step));
+        }
         results
     }
 }

@@ -19,10 +19,12 @@
 //! - [`disturbance`]: holds, wind, gusts, turbulence, pulses and sensor noise.
 //! - [`sim`]: the closed loop over a plant, and its log.
 //! - [`scenario`]: a whole experiment from one TOML file.
+//! - [`batch`]: many flights at once on a thread pool.
 //! - [`topp`]: time-optimal path parameterization (TOPP-RA) and the catch-up bound.
 #![warn(missing_docs)]
 
 pub mod allocation;
+pub mod batch;
 pub mod chart;
 pub mod control;
 pub mod disturbance;

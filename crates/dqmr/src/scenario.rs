@@ -534,6 +534,17 @@ pub struct Scenario {
     progress: std::sync::OnceLock<Progress>,
 }
 
+/// What a flight keeps of its log once measured: the metrics always see every row.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Keep {
+    /// Every row and column.
+    Full,
+    /// Every n-th row (n at least 1), of the log and of σ, λ, Δ and the foot points.
+    Every(usize),
+    /// The metrics only: a lean log while flying ([`sim::Log::with_capacity`]), no rows after.
+    Metrics,
+}
+
 /// One controller's flight with its path errors and metrics.
 #[derive(Clone, Debug)]
 pub struct FlightResult {
@@ -548,6 +559,22 @@ pub struct FlightResult {
     pub errors: PathErrors,
     /// The report's numbers.
     pub metrics: FlightMetrics,
+}
+
+impl FlightResult {
+    /// Keeps rows 0, `n`, 2`n`, ... of the log and of the per-row errors; a jump of the foot
+    /// point is kept at the first kept row at or after it.
+    pub fn decimate(&mut self, n: usize) {
+        let n = n.max(1);
+        self.flight.log.decimate(n);
+        sim::keep_every(&mut self.s_desired, n);
+        sim::keep_every(&mut self.errors.lambda, n);
+        sim::keep_every(&mut self.errors.delta, n);
+        sim::keep_every(&mut self.errors.s_closest, n);
+        let rows = self.flight.log.len();
+        self.errors.jumps = self.errors.jumps.iter().map(|k| k.div_ceil(n)).filter(|k| *k < rows).collect();
+        self.errors.jumps.dedup();
+    }
 }
 
 impl Scenario {
@@ -815,7 +842,7 @@ impl Scenario {
     pub fn episode(&self, seed: u64) -> Result<Episode> {
         let disturbances = self.disturbances_seeded(seed)?;
         let plant = NativePlant::new(&self.vehicle, self.spec.gravity, self.initial_state());
-        let steps = (self.duration() / self.rates.control_dt()).round() as usize;
+        let steps = self.rates.steps(self.duration());
         Episode::new(plant, disturbances, self.rates, self.limits, self.tail(), self.reference.path().clone(), *self.reference.time_law(), steps)
     }
 
@@ -827,10 +854,38 @@ impl Scenario {
 
     /// Flies `controller` on `plant` and measures it.
     pub fn fly_controller_on(&self, name: &str, controller: &mut dyn Controller, plant: &mut dyn Plant) -> Result<FlightResult> {
+        self.fly_keeping(name, controller, plant, Keep::Full)
+    }
+
+    /// Flies `controller` on `plant`, measures it and keeps what `keep` says of the log.
+    ///
+    /// ```
+    /// use dqmr::scenario::{ControllerKind, Keep, Scenario};
+    /// use dqmr::sim::NativePlant;
+    ///
+    /// let s = Scenario::from_toml(&std::fs::read_to_string("../../scenarios/paper.toml").unwrap()).unwrap();
+    /// let full = s.fly(ControllerKind::Tracking).unwrap();
+    /// let mut c = s.controller(ControllerKind::Tracking).unwrap();
+    /// let mut plant = NativePlant::new(s.vehicle(), s.spec().gravity, s.initial_state());
+    /// let lean = s.fly_keeping("tracking", c.as_mut(), &mut plant, Keep::Metrics).unwrap();
+    /// assert!(lean.flight.log.is_empty());
+    /// assert_eq!(lean.metrics, full.metrics);
+    /// ```
+    pub fn fly_keeping(&self, name: &str, controller: &mut dyn Controller, plant: &mut dyn Plant, keep: Keep) -> Result<FlightResult> {
         let mut disturbances = self.disturbances();
-        let flight = sim::fly_on(plant, controller, &self.rates, self.duration(), &mut disturbances, &self.limits);
+        let log = sim::Log::with_capacity(self.rates.steps(self.duration()), keep == Keep::Metrics);
+        let flight = sim::fly_into(log, plant, controller, &self.rates, self.duration(), &mut disturbances, &self.limits);
         let (s_desired, errors, metrics) = self.measure(&flight.log)?;
-        Ok(FlightResult { controller: name.to_string(), flight, s_desired, errors, metrics })
+        let mut result = FlightResult { controller: name.to_string(), flight, s_desired, errors, metrics };
+        match keep {
+            Keep::Full => {}
+            Keep::Every(n) => result.decimate(n),
+            Keep::Metrics => {
+                result.flight.log = sim::Log { lean: true, ..Default::default() };
+                (result.s_desired, result.errors) = Default::default();
+            }
+        }
+        Ok(result)
     }
 
     /// The schedule σ(t), the path errors and the metrics of a log on this scenario, whoever

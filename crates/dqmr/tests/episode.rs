@@ -33,20 +33,23 @@ fn an_episode_driven_by_a_builtin_is_the_builtins_flight() {
 
 #[test]
 fn many_episodes_on_threads_are_each_the_same_as_alone() {
+    // Enough episodes for the pool to split them into several tasks.
+    const N: u64 = 100;
     let s = Scenario::from_toml(TEXT).unwrap();
     let hover = s.vehicle().hover_speeds_with_gravity(s.spec().gravity).unwrap();
-    let alone: Vec<_> = (0..5u64)
+    let output = |seed: u64| Output::Speeds(hover * (1.0 + 0.001 * seed as f64));
+    let alone: Vec<_> = (0..N)
         .map(|seed| {
             let mut e = s.episode(seed).unwrap();
-            for _ in 0..200 {
-                e.step(Output::Speeds(hover * (1.0 + 0.01 * seed as f64))).unwrap();
+            for _ in 0..100 {
+                e.step(output(seed)).unwrap();
             }
             e.state().to_vector()
         })
         .collect();
-    let mut together = dqmr::episode::Episodes::new((0..5u64).map(|seed| s.episode(seed).unwrap()).collect(), 2);
-    let outputs: Vec<_> = (0..5).map(|seed| Output::Speeds(hover * (1.0 + 0.01 * seed as f64))).collect();
-    for _ in 0..200 {
+    let mut together = dqmr::episode::Episodes::new((0..N).map(|seed| s.episode(seed).unwrap()).collect(), 2).unwrap();
+    let outputs: Vec<_> = (0..N).map(output).collect();
+    for _ in 0..100 {
         assert!(together.step(&outputs).iter().all(Result::is_ok));
     }
     for (e, x) in together.episodes.iter().zip(&alone) {
