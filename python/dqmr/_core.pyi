@@ -184,6 +184,7 @@ Flight = TypedDict(
         "lambda": _Floats,
         "delta": _Floats,
         "metrics": FlightMetrics,
+        "seconds": float,
     },
 )
 
@@ -278,12 +279,16 @@ def flight_metrics(
     rotor_speeds: ArrayLike | None = None,
     saturated: list[bool] | None = None,
 ) -> LogMetrics: ...
+
 class FlightSummary(TypedDict):
     controller: str
     error: str | None
     metrics: FlightMetrics | None
+    seconds: float
 
-def fly_many(scenarios: list[Scenario], controllers: list[str], keep: str | int, threads: int = 0) -> list[Flight | FlightSummary]: ...
+def fly_many(
+    scenarios: list[Scenario], controllers: list[str], keep: str | int, threads: int = 0
+) -> list[Flight | FlightSummary]: ...
 def path_errors(path: Path, t: ArrayLike, positions: ArrayLike, s_desired: ArrayLike, window: float = 1.0) -> PathErrors: ...
 def toml_key_positions(text: str) -> list[tuple[str, int, int]]: ...
 def scenario_schema() -> str: ...

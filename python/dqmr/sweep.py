@@ -21,8 +21,8 @@ A sweep file::
 ``backend = "mujoco"`` (and ``integrator``) flies every run on MuJoCo; as a parameter's path,
 ``backend`` with ``values = ["native", "mujoco"]`` flies each run on both plants.
 
-Every combination of the parameters' values is flown with every controller, on local processes
-or on Ray. Each finished run is written at once to ``DIR/sweep.sqlite`` (parameters, metrics,
+Every combination of the parameters' values is flown with every controller, on local threads
+or on Ray. Each finished batch of runs is written at once to ``DIR/sweep.sqlite`` (parameters, metrics,
 status, error, duration) under a key that hashes the run's whole scenario, its controller and
 plant, and dqmr's version and build; the same command on the same DIR runs only what is
 missing. The whole sweep is checked before anything flies; a flight that fails is recorded with
@@ -43,14 +43,14 @@ import signal
 import sqlite3
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import provenance
-from .scenario import Scenario, base_spec, read_toml
+from .scenario import Scenario, base_spec, fly_many, read_toml
 
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
@@ -256,19 +256,45 @@ def fly_run(spec: dict, run: Run, plant: dict | None = None) -> dict:
     start = time.perf_counter()
     try:
         flight = Scenario(spec).fly(run.controller, **(plant or {}))
-        return {
-            "status": "ok" if flight["error"] is None else "diverged",
-            "metrics": flight["metrics"],
-            "error": flight["error"],
-            "seconds": time.perf_counter() - start,
-        }
+        return _result(flight, time.perf_counter() - start)
     except Exception as err:  # noqa: BLE001 - any failure is this run's result, not the sweep's end
-        return {
-            "status": "error",
-            "metrics": None,
-            "error": f"{type(err).__name__}: {err}",
-            "seconds": time.perf_counter() - start,
-        }
+        return _failed(err, time.perf_counter() - start)
+
+
+def _result(flight: dict, seconds: float) -> dict:
+    status = "error" if flight["metrics"] is None else "ok" if flight["error"] is None else "diverged"
+    return {"status": status, "metrics": flight["metrics"], "error": flight["error"], "seconds": seconds}
+
+
+def _failed(err: Exception, seconds: float = 0.0) -> dict:
+    return {"status": "error", "metrics": None, "error": f"{type(err).__name__}: {err}", "seconds": seconds}
+
+
+def _scenarios(specs: list[dict]) -> list[Scenario | dict]:
+    """Each spec's scenario, or its failure as a run's result."""
+    out: list[Scenario | dict] = []
+    for spec in specs:
+        try:
+            out.append(Scenario(spec))
+        except Exception as err:  # noqa: BLE001 - as in fly_run
+            out.append(_failed(err))
+    return out
+
+
+def _fly_native(scenarios: list[Scenario | dict], runs: list[Run], threads: int) -> list[dict]:
+    """Native runs in one call into the core on ``threads`` threads, metrics only."""
+    flying = [i for i, s in enumerate(scenarios) if isinstance(s, Scenario)]
+    flights = fly_many([scenarios[i] for i in flying], [runs[i].controller for i in flying], "metrics", threads)
+    out = list(scenarios)
+    for i, f in zip(flying, flights):
+        out[i] = _result(f, f["seconds"])
+    return out
+
+
+def fly_batch(specs: list[dict], runs: list[Run], threads: int = 1) -> list[dict]:
+    """Native runs flown together (:func:`dqmr.fly_many`), in whichever process; each run's
+    metrics or error and how long it took, as :func:`fly_run` gives them."""
+    return _fly_native(_scenarios(specs), runs, threads)
 
 
 def _worker_init() -> None:
@@ -289,7 +315,7 @@ def _cell(value):
 
 
 class Results:
-    """The sweep's SQLite database: one row per finished run, committed as it arrives. Opened
+    """The sweep's SQLite database: one row per finished run, committed with its batch. Opened
     with a sweep's ``keys``, it shows that sweep's runs only (a DIR may hold runs of older
     sweeps, or of the same sweep before its base or dqmr changed), in the order of ``keys`` (the
     sweep's own)."""
@@ -317,9 +343,9 @@ class Results:
     def done(self) -> set[str]:
         return {k for (k,) in self.db.execute("SELECT key FROM runs")}
 
-    def add(self, run: Run, result: dict, origin: dict) -> None:
+    def add(self, run: Run, result: dict, origin: dict, commit: bool = True) -> None:
         """Stores a finished run with its provenance (dqmr's version and build, the whole
-        scenario, the seed, the plant)."""
+        scenario, the seed, the plant); ``commit=False`` leaves it to the next commit."""
         self.db.execute(
             "INSERT OR REPLACE INTO runs (key, controller, params, status, error, metrics, seconds, provenance) "
             "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
@@ -334,7 +360,8 @@ class Results:
                 json.dumps(origin),
             ),
         )
-        self.db.commit()
+        if commit:
+            self.db.commit()
 
     def rows(self) -> list[dict]:
         """The runs stored: of this sweep only, when the database was opened with its keys."""
@@ -403,16 +430,45 @@ def _progress(done: int, total: int, started: float) -> None:
     print(f"\r[{bar:<30}] {done}/{total}  {elapsed:6.1f} s elapsed, ETA {eta:6.1f} s", end="", file=sys.stderr, flush=True)
 
 
+#: Native runs per call into the core: enough to keep every thread busy to the end of a call,
+#: few enough that the progress bar and the database follow closely.
+BATCH = 128
+#: Native runs per Ray task: one task costs Ray about a millisecond, a flight about 60.
+RAY_BATCH = 16
+
+
+def _by_plant(sweep: Sweep, todo: list[Run]) -> tuple[list[Run], list[Run]]:
+    """The native runs and the others (MuJoCo), each in order."""
+    native = [sweep.plant_of(r)["backend"] == "native" for r in todo]
+    return [r for r, n in zip(todo, native) if n], [r for r, n in zip(todo, native) if not n]
+
+
 def _local(sweep: Sweep, todo: list[Run], workers: int):
-    """(run, result) as each finishes, on a process pool."""
-    with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-        futures = {pool.submit(fly_run, sweep.spec_of(r), r, sweep.plant_of(r)): r for r in todo}
-        for fut in as_completed(futures):
-            yield futures[fut], fut.result()
+    """Lists of (run, result) as each batch finishes: native runs in batches on ``workers``
+    threads of this process, the next batch's scenarios built while one flies; MuJoCo runs
+    (their buffers hold the GIL) one by one on a pool of ``workers`` processes."""
+    native, others = _by_plant(sweep, todo)
+    # Small sweeps in small batches too, so that a killed one has kept most of its runs.
+    size = max(workers, min(BATCH, len(native) // (4 * workers)))
+    batches = [native[i : i + size] for i in range(0, len(native), size)]
+    with ThreadPoolExecutor(max_workers=1) as flier:
+        pending = None
+        for batch in batches:
+            scenarios = _scenarios([sweep.spec_of(r) for r in batch])
+            if pending is not None:
+                yield list(zip(*pending.result()))
+            pending = flier.submit(lambda b, s: (b, _fly_native(s, b, workers)), batch, scenarios)
+        if pending is not None:
+            yield list(zip(*pending.result()))
+    if others:
+        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
+            futures = {pool.submit(fly_run, sweep.spec_of(r), r, sweep.plant_of(r)): r for r in others}
+            for fut in as_completed(futures):
+                yield [(futures[fut], fut.result())]
 
 
 def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
-    """(run, result) as each finishes, on Ray: a cluster at ``address`` (dqmr must be installed
+    """Lists of (run, result) as each task finishes, on Ray: a cluster at ``address`` (dqmr must be installed
     on its nodes), or ``"local"`` for one started here with ``workers`` CPUs."""
     try:
         import ray
@@ -428,12 +484,17 @@ def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
         runtime_env={"env_vars": threads},
     )
     try:
-        remote = ray.remote(num_cpus=1)(fly_run)
-        pending = {remote.remote(sweep.spec_of(r), r, sweep.plant_of(r)): r for r in todo}
+        # Native runs go in batches, one CPU each; a MuJoCo run goes alone.
+        one, many = ray.remote(num_cpus=1)(fly_run), ray.remote(num_cpus=1)(fly_batch)
+        native, others = _by_plant(sweep, todo)
+        batches = (native[i : i + RAY_BATCH] for i in range(0, len(native), RAY_BATCH))
+        pending = {many.remote([sweep.spec_of(r) for r in b], b): b for b in batches}
+        pending |= {one.remote(sweep.spec_of(r), r, sweep.plant_of(r)): [r] for r in others}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
-                yield pending.pop(ref), ray.get(ref)
+                runs, results = pending.pop(ref), ray.get(ref)
+                yield list(zip(runs, results if isinstance(results, list) else [results]))
     finally:
         ray.shutdown()
 
@@ -455,22 +516,29 @@ def check(sweep: Sweep, runs: list[Run]) -> None:
 
 
 def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True, ray_address: str | None = None) -> Results:
-    """Flies every run not yet in ``out/sweep.sqlite`` on ``workers`` local processes (default:
-    the number of cores), or on Ray when ``ray_address`` is given; returns the results."""
+    """Flies every run not yet in ``out/sweep.sqlite`` here on ``workers`` threads (default: the
+    number of cores; MuJoCo runs on as many processes), or on Ray when ``ray_address`` is given;
+    returns the results."""
     out.mkdir(parents=True, exist_ok=True)
     runs = sweep.runs()
     results = Results(out / "sweep.sqlite", [r.key for r in runs])
-    todo = [r for r in runs if r.key not in results.done()]
+    done = results.done()
+    todo = [r for r in runs if r.key not in done]
     check(sweep, todo)
     workers = workers or os.cpu_count() or 1
     started = time.perf_counter()
     if progress:
         _progress(0, len(todo), started)
     flights = _local(sweep, todo, workers) if ray_address is None else _ray(sweep, todo, workers, ray_address)
-    for i, (r, result) in enumerate(flights, 1):
-        results.add(r, result, provenance.of(sweep.spec_of(r), **sweep.plant_of(r)))
+    finished = 0
+    for batch in flights:
+        for r, result in batch:
+            results.add(r, result, provenance.of(sweep.spec_of(r), **sweep.plant_of(r)), commit=False)
+        # One commit (a disk sync) per batch.
+        results.db.commit()
+        finished += len(batch)
         if progress:
-            _progress(i, len(todo), started)
+            _progress(finished, len(todo), started)
     if progress:
         print(file=sys.stderr)
     results.flown = len(todo)

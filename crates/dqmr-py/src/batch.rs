@@ -9,7 +9,8 @@ use pyo3::types::{PyDict, PyInt, PyString};
 
 /// `keep`: "metrics", "full", or n (every n-th row).
 fn keep_of(keep: &Bound<'_, PyAny>) -> PyResult<Keep> {
-    let expected = || PyValueError::new_err(format!("keep = {}: expected 'metrics', 'full' or a row step n >= 1 (every n-th row)", keep.repr().map_or("?".into(), |r| r.to_string())));
+    let expected =
+        || PyValueError::new_err(format!("keep = {}: expected 'metrics', 'full' or a row step n >= 1 (every n-th row)", keep.repr().map_or("?".into(), |r| r.to_string())));
     if keep.is_instance_of::<PyString>() {
         return match keep.extract::<&str>()? {
             "metrics" => Ok(Keep::Metrics),
@@ -25,11 +26,17 @@ fn keep_of(keep: &Bound<'_, PyAny>) -> PyResult<Keep> {
 
 /// Flies `controllers[i]` (a name) on `scenarios[i]` for every i, natively, on `threads` threads
 /// (0: one per core) without the GIL; one dict per flight in order: `controller`, `error` and
-/// `metrics` (None where the flight could not start), with the log's arrays as `Scenario.fly`
+/// `metrics` (None where the flight could not start), `seconds` (its wall-clock time), with the log's arrays as `Scenario.fly`
 /// gives them unless `keep` is "metrics".
 #[pyfunction]
 #[pyo3(signature = (scenarios, controllers, keep, threads = 0))]
-pub(crate) fn fly_many<'py>(py: Python<'py>, scenarios: Vec<PyRef<'py, PyScenario>>, controllers: Vec<String>, keep: &Bound<'py, PyAny>, threads: usize) -> PyResult<Vec<Bound<'py, PyDict>>> {
+pub(crate) fn fly_many<'py>(
+    py: Python<'py>,
+    scenarios: Vec<PyRef<'py, PyScenario>>,
+    controllers: Vec<String>,
+    keep: &Bound<'py, PyAny>,
+    threads: usize,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
     if controllers.len() != scenarios.len() {
         return Err(PyValueError::new_err(format!("controllers: {} names for {} scenarios: expected one per scenario", controllers.len(), scenarios.len())));
     }
@@ -56,6 +63,7 @@ pub(crate) fn fly_many<'py>(py: Python<'py>, scenarios: Vec<PyRef<'py, PyScenari
                 d.set_item("controller", &r.controller)?;
                 d.set_item("error", error.clone())?;
                 d.set_item("metrics", metrics_dict(py, &r.metrics, error)?)?;
+                d.set_item("seconds", r.seconds)?;
                 Ok(d)
             }
             Err(e) => {
@@ -63,6 +71,7 @@ pub(crate) fn fly_many<'py>(py: Python<'py>, scenarios: Vec<PyRef<'py, PyScenari
                 d.set_item("controller", job.controller.name())?;
                 d.set_item("error", e.to_string())?;
                 d.set_item("metrics", py.None())?;
+                d.set_item("seconds", 0.0)?;
                 Ok(d)
             }
         })

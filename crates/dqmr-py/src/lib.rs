@@ -757,6 +757,7 @@ fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult
     let error = r.flight.outcome.as_ref().err().map(|e| e.to_string());
     let md = metrics_dict(py, &r.metrics, error)?;
     d.set_item("metrics", md)?;
+    d.set_item("seconds", r.seconds)?;
     Ok(d)
 }
 

@@ -559,6 +559,8 @@ pub struct FlightResult {
     pub errors: PathErrors,
     /// The report's numbers.
     pub metrics: FlightMetrics,
+    /// What flying and measuring it took, wall-clock s.
+    pub seconds: f64,
 }
 
 impl FlightResult {
@@ -872,11 +874,12 @@ impl Scenario {
     /// assert_eq!(lean.metrics, full.metrics);
     /// ```
     pub fn fly_keeping(&self, name: &str, controller: &mut dyn Controller, plant: &mut dyn Plant, keep: Keep) -> Result<FlightResult> {
+        let start = std::time::Instant::now();
         let mut disturbances = self.disturbances();
         let log = sim::Log::with_capacity(self.rates.steps(self.duration()), keep == Keep::Metrics);
         let flight = sim::fly_into(log, plant, controller, &self.rates, self.duration(), &mut disturbances, &self.limits);
         let (s_desired, errors, metrics) = self.measure(&flight.log)?;
-        let mut result = FlightResult { controller: name.to_string(), flight, s_desired, errors, metrics };
+        let mut result = FlightResult { controller: name.to_string(), flight, s_desired, errors, metrics, seconds: 0.0 };
         match keep {
             Keep::Full => {}
             Keep::Every(n) => result.decimate(n),
@@ -885,6 +888,7 @@ impl Scenario {
                 (result.s_desired, result.errors) = Default::default();
             }
         }
+        result.seconds = start.elapsed().as_secs_f64();
         Ok(result)
     }
 

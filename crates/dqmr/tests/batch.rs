@@ -1,0 +1,61 @@
+//! A batch of flights on a thread pool gives each flight exactly as it flies alone, whatever
+//! the number of threads, and what it keeps of a log is the alone flight's rows.
+
+use dqmr::batch::{fly_many, pool, Job};
+use dqmr::scenario::{ControllerKind, Keep, Scenario};
+
+const TEXT: &str = "duration = 8.0\nseed = 3\n[vehicle]\npreset = \"neo11-tilted\"\n[timing]\nt0 = 1.0\n\
+    [path]\nshape = \"lemniscate\"\na = 1.5\nzeta = 0.4\nduration = 10.0\n\
+    [[disturbances]]\nkind = \"hold\"\nstart = 2.0\nduration = 1.5\n\
+    [[disturbances]]\nkind = \"turbulence\"\nsigma = 0.5\nlength = 5.0\nairspeed = 2.0\n[sensor_noise]\nposition = 0.002\n";
+
+fn scenarios() -> Vec<Scenario> {
+    (0..3).map(|seed| Scenario::from_toml(&TEXT.replace("seed = 3", &format!("seed = {seed}"))).unwrap()).collect()
+}
+
+#[test]
+fn a_batch_on_any_number_of_threads_is_each_flight_alone() {
+    let scenarios = scenarios();
+    let kinds = [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Recovery, ControllerKind::RecoveryOptimal];
+    let jobs: Vec<Job> = scenarios.iter().flat_map(|s| kinds.map(|controller| Job { scenario: s, controller })).collect();
+    let alone: Vec<_> = jobs.iter().map(|j| j.scenario.fly(j.controller).unwrap()).collect();
+    // Different seeds draw different turbulence and noise: the flights differ.
+    assert_ne!(alone[0].metrics, alone[kinds.len()].metrics);
+    for threads in [1, 2] {
+        let flights = fly_many(&jobs, Keep::Full, &pool(threads).unwrap());
+        for (f, a) in flights.iter().zip(&alone) {
+            let f = f.as_ref().unwrap();
+            assert_eq!(f.controller, a.controller);
+            assert_eq!(f.metrics, a.metrics, "{} on {threads} threads", a.controller);
+            assert_eq!(f.errors, a.errors);
+            let states = |r: &dqmr::scenario::FlightResult| r.flight.log.states.iter().map(|x| x.to_vector()).collect::<Vec<_>>();
+            assert_eq!(states(f), states(a));
+            assert_eq!(f.flight.log.commands, a.flight.log.commands);
+        }
+    }
+}
+
+#[test]
+fn what_a_flight_keeps_is_the_full_logs_rows() {
+    let s = &scenarios()[1];
+    let full = s.fly(ControllerKind::Regulation).unwrap();
+    let jobs = [Job { scenario: s, controller: ControllerKind::Regulation }];
+    let pool = pool(1).unwrap();
+    let every = fly_many(&jobs, Keep::Every(7), &pool).pop().unwrap().unwrap();
+    let rows = full.flight.log.len().div_ceil(7);
+    assert_eq!(every.flight.log.len(), rows);
+    assert_eq!(every.errors.lambda.len(), rows);
+    for (i, k) in (0..full.flight.log.len()).step_by(7).enumerate() {
+        assert_eq!(every.flight.log.t[i], full.flight.log.t[k]);
+        assert_eq!(every.flight.log.mu[i], full.flight.log.mu[k]);
+        assert_eq!(every.flight.log.tau_star[i], full.flight.log.tau_star[k]);
+        assert_eq!(every.errors.delta[i], full.errors.delta[k]);
+        assert_eq!(every.s_desired[i], full.s_desired[k]);
+    }
+    // The metrics are measured on every row before any is dropped.
+    assert_eq!(every.metrics, full.metrics);
+    let lean = fly_many(&jobs, Keep::Metrics, &pool).pop().unwrap().unwrap();
+    assert!(lean.flight.log.is_empty() && lean.errors.lambda.is_empty() && lean.s_desired.is_empty());
+    assert_eq!(lean.metrics, full.metrics);
+    assert!(lean.seconds > 0.0);
+}

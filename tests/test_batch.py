@@ -1,0 +1,65 @@
+"""dqmr.fly_many: a batch on threads gives each flight as Scenario.fly does, and refuses bad input."""
+
+import numpy as np
+import pytest
+
+import dqmr
+
+
+def short(seed: int, hold: float = 2.0) -> dqmr.Scenario:
+    spec = dqmr.Scenario.paper().spec | {"duration": 12.0, "seed": seed, "sensor_noise": {"position": 0.003}}
+    spec["disturbances"] = [{"kind": "hold", "start": 6.0, "duration": hold}]
+    return dqmr.Scenario(spec)
+
+
+def test_a_batch_equals_each_flight_alone():
+    scenarios = [short(0), short(1, 3.0), short(2)]
+    controllers = ["tracking", "recovery", "recovery-optimal"]
+    alone = [s.fly(c) for s, c in zip(scenarios, controllers)]
+    # The seeds and holds differ, and so do the flights.
+    assert alone[0]["metrics"]["lambda_rms_m"] != alone[2]["metrics"]["lambda_rms_m"]
+    for threads in (1, 2):
+        many = dqmr.fly_many(scenarios, controllers, threads=threads)
+        assert [f["metrics"] for f in many] == [a["metrics"] for a in alone]
+        assert [f["controller"] for f in many] == controllers
+        assert all(f["error"] is None and f["seconds"] > 0 for f in many)
+        assert "t" not in many[0]
+    full = dqmr.fly_many(scenarios, controllers, keep="full")
+    for f, a in zip(full, alone):
+        for key in ("t", "x", "mu", "lambda", "delta", "rotor_commands"):
+            np.testing.assert_array_equal(f[key], a[key])
+    every = dqmr.fly_many(scenarios[:1], "tracking", keep=25)[0]
+    for key in ("t", "position", "lambda", "s_desired"):
+        np.testing.assert_array_equal(every[key], alone[0][key][::25])
+    assert every["metrics"] == alone[0]["metrics"]
+
+
+def test_a_diverging_flight_keeps_its_reason_and_the_others_fly():
+    # Thrown hundreds of kilometres by a pulse: out of the limits at the next control step.
+    calm = short(0)
+    kick = calm.spec["disturbances"] + [{"kind": "pulse", "start": 3.0, "duration": 0.3, "force": [1e15, 0, 0]}]
+    wild = dqmr.Scenario(calm.spec | {"disturbances": kick})
+    tracking, diverged = dqmr.fly_many([calm, wild], "tracking", keep="full")
+    assert tracking["error"] is None
+    alone = wild.fly("tracking")
+    assert diverged["error"] == alone["error"] and "crashed" in diverged["error"]
+    assert diverged["metrics"] == alone["metrics"]
+    np.testing.assert_array_equal(diverged["t"], alone["t"])
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"keep": "some"}, "keep = 'some': expected 'metrics', 'full' or a row step n >= 1"),
+        ({"keep": 0}, "keep = 0: expected"),
+        ({"keep": 2.5}, "keep = 2.5: expected"),
+        ({"controllers": ["tracking", "mpc"]}, "controllers[1]"),
+        ({"controllers": ["tracking"]}, "controllers: 1 names for 2 scenarios"),
+        ({"threads": 0}, "threads = 0: expected a number of threads >= 1"),
+    ],
+)
+def test_bad_batches_name_the_argument(kwargs, message):
+    args = {"scenarios": [short(0), short(1)], "controllers": "tracking"} | kwargs
+    with pytest.raises(ValueError) as err:
+        dqmr.fly_many(**args)
+    assert message in str(err.value)
