@@ -9,8 +9,8 @@
 //! one that cut across stays on the new branch.
 //!
 //! So the foot points are the cheapest sequence in hindsight (a Viterbi search): continuous
-//! tracks of local minima of the distance, each followed as [`Path::closest_following`]
-//! follows it, cost `∫ λ dt` plus [`BACKWARD_COST`] per metre the foot point runs backward,
+//! tracks of local minima of the distance, each followed by [`Path::closest_newton`] from its
+//! previous foot point (by [`Path::closest_following`] where that does not converge), cost `∫ λ dt` plus [`BACKWARD_COST`] per metre the foot point runs backward,
 //! and a jump from one track to another costs [`JUMP_COST`]. A branch is taken only when the
 //! distance it saves over the time the vehicle stays near it exceeds that cost, twice over if
 //! the vehicle comes back.
@@ -92,7 +92,8 @@ pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, 
         let (best_id, best_cost) = cheapest(&tracks);
         for track in &mut tracks {
             if k > 0 {
-                track.foot = path.closest_following(p, track.foot.s, window);
+                let hint = track.foot.s;
+                track.foot = path.closest_newton(p, hint, window).unwrap_or_else(|| path.closest_following(p, hint, window));
                 let arc = path.arc_length(track.foot.s);
                 track.cost += BACKWARD_COST * (track.arc - arc).max(0.0);
                 track.arc = arc;
@@ -106,9 +107,11 @@ pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, 
             track.cost += track.foot.distance * dt;
             entries.push(Entry { id: track.id, from, foot: track.foot });
         }
-        // Another branch nearer than every track starts a track of its own.
-        let nearest = tracks.iter().map(|tr| tr.foot.distance).fold(f64::INFINITY, f64::min);
-        if nearest > REACQUIRE_ABOVE {
+        // Another branch nearer than every track starts a track of its own: a point more than
+        // half a window from the nearest track's foot point in s (nearer is no new branch).
+        let near = tracks.iter().map(|tr| tr.foot).fold(Closest { s: 0.0, distance: f64::INFINITY }, |a, b| if b.distance < a.distance { b } else { a });
+        let nearest = near.distance;
+        if nearest > REACQUIRE_ABOVE && path.nearer_elsewhere(p, nearest, near.s, 0.5 * window) {
             // Of the turns of a path flown over itself, the one that skips the least.
             let from = tracks.iter().find(|tr| tr.id == best_id).map_or(start, |tr| tr.foot.s);
             let g = path.closest_global_preferring(p, from);

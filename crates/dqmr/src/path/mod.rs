@@ -392,11 +392,43 @@ impl Path {
         best
     }
 
+    /// Whether a point of the path more than `exclude` from `s` in parameter may be nearer `p`
+    /// than `distance`: some sample of the R*-tree so placed within `distance` and a sample
+    /// spacing of `p` (every path point has a sample within half a step and a spacing of it).
+    /// `false` proves there is none, at the cost of a look at the few samples that near.
+    pub fn nearer_elsewhere(&self, p: &Vector3<f64>, distance: f64, s: f64, exclude: f64) -> bool {
+        let r = distance + self.sample_spacing;
+        self.index.locate_within_distance([p.x, p.y, p.z], r * r).any(|sample| (sample.data - s).abs() > exclude - self.sample_step)
+    }
+
     /// The nearest local minimum of the distance within `window` of `hint` (grid of 8, Newton).
     pub fn closest_near(&self, p: &Vector3<f64>, hint: f64, window: f64) -> Closest {
         let lo = (hint - window).max(0.0);
         let hi = (hint + window).min(self.duration);
         self.closest_in(p, lo, hi.max(lo), 8, hint, false)
+    }
+
+    /// The local minimum of the distance by Newton's method on `(α(s) − p)·α'(s) = 0` from
+    /// `hint`, where it converges in four steps to within `window` of `hint`: the foot point of
+    /// a point that moved little since its foot point was `hint`, at a third of the cost of
+    /// [`Path::closest_following`]; `None` where it does not converge there.
+    pub fn closest_newton(&self, p: &Vector3<f64>, hint: f64, window: f64) -> Option<Closest> {
+        let mut s = hint;
+        for _ in 0..4 {
+            let jet = self.position_jet(s);
+            let e = jet.value - p;
+            let (f, df) = (e.dot(&jet.d1), jet.d1.norm_squared() + e.dot(&jet.d2));
+            if df.is_nan() || df <= 0.0 {
+                return None;
+            }
+            let next = (s - f / df).clamp(0.0, self.duration);
+            let converged = (next - s).abs() <= 1e-12 * (1.0 + self.duration);
+            s = next;
+            if converged {
+                return ((s - hint).abs() < window).then(|| Closest { s, distance: (self.position(s) - p).norm() });
+            }
+        }
+        None
     }
 
     /// The local minimum of the distance that `hint` leads to: downhill from `hint` on a grid
@@ -500,29 +532,13 @@ impl ClosestTracker {
     /// third of the cost near the path and a fifth 30 cm off it (an environment's step,
     /// [`crate::episode`]).
     pub fn update_near(&mut self, path: &Path, p: &Vector3<f64>) -> Closest {
-        if let Some(mut s) = self.last {
-            let start = s;
-            for _ in 0..4 {
-                let jet = path.position_jet(s);
-                let e = jet.value - p;
-                let (f, df) = (e.dot(&jet.d1), jet.d1.norm_squared() + e.dot(&jet.d2));
-                if df.is_nan() || df <= 0.0 {
-                    break;
-                }
-                let next = (s - f / df).clamp(0.0, path.duration());
-                let converged = (next - s).abs() <= 1e-12 * (1.0 + path.duration());
-                s = next;
-                if converged {
-                    let distance = (path.position(s) - p).norm();
-                    let look_around = distance > REACQUIRE_ABOVE && {
-                        self.far += 1;
-                        self.far % REACQUIRE_EVERY == 0
-                    };
-                    if !look_around && (s - start).abs() < self.window {
-                        return self.set(Closest { s, distance });
-                    }
-                    break;
-                }
+        if let Some(c) = self.last.and_then(|hint| path.closest_newton(p, hint, self.window)) {
+            let look_around = c.distance > REACQUIRE_ABOVE && {
+                self.far += 1;
+                self.far % REACQUIRE_EVERY == 0
+            };
+            if !look_around {
+                return self.set(c);
             }
         }
         self.update(path, p)

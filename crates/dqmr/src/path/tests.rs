@@ -166,6 +166,41 @@ fn closest_point_of_points_displaced_along_normals() {
 }
 
 #[test]
+fn nothing_nearer_elsewhere_is_proved_only_where_a_dense_scan_agrees() {
+    // A point at its local foot point s: where `nearer_elsewhere` says no, no point of the
+    // path more than `exclude` from s is nearer (a scan every 0.2 mm of arc); and it does say
+    // no for a good share of points near a path that does not retrace itself, or it saves
+    // nothing.
+    let exclude = 0.5;
+    for (name, path) in all_shapes() {
+        let ds = 2e-4 / path.position_jet(0.5 * path.duration()).d1.norm().max(0.1);
+        let scan: Vec<(f64, Vector3<f64>)> = (0..=(path.duration() / ds) as usize).map(|k| (k as f64 * ds, path.position(k as f64 * ds))).collect();
+        let (mut proved, mut asked) = (0, 0);
+        for k in 1..60 {
+            let s = path.duration() * k as f64 / 60.0;
+            let j = path.position_jet(s);
+            let normal = j.d1.cross(&Vector3::new(0.3, -0.5, 0.8)).normalize();
+            for offset in [0.06, 0.15, 0.4] {
+                let p = j.value + normal * offset;
+                let Some(foot) = path.closest_newton(&p, s, 1.0) else { continue };
+                asked += 1;
+                if !path.nearer_elsewhere(&p, foot.distance, foot.s, exclude) {
+                    proved += 1;
+                    let elsewhere = scan.iter().filter(|(u, _)| (u - foot.s).abs() > exclude).map(|(_, q)| (q - p).norm()).fold(f64::INFINITY, f64::min);
+                    assert!(elsewhere >= foot.distance, "{name}: s = {s}, offset {offset}: {elsewhere} < {}", foot.distance);
+                }
+            }
+        }
+        match name {
+            // Flown 2.1 and 1.9 times: most points are as near on the next turn.
+            "circle" => assert_eq!(proved, 0),
+            "lemniscate" => assert!(proved * 10 < asked),
+            _ => assert!(proved * 3 > asked, "{name}: proved {proved} of {asked}"),
+        }
+    }
+}
+
+#[test]
 fn tracker_stays_on_its_loop_and_follows_jumps() {
     let path = paper_spiral(40.0);
     // Between two loops (at s = 20 and s = 20 + 4π) but nearer the outer one: the tracker that
