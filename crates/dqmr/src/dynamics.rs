@@ -229,7 +229,9 @@ impl Multirotor {
     /// One RK4 step with rotor speeds held over the step (the motor stage runs before it).
     #[inline]
     pub fn step(&self, x: &State, speeds: &RotorVector, env: &Environment, dt: f64) -> State {
-        self.body.rk4_step(x, dt, |s| self.wrench(s, speeds, env))
+        // The rotors' own wrench is the same at every stage; the drag depends on the state.
+        let rotors = self.vehicle.wrench(&speeds.component_mul(speeds));
+        self.body.rk4_step(x, dt, |s| rotors + self.air_and_external(s, speeds, env))
     }
 }
 

@@ -270,12 +270,19 @@ impl ChartedPd {
 }
 
 /// A local minimum of φ on `[lo, hi]` from `start`, with `f(x) = (φ, φ', φ'')`: Newton steps
-/// while `φ'' > 0`, and where it is not (a saddle, a maximum) the best of 17 grid points.
+/// while `φ'' > 0`, and where it is not (a saddle, a maximum) the best of 17 grid points. At a
+/// bound where φ is flat (`φ' = φ'' = 0`: a reference at rest at the end of its schedule) the
+/// bound itself, unless the grid point next to it is lower: one evaluation instead of 17 at
+/// every step the vehicle waits there.
 pub(crate) fn local_minimum(start: f64, lo: f64, hi: f64, steps: usize, f: impl Fn(f64) -> (f64, f64, f64)) -> f64 {
     let mut x = start;
     for _ in 0..steps {
-        let (_, g, h) = f(x);
+        let (phi, g, h) = f(x);
         if h.is_nan() || h <= 0.0 {
+            let next_to = if x >= hi { hi - (hi - lo) / 16.0 } else { lo + (hi - lo) / 16.0 };
+            if g == 0.0 && h == 0.0 && (x >= hi || x <= lo) && f(next_to).0 >= phi {
+                return x;
+            }
             let grid = (0..=16).map(|k| lo + (hi - lo) * k as f64 / 16.0);
             return grid.map(|x| (x, f(x).0)).fold((lo, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b }).0;
         }
@@ -326,6 +333,20 @@ impl Controller for Tracking {
 mod tests {
     use super::*;
     use nalgebra::{UnitQuaternion, Vector3};
+
+    #[test]
+    fn a_flat_bound_is_kept_only_where_it_is_the_lower_side() {
+        // φ = (1 − x)³ on the left of 1 and flat beyond, searched on [0, 1] from 1: φ' = φ'' = 0
+        // there and φ rises inward, so the bound is the minimum; with φ falling inward
+        // (−(1 − x)³) the grid finds the far end, φ's minimum on the interval.
+        let rising = |x: f64| ((1.0 - x).powi(3), -3.0 * (1.0 - x).powi(2), 6.0 * (1.0 - x));
+        assert_eq!(local_minimum(1.0, 0.0, 1.0, 3, rising), 1.0);
+        let falling = |x: f64| (-(1.0 - x).powi(3), 3.0 * (1.0 - x).powi(2), -6.0 * (1.0 - x));
+        assert_eq!(local_minimum(1.0, 0.0, 1.0, 3, falling), 0.0);
+        // Away from the bounds a flat point is no minimum of its own: the grid decides.
+        let saddle = |x: f64| ((x - 0.5).powi(3), 3.0 * (x - 0.5).powi(2), 6.0 * (x - 0.5));
+        assert_eq!(local_minimum(0.5, 0.0, 1.0, 3, saddle), 0.0);
+    }
 
     #[test]
     fn an_unattainable_mu_is_scaled_along_itself_to_the_rotors_reach() {
