@@ -1,6 +1,7 @@
 """Prints the medians of the last `cargo bench` run with their ratio to the in-process baseline."""
 
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -27,9 +28,9 @@ def main() -> int:
     for name in [BASELINE] + [n for n in m if n != BASELINE]:
         group = name.split("/")[0]
         note = ""
-        if group.startswith("closed_loop_") and group.endswith("s"):
-            simulated = float(group[len("closed_loop_") : -1])
-            note = f"{simulated / (m[name] * 1e-9):.0f}× real time"
+        flown = re.fullmatch(r"(closed_loop|paper_flight)_(\d+)s", group)
+        if flown:
+            note = f"{float(flown[2]) / (m[name] * 1e-9):.0f}× real time"
         print(f"| {name} | {m[name] / 1000:.3f} µs | {m[name] / base:.2f} | {note} |")
     return 0
 

@@ -2,8 +2,8 @@
 
 ``sweep_gains.toml`` (next to this file) varies ``gains.kp`` of ``lemniscate_gust.toml`` (through
 ``lemniscate_gains.toml``, which writes its ``[gains]`` table out) over 2, 4 and 8 with k_d = 4;
-``dqmr.sweep.run`` flies every combination with every controller on local processes, stores each
-run in ``OUT/sweep.sqlite`` as it finishes (a second run into the same OUT flies only what is
+``dqmr.sweep.run`` flies every combination with every controller in batches on this process's
+threads (``dqmr.fly_many``), stores each batch of runs in ``OUT/sweep.sqlite`` as it finishes (a second run into the same OUT flies only what is
 missing) and exports ``OUT/sweep.csv``.
 
     python examples/sweep.py [OUT]      # OUT: a folder (default: a new temporary one)
@@ -22,7 +22,7 @@ HERE = Path(__file__).resolve().parent
 
 def main(out: Path) -> None:
     sweep = dqmr.sweep.Sweep.from_toml(HERE / "sweep_gains.toml")
-    results = dqmr.sweep.run(sweep, out, workers=2, progress=False)  # 2 processes: this machine's cores
+    results = dqmr.sweep.run(sweep, out, workers=2, progress=False)  # 2 threads: this machine's cores
     print(f"{len(results.rows())} runs in {out / 'sweep.sqlite'} ({results.flown} flown now, the rest were there)")
     # The database keeps rows in key (hash) order: sort them by the parameter for reading.
     rows = sorted(results.rows(), key=lambda r: (r["params"]["gains.kp"], r["controller"]))

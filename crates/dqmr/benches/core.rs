@@ -4,10 +4,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dqmr::allocation::{AllocationWeights, Allocator};
+use dqmr::batch::Job;
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
 use dqmr::path::{foot_points, ClosestTracker, Path};
 use dqmr::reference::{Reference, TimeLaw};
-use dqmr::scenario::{ControllerKind, Scenario};
+use dqmr::scenario::{ControllerKind, Keep, Scenario};
 use dqmr::{linearize, Vehicle, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use std::hint::black_box;
@@ -73,6 +74,18 @@ fn closed_loop_benches(c: &mut Criterion) {
     g.sample_size(10);
     for kind in [ControllerKind::Tracking, ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal] {
         g.bench_function(kind.name(), |b| b.iter(|| s.fly(black_box(kind)).unwrap()));
+    }
+    g.finish();
+    // The whole 60 s paper flight with recovery, hold included, metrics only (what a sweep
+    // flies), and the same flight on the spiral 100 times longer (only its first 60 s flown):
+    // the cost per step must not grow with the path.
+    let mut g = c.benchmark_group("paper_flight_60s");
+    g.sample_size(10);
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+    for (name, text) in [("recovery_40s_path", text.clone()), ("recovery_4000s_path", text.replace("duration = 40.0", "duration = 4000.0"))] {
+        let s = Scenario::from_toml(&text).unwrap();
+        let job = Job { scenario: &s, controller: ControllerKind::Recovery };
+        g.bench_function(name, |b| b.iter(|| job.fly(black_box(Keep::Metrics)).unwrap()));
     }
     g.finish();
 }

@@ -27,7 +27,8 @@ pub use shapes::{Circle, Lemniscate, Segment, Shape, Spiral, Spline};
 use crate::error::{Error, Result};
 use nalgebra::{DualQuaternion, Quaternion, UnitQuaternion, Vector3, Vector6};
 use num_dual::{Dual, Dual3, DualNum};
-use rstar::primitives::GeomWithData;
+use rstar::primitives::{GeomWithData, Line};
+use rstar::PointDistance;
 use rstar::RTree;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -36,8 +37,8 @@ use std::sync::Arc;
 /// distance overflows (the searches then return infinity).
 pub const MAX_COORDINATE: f64 = 1e100;
 
-/// A point of the path and its parameter, for the spatial index.
-type Sample = GeomWithData<[f64; 3], f64>;
+/// The chord between samples k and k + 1 of the path, for the spatial index, with k.
+type Chord = GeomWithData<Line<[f64; 3]>, usize>;
 
 /// Scalars a shape can be evaluated on: `f64` and num-dual's dual numbers over it.
 pub trait Scalar: DualNum<Primitive = f64> + Copy {}
@@ -82,12 +83,12 @@ pub struct Path {
     /// `L(s_i)` on a uniform grid of step `table_step`, for lookups and brackets.
     table: Vec<f64>,
     table_step: f64,
-    /// Samples of α along the path in an R*-tree, for global closest-point queries in
-    /// logarithmic time; shared by clones.
-    index: Arc<RTree<Sample>>,
-    /// Parameter step between samples, and the largest distance between neighbours, m.
+    /// Chords between samples of α along the path in an R*-tree, for global closest-point
+    /// queries in logarithmic time; shared by clones.
+    index: Arc<RTree<Chord>>,
+    /// Parameter step between samples, and how far the path strays from a chord at most, m.
     sample_step: f64,
-    sample_spacing: f64,
+    sagitta: f64,
 }
 
 /// At most this many samples in the spatial index (a 40 s spiral needs 2000).
@@ -111,8 +112,7 @@ impl Path {
             return Err(Error::field("path.attitude.yaw", "\"waypoints\"", "\"constant\" or \"tangent\" for a path without waypoints"));
         }
         let steps = ((duration * 16.0).ceil() as usize).clamp(64, 1 << 22);
-        let mut path =
-            Path { shape, attitude, duration, table: Vec::new(), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sample_spacing: 0.0 };
+        let mut path = Path { shape, attitude, duration, table: Vec::new(), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sagitta: 0.0 };
         let mut table = Vec::with_capacity(steps + 1);
         table.push(0.0);
         for i in 0..steps {
@@ -137,10 +137,16 @@ impl Path {
         // One sample every 2 cm of arc (at least 256, at most MAX_SAMPLES), uniform in s.
         let n = ((path.length() / 0.02).ceil() as usize).clamp(256, MAX_SAMPLES);
         path.sample_step = duration / n as f64;
-        let points: Vec<Vector3<f64>> = (0..=n).map(|k| path.position(k as f64 * path.sample_step)).collect();
-        path.sample_spacing = points.windows(2).map(|w| (w[1] - w[0]).norm()).fold(0.0, f64::max);
-        let samples = points.iter().enumerate().map(|(k, p)| Sample::new([p.x, p.y, p.z], k as f64 * path.sample_step)).collect();
-        path.index = Arc::new(RTree::bulk_load(samples));
+        let point = |s: f64| {
+            let p = path.position(s);
+            [p.x, p.y, p.z]
+        };
+        let chords: Vec<Chord> = (0..n).map(|k| Chord::new(Line::new(point(k as f64 * path.sample_step), point((k + 1) as f64 * path.sample_step)), k)).collect();
+        // A smooth path strays from a short chord the most at its middle (the sagitta, h²κ/8);
+        // twice the largest covers where it does not quite.
+        let stray = |c: &Chord| c.geom().distance_2(&point((c.data as f64 + 0.5) * path.sample_step)).sqrt();
+        path.sagitta = 2.0 * chords.iter().map(stray).fold(0.0, f64::max) + 1e-12 * (1.0 + path.length());
+        path.index = Arc::new(RTree::bulk_load(chords));
         Ok(path)
     }
 
@@ -359,10 +365,11 @@ impl Path {
         Closest { s, distance: best_d2.sqrt() }
     }
 
-    /// The nearest point of the whole path: the samples nearest to `p` in the R*-tree (one
-    /// every 2 cm of arc), each refined by Newton between its neighbours, until no remaining
-    /// sample can beat the best answer by more than the sample spacing. Logarithmic in the
-    /// path's length. Among equally near points (a path flown over itself), the first.
+    /// The nearest point of the whole path: the chords between samples (one every 2 cm of arc)
+    /// nearest to `p` in the R*-tree, each refined by Newton over it and its neighbours, until
+    /// no remaining chord comes nearer than the best answer by more than the path strays from
+    /// its chords. Logarithmic in the path's length. Among equally near points (a path flown
+    /// over itself), the first.
     pub fn closest_global(&self, p: &Vector3<f64>) -> Closest {
         self.closest_global_preferring(p, 0.0)
     }
@@ -371,20 +378,19 @@ impl Path {
     /// whose parameter is nearest `prefer`.
     pub fn closest_global_preferring(&self, p: &Vector3<f64>, prefer: f64) -> Closest {
         let mut best = Closest { s: 0.0, distance: f64::INFINITY };
-        // Refine once per stretch of neighbouring samples (a far query meets many of them).
-        let mut refined: Vec<f64> = Vec::new();
-        for sample in self.index.nearest_neighbor_iter([p.x, p.y, p.z]) {
-            let g = sample.geom();
-            let d = (Vector3::new(g[0], g[1], g[2]) - p).norm();
-            if d > best.distance + self.sample_spacing {
+        // Refine once per stretch of neighbouring chords (a far query meets many of them).
+        let mut refined: Vec<usize> = Vec::new();
+        for (chord, d2) in self.index.nearest_neighbor_iter_with_distance_2([p.x, p.y, p.z]) {
+            if d2.sqrt() > best.distance + self.sagitta {
                 break;
             }
-            let s = sample.data;
-            if refined.iter().any(|r| (r - s).abs() <= 4.0 * self.sample_step) {
+            let k = chord.data;
+            if refined.iter().any(|r| r.abs_diff(k) <= 4) {
                 continue;
             }
-            refined.push(s);
-            let c = self.closest_in(p, (s - self.sample_step).max(0.0), (s + self.sample_step).min(self.duration), 2, prefer, false);
+            refined.push(k);
+            let (a, b) = (k.saturating_sub(1) as f64 * self.sample_step, ((k + 2) as f64 * self.sample_step).min(self.duration));
+            let c = self.closest_in(p, a, b, 3, prefer, false);
             if nearer(c.distance, c.s, best.distance, best.s, prefer) {
                 best = c;
             }
@@ -393,12 +399,14 @@ impl Path {
     }
 
     /// Whether a point of the path more than `exclude` from `s` in parameter may be nearer `p`
-    /// than `distance`: some sample of the R*-tree so placed within `distance` and a sample
-    /// spacing of `p` (every path point has a sample within half a step and a spacing of it).
-    /// `false` proves there is none, at the cost of a look at the few samples that near.
+    /// than `distance`: some chord of the R*-tree within `distance` and the path's stray from
+    /// its chords of `p` whose stretch of the path reaches that far from `s`. `false` proves
+    /// there is none, at the cost of a look at the few chords that near.
     pub fn nearer_elsewhere(&self, p: &Vector3<f64>, distance: f64, s: f64, exclude: f64) -> bool {
-        let r = distance + self.sample_spacing;
-        self.index.locate_within_distance([p.x, p.y, p.z], r * r).any(|sample| (sample.data - s).abs() > exclude - self.sample_step)
+        let r = distance + self.sagitta;
+        self.index
+            .locate_within_distance([p.x, p.y, p.z], r * r)
+            .any(|c| (c.data as f64 * self.sample_step) < s - exclude || ((c.data + 1) as f64 * self.sample_step) > s + exclude)
     }
 
     /// The nearest local minimum of the distance within `window` of `hint` (grid of 8, Newton).

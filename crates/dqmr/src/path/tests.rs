@@ -166,7 +166,7 @@ fn closest_point_of_points_displaced_along_normals() {
 }
 
 #[test]
-fn nothing_nearer_elsewhere_is_proved_only_where_a_dense_scan_agrees() {
+fn the_global_search_and_nothing_nearer_elsewhere_agree_with_a_dense_scan() {
     // A point at its local foot point s: where `nearer_elsewhere` says no, no point of the
     // path more than `exclude` from s is nearer (a scan every 0.2 mm of arc); and it does say
     // no for a good share of points near a path that does not retrace itself, or it saves
@@ -182,6 +182,11 @@ fn nothing_nearer_elsewhere_is_proved_only_where_a_dense_scan_agrees() {
             let normal = j.d1.cross(&Vector3::new(0.3, -0.5, 0.8)).normalize();
             for offset in [0.06, 0.15, 0.4] {
                 let p = j.value + normal * offset;
+                // The global search against the scan: the same distance (the scan's own error
+                // is under 1e-7 m at these offsets).
+                let nearest = scan.iter().map(|(_, q)| (q - p).norm()).fold(f64::INFINITY, f64::min);
+                let g = path.closest_global(&p);
+                assert!(g.distance <= nearest + 1e-9 && g.distance >= nearest - 1e-6, "{name}: s = {s}, offset {offset}: global {g:?}, scan {nearest}");
                 let Some(foot) = path.closest_newton(&p, s, 1.0) else { continue };
                 asked += 1;
                 if !path.nearer_elsewhere(&p, foot.distance, foot.s, exclude) {
