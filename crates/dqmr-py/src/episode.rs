@@ -3,7 +3,7 @@
 
 use super::{value_error, PyScenario};
 use dqmr::control::Output;
-use dqmr::episode::{Episode, Episodes, OBSERVED};
+use dqmr::episode::{Episode, Episodes, Standing, OBSERVED};
 use dqmr::scenario::Scenario;
 use dqmr::vehicle::{RotorVector, Wrench};
 use nalgebra::Vector6;
@@ -64,9 +64,9 @@ impl PyEpisodes {
     fn observations<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let cols = OBSERVED + self.scenario.vehicle().n_rotors();
         let mut obs = Array2::<f64>::zeros((self.inner.episodes.len(), cols));
-        for (e, mut row) in self.inner.episodes.iter().zip(obs.rows_mut()) {
-            e.observation(row.as_slice_mut().expect("rows of a standard array are contiguous"));
-        }
+        let inner = &self.inner;
+        let out = obs.as_slice_mut().expect("a new array is contiguous");
+        py.detach(|| inner.observations(out, cols));
         obs.into_pyarray(py)
     }
 }
@@ -132,13 +132,12 @@ impl PyEpisodes {
         if a.shape() != [n, self.width] {
             return Err(PyValueError::new_err(format!("actions: expected shape ({n}, {}), got {:?}", self.width, a.shape())));
         }
-        let outputs: Vec<Output> = a.rows().into_iter().map(|r| self.action.output(&r.to_vec())).collect();
-        let running: Vec<bool> = self.inner.episodes.iter().map(|e| !e.done()).collect();
+        let outputs: Vec<Output> = a.rows().into_iter().map(|r| r.as_slice().map_or_else(|| self.action.output(&r.to_vec()), |row| self.action.output(row))).collect();
         let inner = &mut self.inner;
-        py.detach(|| inner.step(&outputs));
-        let terminated: Vec<bool> = self.inner.episodes.iter().map(|e| e.ended().is_some()).collect();
-        let truncated: Vec<bool> = self.inner.episodes.iter().zip(&running).map(|(e, run)| *run && e.ended().is_none() && e.done()).collect();
-        let reasons = self.inner.episodes.iter().map(|e| e.ended().map(|x| x.to_string())).collect();
+        let standing = py.detach(|| inner.step(&outputs));
+        let terminated: Vec<bool> = standing.iter().map(|s| matches!(s, Standing::Ended(_))).collect();
+        let truncated: Vec<bool> = standing.iter().map(|s| *s == Standing::Truncated).collect();
+        let reasons = standing.iter().map(|s| if let Standing::Ended(why) = s { Some(why.to_string()) } else { None }).collect();
         Ok((self.observations(py), PyArray1::from_vec(py, terminated), PyArray1::from_vec(py, truncated), reasons))
     }
 

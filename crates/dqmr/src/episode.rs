@@ -212,6 +212,17 @@ impl Episode {
     }
 }
 
+/// How an episode stands after [`Episodes::step`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Standing {
+    /// Still flying, or over before this step.
+    Flying,
+    /// Ended, at this step or before: why (a crash, a command that is not finite, ...).
+    Ended(Error),
+    /// Flew its last control step at this one.
+    Truncated,
+}
+
 /// Many episodes stepped together on a pool of threads kept between steps.
 #[derive(Clone, Debug)]
 pub struct Episodes {
@@ -229,19 +240,45 @@ impl Episodes {
         Ok(Episodes { episodes, pool: Arc::new(crate::batch::pool(threads)?) })
     }
 
-    /// Steps every episode that is not done with its output (`outputs[i]` for episode i); each
-    /// episode's result in order (an error for one that ended, now or before).
-    pub fn step(&mut self, outputs: &[Output]) -> Vec<Result<()>> {
+    /// Steps every episode that is not done with its output (`outputs[i]` for episode i); how
+    /// each stands after it, in order (read while its memory is at hand: a pass over a
+    /// thousand episodes afterwards costs as much as a tenth of their steps).
+    pub fn step(&mut self, outputs: &[Output]) -> Vec<Standing> {
         assert_eq!(outputs.len(), self.episodes.len(), "one output per episode");
-        let mut results: Vec<Result<()>> = vec![Ok(()); self.episodes.len()];
-        let step = |((e, o), r): ((&mut Episode, &Output), &mut Result<()>)| *r = e.step(*o).map(|_| ());
-        if self.episodes.len() <= PER_TASK {
-            // Too few to share: the hand-over to the pool would cost more than the steps.
+        let mut results = vec![Standing::Flying; self.episodes.len()];
+        let step = |((e, o), r): ((&mut Episode, &Output), &mut Standing)| {
+            let flying = !e.done();
+            // An error is the episode's end, kept in it: read back below.
+            let _ = e.step(*o);
+            *r = match e.ended() {
+                Some(why) => Standing::Ended(why.clone()),
+                None if flying && e.done() => Standing::Truncated,
+                None => Standing::Flying,
+            };
+        };
+        if self.serial() {
             self.episodes.iter_mut().zip(outputs).zip(&mut results).for_each(step);
         } else {
             let episodes = &mut self.episodes;
             self.pool.install(|| episodes.par_iter_mut().zip(outputs).zip(&mut results).with_min_len(PER_TASK).for_each(step));
         }
         results
+    }
+
+    /// Whether to step on the calling thread: too few episodes to share (the hand-over to the
+    /// pool would cost more than the steps), or a pool of one thread.
+    fn serial(&self) -> bool {
+        self.episodes.len() <= PER_TASK || self.pool.current_num_threads() == 1
+    }
+
+    /// Every episode's [`Episode::observation`] into `out`, one row of `width` entries each.
+    pub fn observations(&self, out: &mut [f64], width: usize) {
+        assert_eq!(out.len(), width * self.episodes.len(), "one row per episode");
+        let observe = |(e, row): (&Episode, &mut [f64])| e.observation(row);
+        if self.serial() {
+            self.episodes.iter().zip(out.chunks_mut(width)).for_each(observe);
+        } else {
+            self.pool.install(|| self.episodes.par_iter().zip(out.par_chunks_mut(width)).with_min_len(PER_TASK).for_each(observe));
+        }
     }
 }

@@ -50,7 +50,7 @@ fn many_episodes_on_threads_are_each_the_same_as_alone() {
     let mut together = dqmr::episode::Episodes::new((0..N).map(|seed| s.episode(seed).unwrap()).collect(), 2).unwrap();
     let outputs: Vec<_> = (0..N).map(output).collect();
     for _ in 0..100 {
-        assert!(together.step(&outputs).iter().all(Result::is_ok));
+        assert!(together.step(&outputs).iter().all(|s| *s == dqmr::episode::Standing::Flying));
     }
     for (e, x) in together.episodes.iter().zip(&alone) {
         assert_eq!(&e.state().to_vector(), x);
