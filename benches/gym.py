@@ -25,6 +25,7 @@ def rate(env, actions, steps: int, samples: int) -> float:
     runs = []
     for _ in range(samples):
         env.reset(seed=0)
+        env.step(actions)  # the pool's threads and the episodes' memory warm
         start = time.perf_counter()
         for _ in range(steps):
             env.step(actions)
@@ -50,7 +51,7 @@ def main() -> None:
     print(f"| PathFollowEnv | 1 | {single:,.0f} | 1.00 |")
     print(f"| SyncVectorEnv(PathFollowEnv) | 16 | {sync:,.0f} | {sync / single:.2f} |")
     for n in (64, 256, 1024, 4096):
-        v = rate(PathFollowVectorEnv(n, "paper"), np.tile(hover, (n, 1)), max(20, 40_000 // n), args.samples)
+        v = rate(PathFollowVectorEnv(n, "paper"), np.tile(hover, (n, 1)), max(20, 200_000 // n), args.samples)
         print(f"| PathFollowVectorEnv | {n} | {v:,.0f} | {v / single:.0f} |")
 
 
