@@ -417,8 +417,9 @@ def fly_many(
     the GIL released; one dict per flight, in order, each the numbers :meth:`Scenario.fly` gives
     for the same flight. ``keep``: "metrics" (``controller``, ``error``, ``metrics``; the log is
     dropped as each flight ends), "full" (the whole log as in :meth:`Scenario.fly`), or an
-    integer n (every n-th row of it; the metrics still see every row). ``metrics`` is None where
-    a flight could not start, ``error`` says why."""
+    integer n (every n-th row of it; the metrics still see every row). ``seconds``: what the
+    flight and its measurement took. ``metrics`` is None where a flight could not start,
+    ``error`` says why."""
     names = [controllers] * len(scenarios) if isinstance(controllers, str) else list(controllers)
     if threads is not None and (not isinstance(threads, int) or isinstance(threads, bool) or threads < 1):
         raise ValueError(f"threads = {threads!r}: expected a number of threads >= 1, or None for one per core")

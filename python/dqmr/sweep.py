@@ -22,10 +22,10 @@ A sweep file::
 ``backend`` with ``values = ["native", "mujoco"]`` flies each run on both plants.
 
 Every combination of the parameters' values is flown with every controller, on local threads
-or on Ray. Each finished batch of runs is written at once to ``DIR/sweep.sqlite`` (parameters, metrics,
-status, error, duration) under a key that hashes the run's whole scenario, its controller and
-plant, and dqmr's version and build; the same command on the same DIR runs only what is
-missing. The whole sweep is checked before anything flies; a flight that fails is recorded with
+(MuJoCo runs on processes) or on Ray. Each finished batch of runs is written at once to
+``DIR/sweep.sqlite`` (parameters, metrics, status, error, duration), each run under a key that
+hashes its whole scenario, its controller and plant, and dqmr's version and build; the same
+command on the same DIR runs only what is missing. The whole sweep is checked before anything flies; a flight that fails is recorded with
 its error and does not stop the sweep. This sweep's runs are exported to ``sweep.csv`` (and
 ``sweep.parquet`` with pyarrow).
 """
@@ -49,8 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import provenance
-from .scenario import Scenario, base_spec, fly_many, read_toml
+from . import _core, provenance
+from .scenario import Scenario, base_spec, read_toml
 
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
@@ -284,7 +284,8 @@ def _scenarios(specs: list[dict]) -> list[Scenario | dict]:
 def _fly_native(scenarios: list[Scenario | dict], runs: list[Run], threads: int) -> list[dict]:
     """Native runs in one call into the core on ``threads`` threads, metrics only."""
     flying = [i for i, s in enumerate(scenarios) if isinstance(s, Scenario)]
-    flights = fly_many([scenarios[i] for i in flying], [runs[i].controller for i in flying], "metrics", threads)
+    # The core's batch itself: each run's provenance is the sweep's to write (see run).
+    flights = _core.fly_many([scenarios[i]._core for i in flying], [runs[i].controller for i in flying], "metrics", threads)
     out = list(scenarios)
     for i, f in zip(flying, flights):
         out[i] = _result(f, f["seconds"])
@@ -292,8 +293,8 @@ def _fly_native(scenarios: list[Scenario | dict], runs: list[Run], threads: int)
 
 
 def fly_batch(specs: list[dict], runs: list[Run], threads: int = 1) -> list[dict]:
-    """Native runs flown together (:func:`dqmr.fly_many`), in whichever process; each run's
-    metrics or error and how long it took, as :func:`fly_run` gives them."""
+    """Native runs flown together (as :func:`dqmr.fly_many` flies them), in whichever process;
+    each run's metrics or error and how long it took, as :func:`fly_run` gives them."""
     return _fly_native(_scenarios(specs), runs, threads)
 
 
@@ -468,8 +469,8 @@ def _local(sweep: Sweep, todo: list[Run], workers: int):
 
 
 def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
-    """Lists of (run, result) as each task finishes, on Ray: a cluster at ``address`` (dqmr must be installed
-    on its nodes), or ``"local"`` for one started here with ``workers`` CPUs."""
+    """Lists of (run, result) as each task finishes, on Ray: a cluster at ``address`` (dqmr
+    must be installed on its nodes), or ``"local"`` for one started here with ``workers`` CPUs."""
     try:
         import ray
     except ImportError:

@@ -104,7 +104,7 @@ pub struct Log {
 impl Log {
     /// An empty log with room for `rows`. A `lean` log records only the columns the metrics
     /// read ([`crate::scenario::Scenario::measure`]: t, states, speeds, saturated) and leaves
-    /// the others empty: a third of the memory, and a sixth less time per control step.
+    /// the others empty: about 220 bytes a row instead of about 700.
     pub fn with_capacity(rows: usize, lean: bool) -> Self {
         let full = if lean { 0 } else { rows };
         Log {
@@ -133,10 +133,6 @@ impl Log {
     /// Whether nothing was logged.
     pub fn is_empty(&self) -> bool {
         self.t.is_empty()
-    }
-    /// Whether only the metrics' columns are recorded ([`Log::with_capacity`]).
-    pub fn is_lean(&self) -> bool {
-        self.lean
     }
 
     fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {

@@ -10,10 +10,11 @@
 //!
 //! So the foot points are the cheapest sequence in hindsight (a Viterbi search): continuous
 //! tracks of local minima of the distance, each followed by [`Path::closest_newton`] from its
-//! previous foot point (by [`Path::closest_following`] where that does not converge), cost `∫ λ dt` plus [`BACKWARD_COST`] per metre the foot point runs backward,
-//! and a jump from one track to another costs [`JUMP_COST`]. A branch is taken only when the
-//! distance it saves over the time the vehicle stays near it exceeds that cost, twice over if
-//! the vehicle comes back.
+//! previous foot point (by [`Path::closest_following`] where that does not converge), cost
+//! `∫ λ dt` plus [`BACKWARD_COST`] per metre the foot point runs backward, and a jump from one
+//! track to another costs [`JUMP_COST`]. A branch is taken only when the distance it saves
+//! over the time the vehicle stays near it exceeds that cost, twice over if the vehicle comes
+//! back.
 
 use super::{Closest, Path, REACQUIRE_ABOVE};
 use nalgebra::Vector3;
