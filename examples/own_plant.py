@@ -71,11 +71,13 @@ class Plant:
             self.x = np.concatenate([self.frozen, np.zeros(6)])
             return
         self.frozen = None
-        # The speeds are held over the step; the drag follows the state at each RK4 stage.
+        # The speeds and the wrench, drag included, are held over the step, as dqmr's own plant
+        # holds them (docs/model.md: what evaluating the drag at each RK4 stage would change).
         thrust = self.A @ self.speeds**2
         drag = -np.tensordot(self.drag * np.abs(self.speeds), self.drag_maps, axes=1)
-        f = lambda x: dqmr.state_derivative(self.vehicle, x, self.input(x, thrust, drag), self.g)  # noqa: E731
         x = self.x
+        u = self.input(x, thrust, drag)
+        f = lambda x: dqmr.state_derivative(self.vehicle, x, u, self.g)  # noqa: E731
         k1 = f(x)
         k2 = f(x + 0.5 * dt * k1)
         k3 = f(x + 0.5 * dt * k2)

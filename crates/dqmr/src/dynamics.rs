@@ -226,12 +226,12 @@ impl Multirotor {
         w
     }
 
-    /// One RK4 step with rotor speeds held over the step (the motor stage runs before it).
+    /// One RK4 step with rotor speeds and the wrench, drag included, held over the step (the
+    /// motor stage runs before it; docs/model.md measures what holding the drag changes).
     #[inline]
     pub fn step(&self, x: &State, speeds: &RotorVector, env: &Environment, dt: f64) -> State {
-        // The rotors' own wrench is the same at every stage; the drag depends on the state.
-        let rotors = self.vehicle.wrench(&speeds.component_mul(speeds));
-        self.body.rk4_step(x, dt, |s| rotors + self.air_and_external(s, speeds, env))
+        let wrench = self.wrench(x, speeds, env);
+        self.body.rk4_step(x, dt, |_| wrench)
     }
 }
 
