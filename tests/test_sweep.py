@@ -256,3 +256,51 @@ def test_a_swept_table_is_json_in_the_tables_and_rows_come_in_the_sweeps_order(t
     stiff = next(r for r in rows if r["controller"] == "tracking" and r["params"]["gains"]["kp"] == 9.0)
     spec = dqmr.Scenario.from_toml(tmp_path / "base.toml").spec
     assert stiff["metrics"] == dqmr.Scenario({**spec, "gains": {"kp": 9.0, "kd": 6.0}}).fly("tracking")["metrics"]
+
+
+OWN = """
+class Tracking:
+    '''dqmr's tracking controller, called from Python: a controller of one's own.'''
+
+    name = "own-tracking"
+
+    def __init__(self, scenario):
+        self.rust = scenario.controller("tracking")
+
+    def command(self, t, x):
+        return self.rust.command(t, x)["speeds"]
+"""
+
+
+def test_a_sweep_flies_a_controller_of_ones_own(tmp_path):
+    (tmp_path / "own.py").write_text(OWN)
+    f = write_sweep(
+        tmp_path,
+        'controllers = ["tracking", "own.py:Tracking"]\n[[parameters]]\npath = "disturbances[0].duration"\nvalues = [3.0, 5.0]\n',
+    )
+    sw = sweep.Sweep.from_toml(f)
+    out = tmp_path / "out"
+    rows = sweep.run(sw, out, workers=2, progress=False).rows()
+    assert len(rows) == 4 and all(r["status"] == "ok" for r in rows)
+    own = [r for r in rows if r["controller"].endswith("own.py:Tracking")]
+    assert len(own) == 2 and own[0]["controller"] == f"{tmp_path / 'own.py'}:Tracking"
+    module = {}
+    exec(OWN, module)
+    for r in own:
+        scenario = dqmr.Scenario(sw.spec_of(sweep.Run(r["key"], r["params"], r["controller"])))
+        assert r["metrics"] == scenario.fly(module["Tracking"](scenario))["metrics"]
+        # The same Rust controller, called from Python: the built-in's flight.
+        builtin = next(b for b in rows if b["controller"] == "tracking" and b["params"] == r["params"])
+        assert r["metrics"]["lambda_max_m"] == pytest.approx(builtin["metrics"]["lambda_max_m"], abs=1e-12)
+    # An edit of the file flies its runs again, and only them.
+    (tmp_path / "own.py").write_text(OWN + "# edited\n")
+    assert sweep.run(sweep.Sweep.from_toml(f), out, workers=2, progress=False).flown == 2
+
+
+def test_a_controller_of_ones_own_that_does_not_load_refuses_the_sweep(tmp_path):
+    (tmp_path / "own.py").write_text(OWN)
+    f = write_sweep(tmp_path, 'controllers = ["tracking", "own.py:Nope"]\n')
+    with pytest.raises(
+        ValueError, match=r"sweep.controllers\[1\] = 'own.py:Nope': expected FILE.py:NAME or module:NAME.*AttributeError"
+    ):
+        sweep.Sweep.from_toml(f)

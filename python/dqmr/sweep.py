@@ -4,6 +4,8 @@ A sweep file::
 
     base = "paper"                 # a bundled scenario, or a scenario file next to this one
     controllers = ["regulation", "recovery"]   # optional: which controllers (default: the base's)
+    # or one of your own: "FILE.py:NAME" (next to this file) or "module:NAME", NAME called with
+    # the run's Scenario and returning an object with command(t, x) (docs/learning.md)
     seed = 7                       # for the random draws
 
     [[parameters]]
@@ -206,6 +208,7 @@ class Sweep:
             raise ValueError(
                 f'sweep.controllers = {controllers!r}: expected a list of controller names, e.g. ["regulation", "recovery"]'
             )
+        controllers = [c if own_controller(c) is None else _anchored(c, folder, i) for i, c in enumerate(controllers)]
         if len(set(controllers)) != len(controllers):
             raise ValueError(f"sweep.controllers = {controllers!r}: a controller is given twice")
         plant = {k: spec.get(k, default) for k, default in PLANT.items()}
@@ -222,6 +225,18 @@ class Sweep:
         sweep.spec_of(Run("", {p: v[0] for p, v in parameters}, controllers[0]))
         return sweep
 
+    def controller_source(self, controller: str) -> str | None:
+        """For a controller of one's own, the SHA-1 of the file that defines it (a run is flown
+        again when it changes); None for dqmr's."""
+        own = own_controller(controller)
+        if own is None:
+            return None
+        if own[0].endswith(".py"):
+            return hashlib.sha1(Path(own[0]).read_bytes()).hexdigest()
+        module = importlib.util.find_spec(own[0])
+        origin = module.origin if module is not None else None
+        return hashlib.sha1(Path(origin).read_bytes()).hexdigest() if origin else None
+
     def runs(self) -> list[Run]:
         """Every combination × every controller. A run's key hashes everything its result
         depends on: the whole scenario it flies (the base and every file it inherits merged
@@ -233,14 +248,22 @@ class Sweep:
             params = dict(zip(paths, combo))
             for c in self.controllers:
                 run = Run("", params, c)
-                what = [self.spec_of(run), c, self.plant_of(run), provenance.version(), provenance.build()]
+                what = [
+                    self.spec_of(run),
+                    c,
+                    self.controller_source(c),
+                    self.plant_of(run),
+                    provenance.version(),
+                    provenance.build(),
+                ]
                 out.append(Run(hashlib.sha1(json.dumps(what, sort_keys=True).encode()).hexdigest()[:16], params, c))
         return out
 
     def spec_of(self, run: Run) -> dict:
         """The scenario of ``run``."""
         spec = copy.deepcopy(self.base)
-        spec["controllers"] = [run.controller]
+        if own_controller(run.controller) is None:
+            spec["controllers"] = [run.controller]
         for path, value in run.params.items():
             if path not in PLANT:
                 set_field(spec, path, value)
@@ -251,11 +274,54 @@ class Sweep:
         return {k: run.params.get(k, v) for k, v in self.plant.items()}
 
 
+def own_controller(controller: str) -> tuple[str, str] | None:
+    """``("FILE.py" or "module", NAME)`` for a controller of one's own, ``"FILE.py:NAME"`` or
+    ``"module:NAME"``; None for one of dqmr's, named without a colon."""
+    where, colon, name = controller.rpartition(":")
+    return (where, name) if colon else None
+
+
+def _anchored(controller: str, folder: Path, i: int) -> str:
+    """A controller of one's own with its file made absolute (workers may run elsewhere),
+    checked: the file or module and the name in it must exist."""
+    where, name = own_controller(controller) or ("", "")
+    if where.endswith(".py"):
+        where = str((folder / where).resolve())
+    try:
+        _load(where, name)
+    except Exception as err:  # noqa: BLE001 - whatever the import raises is the field's error
+        raise ValueError(
+            f"sweep.controllers[{i}] = {controller!r}: expected FILE.py:NAME or module:NAME, NAME a callable "
+            f"taking the Scenario ({type(err).__name__}: {err})"
+        ) from None
+    return f"{where}:{name}"
+
+
+def _load(where: str, name: str):
+    """NAME from a Python file or an importable module."""
+    if where.endswith(".py"):
+        spec = importlib.util.spec_from_file_location(Path(where).stem, where)
+        if spec is None or spec.loader is None:
+            raise ImportError(f"cannot import {where}")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+    else:
+        module = importlib.import_module(where)
+    made = getattr(module, name)
+    if not callable(made):
+        raise TypeError(f"{name} is not callable")
+    return made
+
+
 def fly_run(spec: dict, run: Run, plant: dict | None = None) -> dict:
-    """One run, in whichever process: metrics or the error, and how long it took."""
+    """One run, in whichever process: metrics or the error, and how long it took. A controller
+    of one's own is built for the run's scenario from its file or module."""
     start = time.perf_counter()
     try:
-        flight = Scenario(spec).fly(run.controller, **(plant or {}))
+        scenario = Scenario(spec)
+        own = own_controller(run.controller)
+        controller = run.controller if own is None else _load(*own)(scenario)
+        flight = scenario.fly(controller, **(plant or {}))
         return _result(flight, time.perf_counter() - start)
     except Exception as err:  # noqa: BLE001 - any failure is this run's result, not the sweep's end
         return _failed(err, time.perf_counter() - start)
@@ -439,15 +505,16 @@ RAY_BATCH = 16
 
 
 def _by_plant(sweep: Sweep, todo: list[Run]) -> tuple[list[Run], list[Run]]:
-    """The native runs and the others (MuJoCo), each in order."""
-    native = [sweep.plant_of(r)["backend"] == "native" for r in todo]
+    """The native runs of dqmr's controllers, flown in batches, and the others (MuJoCo, or a
+    controller of one's own: Python, so one process each), each in order."""
+    native = [sweep.plant_of(r)["backend"] == "native" and own_controller(r.controller) is None for r in todo]
     return [r for r, n in zip(todo, native) if n], [r for r, n in zip(todo, native) if not n]
 
 
 def _local(sweep: Sweep, todo: list[Run], workers: int):
     """Lists of (run, result) as each batch finishes: native runs in batches on ``workers``
-    threads of this process, the next batch's scenarios built while one flies; MuJoCo runs
-    (their buffers hold the GIL) one by one on a pool of ``workers`` processes."""
+    threads of this process, the next batch's scenarios built while one flies; MuJoCo runs and
+    controllers of one's own (they hold the GIL) one by one on a pool of ``workers`` processes."""
     native, others = _by_plant(sweep, todo)
     # Small sweeps in small batches too, so that a killed one has kept most of its runs.
     size = max(workers, min(BATCH, len(native) // (4 * workers)))
