@@ -1,6 +1,7 @@
 """Sweeps: results equal single runs, survive a kill, never serve a stale result, refuse bad files."""
 
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -282,8 +283,8 @@ def test_a_sweep_flies_a_controller_of_ones_own(tmp_path):
     out = tmp_path / "out"
     rows = sweep.run(sw, out, workers=2, progress=False).rows()
     assert len(rows) == 4 and all(r["status"] == "ok" for r in rows)
-    own = [r for r in rows if r["controller"].endswith("own.py:Tracking")]
-    assert len(own) == 2 and own[0]["controller"] == f"{tmp_path / 'own.py'}:Tracking"
+    own = [r for r in rows if r["controller"] == "own.py:Tracking"]  # as the sweep file names it
+    assert len(own) == 2
     module = {}
     exec(OWN, module)
     for r in own:
@@ -292,6 +293,10 @@ def test_a_sweep_flies_a_controller_of_ones_own(tmp_path):
         # The same Rust controller, called from Python: the built-in's flight.
         builtin = next(b for b in rows if b["controller"] == "tracking" and b["params"] == r["params"])
         assert r["metrics"]["lambda_max_m"] == pytest.approx(builtin["metrics"]["lambda_max_m"], abs=1e-12)
+    # The sweep folder moved elsewhere is the same sweep: nothing flies again.
+    moved = tmp_path.parent / f"{tmp_path.name}-moved"
+    shutil.copytree(tmp_path, moved)
+    assert sweep.run(sweep.Sweep.from_toml(moved / "sweep.toml"), moved / "out", workers=2, progress=False).flown == 0
     # An edit of the file flies its runs again, and only them.
     (tmp_path / "own.py").write_text(OWN + "# edited\n")
     assert sweep.run(sweep.Sweep.from_toml(f), out, workers=2, progress=False).flown == 2

@@ -46,7 +46,7 @@ import sqlite3
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -144,6 +144,8 @@ class Sweep:
     parameters: list[tuple[str, list]]
     #: The plant every run flies on unless a parameter varies it (see ``PLANT``).
     plant: dict = field(default_factory=lambda: dict(PLANT))
+    #: The sweep file's folder: controllers of one's own are found from there.
+    folder: Path = Path(".")
 
     @classmethod
     def from_toml(cls, file: str | Path) -> Sweep:
@@ -208,7 +210,8 @@ class Sweep:
             raise ValueError(
                 f'sweep.controllers = {controllers!r}: expected a list of controller names, e.g. ["regulation", "recovery"]'
             )
-        controllers = [c if own_controller(c) is None else _anchored(c, folder, i) for i, c in enumerate(controllers)]
+        for i, c in enumerate(controllers):
+            _check_own(c, folder, i)
         if len(set(controllers)) != len(controllers):
             raise ValueError(f"sweep.controllers = {controllers!r}: a controller is given twice")
         plant = {k: spec.get(k, default) for k, default in PLANT.items()}
@@ -220,7 +223,7 @@ class Sweep:
                 f"sweep: {total} runs (every combination of the parameters × {len(controllers)} controllers): "
                 f"expected at most {MAX_RUNS}"
             )
-        sweep = cls(base.spec, controllers, parameters, plant)
+        sweep = cls(base.spec, controllers, parameters, plant, folder)
         # Fail early on paths whose containers do not exist (values are checked per run).
         sweep.spec_of(Run("", {p: v[0] for p, v in parameters}, controllers[0]))
         return sweep
@@ -228,7 +231,7 @@ class Sweep:
     def controller_source(self, controller: str) -> str | None:
         """For a controller of one's own, the SHA-1 of the file that defines it (a run is flown
         again when it changes); None for dqmr's."""
-        own = own_controller(controller)
+        own = own_controller(self.loadable(controller))
         if own is None:
             return None
         if own[0].endswith(".py"):
@@ -236,6 +239,16 @@ class Sweep:
         module = importlib.util.find_spec(own[0])
         origin = module.origin if module is not None else None
         return hashlib.sha1(Path(origin).read_bytes()).hexdigest() if origin else None
+
+    def loadable(self, controller: str) -> str:
+        """A controller as a worker finds it: one of one's own with its file made absolute
+        (workers may run elsewhere); dqmr's as it is."""
+        own = own_controller(controller)
+        return controller if own is None else ":".join(_anchored(own, self.folder))
+
+    def for_worker(self, run: Run) -> Run:
+        """``run`` with its controller as a worker finds it (:meth:`loadable`)."""
+        return replace(run, controller=self.loadable(run.controller))
 
     def runs(self) -> list[Run]:
         """Every combination × every controller. A run's key hashes everything its result
@@ -281,20 +294,24 @@ def own_controller(controller: str) -> tuple[str, str] | None:
     return (where, name) if colon else None
 
 
-def _anchored(controller: str, folder: Path, i: int) -> str:
-    """A controller of one's own with its file made absolute (workers may run elsewhere),
-    checked: the file or module and the name in it must exist."""
-    where, name = own_controller(controller) or ("", "")
-    if where.endswith(".py"):
-        where = str((folder / where).resolve())
+def _anchored(own: tuple[str, str], folder: Path) -> tuple[str, str]:
+    """A controller of one's own with its file, if it is one, found from ``folder``."""
+    where, name = own
+    return (str((folder / where).resolve()) if where.endswith(".py") else where), name
+
+
+def _check_own(controller: str, folder: Path, i: int) -> None:
+    """Refuses a controller of one's own whose file or module, or the name in it, does not load."""
+    own = own_controller(controller)
+    if own is None:
+        return
     try:
-        _load(where, name)
+        _load(*_anchored(own, folder))
     except Exception as err:  # noqa: BLE001 - whatever the import raises is the field's error
         raise ValueError(
             f"sweep.controllers[{i}] = {controller!r}: expected FILE.py:NAME or module:NAME, NAME a callable "
             f"taking the Scenario ({type(err).__name__}: {err})"
         ) from None
-    return f"{where}:{name}"
 
 
 def _load(where: str, name: str):
@@ -530,7 +547,7 @@ def _local(sweep: Sweep, todo: list[Run], workers: int):
             yield list(zip(*pending.result()))
     if others:
         with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
-            futures = {pool.submit(fly_run, sweep.spec_of(r), r, sweep.plant_of(r)): r for r in others}
+            futures = {pool.submit(fly_run, sweep.spec_of(r), sweep.for_worker(r), sweep.plant_of(r)): r for r in others}
             for fut in as_completed(futures):
                 yield [(futures[fut], fut.result())]
 
@@ -557,7 +574,7 @@ def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
         native, others = _by_plant(sweep, todo)
         batches = (native[i : i + RAY_BATCH] for i in range(0, len(native), RAY_BATCH))
         pending = {many.remote([sweep.spec_of(r) for r in b], b): b for b in batches}
-        pending |= {one.remote(sweep.spec_of(r), r, sweep.plant_of(r)): [r] for r in others}
+        pending |= {one.remote(sweep.spec_of(r), sweep.for_worker(r), sweep.plant_of(r)): [r] for r in others}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
