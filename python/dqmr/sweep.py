@@ -253,9 +253,10 @@ class Sweep:
     def runs(self) -> list[Run]:
         """Every combination × every controller. A run's key hashes everything its result
         depends on: the whole scenario it flies (the base and every file it inherits merged
-        in), the controller, the plant, and dqmr's version and build; so a database never
-        serves a result of another scenario or of other code."""
+        in), the controller (and the file of one of one's own), the plant, and dqmr's version
+        and build; so a database never serves a result of another scenario or of other code."""
         paths = [p for p, _ in self.parameters]
+        sources = {c: self.controller_source(c) for c in self.controllers}
         out = []
         for combo in itertools.product(*(v for _, v in self.parameters)):
             params = dict(zip(paths, combo))
@@ -264,7 +265,7 @@ class Sweep:
                 what = [
                     self.spec_of(run),
                     c,
-                    self.controller_source(c),
+                    sources[c],
                     self.plant_of(run),
                     provenance.version(),
                     provenance.build(),
