@@ -53,6 +53,7 @@ def test_a_diverging_flight_keeps_its_reason_and_the_others_fly():
         ({"keep": "some"}, "keep = 'some': expected 'metrics', 'full' or a row step n >= 1"),
         ({"keep": 0}, "keep = 0: expected"),
         ({"keep": 2.5}, "keep = 2.5: expected"),
+        ({"keep": True}, "keep = True: expected"),
         ({"controllers": ["tracking", "mpc"]}, "controllers[1]"),
         ({"controllers": ["tracking"]}, "controllers: 1 names for 2 scenarios"),
         ({"threads": 0}, "threads = 0: expected a number of threads >= 1"),

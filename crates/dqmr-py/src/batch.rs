@@ -5,7 +5,7 @@ use dqmr::batch::{self, Job};
 use dqmr::scenario::{ControllerKind, Keep};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyInt, PyString};
+use pyo3::types::{PyBool, PyDict, PyInt, PyString};
 
 /// `keep`: "metrics", "full", or n (every n-th row).
 fn keep_of(keep: &Bound<'_, PyAny>) -> PyResult<Keep> {
@@ -18,7 +18,8 @@ fn keep_of(keep: &Bound<'_, PyAny>) -> PyResult<Keep> {
             _ => Err(expected()),
         };
     }
-    match keep.is_instance_of::<PyInt>().then(|| keep.extract::<usize>()) {
+    // A bool is an int to Python, and no row step.
+    match (keep.is_instance_of::<PyInt>() && !keep.is_instance_of::<PyBool>()).then(|| keep.extract::<usize>()) {
         Some(Ok(n)) if n >= 1 => Ok(Keep::Every(n)),
         _ => Err(expected()),
     }

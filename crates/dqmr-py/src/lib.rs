@@ -10,7 +10,6 @@ use dqmr::metrics;
 use dqmr::path::{ClosestTracker, Path, PathSpec};
 use dqmr::reference::{Reference, TimeLaw};
 use dqmr::scenario::{ControllerKind, FlightResult, Scenario};
-use dqmr::sim::NativePlant;
 use dqmr::vehicle::RotorVector;
 use dqmr::{dq, Vehicle, VehicleSpec, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
@@ -984,7 +983,7 @@ impl PyScenario {
                 s.fly_controller_on(&name, own.as_mut(), &mut *p)
             }
             // A controller of the core flies without the GIL; one in Python takes it each step.
-            None => py.detach(|| s.fly_controller_on(&name, own.as_mut(), &mut NativePlant::new(s.vehicle(), s.spec().gravity, s.initial_state()))),
+            None => py.detach(|| s.fly_with(&name, own.as_mut())),
         }
         .map_err(value_error)?;
         flight_dict(py, s, &result)

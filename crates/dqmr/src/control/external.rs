@@ -58,17 +58,17 @@ pub enum Output {
 #[derive(Clone, Debug)]
 pub struct Tail {
     vehicle: Vehicle,
-    allocator: Allocator,
-    /// The linearizing tail, or why the vehicle has none (not fully actuated).
-    linearizing: Result<Linearizing>,
+    /// The linearizing tail, whose allocator serves every output; or, for a vehicle that has
+    /// none (not fully actuated), why, and the allocator.
+    linearizing: std::result::Result<Linearizing, (Error, Allocator)>,
     law: TimeLaw,
 }
 
 impl Tail {
     /// For `vehicle` under gravity `g`, the log's reference on `law` (τ = t).
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, law: TimeLaw) -> Self {
-        let linearizing = Linearizing::new(vehicle, gravity, weights, "a controller giving μ");
-        Tail { vehicle: vehicle.clone(), allocator: Allocator::new(vehicle, weights), linearizing, law }
+        let linearizing = Linearizing::new(vehicle, gravity, weights, "a controller giving μ").map_err(|why| (why, Allocator::new(vehicle, weights)));
+        Tail { vehicle: vehicle.clone(), linearizing, law }
     }
 
     /// The vehicle it completes commands for.
@@ -80,14 +80,21 @@ impl Tail {
     pub fn command(&self, t: f64, x: &State, output: Output) -> Result<Command> {
         let (allocation, mu) = match output {
             Output::Speeds(speeds) => (self.clamped(&speeds)?, Vector6::repeat(f64::NAN)),
-            Output::Wrench(wrench) => (self.allocator.allocate(&wrench), Vector6::repeat(f64::NAN)),
+            Output::Wrench(wrench) => (self.allocator().allocate(&wrench), Vector6::repeat(f64::NAN)),
             Output::Mu(mu) => {
                 // The built-ins' own tail: where the rotors cannot, the largest α μ they can.
-                let lin = self.linearizing.as_ref().map_err(Clone::clone)?;
+                let lin = self.linearizing.as_ref().map_err(|(why, _)| why.clone())?;
                 return lin.command(&Chart::world(), x, mu, t, self.law.at(t));
             }
         };
         Ok(Command::of(allocation, mu, t, self.law.at(t), Chart::world()))
+    }
+
+    fn allocator(&self) -> &Allocator {
+        match &self.linearizing {
+            Ok(lin) => &lin.allocator,
+            Err((_, allocator)) => allocator,
+        }
     }
 
     /// `speeds` within each rotor's `[w_min, w_max]`; the wrench asked for is that of the speeds
@@ -103,5 +110,27 @@ impl Tail {
         let saturated = (0..n).any(|i| clamped[i] != speeds[i]);
         let delivered = self.vehicle.wrench(&clamped.map(|w| w * w));
         Ok(Allocation { speeds: clamped, delivered, requested: self.vehicle.wrench(&asked), saturated, iterations: 0 })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::GRAVITY;
+
+    #[test]
+    fn a_vehicle_without_a_linearization_still_flies_wrenches() {
+        // The coplanar hexarotor cannot push sideways: no μ, but a vertical wrench it can give
+        // is allocated and delivered (A w² of the speeds it commands).
+        let v = Vehicle::preset("hex-coplanar").unwrap();
+        let tail = Tail::new(&v, GRAVITY, AllocationWeights::default(), TimeLaw::new(1.0, 1.0, 1.0, 5.0).unwrap());
+        let x = State::at_rest(nalgebra::Vector3::zeros());
+        let hover = Wrench { force: nalgebra::Vector3::z() * (v.mass() * GRAVITY), torque: Default::default() };
+        let cmd = tail.command(0.0, &x, Output::Wrench(hover)).unwrap();
+        let delivered = v.wrench(&cmd.speeds.map(|w| w * w));
+        assert!((delivered.force - hover.force).norm() < 1e-9 && delivered.torque.norm() < 1e-9, "{delivered:?}");
+        assert!(!cmd.allocation.saturated);
+        let refused = tail.command(0.0, &x, Output::Mu(Vector6::zeros())).unwrap_err();
+        assert!(matches!(refused, Error::NotFullyActuated { .. }), "{refused}");
     }
 }
