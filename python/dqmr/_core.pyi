@@ -280,6 +280,13 @@ def flight_metrics(
     saturated: list[bool] | None = None,
 ) -> LogMetrics: ...
 
+class Px4Frames(TypedDict):
+    positions: _Floats
+    attitudes: _Floats
+    velocities: _Floats | None
+
+def from_px4(positions_ned: ArrayLike, attitudes_ned_frd: ArrayLike, velocities_ned: ArrayLike | None = None) -> Px4Frames: ...
+
 class FlightSummary(TypedDict):
     controller: str
     error: str | None

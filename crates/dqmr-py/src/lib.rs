@@ -22,6 +22,7 @@ use pyo3::types::{PyBool, PyDict, PyFloat, PyInt, PyList, PyString, PyTuple};
 
 mod batch;
 mod episode;
+mod frames;
 mod mujoco;
 mod topp;
 
@@ -1101,6 +1102,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(toml_key_positions, m)?)?;
     m.add_function(wrap_pyfunction!(scenario_schema, m)?)?;
     m.add_function(wrap_pyfunction!(flight_metrics, m)?)?;
+    m.add_function(wrap_pyfunction!(frames::from_px4, m)?)?;
     m.add_function(wrap_pyfunction!(batch::fly_many, m)?)?;
     for f in [
         wrap_pyfunction!(topp::catch_up_bound, m)?,

@@ -18,6 +18,7 @@
 //! - [`control`]: the PD law on the linearized outputs and the controllers built on it.
 //! - [`disturbance`]: holds, wind, gusts, turbulence, pulses and sensor noise.
 //! - [`sim`]: the closed loop over a plant, and its log.
+//! - [`frames`]: PX4's NED/FRD frames and dqmr's ENU/FLU.
 //! - [`scenario`]: a whole experiment from one TOML file.
 //! - [`batch`]: many flights at once on a thread pool.
 //! - [`topp`]: time-optimal path parameterization (TOPP-RA) and the catch-up bound.
@@ -32,6 +33,7 @@ pub mod dq;
 pub mod dynamics;
 pub mod episode;
 pub mod error;
+pub mod frames;
 pub mod linearize;
 pub mod metrics;
 pub mod motor;
