@@ -54,6 +54,7 @@ test-python: $(STAMP)
 
 bench: $(STAMP)
 	cargo bench -p dqmr --bench core
+	cargo bench -p dqmr-ffi --bench boundary
 	$(PY) benches/summary.py
 
 clean:

@@ -335,6 +335,7 @@ def _calls(tmp_path: Path) -> tuple[dict[str, Any], dict[str, Callable[[], Any]]
         "Episodes.__len__": lambda: len(instances["Episodes"]),
         "Episodes.states": lambda: instances["Episodes"].states(),
         "flight_metrics": lambda: _core.flight_metrics(s, [0.0, 0.1], points),
+        "from_px4": lambda: _core.from_px4(points, [[1.0, 0.0, 0.0, 0.0]] * len(points), points),
         "fly_many": lambda: _core.fly_many([s, s], ["recovery", "tracking"], "metrics", 2),
         # MujocoPlant.__new__ needs MuJoCo's model and the address of mj_step (tests/test_mujoco.py).
         "bench_controller": lambda: _core.bench_controller(s, "recovery", samples=1, batch=1, flights=1),

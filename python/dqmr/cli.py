@@ -35,16 +35,25 @@ def _scenario(source: str):
 
 
 def _fly(scenario, args) -> int:
-    from . import report
+    from . import report, viewers
 
     controllers = scenario.check(args.controllers, args.backend, args.integrator)
+    if args.mcap is not None:
+        viewers.check(args.mcap_every)
     report.prepare(args.out)
     if scenario.mu_max is not None:
         print(f"{scenario.name}: μ_max = {scenario.mu_max:.4g}", file=sys.stderr)
     flights = scenario.run(controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
     written = report.write(flights, scenario, args.out, args.format)
+    if args.mcap is not None:
+        mcap = viewers.write_mcap(flights, scenario, args.mcap, args.mcap_every)
+        if mcap.resolve().parent == args.out.resolve():  # listed, so that the next run into --out replaces it
+            written = [*written[:-1], mcap]
+            written.append(report.write_manifest(args.out, written, scenario))
     print(report.table(flights))
     print(f"\nwrote {len(written)} files to {args.out}/ (listed in manifest.json)")
+    if args.mcap is not None:
+        print(f"wrote {args.mcap} (Foxglove, PlotJuggler: docs/viewers.md)")
     return 0 if all(f["error"] is None for f in flights.values()) else 1
 
 
@@ -200,6 +209,19 @@ def cmd_vehicle(args) -> int:
     return 0
 
 
+def cmd_evaluate(args) -> int:
+    """Scores a flight log (PX4 ULog, CSV, Parquet) against a scenario with the paper's metrics."""
+    from . import evaluate, report
+
+    scenario = _scenario(args.scenario)
+    result = evaluate.evaluate(args.log, scenario, args.start, args.controller, args.frame, args.origin)
+    report.prepare(args.out)  # after reading: a log that cannot be read leaves --out as it was
+    written = evaluate.write(result, scenario, args.out)
+    print(evaluate.table(result))
+    print(f"\nwrote {len(written)} files to {args.out}/ (listed in manifest.json)")
+    return 0
+
+
 def cmd_schema(args) -> int:
     """Prints the scenario format's JSON Schema, or its reference page."""
     from . import schema
@@ -216,6 +238,20 @@ def _out_options(parser) -> None:
         choices=["parquet", "csv"],
         default="parquet",
         help="the logs: one flights.parquet for all controllers (default), or one CSV per controller",
+    )
+    parser.add_argument(
+        "--mcap",
+        type=Path,
+        metavar="FILE",
+        default=None,
+        help="also write the flights to one MCAP file for Foxglove and PlotJuggler (the viewers extra; docs/viewers.md)",
+    )
+    parser.add_argument(
+        "--mcap-every",
+        type=int,
+        metavar="N",
+        default=1,
+        help="with --mcap, every N-th log row only (default: 1, all; 10 is ten times faster and smaller)",
     )
 
 
@@ -310,6 +346,36 @@ def main(argv: list[str] | None = None) -> int:
     veh.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
     sc = sub.add_parser("schema", help="print the scenario file's JSON Schema (for editors), or its reference page")
     sc.add_argument("--markdown", action="store_true", help="the reference page (docs/scenario-reference.md) instead")
+    ev = sub.add_parser(
+        "evaluate",
+        help="score a flight log (PX4 .ulg, .csv, .parquet) against a scenario: λ, Δ and the rest (docs/flight-logs.md)",
+    )
+    ev.add_argument(
+        "log", type=Path, help="the log: a PX4 ULog (.ulg), or a table (.csv, .parquet) such as dqmr's flights.parquet"
+    )
+    ev.add_argument("--scenario", required=True, help="the scenario flown: a file or a bundled name")
+    ev.add_argument("--out", type=Path, required=True, help="output folder (metrics.json, figures)")
+    ev.add_argument(
+        "--start",
+        type=float,
+        default=None,
+        help="log time (s) at which the scenario's clock is 0 (default: detected; 0 for dqmr's logs)",
+    )
+    ev.add_argument("--controller", default=None, help="the flight to score in a flights.parquet of several controllers")
+    ev.add_argument(
+        "--frame",
+        choices=["enu", "ned"],
+        default=None,
+        help="a table's frames: enu (dqmr's, default) or ned (PX4's NED/FRD); a .ulg is ned",
+    )
+    ev.add_argument(
+        "--origin",
+        type=float,
+        nargs=3,
+        default=None,
+        metavar=("X", "Y", "Z"),
+        help="ENU metres added to the log's positions (a local frame whose origin is not the scenario's)",
+    )
     parser.add_argument("--debug", action="store_true", help="on an error, show the Python traceback too")
     for name, command in sub.choices.items():
         command.set_defaults(func=globals()[f"cmd_{name.replace('-', '_')}"])

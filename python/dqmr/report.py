@@ -27,6 +27,7 @@ _WHAT = {
     "bound.json": "the time-optimal catch-up bound after the last hold, and each flight's ratio to it",
     "compare.json": "how far the native and MuJoCo flights are apart",
     ".csv": "one flight's log, one row per control step (dqmr.logs.columns)",
+    ".mcap": "every flight for Foxglove and PlotJuggler: poses, the path, rotor speeds, λ, Δ (docs/viewers.md)",
     ".png": "a figure",
     ".pdf": "a figure, vector",
 }
