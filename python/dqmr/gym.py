@@ -96,19 +96,33 @@ class _Setup:
         return _core.Scenario.from_dict(spec)
 
     def physical(self, actions: np.ndarray) -> np.ndarray:
-        """Normalized actions (N, width) in physical units."""
-        a = np.clip(np.asarray(actions, dtype=float), -1.0, 1.0)
+        """Normalized actions (N, width) in physical units (in place on one copy: at 1024 vehicles
+        the temporaries of a plain expression were a tenth of a step)."""
+        a = np.array(actions, dtype=float)
+        np.clip(a, -1.0, 1.0, out=a)
         if self.action == "speeds":
-            return self.w_min + (a + 1.0) / 2.0 * (self.w_max - self.w_min)
-        if self.action == "wrench":
-            return self.hover + a * self.scale
-        return MU_SCALE * a
+            a += 1.0
+            a *= (self.w_max - self.w_min) / 2.0
+            a += self.w_min
+        elif self.action == "wrench":
+            a *= self.scale
+            a += self.hover
+        else:
+            a *= MU_SCALE
+        return a
 
-    def reward(self, obs: np.ndarray, terminated: np.ndarray, steps_left: np.ndarray) -> np.ndarray:
-        lam, delta = obs[:, 12], obs[:, 13]
-        effort = np.mean(obs[:, OBSERVED:] ** 2, axis=1)
+    def reward(self, obs: np.ndarray, terminated: np.ndarray, steps_left) -> np.ndarray:
+        """The reward of each vehicle; ``steps_left`` (a function of no argument, giving each
+        episode's steps left) is asked only when a vehicle crashed."""
+        rotors = obs[:, OBSERVED:]
         k = self.weights
-        return -(k[0] * lam + k[1] * np.abs(delta) + k[2] * effort) - self.crash_penalty * steps_left * terminated
+        r = k[0] * obs[:, 12]
+        r += k[1] * np.abs(obs[:, 13])
+        r += (k[2] / self.n) * np.einsum("ij,ij->i", rotors, rotors)
+        np.negative(r, out=r)
+        if terminated.any():
+            r -= self.crash_penalty * steps_left() * terminated
+        return r
 
 
 def _steps_left(episodes) -> np.ndarray:
@@ -150,7 +164,7 @@ class PathFollowEnv(gymnasium.Env):
 
     def step(self, action):
         obs, terminated, truncated, reasons = self._episodes.step(self._setup.physical(np.atleast_2d(action)))
-        reward = self._setup.reward(obs, terminated, _steps_left(self._episodes))
+        reward = self._setup.reward(obs, terminated, lambda: _steps_left(self._episodes))
         return (
             obs[0],
             float(reward[0]),
@@ -220,7 +234,7 @@ class PathFollowVectorEnv(VectorEnv):
         # reports its first observation, reward 0, neither terminated nor truncated.
         was_done = self._done.copy()
         obs, terminated, truncated, reasons = self._episodes.step(self._setup.physical(actions))
-        reward = self._setup.reward(obs, terminated, _steps_left(self._episodes))
+        reward = self._setup.reward(obs, terminated, lambda: _steps_left(self._episodes))
         if was_done.any():
             for i in np.flatnonzero(was_done):
                 self._restart(int(i))

@@ -21,6 +21,7 @@ use crate::dq::{self, DualQuaternion, UnitQuaternion};
 use crate::error::{Error, Result};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::{Matrix3, SVector, Vector3};
+use std::sync::Arc;
 
 /// Flat state `[q_r (4), q_d (4), ω (3), v (3)]`, scalar parts first (docs/model.md).
 pub type StateVector = SVector<f64, 14>;
@@ -181,15 +182,17 @@ pub struct Environment {
 /// the rotor disc, as in RotorS).
 #[derive(Clone, Debug)]
 pub struct Multirotor {
-    /// The vehicle.
-    pub vehicle: Vehicle,
+    /// The vehicle, shared by the plants of one scenario's episodes (read at every RK4 stage,
+    /// so one copy in the cache serves them all).
+    pub vehicle: Arc<Vehicle>,
     /// Its rigid body under gravity.
     pub body: RigidBody,
 }
 
 impl Multirotor {
     /// The plant of `vehicle` under gravity `g`.
-    pub fn new(vehicle: Vehicle, gravity: f64) -> Self {
+    pub fn new(vehicle: impl Into<Arc<Vehicle>>, gravity: f64) -> Self {
+        let vehicle = vehicle.into();
         let body = RigidBody::of(&vehicle, gravity);
         Multirotor { vehicle, body }
     }

@@ -50,7 +50,7 @@ pub struct Episode {
     disturbances: Disturbances,
     rates: Rates,
     limits: Limits,
-    tail: Tail,
+    tail: Arc<Tail>,
     path: Path,
     law: TimeLaw,
     tracker: ClosestTracker,
@@ -64,7 +64,7 @@ pub struct Episode {
 impl Episode {
     /// The flight of `plant` under `disturbances` for `steps` control periods.
     #[allow(clippy::too_many_arguments)]
-    pub(crate) fn new(plant: NativePlant, disturbances: Disturbances, rates: Rates, limits: Limits, tail: Tail, path: Path, law: TimeLaw, steps: usize) -> Result<Self> {
+    pub(crate) fn new(plant: NativePlant, disturbances: Disturbances, rates: Rates, limits: Limits, tail: Arc<Tail>, path: Path, law: TimeLaw, steps: usize) -> Result<Self> {
         let x = plant.state();
         let mut e = Episode {
             plant,

@@ -25,6 +25,7 @@ use crate::topp::{CatchUp, Discretization, Options, RotorMargin, Topp, WrenchSet
 use crate::vehicle::{Vehicle, VehicleSpec, GRAVITY};
 use nalgebra::{Vector3, Vector6};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// The controllers a scenario can fly, by name.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, schemars::JsonSchema)]
@@ -517,7 +518,8 @@ const TABLES: &[(&str, &[&str])] = &[
 #[derive(Clone, Debug)]
 pub struct Scenario {
     spec: ScenarioSpec,
-    vehicle: Vehicle,
+    /// Shared with the plants of its episodes ([`NativePlant::sharing`]).
+    vehicle: Arc<Vehicle>,
     reference: Reference,
     gains: Gains,
     rates: Rates,
@@ -532,6 +534,9 @@ pub struct Scenario {
     /// The progress governor of `recovery-optimal`, built once (its TOPP grids) and cloned for
     /// each flight.
     progress: std::sync::OnceLock<Progress>,
+    /// The tail of its episodes, built once and shared: its allocator (2.6 KB for a hexarotor)
+    /// then sits in the cache once for a whole batch of episodes.
+    tail: std::sync::OnceLock<Arc<Tail>>,
 }
 
 /// What a flight keeps of its log once measured: the metrics always see every row.
@@ -680,7 +685,7 @@ impl Scenario {
         let limits = limits(&spec.limits, reference.path())?;
         let s = Scenario {
             spec: spec.clone(),
-            vehicle,
+            vehicle: Arc::new(vehicle),
             reference,
             gains,
             rates,
@@ -693,6 +698,7 @@ impl Scenario {
             observed,
             limits,
             progress: Default::default(),
+            tail: Default::default(),
         };
         if let Some(reason) = s.limits.violation(&s.initial_state()) {
             return Err(Error::field("start_offset", format!("{:?}", spec.start_offset), format!("a start within the [limits] ({reason})")));
@@ -843,9 +849,10 @@ impl Scenario {
     /// (turbulence, sensor noise) from `seed` instead of the file's.
     pub fn episode(&self, seed: u64) -> Result<Episode> {
         let disturbances = self.disturbances_seeded(seed)?;
-        let plant = NativePlant::new(&self.vehicle, self.spec.gravity, self.initial_state());
+        let plant = NativePlant::sharing(self.vehicle.clone(), self.spec.gravity, self.initial_state());
         let steps = self.rates.steps(self.duration());
-        Episode::new(plant, disturbances, self.rates, self.limits, self.tail(), self.reference.path().clone(), *self.reference.time_law(), steps)
+        let tail = self.tail.get_or_init(|| Arc::new(self.tail())).clone();
+        Episode::new(plant, disturbances, self.rates, self.limits, tail, self.reference.path().clone(), *self.reference.time_law(), steps)
     }
 
     /// dqmr's tail for a controller of one's own on this scenario's vehicle, gravity,

@@ -17,6 +17,7 @@ use crate::motor::Motors;
 use crate::reference::Timing;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::{Vector3, Vector6};
+use std::sync::Arc;
 
 /// Physics and control rates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -254,8 +255,13 @@ pub struct NativePlant {
 impl NativePlant {
     /// `vehicle` at `x0`, motors at the hover speeds (zero if it cannot hover).
     pub fn new(vehicle: &Vehicle, gravity: f64, x0: State) -> Self {
+        Self::sharing(Arc::new(vehicle.clone()), gravity, x0)
+    }
+
+    /// [`NativePlant::new`] on a vehicle shared with other plants (a scenario's episodes).
+    pub fn sharing(vehicle: Arc<Vehicle>, gravity: f64, x0: State) -> Self {
         let motors = Motors::at(vehicle.hover_speeds_with_gravity(gravity).unwrap_or_else(|_| RotorVector::zeros()));
-        NativePlant { model: Multirotor::new(vehicle.clone(), gravity), motors, x: x0, frozen: None }
+        NativePlant { model: Multirotor::new(vehicle, gravity), motors, x: x0, frozen: None }
     }
 }
 

@@ -80,8 +80,9 @@ pub struct Path {
     shape: Shape,
     attitude: AttitudeProfile,
     duration: f64,
-    /// `L(s_i)` on a uniform grid of step `table_step`, for lookups and brackets.
-    table: Vec<f64>,
+    /// `L(s_i)` on a uniform grid of step `table_step`, for lookups and brackets; shared by
+    /// clones (a batch of episodes reads one copy).
+    table: Arc<[f64]>,
     table_step: f64,
     /// Chords between samples of α along the path in an R*-tree, for global closest-point
     /// queries in logarithmic time; shared by clones.
@@ -112,14 +113,14 @@ impl Path {
             return Err(Error::field("path.attitude.yaw", "\"waypoints\"", "\"constant\" or \"tangent\" for a path without waypoints"));
         }
         let steps = ((duration * 16.0).ceil() as usize).clamp(64, 1 << 22);
-        let mut path = Path { shape, attitude, duration, table: Vec::new(), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sagitta: 0.0 };
+        let mut path = Path { shape, attitude, duration, table: Arc::new([]), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sagitta: 0.0 };
         let mut table = Vec::with_capacity(steps + 1);
         table.push(0.0);
         for i in 0..steps {
             let (a, b) = (i as f64 * path.table_step, (i + 1) as f64 * path.table_step);
             table.push(table[i] + path.speed_integral(a, b));
         }
-        path.table = table;
+        path.table = table.into();
         if let Yaw::Tangent(_) = path.attitude.yaw {
             // The heading of a vertical or stopping tangent is undefined.
             for k in 0..=steps {
