@@ -45,7 +45,7 @@ C_FLIGHT := target/c/paper_flight
 test-c:
 	cargo build --quiet --release -p dqmr-ffi
 	mkdir -p target/c
-	$(CC) -std=c11 -D_POSIX_C_SOURCE=200809L -O2 -Wall -Wextra -Werror -Icrates/dqmr-ffi/include \
+	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Icrates/dqmr-ffi/include \
 		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c target/release/libdqmr_ffi.a -lm -lpthread -ldl
 	$(C_FLIGHT) scenarios/paper.toml tracking pid regulation regulation-30 recovery recovery-optimal recovery-paper=1e-2
 

@@ -286,3 +286,35 @@ def test_cli_evaluate_writes_metrics_and_figures(flown, tmp_path, capsys):
     assert doc["_alignment"] == {**doc["_alignment"], "start_s": 1.0, "start_detected": False, "start_from": "given"}
     assert cli.main([*argv, "--controller", "recovery"]) == 2
     assert "has no controller column" in capsys.readouterr().err
+
+
+def test_doubtful_alignments_are_written_with_warnings(flown, tmp_path):
+    s, f, folder = flown
+    cols = lambda a: {"t": a[0], "x": a[1][:, 0], "y": a[1][:, 1], "z": a[1][:, 2]}  # noqa: E731
+    # The log begins 1 s into the motion (t0 = 2 s): no start before it is admissible, and the
+    # detection is pressed against the edge.
+    late = f["t"] >= 3.0
+    pacsv.write_csv(pa.table(cols((f["t"][late], f["position"][late]))), tmp_path / "late.csv")
+    r = evaluate.evaluate(tmp_path / "late.csv", s)
+    assert any("at the edge of the starts the log admits" in w for w in r["warnings"]), r["warnings"]
+    # A frame 1 m off without --origin: a poor fit.
+    pacsv.write_csv(pa.table(cols((f["t"], f["position"] + [1.0, 0.0, 0.0]))), tmp_path / "off.csv")
+    r = evaluate.evaluate(tmp_path / "off.csv", s, start=0.0)
+    assert [w for w in r["warnings"] if "m RMS from its schedule" in w] and r["alignment_rms_m"] > 0.9
+    # Half the flight: a part of the scenario.
+    half = f["t"] < 0.5 * s.duration
+    pacsv.write_csv(pa.table(cols((f["t"][half], f["position"][half]))), tmp_path / "half.csv")
+    r = evaluate.evaluate(tmp_path / "half.csv", s, start=0.0)
+    assert r["warnings"] == [f"the log covers 0.00 to {f['t'][half][-1]:.2f} s of the scenario's 0 to {s.duration:g} s"]
+    # A good log has none.
+    assert evaluate.evaluate(folder / "flight.ulg", s, start=0.0)["warnings"] == []
+
+
+def test_the_folder_holding_the_log_is_not_an_out_folder(flown, tmp_path, capsys):
+    s, _, folder = flown
+    out = tmp_path / "run"
+    assert cli.main(["run", str(folder / "scenario.toml"), "--out", str(out), "--controllers", "tracking"]) == 0
+    argv = ["evaluate", str(out / "flights.parquet"), "--scenario", str(folder / "scenario.toml"), "--out", str(out)]
+    assert cli.main(argv) == 2
+    assert "holds the log being evaluated (flights.parquet)" in capsys.readouterr().err
+    assert (out / "flights.parquet").is_file()

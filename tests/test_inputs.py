@@ -109,3 +109,12 @@ def test_an_error_in_a_file_points_at_the_line_that_set_the_field(tmp_path, file
     said = str(err.value)
     assert said.startswith(str(tmp_path / where) + ": "), said
     assert __import__("re").search(message, said) and "\n" not in said, said
+
+
+def test_a_scenario_that_is_neither_a_file_nor_bundled_says_so(capsys):
+    with pytest.raises(ValueError, match=r"scenario 'nosuch': no such file, nor a bundled scenario \(one of paper, "):
+        dqmr.Scenario.load("nosuch")
+    from dqmr import cli
+
+    assert cli.main(["run", "nosuch", "--out", "never"]) == 2
+    assert "no such file, nor a bundled scenario" in capsys.readouterr().err

@@ -159,7 +159,7 @@ def test_a_time_that_goes_back_is_refused_not_a_panic():
     c = s.controller("recovery-optimal")
     x = s.fly("regulation")["x"][0]
     c.command(1.0, x)
-    with pytest.raises(ValueError, match=r"t = 0.5: expected a finite time, not before the previous step's"):
+    with pytest.raises(ValueError, match=r"t = 0.5: expected a finite time, at or after the previous step's 1"):
         c.command(0.5, x)
     with pytest.raises(ValueError, match=r"t = NaN"):
         s.controller("recovery-optimal").command(float("nan"), x)

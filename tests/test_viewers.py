@@ -257,4 +257,7 @@ def test_without_the_viewers_extra_nothing_flies(tmp_path, capsys, monkeypatch):
     assert "dqmr: error: MCAP needs the viewers extra" in err and "flying" not in err
     assert not (tmp_path / "out").exists() and not (tmp_path / "f.mcap").exists()
     assert cli.main(["run", str(f), "--out", str(tmp_path / "out"), "--mcap", str(tmp_path / "f.mcap"), "--mcap-every", "0"]) == 2
-    assert "every = 0" in capsys.readouterr().err
+    assert "--mcap-every 0: expected a whole number of log rows >= 1" in capsys.readouterr().err
+    assert cli.main(["run", str(f), "--out", str(tmp_path / "out"), "--mcap-every", "5"]) == 2
+    assert "--mcap-every 5: applies to --mcap FILE, which is not given" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

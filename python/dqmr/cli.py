@@ -38,7 +38,11 @@ def _fly(scenario, args) -> int:
     from . import report, viewers
 
     controllers = scenario.check(args.controllers, args.backend, args.integrator)
+    if args.mcap is None and args.mcap_every != 1:
+        raise ValueError(f"--mcap-every {args.mcap_every}: applies to --mcap FILE, which is not given")
     if args.mcap is not None:
+        if args.mcap_every < 1:
+            raise ValueError(f"--mcap-every {args.mcap_every}: expected a whole number of log rows >= 1")
         viewers.check(args.mcap_every)
     report.prepare(args.out)
     if scenario.mu_max is not None:
@@ -215,6 +219,10 @@ def cmd_evaluate(args) -> int:
 
     scenario = _scenario(args.scenario)
     result = evaluate.evaluate(args.log, scenario, args.start, args.controller, args.frame, args.origin)
+    if args.log.resolve().parent == args.out.resolve():
+        raise ValueError(
+            f"--out {args.out}: holds the log being evaluated ({args.log.name}), which a run there replaces: choose another folder"
+        )
     report.prepare(args.out)  # after reading: a log that cannot be read leaves --out as it was
     written = evaluate.write(result, scenario, args.out)
     print(evaluate.table(result))

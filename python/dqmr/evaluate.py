@@ -285,6 +285,16 @@ def alignment_rms(scenario, t, positions, start: float, window: tuple[float, flo
     return float(np.sqrt(np.mean(np.einsum("ij,ij->i", d, d))))
 
 
+def admissible_starts(scenario, t) -> tuple[float, float]:
+    """The starts :func:`detect_start` searches: those that put the scheduled start of motion
+    (``t0``) inside the log, and the alignment window's end too where the log is long enough."""
+    hi_w = alignment_window(scenario)[1]
+    low, high = t[0] - scenario.t0, t[-1] - hi_w
+    if high < low:  # a log shorter than the window: the start of motion inside it is enough
+        high = t[-1] - scenario.t0
+    return low, high
+
+
 def detect_start(scenario, t, positions) -> tuple[float, float]:
     """The log time at which the scenario's clock is 0, and the :func:`alignment_rms` there: the
     offset minimizing it, by a scan every :data:`SCAN_STEP` over the offsets that put the
@@ -293,9 +303,7 @@ def detect_start(scenario, t, positions) -> tuple[float, float]:
     t = floats("t", t)
     p = np.atleast_2d(floats("positions", positions))
     lo_w, hi_w = window = alignment_window(scenario)
-    low, high = t[0] - scenario.t0, t[-1] - hi_w
-    if high < low:  # a log shorter than the window: the start of motion inside it is enough
-        high = t[-1] - scenario.t0
+    low, high = admissible_starts(scenario, t)
     if high < low:
         raise ValueError(
             f"the log spans {t[-1] - t[0]:.3f} s and holds no moment the scheduled motion could begin at "
@@ -326,6 +334,33 @@ def detect_start(scenario, t, positions) -> tuple[float, float]:
 
 
 # --- the evaluation ------------------------------------------------------------------------------
+
+#: Above this RMS distance from its schedule over the alignment window, a log is suspect (a real
+#: vehicle fits its schedule to centimetres; a wrong scenario, origin or frame to metres).
+SUSPECT_FIT_M = 0.1
+#: Below this share of the scenario's clock covered by the log, the metrics are of a part.
+SUSPECT_COVER = 0.9
+
+
+def _warnings(scenario, t, start: float, detected: bool, fit: float, tau) -> list[str]:
+    """What makes the numbers doubtful: a detected start pressed against the edge of those the
+    log admits (a log that began after the motion did, or in another frame), a poor fit to the
+    schedule, a log covering only part of the scenario."""
+    out = []
+    low, high = admissible_starts(scenario, t)
+    if detected and min(start - low, high - start) < SCAN_STEP:
+        out.append(
+            f"the detected start {start:.3f} s is at the edge of the starts the log admits ({low:.3f} to {high:.3f} s): "
+            "the log may begin after the scheduled motion did, or be in another frame; give --start"
+        )
+    if fit > SUSPECT_FIT_M:
+        out.append(
+            f"the log is {fit:.3f} m RMS from its schedule over the alignment window (over {SUSPECT_FIT_M} m): "
+            "check the scenario, --origin, --frame and the start"
+        )
+    if tau[-1] - tau[0] < SUSPECT_COVER * scenario.duration:
+        out.append(f"the log covers {tau[0]:.2f} to {tau[-1]:.2f} s of the scenario's 0 to {scenario.duration:g} s")
+    return out
 
 
 def _sha256(file: Path) -> str:
@@ -418,6 +453,7 @@ def evaluate(
         "start_from": how,
         "alignment_rms_m": fit,
         "alignment_window_s": list(window),
+        "warnings": _warnings(scenario, t, float(start), how == "detected", fit, tau[keep]),
         "log": source,
     }
 
@@ -449,6 +485,7 @@ def table(result: dict) -> str:
         ("saturated", "-" if m["saturated_fraction"] is None else f"{m['saturated_fraction']:.1%}"),
     ]
     lines += [f"{k:22} {v:>12}" for k, v in rows]
+    lines += [f"\nwarning: {w}" for w in result["warnings"]]
     return "\n".join(lines)
 
 
@@ -479,6 +516,7 @@ def write(result: dict, scenario, out: Path) -> list[Path]:
         "start_from": result["start_from"],
         "alignment_rms_m": result["alignment_rms_m"],
         "alignment_window_s": result["alignment_window_s"],
+        "warnings": result["warnings"],
     }
     src = result["log"]
     origin = {

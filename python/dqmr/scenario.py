@@ -204,7 +204,11 @@ class Scenario:
     @classmethod
     def load(cls, source: str | Path) -> Scenario:
         """A bundled scenario by name, or a scenario file."""
-        return cls.bundled(str(source)) if str(source) in BUNDLED else cls.from_toml(source)
+        if str(source) in BUNDLED:
+            return cls.bundled(str(source))
+        if not Path(source).is_file():
+            raise ValueError(f"scenario {str(source)!r}: no such file, nor a bundled scenario (one of {', '.join(BUNDLED)})")
+        return cls.from_toml(source)
 
     @classmethod
     def bundled(cls, name: str) -> Scenario:

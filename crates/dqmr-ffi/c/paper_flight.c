@@ -10,6 +10,9 @@
  * It prints one line per check and closes with "N passed, N failed"; the exit code is the
  * number of failures. */
 
+/* clock_gettime and CLOCK_MONOTONIC are POSIX. */
+#define _POSIX_C_SOURCE 200809L
+
 #include "dqmr.h"
 
 #include <math.h>
@@ -149,6 +152,10 @@ static void errors(const char *scenario) {
     snprintf(detail, sizeof detail, "status %d, \"%s\"", (int)s, dqmr_last_error());
     check(s == DQMR_STATUS_INVALID_SCENARIO && strstr(dqmr_last_error(), "lqr"), "an unknown controller is refused, naming it", detail);
 
+    s = dqmr_controller_new("base = \"paper\"\nduration = 20.0\n", "tracking", &c);
+    snprintf(detail, sizeof detail, "status %d, \"%s\"", (int)s, dqmr_last_error());
+    check(s == DQMR_STATUS_INVALID_SCENARIO && strstr(dqmr_last_error(), "resolved_toml"), "a scenario that inherits is refused, saying how to resolve it", detail);
+
     s = dqmr_controller_new(NULL, "tracking", &c);
     snprintf(detail, sizeof detail, "status %d, \"%s\"", (int)s, dqmr_last_error());
     check(s == DQMR_STATUS_NULL_ARGUMENT && strstr(dqmr_last_error(), "scenario_toml"), "a null argument is refused, naming it", detail);
@@ -164,6 +171,11 @@ static void errors(const char *scenario) {
     check(s == DQMR_STATUS_INVALID_ARGUMENT && strstr(dqmr_last_error(), "state.attitude"), "a non-unit attitude is refused", detail);
 
     x.attitude[0] = 1.0;
+    dqmr_controller_command(c, 1.0, &x, &cmd);
+    s = dqmr_controller_command(c, 0.5, &x, &cmd);
+    snprintf(detail, sizeof detail, "status %d, \"%s\"", (int)s, dqmr_last_error());
+    check(s == DQMR_STATUS_INVALID_ARGUMENT && strstr(dqmr_last_error(), "previous call's 1 s"), "a time before the previous call's is refused", detail);
+
     x.velocity[1] = NAN;
     s = dqmr_controller_command(c, 0.0, &x, &cmd);
     snprintf(detail, sizeof detail, "status %d, \"%s\"", (int)s, dqmr_last_error());

@@ -10,7 +10,7 @@
 #include <stdbool.h>
 #include <stddef.h>
 
-// Most rotors a vehicle may have: the length of [`DqmrCommand::rotor_speeds`].
+// Most rotors a vehicle may have: the length of `DqmrCommand.rotor_speeds`.
 #define DQMR_MAX_ROTORS 12
 
 // How far from 1 the norm of an attitude quaternion may be (an estimator's float32) before it
@@ -29,8 +29,8 @@ typedef enum DqmrStatus {
   // The scenario text could not be read, or does not describe a flyable scenario, or names
   // no such controller.
   DQMR_STATUS_INVALID_SCENARIO = 3,
-  // The controller could not compute a command for this state (a singular attitude, a state
-  // it cannot linearize at).
+  // The controller could not compute a command for this state (rare: the outputs are read
+  // in charts that re-anchor, so every attitude flies; docs/model.md).
   DQMR_STATUS_CONTROL_FAILED = 4,
   // The simulated flight has ended: all its steps flown, or stopped (crashed, diverged).
   DQMR_STATUS_FLIGHT_ENDED = 5,
@@ -59,7 +59,7 @@ typedef struct DqmrPx4State {
 } DqmrPx4State;
 
 // A state estimate in dqmr's frames: world ENU (x east, y north, z up), body FLU (x forward,
-// y left, z up). [`dqmr_state_from_px4`] converts PX4's NED/FRD.
+// y left, z up). `dqmr_state_from_px4` converts PX4's NED/FRD.
 typedef struct DqmrState {
   // Centre of mass in the world frame, m.
   double position[3];
@@ -73,7 +73,8 @@ typedef struct DqmrState {
 
 // One control step's output, with what a log wants besides the rotor speeds.
 typedef struct DqmrCommand {
-  // Rotor speed commands, rad/s; the first `rotor_count` entries are the vehicle's.
+  // Rotor speed commands, rad/s, within each rotor's limits: the first `rotor_count` entries,
+  // in the order of the scenario's `[[vehicle.rotors]]` (or its preset's: `dqmr vehicle NAME`).
   double rotor_speeds[DQMR_MAX_ROTORS];
   // The vehicle's rotor count.
   size_t rotor_count;
@@ -85,7 +86,9 @@ typedef struct DqmrCommand {
   bool saturated;
   // The linearizing input μ applied (NaN for the PID, which has none).
   double mu[6];
-  // The reference time the error was taken at: t, τ* or the schedule time of the reference, s.
+  // The schedule's time of the reference the error was taken against, s: t for tracking and
+  // the PID, τ_ref (τ* moved towards t by ρ) for regulation and recovery, the time at which
+  // the schedule is where the reference is for recovery-optimal (t0 while it waits to start).
   double tau;
   // τ* of maneuver regulation, s (NaN for controllers without it).
   double tau_star;
@@ -113,8 +116,8 @@ enum DqmrStatus dqmr_state_from_px4(const struct DqmrPx4State *px4, struct DqmrS
 // The controller `controller` (`"tracking"`, `"pid"`, `"regulation"`, `"regulation-30"`,
 // `"recovery"`, `"recovery-paper"`, `"recovery-optimal"`) of the scenario in `scenario_toml`
 // (a whole scenario file's text: `dqmr run` writes one, every default filled in, as
-// `scenario.toml`), its vehicle, path, schedule and gains. Free it with
-// [`dqmr_controller_free`].
+// `scenario.toml`), its vehicle, path, schedule and gains. A scenario that inherits from
+// another (`base = ...`) is refused: resolve it first. Free it with `dqmr_controller_free`.
 //
 // # Safety
 // `scenario_toml` and `controller` must be null or NUL-terminated strings, `out` null or valid.
@@ -124,10 +127,11 @@ enum DqmrStatus dqmr_controller_new(const char *scenario_toml,
 
 // The command for state estimate `state` at time `t` (s on the scenario's clock: 0 where the
 // flight starts, the path's motion from the schedule's `t0`), called once per control period
-// with non-decreasing `t`. Allocates nothing.
+// at any rate; a `t` before the previous call's is refused (`DQMR_STATUS_INVALID_ARGUMENT`).
+// Allocates nothing.
 //
 // # Safety
-// `controller` must be null or from [`dqmr_controller_new`] and not freed; `state` and `out`
+// `controller` must be null or from `dqmr_controller_new` and not freed; `state` and `out`
 // null or valid.
 enum DqmrStatus dqmr_controller_command(struct DqmrController *controller,
                                         double t,
@@ -137,18 +141,18 @@ enum DqmrStatus dqmr_controller_command(struct DqmrController *controller,
 // The vehicle's rotor count (0 for a null handle).
 //
 // # Safety
-// `controller` must be null or from [`dqmr_controller_new`] and not freed.
+// `controller` must be null or from `dqmr_controller_new` and not freed.
 size_t dqmr_controller_rotor_count(const struct DqmrController *controller);
 
 // Frees a controller (null is ignored).
 //
 // # Safety
-// `controller` must be null or from [`dqmr_controller_new`], freed once.
+// `controller` must be null or from `dqmr_controller_new`, freed once.
 void dqmr_controller_free(struct DqmrController *controller);
 
 // The flight of the scenario in `scenario_toml` on dqmr's native plant, to fly one's own
-// controller against (or dqmr's, through [`dqmr_controller_command`]). Free it with
-// [`dqmr_sim_free`].
+// controller against (or dqmr's, through `dqmr_controller_command`). Free it with
+// `dqmr_sim_free`.
 //
 // # Safety
 // `scenario_toml` must be null or a NUL-terminated string, `out` null or valid.
@@ -157,53 +161,53 @@ enum DqmrStatus dqmr_sim_new(const char *scenario_toml, struct DqmrSim **out);
 // Control steps of the whole flight (0 for a null handle).
 //
 // # Safety
-// `sim` must be null or from [`dqmr_sim_new`] and not freed.
+// `sim` must be null or from `dqmr_sim_new` and not freed.
 size_t dqmr_sim_length(const struct DqmrSim *sim);
 
 // The control period, s: how often the controller is called (NaN for a null handle).
 //
 // # Safety
-// `sim` must be null or from [`dqmr_sim_new`] and not freed.
+// `sim` must be null or from `dqmr_sim_new` and not freed.
 double dqmr_sim_control_period(const struct DqmrSim *sim);
 
 // The time of this control step, s (NaN for a null handle).
 //
 // # Safety
-// `sim` must be null or from [`dqmr_sim_new`] and not freed.
+// `sim` must be null or from `dqmr_sim_new` and not freed.
 double dqmr_sim_time(const struct DqmrSim *sim);
 
 // The state estimate of this control step (the scenario's sensor noise on the true state).
 //
 // # Safety
-// `sim` must be null or from [`dqmr_sim_new`] and not freed; `out` null or valid.
+// `sim` must be null or from `dqmr_sim_new` and not freed; `out` null or valid.
 enum DqmrStatus dqmr_sim_estimate(struct DqmrSim *sim, struct DqmrState *out);
 
 // Flies one control period with the rotors commanded to `rotor_speeds` (`count` entries, the
-// vehicle's rotor count, rad/s, clamped to the rotors' limits). [`DqmrStatus::FlightEnded`]
+// vehicle's rotor count, rad/s, clamped to the rotors' limits). `DQMR_STATUS_FLIGHT_ENDED`
 // when the flight is over or stopped, with the reason.
 //
 // # Safety
-// `sim` must be null or from [`dqmr_sim_new`] and not freed; `rotor_speeds` null or valid for
+// `sim` must be null or from `dqmr_sim_new` and not freed; `rotor_speeds` null or valid for
 // `count` reads.
 enum DqmrStatus dqmr_sim_step(struct DqmrSim *sim, const double *rotor_speeds, size_t count);
 
 // The true state now (position, attitude, velocity, rate), for a log.
 //
 // # Safety
-// `sim` must be null or from [`dqmr_sim_new`] and not freed; `out` null or valid.
+// `sim` must be null or from `dqmr_sim_new` and not freed; `out` null or valid.
 enum DqmrStatus dqmr_sim_state(struct DqmrSim *sim, struct DqmrState *out);
 
 // Frees a simulated flight (null is ignored).
 //
 // # Safety
-// `sim` must be null or from [`dqmr_sim_new`], freed once.
+// `sim` must be null or from `dqmr_sim_new`, freed once.
 void dqmr_sim_free(struct DqmrSim *sim);
 
 // Flies `controller` over the scenario in Rust (what `dqmr run` flies) and writes, per control
 // step, its true state into `states` (null: not wanted) and its commanded rotor speeds into
 // `commands` (a row of the vehicle's rotor count each), at most `capacity` rows; `rows` gets the
 // rows written. A flight that stops early writes the rows it flew and returns
-// [`DqmrStatus::FlightEnded`] with the reason. The reference an embedding checks its own loop
+// `DQMR_STATUS_FLIGHT_ENDED` with the reason. The reference an embedding checks its own loop
 // against.
 //
 // # Safety

@@ -7,7 +7,8 @@
 //! thread's [`dqmr_last_error`] says what went wrong, naming the field or the reason. No call
 //! panics or aborts across the boundary: a panic inside is caught, reported as
 //! [`DqmrStatus::Panicked`], and the handle it happened in refuses further use. A control step
-//! ([`dqmr_controller_command`]) allocates nothing.
+//! ([`dqmr_controller_command`]) allocates nothing. The doc comments of the exported items
+//! become the header's, so they name things as C does.
 //!
 //! ```
 //! use dqmr_ffi::*;
@@ -36,7 +37,7 @@ use std::cell::RefCell;
 use std::ffi::{c_char, CStr, CString};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
-/// Most rotors a vehicle may have: the length of [`DqmrCommand::rotor_speeds`].
+/// Most rotors a vehicle may have: the length of `DqmrCommand.rotor_speeds`.
 pub const DQMR_MAX_ROTORS: usize = 12;
 const _: () = assert!(DQMR_MAX_ROTORS == CORE_MAX_ROTORS);
 
@@ -58,8 +59,8 @@ pub enum DqmrStatus {
     /// The scenario text could not be read, or does not describe a flyable scenario, or names
     /// no such controller.
     InvalidScenario = 3,
-    /// The controller could not compute a command for this state (a singular attitude, a state
-    /// it cannot linearize at).
+    /// The controller could not compute a command for this state (rare: the outputs are read
+    /// in charts that re-anchor, so every attitude flies; docs/model.md).
     ControlFailed = 4,
     /// The simulated flight has ended: all its steps flown, or stopped (crashed, diverged).
     FlightEnded = 5,
@@ -68,7 +69,7 @@ pub enum DqmrStatus {
 }
 
 /// A state estimate in dqmr's frames: world ENU (x east, y north, z up), body FLU (x forward,
-/// y left, z up). [`dqmr_state_from_px4`] converts PX4's NED/FRD.
+/// y left, z up). `dqmr_state_from_px4` converts PX4's NED/FRD.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct DqmrState {
@@ -101,7 +102,8 @@ pub struct DqmrPx4State {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DqmrCommand {
-    /// Rotor speed commands, rad/s; the first `rotor_count` entries are the vehicle's.
+    /// Rotor speed commands, rad/s, within each rotor's limits: the first `rotor_count` entries,
+    /// in the order of the scenario's `[[vehicle.rotors]]` (or its preset's: `dqmr vehicle NAME`).
     pub rotor_speeds: [f64; DQMR_MAX_ROTORS],
     /// The vehicle's rotor count.
     pub rotor_count: usize,
@@ -113,7 +115,9 @@ pub struct DqmrCommand {
     pub saturated: bool,
     /// The linearizing input μ applied (NaN for the PID, which has none).
     pub mu: [f64; 6],
-    /// The reference time the error was taken at: t, τ* or the schedule time of the reference, s.
+    /// The schedule's time of the reference the error was taken against, s: t for tracking and
+    /// the PID, τ_ref (τ* moved towards t by ρ) for regulation and recovery, the time at which
+    /// the schedule is where the reference is for recovery-optimal (t0 while it waits to start).
     pub tau: f64,
     /// τ* of maneuver regulation, s (NaN for controllers without it).
     pub tau_star: f64,
@@ -141,6 +145,8 @@ impl Default for DqmrCommand {
 pub struct DqmrController {
     inner: Box<dyn Controller>,
     rotors: usize,
+    /// The time of the last command, which the next may not precede.
+    last_t: f64,
     poisoned: bool,
 }
 
@@ -313,8 +319,8 @@ pub unsafe extern "C" fn dqmr_state_from_px4(px4: *const DqmrPx4State, out: *mut
 /// The controller `controller` (`"tracking"`, `"pid"`, `"regulation"`, `"regulation-30"`,
 /// `"recovery"`, `"recovery-paper"`, `"recovery-optimal"`) of the scenario in `scenario_toml`
 /// (a whole scenario file's text: `dqmr run` writes one, every default filled in, as
-/// `scenario.toml`), its vehicle, path, schedule and gains. Free it with
-/// [`dqmr_controller_free`].
+/// `scenario.toml`), its vehicle, path, schedule and gains. A scenario that inherits from
+/// another (`base = ...`) is refused: resolve it first. Free it with `dqmr_controller_free`.
 ///
 /// # Safety
 /// `scenario_toml` and `controller` must be null or NUL-terminated strings, `out` null or valid.
@@ -326,27 +332,30 @@ pub unsafe extern "C" fn dqmr_controller_new(scenario_toml: *const c_char, contr
         let kind = ControllerKind::from_name(text("controller", controller)?).or_else(|e| fail(DqmrStatus::InvalidScenario, e.to_string()))?;
         let s = scenario(scenario_toml)?;
         let inner = s.controller(kind).or_else(|e| fail(DqmrStatus::InvalidScenario, e.to_string()))?;
-        *out = Box::into_raw(Box::new(DqmrController { inner, rotors: s.vehicle().rotors().len(), poisoned: false }));
+        *out = Box::into_raw(Box::new(DqmrController { inner, rotors: s.vehicle().rotors().len(), last_t: f64::NEG_INFINITY, poisoned: false }));
         Ok(())
     })
 }
 
 /// The command for state estimate `state` at time `t` (s on the scenario's clock: 0 where the
 /// flight starts, the path's motion from the schedule's `t0`), called once per control period
-/// with non-decreasing `t`. Allocates nothing.
+/// at any rate; a `t` before the previous call's is refused (`DQMR_STATUS_INVALID_ARGUMENT`).
+/// Allocates nothing.
 ///
 /// # Safety
-/// `controller` must be null or from [`dqmr_controller_new`] and not freed; `state` and `out`
+/// `controller` must be null or from `dqmr_controller_new` and not freed; `state` and `out`
 /// null or valid.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_controller_command(controller: *mut DqmrController, t: f64, state: *const DqmrState, out: *mut DqmrCommand) -> DqmrStatus {
     on_handle(controller, |c| {
         let x = reference("state", state)?.state()?;
         let out = output("out", out)?;
-        if !t.is_finite() {
-            return fail(DqmrStatus::InvalidArgument, format!("t = {t}: expected a finite time, s"));
+        if !(t.is_finite() && t >= c.last_t) {
+            let previous = if c.last_t.is_finite() { format!(", at or after the previous call's {} s", c.last_t) } else { String::new() };
+            return fail(DqmrStatus::InvalidArgument, format!("t = {t}: expected a finite time in s{previous}"));
         }
         let cmd = c.inner.command(t, &x).or_else(|e| fail(DqmrStatus::ControlFailed, format!("at t = {t} s: {e}")))?;
+        c.last_t = t;
         out.set(&cmd, c.rotors);
         Ok(())
     })
@@ -355,7 +364,7 @@ pub unsafe extern "C" fn dqmr_controller_command(controller: *mut DqmrController
 /// The vehicle's rotor count (0 for a null handle).
 ///
 /// # Safety
-/// `controller` must be null or from [`dqmr_controller_new`] and not freed.
+/// `controller` must be null or from `dqmr_controller_new` and not freed.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_controller_rotor_count(controller: *const DqmrController) -> usize {
     unsafe { controller.as_ref() }.map_or(0, |c| c.rotors)
@@ -364,7 +373,7 @@ pub unsafe extern "C" fn dqmr_controller_rotor_count(controller: *const DqmrCont
 /// Frees a controller (null is ignored).
 ///
 /// # Safety
-/// `controller` must be null or from [`dqmr_controller_new`], freed once.
+/// `controller` must be null or from `dqmr_controller_new`, freed once.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_controller_free(controller: *mut DqmrController) {
     if !controller.is_null() {
@@ -373,8 +382,8 @@ pub unsafe extern "C" fn dqmr_controller_free(controller: *mut DqmrController) {
 }
 
 /// The flight of the scenario in `scenario_toml` on dqmr's native plant, to fly one's own
-/// controller against (or dqmr's, through [`dqmr_controller_command`]). Free it with
-/// [`dqmr_sim_free`].
+/// controller against (or dqmr's, through `dqmr_controller_command`). Free it with
+/// `dqmr_sim_free`.
 ///
 /// # Safety
 /// `scenario_toml` must be null or a NUL-terminated string, `out` null or valid.
@@ -393,7 +402,7 @@ pub unsafe extern "C" fn dqmr_sim_new(scenario_toml: *const c_char, out: *mut *m
 /// Control steps of the whole flight (0 for a null handle).
 ///
 /// # Safety
-/// `sim` must be null or from [`dqmr_sim_new`] and not freed.
+/// `sim` must be null or from `dqmr_sim_new` and not freed.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_sim_length(sim: *const DqmrSim) -> usize {
     unsafe { sim.as_ref() }.map_or(0, |s| s.inner.length())
@@ -402,7 +411,7 @@ pub unsafe extern "C" fn dqmr_sim_length(sim: *const DqmrSim) -> usize {
 /// The control period, s: how often the controller is called (NaN for a null handle).
 ///
 /// # Safety
-/// `sim` must be null or from [`dqmr_sim_new`] and not freed.
+/// `sim` must be null or from `dqmr_sim_new` and not freed.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_sim_control_period(sim: *const DqmrSim) -> f64 {
     unsafe { sim.as_ref() }.map_or(f64::NAN, |s| s.period)
@@ -411,7 +420,7 @@ pub unsafe extern "C" fn dqmr_sim_control_period(sim: *const DqmrSim) -> f64 {
 /// The time of this control step, s (NaN for a null handle).
 ///
 /// # Safety
-/// `sim` must be null or from [`dqmr_sim_new`] and not freed.
+/// `sim` must be null or from `dqmr_sim_new` and not freed.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_sim_time(sim: *const DqmrSim) -> f64 {
     unsafe { sim.as_ref() }.map_or(f64::NAN, |s| s.inner.time())
@@ -420,7 +429,7 @@ pub unsafe extern "C" fn dqmr_sim_time(sim: *const DqmrSim) -> f64 {
 /// The state estimate of this control step (the scenario's sensor noise on the true state).
 ///
 /// # Safety
-/// `sim` must be null or from [`dqmr_sim_new`] and not freed; `out` null or valid.
+/// `sim` must be null or from `dqmr_sim_new` and not freed; `out` null or valid.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_sim_estimate(sim: *mut DqmrSim, out: *mut DqmrState) -> DqmrStatus {
     on_handle(sim, |s| {
@@ -430,11 +439,11 @@ pub unsafe extern "C" fn dqmr_sim_estimate(sim: *mut DqmrSim, out: *mut DqmrStat
 }
 
 /// Flies one control period with the rotors commanded to `rotor_speeds` (`count` entries, the
-/// vehicle's rotor count, rad/s, clamped to the rotors' limits). [`DqmrStatus::FlightEnded`]
+/// vehicle's rotor count, rad/s, clamped to the rotors' limits). `DQMR_STATUS_FLIGHT_ENDED`
 /// when the flight is over or stopped, with the reason.
 ///
 /// # Safety
-/// `sim` must be null or from [`dqmr_sim_new`] and not freed; `rotor_speeds` null or valid for
+/// `sim` must be null or from `dqmr_sim_new` and not freed; `rotor_speeds` null or valid for
 /// `count` reads.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_sim_step(sim: *mut DqmrSim, rotor_speeds: *const f64, count: usize) -> DqmrStatus {
@@ -456,7 +465,7 @@ pub unsafe extern "C" fn dqmr_sim_step(sim: *mut DqmrSim, rotor_speeds: *const f
 /// The true state now (position, attitude, velocity, rate), for a log.
 ///
 /// # Safety
-/// `sim` must be null or from [`dqmr_sim_new`] and not freed; `out` null or valid.
+/// `sim` must be null or from `dqmr_sim_new` and not freed; `out` null or valid.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_sim_state(sim: *mut DqmrSim, out: *mut DqmrState) -> DqmrStatus {
     on_handle(sim, |s| {
@@ -468,7 +477,7 @@ pub unsafe extern "C" fn dqmr_sim_state(sim: *mut DqmrSim, out: *mut DqmrState) 
 /// Frees a simulated flight (null is ignored).
 ///
 /// # Safety
-/// `sim` must be null or from [`dqmr_sim_new`], freed once.
+/// `sim` must be null or from `dqmr_sim_new`, freed once.
 #[no_mangle]
 pub unsafe extern "C" fn dqmr_sim_free(sim: *mut DqmrSim) {
     if !sim.is_null() {
@@ -480,7 +489,7 @@ pub unsafe extern "C" fn dqmr_sim_free(sim: *mut DqmrSim) {
 /// step, its true state into `states` (null: not wanted) and its commanded rotor speeds into
 /// `commands` (a row of the vehicle's rotor count each), at most `capacity` rows; `rows` gets the
 /// rows written. A flight that stops early writes the rows it flew and returns
-/// [`DqmrStatus::FlightEnded`] with the reason. The reference an embedding checks its own loop
+/// `DQMR_STATUS_FLIGHT_ENDED` with the reason. The reference an embedding checks its own loop
 /// against.
 ///
 /// # Safety
@@ -547,7 +556,7 @@ mod tests {
 
     #[test]
     fn a_panic_is_a_status_and_poisons_its_handle() {
-        let c = Box::into_raw(Box::new(DqmrController { inner: Box::new(Panicking), rotors: 6, poisoned: false }));
+        let c = Box::into_raw(Box::new(DqmrController { inner: Box::new(Panicking), rotors: 6, last_t: f64::NEG_INFINITY, poisoned: false }));
         let x = DqmrState { attitude: [1.0, 0.0, 0.0, 0.0], ..Default::default() };
         let mut cmd = DqmrCommand::default();
         assert_eq!(unsafe { dqmr_controller_command(c, 0.0, &x, &mut cmd) }, DqmrStatus::Panicked);

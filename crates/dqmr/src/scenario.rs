@@ -587,7 +587,16 @@ impl FlightResult {
 impl Scenario {
     /// Parses and validates a scenario.
     pub fn from_toml(text: &str) -> Result<Self> {
-        let table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse(format!("scenario TOML: {e}")))?;
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse(format!("scenario TOML: {}", e.to_string().trim_end())))?;
+        // Inheritance is the Python package's (it reads the files a scenario names); the core
+        // reads one whole scenario.
+        if let Some(base) = table.get("base") {
+            return Err(Error::field(
+                "base",
+                base,
+                "a self-contained scenario: resolve it first with the Python package (dqmr.Scenario.load(FILE).resolved_toml(), or the scenario.toml that dqmr run writes)",
+            ));
+        }
         // Serde takes a struct from an array too, field by field in order, dropping extras:
         // `rates = [1000.0, 500.0, 7]` would pass as a table. Refuse it where a table is meant.
         for (name, inner) in TABLES {
@@ -601,7 +610,7 @@ impl Scenario {
                 }
             }
         }
-        let spec: ScenarioSpec = toml::Value::Table(table).try_into().map_err(|e| Error::Parse(format!("scenario TOML: {e}")))?;
+        let spec: ScenarioSpec = toml::Value::Table(table).try_into().map_err(|e| Error::Parse(format!("scenario TOML: {}", e.to_string().trim_end())))?;
         Self::new(spec)
     }
 

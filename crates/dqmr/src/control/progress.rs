@@ -165,7 +165,8 @@ impl Progress {
     /// Refused for a time that is not finite or goes back.
     pub fn step(&mut self, t: f64, s_v: f64, v_v: f64, extra: Option<&Vector6<f64>>) -> Result<Timing> {
         if !t.is_finite() || self.last_t.is_some_and(|t_prev| t < t_prev) {
-            return Err(Error::field("t", t, format!("a finite time, not before the previous step's ({:?})", self.last_t)));
+            let previous = self.last_t.map_or(String::new(), |t_prev| format!(", at or after the previous step's {t_prev}"));
+            return Err(Error::field("t", t, format!("a finite time{previous}")));
         }
         let dt = self.last_t.map(|t_prev| t - t_prev);
         if let (Some(w), Some(dt)) = (extra, dt) {
