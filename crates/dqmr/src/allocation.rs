@@ -108,7 +108,13 @@ impl Allocator {
 
     /// Whether the rotors can produce `wrench` exactly (to 1e-9 of its size) within their limits.
     pub fn is_attainable(&self, wrench: &Wrench) -> bool {
-        self.allocate(wrench).error_norm() <= 1e-9 * (1.0 + wrench.force_first().norm())
+        let decided = match &self.kernel {
+            Kernel::R4(k) => k.attainable(wrench),
+            Kernel::R6(k) => k.attainable(wrench),
+            Kernel::R8(k) => k.attainable(wrench),
+            Kernel::R12(k) => k.attainable(wrench),
+        };
+        decided.unwrap_or_else(|| self.allocate(wrench).error_norm() <= attainable_tolerance(wrench))
     }
 
     /// Rotor speeds for `requested`, within the limits, with a report (see the module docs).
@@ -120,6 +126,11 @@ impl Allocator {
             Kernel::R12(k) => k.allocate(requested),
         }
     }
+}
+
+/// How far the delivered wrench may miss the requested one for it to count as attainable.
+fn attainable_tolerance(wrench: &Wrench) -> f64 {
+    1e-9 * (1.0 + wrench.force_first().norm())
 }
 
 /// The bounded least-squares problem in scaled unknowns `s = w² / w_max²` (each of order one
@@ -134,6 +145,10 @@ struct BoxLsq<const N: usize> {
     hi: SVector<f64, N>,
     weights: Vector6<f64>,
     hessian: SMatrix<f64, N, N>,
+    /// Half the smallest singular value of `a` where it is square and invertible (six
+    /// independent rotors), else 0: then `‖a s − t‖ ≥ σ_min ‖s − a⁻¹t‖` bounds what any `s` in
+    /// the box misses by.
+    half_sigma_min: f64,
 }
 
 /// Cap on active-set iterations; each changes the active set by one, and 3n suffices in practice.
@@ -156,6 +171,8 @@ impl<const N: usize> BoxLsq<N> {
             a.set_column(i, &(a_full.column(i) * hi2[i]));
         }
         let used = DMatrix::from_fn(6, n, |i, j| a[(i, j)]);
+        let sigma = used.singular_values();
+        let half_sigma_min = if n == 6 && sigma.min() > 1e-9 * sigma.max() { 0.5 * sigma.min() } else { 0.0 };
         let pinv_used = used.pseudo_inverse(1e-12).expect("SVD of a 6×n matrix converges");
         let mut pinv = SMatrix::<f64, N, 6>::zeros();
         pinv.view_mut((0, 0), (n, 6)).copy_from(&pinv_used);
@@ -166,7 +183,26 @@ impl<const N: usize> BoxLsq<N> {
         for i in 0..n {
             hessian[(i, i)] += eps;
         }
-        BoxLsq { n, a, pinv, scale, lo, hi, weights: w.component_mul(&w), hessian }
+        BoxLsq { n, a, pinv, scale, lo, hi, weights: w.component_mul(&w), hessian, half_sigma_min }
+    }
+
+    /// Whether `requested` is attainable, where that is decided without the active set (as
+    /// [`Allocator::is_attainable`] would decide it): yes where `A⁺t` reproduces it within the
+    /// box; no where `A` is square and `A⁻¹t` lies so far outside the box that every point of
+    /// the box misses by more than the tolerance. `None` between.
+    fn attainable(&self, requested: &Wrench) -> Option<bool> {
+        let target = requested.force_first();
+        let exact = self.pinv * target;
+        let tolerance = attainable_tolerance(requested);
+        let miss = (self.a * exact - target).norm();
+        let mut outside = 0.0;
+        for i in 0..self.n {
+            outside += (exact[i] - exact[i].clamp(self.lo[i], self.hi[i])).powi(2);
+        }
+        if outside == 0.0 && miss <= tolerance {
+            return Some(true);
+        }
+        (self.half_sigma_min * outside.sqrt() > tolerance + miss).then_some(false)
     }
 
     fn allocate(&self, requested: &Wrench) -> Allocation {
@@ -333,6 +369,39 @@ pub(crate) mod tests {
             }
             if !out.saturated {
                 prop_assert!(out.error_norm() < 1e-9 * (1.0 + wrench.force_first().norm()));
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        #[test]
+        fn attainability_decided_early_is_the_allocations(
+            f in prop::array::uniform3(-30.0..30.0f64),
+            t in prop::array::uniform3(-3.0..3.0f64),
+            alpha in 0.0..1.0f64,
+            octo in any::<bool>(),
+        ) {
+            // Along the segment from hover to a random wrench, as the scaling of a saturated μ
+            // probes it: the early answer, where there is one, is what the allocation says.
+            let v = if octo { octorotor() } else { tilted(20.0) };
+            let alloc = Allocator::new(&v, AllocationWeights::default());
+            let hover = v.hover_wrench(GRAVITY);
+            let far = Wrench { force: hover.force + Vector3::from(f), torque: Vector3::from(t) };
+            let wrench = Wrench { force: hover.force + (far.force - hover.force) * alpha, torque: far.torque * alpha };
+            let full = alloc.allocate(&wrench).error_norm() <= attainable_tolerance(&wrench);
+            prop_assert_eq!(alloc.is_attainable(&wrench), full);
+            let early = match &alloc.kernel {
+                Kernel::R6(k) => k.attainable(&wrench),
+                Kernel::R8(k) => k.attainable(&wrench),
+                _ => unreachable!("six or eight rotors"),
+            };
+            // Six independent rotors: decided early unless within a hair of the boundary.
+            if !octo {
+                prop_assert!(early.is_some(), "{:?}", wrench);
+            }
+            if let Some(answer) = early {
+                prop_assert_eq!(answer, full);
             }
         }
     }

@@ -29,7 +29,7 @@ use crate::error::{Error, Result};
 use crate::linearize::ZVector;
 use crate::reference::Reference;
 use crate::vehicle::Vehicle;
-use nalgebra::{SMatrix, Vector6};
+use nalgebra::{SMatrix, UnitQuaternion, Vector3, Vector6};
 
 /// The Lyapunov matrix of `A_c = A − BK`, `A_cᵀ P + P A_c = −I`, which for diagonal gains and
 /// `z = [y; ẏ]` is one 2×2 block per channel (docs/control.md):
@@ -138,8 +138,9 @@ pub struct Regulation {
     options: RegulationOptions,
     recovery: Option<Recovery>,
     tau_star: Option<f64>,
-    /// The reference time used at the previous step, where the chart is checked first.
-    last_tau: Option<f64>,
+    /// The reference pose at the reference time used at the previous step, where the chart is
+    /// checked first (kept, not evaluated again).
+    last_reference: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
     atlas: Atlas,
     transfer: Transfer,
     last_mu_norm: f64,
@@ -175,7 +176,7 @@ impl Regulation {
             options,
             recovery,
             tau_star: None,
-            last_tau: None,
+            last_reference: None,
             atlas: Atlas::default(),
             transfer: Transfer::default(),
             last_mu_norm: 0.0,
@@ -293,7 +294,7 @@ impl Controller for Regulation {
         // that the transfer starts from what the old chart would have applied.
         let old = *self.atlas.chart();
         let pose = (x.position(), x.attitude());
-        let switched = self.atlas.update(&pose, &self.reference.pose(self.last_tau.unwrap_or(t)));
+        let switched = self.atlas.update(&pose, &self.last_reference.unwrap_or_else(|| self.reference.pose(t)));
         let mut chart = *self.atlas.chart();
         let before = self.tau_star;
         let in_old = switched.then(|| {
@@ -334,12 +335,14 @@ impl Controller for Regulation {
         // chart (the P-distance is the chart's: its minimizer moves, and the next step would
         // jump to it); anything nearer waits for the next step's check, where τ* is searched in
         // both.
-        if self.atlas.update_beyond(SAFETY_COS, &pose, &self.reference.pose(tau)) {
+        let mut reference_pose = self.reference.pose(tau);
+        if self.atlas.update_beyond(SAFETY_COS, &pose, &reference_pose) {
             from = Some((chart, law(self, &chart, &z, tau)));
             chart = *self.atlas.chart();
             z = chart.z(x);
             tau_star = self.search(t, &chart, &z);
             tau = tau_of(tau_star);
+            reference_pose = self.reference.pose(tau);
         }
         let mut mu = law(self, &chart, &z, tau);
         let switched = from.is_some();
@@ -348,7 +351,7 @@ impl Controller for Regulation {
         }
         let dd = self.observer.as_mut().map_or(Vector6::zeros(), |o| o.step(t, &z, switched));
         mu += self.transfer.at(t) - dd;
-        self.last_tau = Some(tau);
+        self.last_reference = Some(reference_pose);
         self.last_mu_norm = mu.norm();
         let mut cmd = self.tail.command(&chart, x, mu, tau, self.reference.time_law().at(tau))?;
         if let Some(o) = &mut self.observer {

@@ -92,6 +92,26 @@ pub struct Path {
     sagitta: f64,
 }
 
+/// A look at the path away from a foot point, kept for the points near it ([`Path::clearance`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Clearance {
+    p: Vector3<f64>,
+    s: f64,
+    margin: f64,
+    distance: f64,
+    sagitta: f64,
+}
+
+impl Clearance {
+    /// Whether it proves that [`Path::nearer_elsewhere`]`(q, distance, s, exclude)` is false,
+    /// `exclude` the one it was made for: `s` within its margin of the look's, so that every
+    /// chord outside the window around `s` was outside the look's shrunk window, each at least
+    /// the look's distance from its point, less how far `q` has moved.
+    pub fn rules_out(&self, q: &Vector3<f64>, distance: f64, s: f64) -> bool {
+        (s - self.s).abs() <= self.margin && self.distance - (q - self.p).norm() > distance + self.sagitta
+    }
+}
+
 /// At most this many samples in the spatial index (a 40 s spiral needs 2000).
 const MAX_SAMPLES: usize = 200_000;
 
@@ -405,9 +425,22 @@ impl Path {
     /// there is none, at the cost of a look at the few chords that near.
     pub fn nearer_elsewhere(&self, p: &Vector3<f64>, distance: f64, s: f64, exclude: f64) -> bool {
         let r = distance + self.sagitta;
-        self.index
-            .locate_within_distance([p.x, p.y, p.z], r * r)
-            .any(|c| (c.data as f64 * self.sample_step) < s - exclude || ((c.data + 1) as f64 * self.sample_step) > s + exclude)
+        self.index.locate_within_distance([p.x, p.y, p.z], r * r).any(|c| self.chord_outside(c, s, exclude))
+    }
+
+    /// Whether `chord`'s stretch of the path reaches more than `exclude` from `s`.
+    fn chord_outside(&self, chord: &Chord, s: f64, exclude: f64) -> bool {
+        (chord.data as f64 * self.sample_step) < s - exclude || ((chord.data + 1) as f64 * self.sample_step) > s + exclude
+    }
+
+    /// What one look at the tree proves about the path away from `s` around `p`: the distance
+    /// from `p` to the nearest chord reaching more than `exclude − margin` from `s`. It answers
+    /// [`Path::nearer_elsewhere`] ("no") for points near `p` whose `s` is within `margin`, until
+    /// they have moved by the slack it leaves ([`Clearance::rules_out`]).
+    pub fn clearance(&self, p: &Vector3<f64>, s: f64, exclude: f64, margin: f64) -> Clearance {
+        let shrunk = (exclude - margin).max(0.0);
+        let distance = self.index.nearest_neighbor_iter_with_distance_2([p.x, p.y, p.z]).find(|(c, _)| self.chord_outside(c, s, shrunk)).map_or(f64::INFINITY, |(_, d2)| d2.sqrt());
+        Clearance { p: *p, s, margin, distance, sagitta: self.sagitta }
     }
 
     /// The nearest local minimum of the distance within `window` of `hint` (grid of 8, Newton).

@@ -206,6 +206,44 @@ fn the_global_search_and_nothing_nearer_elsewhere_agree_with_a_dense_scan() {
 }
 
 #[test]
+fn a_clearance_rules_out_only_what_nearer_elsewhere_would() {
+    // A point drifting off the path as the foot points do (2 cm of path parameter and 2 mm out
+    // per sample), a clearance taken where nearer_elsewhere says no and kept while it rules the
+    // question out, as foot_points does: wherever it rules out, nearer_elsewhere says no, on
+    // every shape; and on the shapes that do not retrace themselves it spares most looks.
+    let exclude = 0.5;
+    for (name, path) in all_shapes() {
+        let (mut samples, mut looks) = (0, 0);
+        for k in 1..20 {
+            let s0 = path.duration() * k as f64 / 20.0;
+            let normal = path.position_jet(s0).d1.cross(&Vector3::new(0.3, -0.5, 0.8)).normalize();
+            let mut clearance: Option<Clearance> = None;
+            for step in 0..60 {
+                let s = s0 + 0.02 * step as f64;
+                if s > path.duration() {
+                    break;
+                }
+                let p = path.position(s) + normal * (0.06 + 0.002 * step as f64);
+                let Some(foot) = path.closest_newton(&p, s, 1.0) else { continue };
+                samples += 1;
+                let elsewhere = path.nearer_elsewhere(&p, foot.distance, foot.s, exclude);
+                if clearance.is_some_and(|c| c.rules_out(&p, foot.distance, foot.s)) {
+                    assert!(!elsewhere, "{name}: s = {s}: ruled out, yet nearer elsewhere");
+                    continue;
+                }
+                looks += 1;
+                if !elsewhere {
+                    clearance = Some(path.clearance(&p, foot.s, exclude, 0.5 * exclude));
+                }
+            }
+        }
+        if !matches!(name, "circle" | "lemniscate") {
+            assert!(looks * 3 < samples, "{name}: {looks} looks at the tree for {samples} samples");
+        }
+    }
+}
+
+#[test]
 fn tracker_stays_on_its_loop_and_follows_jumps() {
     let path = paper_spiral(40.0);
     // Between two loops (at s = 20 and s = 20 + 4π) but nearer the outer one: the tracker that
