@@ -88,6 +88,7 @@ pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, 
     let mut entries: Vec<Entry> = Vec::with_capacity(points.len());
     let mut offsets: Vec<usize> = Vec::with_capacity(points.len() + 1);
     let mut clearance: Option<Clearance> = None;
+    let exclude = 0.5 * window;
     for (k, p) in points.iter().enumerate() {
         let dt = if k == 0 { 0.0 } else { t[k] - t[k - 1] };
         // The cheapest sequence so far, from which any track may be entered at JUMP_COST.
@@ -113,13 +114,12 @@ pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, 
         // half a window from the nearest track's foot point in s (nearer is no new branch).
         let near = tracks.iter().map(|tr| tr.foot).fold(Closest { s: 0.0, distance: f64::INFINITY }, |a, b| if b.distance < a.distance { b } else { a });
         let nearest = near.distance;
-        let exclude = 0.5 * window;
         // A look at the tree that found nothing near serves the next samples too (a recovery
         // flight off the path by more than REACQUIRE_ABOVE asked it at every sample: 9% of it).
         let ruled_out = clearance.as_ref().is_some_and(|c| c.rules_out(p, nearest, near.s));
         let look = nearest > REACQUIRE_ABOVE && !ruled_out;
         if look && !path.nearer_elsewhere(p, nearest, near.s, exclude) {
-            clearance = Some(path.clearance(p, near.s, exclude, 0.5 * exclude));
+            clearance = Some(path.clearance(p, near.s, exclude));
         } else if look {
             // Of the turns of a path flown over itself, the one that skips the least.
             let from = tracks.iter().find(|tr| tr.id == best_id).map_or(start, |tr| tr.foot.s);

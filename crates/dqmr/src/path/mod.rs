@@ -434,11 +434,13 @@ impl Path {
     }
 
     /// What one look at the tree proves about the path away from `s` around `p`: the distance
-    /// from `p` to the nearest chord reaching more than `exclude − margin` from `s`. It answers
-    /// [`Path::nearer_elsewhere`] ("no") for points near `p` whose `s` is within `margin`, until
-    /// they have moved by the slack it leaves ([`Clearance::rules_out`]).
-    pub fn clearance(&self, p: &Vector3<f64>, s: f64, exclude: f64, margin: f64) -> Clearance {
-        let shrunk = (exclude - margin).max(0.0);
+    /// from `p` to the nearest chord reaching more than `exclude / 2` from `s`. It answers
+    /// [`Path::nearer_elsewhere`] with that `exclude` ("no") for points near `p` whose `s` is
+    /// within `exclude / 2` of this one, until they have moved by the slack it leaves
+    /// ([`Clearance::rules_out`]).
+    pub fn clearance(&self, p: &Vector3<f64>, s: f64, exclude: f64) -> Clearance {
+        let margin = 0.5 * exclude;
+        let shrunk = exclude - margin;
         let distance = self.index.nearest_neighbor_iter_with_distance_2([p.x, p.y, p.z]).find(|(c, _)| self.chord_outside(c, s, shrunk)).map_or(f64::INFINITY, |(_, d2)| d2.sqrt());
         Clearance { p: *p, s, margin, distance, sagitta: self.sagitta }
     }

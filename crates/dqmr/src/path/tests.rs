@@ -233,7 +233,7 @@ fn a_clearance_rules_out_only_what_nearer_elsewhere_would() {
                 }
                 looks += 1;
                 if !elsewhere {
-                    clearance = Some(path.clearance(&p, foot.s, exclude, 0.5 * exclude));
+                    clearance = Some(path.clearance(&p, foot.s, exclude));
                 }
             }
         }
