@@ -15,12 +15,14 @@
 //! assert!((e.lambda[0] - 0.5).abs() < 1e-12 && (e.delta[0] - 1.0).abs() < 1e-12);
 //! ```
 
+use crate::dynamics::State;
 use crate::error::{Error, Result};
-use crate::path::{foot_points, FootPoints, Path, MAX_COORDINATE};
+use crate::path::{foot_points, Decided, FootPoints, FootSearch, Path, MAX_COORDINATE};
 use crate::reference::TimeLaw;
 use crate::sim::Log;
-use crate::vehicle::Vehicle;
+use crate::vehicle::{RotorVector, Vehicle};
 use nalgebra::Vector3;
+use std::collections::VecDeque;
 
 /// λ, Δ and the foot points along a flight.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -146,36 +148,260 @@ impl FlightMetrics {
     /// Metrics of a logged flight with its path errors, which must have one row per log row
     /// (as [`path_errors`] of the log gives).
     pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle) -> Self {
-        let release = holds.iter().map(|h| h.1).fold(law.t0(), f64::max);
-        let t = &log.t;
-        let max_from = |x: &[f64], from: f64| t.iter().zip(x).filter(|(t, _)| **t >= from).map(|(_, x)| *x).fold(0.0, f64::max);
-        let length = path.length();
-        let completion = (0..t.len()).find(|&i| length - path.arc_length(errors.s_closest[i]) < END_TOLERANCE && errors.lambda[i] < ON_PATH).map(|i| t[i]);
-        let n = vehicle.n_rotors();
-        let thrust: Vec<f64> = log.speeds.iter().map(|w| vehicle.rotors().iter().enumerate().map(|(i, r)| r.k_f * w[i] * w[i]).sum()).collect();
-        let speeds = log.speeds.iter().flat_map(|w| w.iter().take(n).copied());
-        let (lo, hi) = speeds.fold((f64::INFINITY, 0.0f64), |(lo, hi), w| (lo.min(w), hi.max(w)));
+        let mut summary = Summary::new(path, law, holds, vehicle);
+        let mut jumps = errors.jumps.iter().peekable();
+        for (k, t) in log.t.iter().enumerate() {
+            let jump = jumps.next_if(|&&j| j == k).is_some();
+            summary.path_sample(*t, errors.lambda[k], errors.delta[k], path.arc_length(errors.s_closest[k]), jump);
+        }
+        log.speeds.iter().for_each(|w| summary.rotors(w));
+        summary.saturated += log.saturated.iter().filter(|s| **s).count();
+        summary.finish(log.len())
+    }
+}
+
+/// The report's numbers accumulated one sample at a time, in the order of the samples, for a
+/// whole log ([`FlightMetrics::compute`]) and for a flight measured as it flies ([`Meter`]).
+/// Sums run in the same order either way, so both give the same numbers to the bit.
+#[derive(Clone, Debug)]
+struct Summary {
+    length: f64,
+    t0: f64,
+    release: f64,
+    lambda_max_after_release: f64,
+    lambda_squares: f64,
+    lambda_samples: usize,
+    lambda_max: f64,
+    delta_last: f64,
+    delta_max: f64,
+    /// The first sample after the last one off schedule since the release, and whether the
+    /// next sample on schedule starts a new candidate.
+    settled: Option<f64>,
+    unsettled: bool,
+    completion: Option<f64>,
+    skipped: f64,
+    /// `L(s⊥)` of the previous sample.
+    previous_arc: Option<f64>,
+    k_f: RotorVector,
+    n_rotors: usize,
+    thrust: f64,
+    thrust_rows: usize,
+    speed_range: (f64, f64),
+    saturated: usize,
+}
+
+impl Summary {
+    fn new(path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle) -> Self {
+        let mut k_f = RotorVector::zeros();
+        vehicle.rotors().iter().enumerate().for_each(|(i, r)| k_f[i] = r.k_f);
+        Summary {
+            length: path.length(),
+            t0: law.t0(),
+            release: holds.iter().map(|h| h.1).fold(law.t0(), f64::max),
+            lambda_max_after_release: 0.0,
+            lambda_squares: 0.0,
+            lambda_samples: 0,
+            lambda_max: 0.0,
+            delta_last: 0.0,
+            delta_max: 0.0,
+            settled: None,
+            unsettled: true,
+            completion: None,
+            skipped: 0.0,
+            previous_arc: None,
+            k_f,
+            n_rotors: vehicle.n_rotors(),
+            thrust: 0.0,
+            thrust_rows: 0,
+            speed_range: (f64::INFINITY, 0.0),
+            saturated: 0,
+        }
+    }
+
+    /// One sample's λ, Δ, the arc length `L(s⊥)` of its foot point and whether the foot point
+    /// jumped there.
+    fn path_sample(&mut self, t: f64, lambda: f64, delta: f64, arc: f64, jump: bool) {
+        if t >= self.release {
+            self.lambda_max_after_release = self.lambda_max_after_release.max(lambda);
+            // `settling_time`, one sample at a time.
+            if delta.abs() >= ON_SCHEDULE {
+                (self.settled, self.unsettled) = (None, true);
+            } else if self.unsettled {
+                (self.settled, self.unsettled) = (Some(t), false);
+            }
+        }
+        if t >= self.t0 {
+            self.lambda_squares += lambda * lambda;
+            self.lambda_samples += 1;
+        }
+        self.lambda_max = self.lambda_max.max(lambda);
+        self.delta_last = delta;
+        self.delta_max = self.delta_max.max(delta);
+        if self.completion.is_none() && self.length - arc < END_TOLERANCE && lambda < ON_PATH {
+            self.completion = Some(t);
+        }
+        if let Some(previous) = self.previous_arc.filter(|_| jump) {
+            self.skipped += (arc - previous).max(0.0);
+        }
+        self.previous_arc = Some(arc);
+    }
+
+    /// One row of rotor speeds.
+    fn rotors(&mut self, w: &RotorVector) {
+        self.thrust += (0..self.n_rotors).map(|i| self.k_f[i] * w[i] * w[i]).sum::<f64>();
+        self.thrust_rows += 1;
+        let (lo, hi) = &mut self.speed_range;
+        w.iter().take(self.n_rotors).for_each(|w| (*lo, *hi) = (lo.min(*w), hi.max(*w)));
+    }
+
+    fn finish(&self, rows: usize) -> FlightMetrics {
+        let (lo, hi) = self.speed_range;
         FlightMetrics {
-            lambda_max_after_release_m: max_from(&errors.lambda, release),
-            lambda_rms_m: window_stats(t, &errors.lambda, law.t0(), f64::INFINITY).map_or(0.0, |s| s.rms),
-            lambda_max_m: max_from(&errors.lambda, f64::NEG_INFINITY),
-            delta_final_m: errors.delta.last().copied().unwrap_or(0.0),
-            delta_max_m: errors.delta.iter().copied().fold(0.0, f64::max),
-            delta_recovery_time_s: settling_time(t, &errors.delta, ON_SCHEDULE, release).map(|s| s - release),
+            lambda_max_after_release_m: self.lambda_max_after_release,
+            lambda_rms_m: if self.lambda_samples == 0 { 0.0 } else { (self.lambda_squares / self.lambda_samples as f64).sqrt() },
+            lambda_max_m: self.lambda_max,
+            delta_final_m: self.delta_last,
+            delta_max_m: self.delta_max,
+            delta_recovery_time_s: self.settled.map(|s| s - self.release),
             catch_up_bound_s: None,
-            completion_time_s: completion,
-            path_skipped_m: errors
-                .jumps
-                .iter()
-                .filter(|&&k| k > 0)
-                .map(|&k| path.arc_length(errors.s_closest[k]) - path.arc_length(errors.s_closest[k - 1]))
-                .filter(|l| *l > 0.0)
-                .sum(),
-            saturated_fraction: if log.is_empty() { 0.0 } else { log.saturated.iter().filter(|s| **s).count() as f64 / log.len() as f64 },
-            mean_total_thrust_n: if thrust.is_empty() { 0.0 } else { thrust.iter().sum::<f64>() / thrust.len() as f64 },
+            completion_time_s: self.completion,
+            path_skipped_m: self.skipped,
+            saturated_fraction: if rows == 0 { 0.0 } else { self.saturated as f64 / rows as f64 },
+            mean_total_thrust_n: if self.thrust_rows == 0 { 0.0 } else { self.thrust / self.thrust_rows as f64 },
             rotor_speed_min_rad_s: if lo.is_finite() { lo } else { 0.0 },
             rotor_speed_max_rad_s: hi,
         }
+    }
+}
+
+/// A flight measured as it flies: λ, Δ and the report's numbers in memory that does not grow
+/// with the flight's duration. The foot points come from [`FootSearch`], which gives each
+/// sample out as soon as no later sample can change it; the numbers are those of
+/// [`path_errors`] and [`FlightMetrics::compute`] on the whole log, to the bit.
+///
+/// ```
+/// use dqmr::{metrics::{self, FlightMetrics, Meter}, path::Path, reference::TimeLaw, Vehicle};
+/// use dqmr::{dynamics::State, sim::Log, vehicle::RotorVector};
+/// use nalgebra::Vector3;
+/// let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [10, 0, 0]\nspeed = 1").unwrap();
+/// let (law, vehicle) = (TimeLaw::new(1.0, 1.0, 1.0, 10.0).unwrap(), Vehicle::preset("neo11").unwrap());
+/// let mut log = Log::default();
+/// let mut meter = Meter::new(&path, &law, &[], &vehicle, 1.0);
+/// for k in 0..500 {
+///     let (t, w) = (k as f64 * 0.01, RotorVector::from_element(500.0));
+///     // Half a metre beside the segment, a metre behind the schedule once it moves.
+///     let x = State::at_rest(Vector3::new((law.at(t).s - 1.0).max(0.0), 0.5, 0.0));
+///     meter.record(t, &x, &w, false);
+///     (log.t.push(t), log.states.push(x), log.speeds.push(w), log.saturated.push(false));
+/// }
+/// let (streamed, _) = meter.finish().unwrap();
+/// let positions: Vec<_> = log.states.iter().map(State::position).collect();
+/// let s_d: Vec<_> = log.t.iter().map(|t| law.at(*t).s).collect();
+/// let errors = metrics::path_errors(&path, &log.t, &positions, &s_d, 1.0).unwrap();
+/// assert_eq!(streamed, FlightMetrics::compute(&log, &errors, &path, &law, &[], &vehicle));
+/// assert!((streamed.lambda_max_m - 0.5).abs() < 1e-12 && (streamed.delta_final_m - 1.0).abs() < 1e-12);
+/// ```
+#[derive(Clone, Debug)]
+pub struct Meter<'a> {
+    path: &'a Path,
+    law: TimeLaw,
+    window: f64,
+    search: Option<FootSearch<'a>>,
+    summary: Summary,
+    /// Time and `L(s_d)` of the samples whose foot point is not decided yet, oldest first.
+    pending: VecDeque<(f64, f64)>,
+    rows: usize,
+    /// The end of the last hold, and the flight's state at the first sample from then on.
+    release_time: Option<f64>,
+    release: Option<Release>,
+    failed: Option<Error>,
+}
+
+/// The flight's state at the first sample at or after the last release: where the catch-up
+/// bound starts ([`crate::scenario::Scenario::measure`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Release {
+    /// The sample's index.
+    pub index: usize,
+    /// Its time, s.
+    pub t: f64,
+    /// Its foot point's parameter s⊥ (NaN until decided).
+    pub s: f64,
+    /// The vehicle's velocity then, world frame, m/s.
+    pub velocity: Vector3<f64>,
+}
+
+impl<'a> Meter<'a> {
+    /// A flight on `path` scheduled by `law`, held over `holds`, by `vehicle`; `window` is the
+    /// foot-point search window ([`path_errors`]).
+    pub fn new(path: &'a Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle, window: f64) -> Self {
+        Meter {
+            path,
+            law: *law,
+            window,
+            search: None,
+            summary: Summary::new(path, law, holds, vehicle),
+            pending: VecDeque::new(),
+            rows: 0,
+            release_time: holds.iter().map(|h| h.1).reduce(f64::max),
+            release: None,
+            failed: None,
+        }
+    }
+
+    /// One control step: its time (not before the previous one's), the true state, the rotor
+    /// speeds and whether the allocation saturated. A bad sample is kept as the error
+    /// [`Meter::finish`] returns, naming it as [`path_errors`] would.
+    pub fn record(&mut self, t: f64, x: &State, speeds: &RotorVector, saturated: bool) {
+        if self.failed.is_some() {
+            return;
+        }
+        let k = self.rows;
+        let p = x.position();
+        if !p.iter().all(|c| c.abs() <= MAX_COORDINATE) {
+            self.failed = Some(Error::field(format!("positions[{k}]"), format!("{:?}", p.as_slice()), format!("finite coordinates within ±{MAX_COORDINATE:e} m")));
+            return;
+        }
+        let previous = self.pending.back().map(|e| e.0);
+        if !t.is_finite() || previous.is_some_and(|last| t < last) {
+            self.failed = Some(Error::field(format!("t[{k}]"), t, "a finite time, at least the previous one"));
+            return;
+        }
+        self.rows += 1;
+        self.summary.rotors(speeds);
+        self.summary.saturated += usize::from(saturated);
+        if self.release.is_none() && self.release_time.is_some_and(|r| t >= r) {
+            self.release = Some(Release { index: k, t, s: f64::NAN, velocity: x.velocity_world() });
+        }
+        let (path, window) = (self.path, self.window);
+        let s_d = self.law.at(t).s;
+        self.pending.push_back((t, path.arc_length(s_d)));
+        let search = self.search.get_or_insert_with(|| FootSearch::new(path, s_d, window));
+        let (pending, summary, release) = (&mut self.pending, &mut self.summary, &mut self.release);
+        search.push(t, &p, |d| decide(path, pending, summary, release, d));
+    }
+
+    /// The numbers of the flight, and its state at the last release (if it was held and got
+    /// there).
+    pub fn finish(mut self) -> Result<(FlightMetrics, Option<Release>)> {
+        if let Some(e) = self.failed {
+            return Err(e);
+        }
+        if let Some(search) = self.search.take() {
+            let (path, pending, summary, release) = (self.path, &mut self.pending, &mut self.summary, &mut self.release);
+            search.finish(|d| decide(path, pending, summary, release, d));
+        }
+        Ok((self.summary.finish(self.rows), self.release))
+    }
+}
+
+/// A decided sample into the summary (its time and `L(s_d)` the oldest pending).
+fn decide(path: &Path, pending: &mut VecDeque<(f64, f64)>, summary: &mut Summary, release: &mut Option<Release>, d: Decided) {
+    let (t, arc_desired) = pending.pop_front().expect("a decided sample was pushed");
+    let arc = path.arc_length(d.foot.s);
+    summary.path_sample(t, d.foot.distance, arc_desired - arc, arc, d.jump);
+    if let Some(r) = release.as_mut().filter(|r| r.index == d.index) {
+        r.s = d.foot.s;
     }
 }
 

@@ -17,7 +17,7 @@ use crate::disturbance::{Disturbance, Disturbances, SensorNoise};
 use crate::dynamics::State;
 use crate::episode::Episode;
 use crate::error::{finite, positive, Error, Result};
-use crate::metrics::{self, FlightMetrics, PathErrors};
+use crate::metrics::{self, FlightMetrics, Meter, PathErrors, Release};
 use crate::path::PathSpec;
 use crate::reference::{Reference, TimeLaw};
 use crate::sim::{self, Flight, Limits, NativePlant, Plant, Rates};
@@ -546,7 +546,8 @@ pub enum Keep {
     Full,
     /// Every n-th row (n at least 1), of the log and of σ, λ, Δ and the foot points.
     Every(usize),
-    /// The metrics only: a lean log while flying ([`sim::Log::with_capacity`]), no rows after.
+    /// The metrics only, measured while flying ([`crate::metrics::Meter`]): no log, and memory
+    /// that does not grow with the flight's duration.
     Metrics,
 }
 
@@ -892,17 +893,23 @@ impl Scenario {
     pub fn fly_keeping(&self, name: &str, controller: &mut dyn Controller, plant: &mut dyn Plant, keep: Keep) -> Result<FlightResult> {
         let start = std::time::Instant::now();
         let mut disturbances = self.disturbances();
-        let log = sim::Log::with_capacity(self.rates.steps(self.duration()), keep == Keep::Metrics);
-        let flight = sim::fly_into(log, plant, controller, &self.rates, self.duration(), &mut disturbances, &self.limits);
-        let (s_desired, errors, metrics) = self.measure(&flight.log)?;
-        let mut result = FlightResult { controller: name.to_string(), flight, s_desired, errors, metrics, seconds: 0.0 };
-        match keep {
-            Keep::Full => {}
-            Keep::Every(n) => result.decimate(n),
-            Keep::Metrics => {
-                result.flight.log = sim::Log { lean: true, ..Default::default() };
-                (result.s_desired, result.errors) = Default::default();
-            }
+        let (rates, duration, limits) = (&self.rates, self.duration(), &self.limits);
+        let mut result = if keep == Keep::Metrics {
+            let holds = self.hold_windows();
+            let mut meter = Meter::new(self.reference.path(), self.reference.time_law(), &holds, &self.vehicle, 1.0);
+            let outcome = sim::fly_recording(&mut meter, plant, controller, rates, duration, &mut disturbances, limits);
+            let (mut metrics, release) = meter.finish()?;
+            metrics.catch_up_bound_s = release.and_then(|r| self.bound_after(&r));
+            let flight = Flight { log: sim::Log::default(), outcome };
+            FlightResult { controller: name.to_string(), flight, s_desired: Vec::new(), errors: PathErrors::default(), metrics, seconds: 0.0 }
+        } else {
+            let mut log = sim::Log::with_capacity(rates.steps(duration));
+            let outcome = sim::fly_recording(&mut log, plant, controller, rates, duration, &mut disturbances, limits);
+            let (s_desired, errors, metrics) = self.measure(&log)?;
+            FlightResult { controller: name.to_string(), flight: Flight { log, outcome }, s_desired, errors, metrics, seconds: 0.0 }
+        };
+        if let Keep::Every(n) = keep {
+            result.decimate(n);
         }
         result.seconds = start.elapsed().as_secs_f64();
         Ok(result)
@@ -919,22 +926,18 @@ impl Scenario {
         let positions: Vec<Vector3<f64>> = log.states.iter().map(State::position).collect();
         let errors = metrics::path_errors(self.reference.path(), &log.t, &positions, &s_desired, 1.0)?;
         let mut metrics = FlightMetrics::compute(log, &errors, self.reference.path(), law, &holds, &self.vehicle);
-        metrics.catch_up_bound_s = self.release_bound(log, &errors, &holds);
+        let release = holds.iter().map(|h| h.1).reduce(f64::max);
+        let i = release.and_then(|r| log.t.iter().position(|t| *t >= r));
+        metrics.catch_up_bound_s = i.and_then(|i| self.bound_after(&Release { index: i, t: log.t[i], s: errors.s_closest[i], velocity: log.states[i].velocity_world() }));
         Ok((s_desired, errors, metrics))
     }
 
     /// The catch-up bound from the vehicle's state at the last release: its foot point on the
-    /// path and the foot point's speed `v·p'/|p'|²`. `None` without a hold, if the flight ended
-    /// before the release, or where the vehicle is not behind the schedule then.
-    fn release_bound(&self, log: &sim::Log, errors: &PathErrors, holds: &[(f64, f64)]) -> Option<f64> {
-        if holds.is_empty() {
-            return None;
-        }
-        let release = holds.iter().map(|h| h.1).fold(f64::NEG_INFINITY, f64::max);
-        let i = log.t.iter().position(|t| *t >= release)?;
-        let s = errors.s_closest[i];
-        let tangent = self.reference.path().position_jet(s).d1;
-        let s_dot = (log.states[i].velocity_world().dot(&tangent) / tangent.norm_squared()).max(0.0);
-        self.catch_up_bound(log.t[i], s, s_dot, None).ok().map(|c| c.time - log.t[i])
+    /// path and the foot point's speed `v·p'/|p'|²`. `None` where the vehicle is not behind the
+    /// schedule then.
+    fn bound_after(&self, release: &Release) -> Option<f64> {
+        let tangent = self.reference.path().position_jet(release.s).d1;
+        let s_dot = (release.velocity.dot(&tangent) / tangent.norm_squared()).max(0.0);
+        self.catch_up_bound(release.t, release.s, s_dot, None).ok().map(|c| c.time - release.t)
     }
 }

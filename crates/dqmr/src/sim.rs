@@ -98,32 +98,26 @@ pub struct Log {
     pub held: Vec<bool>,
     /// The chart μ was read in ([`crate::chart`]).
     pub chart: Vec<Chart>,
-    /// Only t, states, speeds and saturated recorded ([`Log::with_capacity`]).
-    pub lean: bool,
 }
 
 impl Log {
-    /// An empty log with room for `rows`. A `lean` log records only the columns the metrics
-    /// read ([`crate::scenario::Scenario::measure`]: t, states, speeds, saturated) and leaves
-    /// the others empty: about 220 bytes a row instead of about 700.
-    pub fn with_capacity(rows: usize, lean: bool) -> Self {
-        let full = if lean { 0 } else { rows };
+    /// An empty log with room for `rows` (about 700 bytes a row).
+    pub fn with_capacity(rows: usize) -> Self {
         Log {
             t: Vec::with_capacity(rows),
             states: Vec::with_capacity(rows),
             speeds: Vec::with_capacity(rows),
-            commands: Vec::with_capacity(full),
+            commands: Vec::with_capacity(rows),
             saturated: Vec::with_capacity(rows),
-            mu: Vec::with_capacity(full),
-            tau: Vec::with_capacity(full),
-            progress: Vec::with_capacity(full),
-            tau_star: Vec::with_capacity(full),
-            rho: Vec::with_capacity(full),
-            requested: Vec::with_capacity(full),
-            delivered: Vec::with_capacity(full),
-            held: Vec::with_capacity(full),
-            chart: Vec::with_capacity(full),
-            lean,
+            mu: Vec::with_capacity(rows),
+            tau: Vec::with_capacity(rows),
+            progress: Vec::with_capacity(rows),
+            tau_star: Vec::with_capacity(rows),
+            rho: Vec::with_capacity(rows),
+            requested: Vec::with_capacity(rows),
+            delivered: Vec::with_capacity(rows),
+            held: Vec::with_capacity(rows),
+            chart: Vec::with_capacity(rows),
         }
     }
 
@@ -141,9 +135,6 @@ impl Log {
         self.states.push(loop_.state());
         self.speeds.push(loop_.plant().speeds());
         self.saturated.push(cmd.allocation.saturated);
-        if self.lean {
-            return;
-        }
         self.commands.push(cmd.speeds);
         self.mu.push(cmd.mu);
         self.tau.push(cmd.tau);
@@ -406,36 +397,57 @@ impl<'a> Stepper<'a> {
 /// the measured state, the plant at the physics rate under the disturbances, stopped with the
 /// reason where the true state leaves `limits`.
 pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Rates, duration: f64, disturbances: &mut Disturbances, limits: &Limits) -> Flight {
-    fly_into(Log::with_capacity(rates.steps(duration), false), plant, controller, rates, duration, disturbances, limits)
+    let mut log = Log::with_capacity(rates.steps(duration));
+    let outcome = fly_recording(&mut log, plant, controller, rates, duration, disturbances, limits);
+    Flight { log, outcome }
 }
 
-/// [`fly_on`] recorded into `log` (a lean one: [`Log::with_capacity`]).
-pub fn fly_into(mut log: Log, plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Rates, duration: f64, disturbances: &mut Disturbances, limits: &Limits) -> Flight {
+/// Where the closed loop writes each control step: a [`Log`], or a
+/// [`crate::metrics::Meter`] that measures the flight without keeping it.
+pub trait Recorder {
+    /// The control step at `t`: the loop before the plant advances, and the command.
+    fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command);
+}
+
+impl Recorder for Log {
+    fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {
+        Log::record(self, t, loop_, cmd);
+    }
+}
+
+impl Recorder for crate::metrics::Meter<'_> {
+    fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {
+        crate::metrics::Meter::record(self, t, &loop_.state(), &loop_.plant().speeds(), cmd.allocation.saturated);
+    }
+}
+
+/// [`fly_on`] recorded into `recorder`; `Ok` when the full duration was flown.
+pub fn fly_recording(
+    recorder: &mut impl Recorder,
+    plant: &mut dyn Plant,
+    controller: &mut dyn Controller,
+    rates: &Rates,
+    duration: f64,
+    disturbances: &mut Disturbances,
+    limits: &Limits,
+) -> Result<()> {
     let steps = rates.steps(duration);
     let mut loop_ = Stepper::new(plant, disturbances, rates, limits);
     for _ in 0..steps {
         let t = loop_.time();
-        let estimate = match loop_.observe() {
-            Ok(x) => x,
-            Err(e) => return Flight { log, outcome: Err(e) },
-        };
-        let cmd = match controller.command(t, &estimate) {
-            Ok(c) => c,
-            Err(e) => return Flight { log, outcome: Err(Error::Diverged { t, reason: e.to_string() }) },
-        };
+        let estimate = loop_.observe()?;
+        let cmd = controller.command(t, &estimate).map_err(|e| Error::Diverged { t, reason: e.to_string() })?;
         // μ is NaN by design for controllers without one (the PID); the linearizing ones check it.
         let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
         if !(finite(cmd.speeds.as_slice()) && finite(cmd.allocation.requested.force_first().as_slice())) {
             let reason =
                 format!("the controller's command is not finite (wrench {:?}, rotor speeds {:?})", cmd.allocation.requested.force_first().as_slice(), cmd.speeds.as_slice());
-            return Flight { log, outcome: Err(Error::Diverged { t, reason }) };
+            return Err(Error::Diverged { t, reason });
         }
-        log.record(t, &loop_, &cmd);
-        if let Err(e) = loop_.advance(&cmd.speeds) {
-            return Flight { log, outcome: Err(e) };
-        }
+        recorder.record(t, &loop_, &cmd);
+        loop_.advance(&cmd.speeds)?;
     }
-    Flight { log, outcome: Ok(()) }
+    Ok(())
 }
 
 #[cfg(test)]

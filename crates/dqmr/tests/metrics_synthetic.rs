@@ -61,7 +61,6 @@ impl Synthetic {
             delivered: vec![Wrench::default(); ROWS],
             held: vec![false; ROWS],
             chart: vec![Chart::world(); ROWS],
-            lean: false,
         };
         let errors = PathErrors { lambda: vec![0.0; ROWS], delta: vec![0.0; ROWS], s_closest: (0..ROWS).map(time).collect(), jumps: Vec::new() };
         Synthetic { log, errors }

@@ -81,20 +81,132 @@ pub struct FootPoints {
 /// assert!(feet.feet.iter().zip(&t).all(|(f, s)| (f.s - s).abs() < 1e-6 && (f.distance - 0.1).abs() < 1e-9));
 /// ```
 pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, window: f64) -> FootPoints {
-    let Some(first) = points.first() else { return FootPoints::default() };
-    let foot = path.closest_following(first, start.clamp(0.0, path.duration()), window);
-    let mut tracks = vec![Track { id: 0, foot, arc: path.arc_length(foot.s), cost: 0.0 }];
-    let mut next_id = 1;
-    let mut entries: Vec<Entry> = Vec::with_capacity(points.len());
-    let mut offsets: Vec<usize> = Vec::with_capacity(points.len() + 1);
-    let mut clearance: Option<Clearance> = None;
-    let exclude = 0.5 * window;
-    for (k, p) in points.iter().enumerate() {
-        let dt = if k == 0 { 0.0 } else { t[k] - t[k - 1] };
+    let mut search = FootSearch::new(path, start, window);
+    let mut out = FootPoints { feet: Vec::with_capacity(points.len()), jumps: Vec::new() };
+    let mut keep = |d: Decided| {
+        if d.jump {
+            out.jumps.push(d.index);
+        }
+        out.feet.push(d.foot);
+    };
+    for (t, p) in t.iter().zip(points) {
+        search.push(*t, p, &mut keep);
+    }
+    search.finish(&mut keep);
+    out
+}
+
+/// One sample's foot point, once no later sample can change it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Decided {
+    /// The sample's index, from 0 in the order pushed.
+    pub index: usize,
+    /// Its foot point.
+    pub foot: Closest,
+    /// Whether the foot point is on another branch than the previous sample's.
+    pub jump: bool,
+}
+
+/// The search of [`foot_points`] one sample at a time, in constant memory: a sample's foot point
+/// is given out as soon as every track still alive descends from the same one at that sample
+/// (whichever wins at the end, its past there is that one's). Where the flight follows one
+/// track that is at once; where several live on (a vehicle held near a crossing), the samples
+/// wait until all but one are dropped or the tracks' pasts meet. The foot points are those of
+/// the search over the whole flight in hindsight, to the bit.
+///
+/// ```
+/// use dqmr::path::{foot_points, FootSearch, Path};
+/// use nalgebra::Vector3;
+/// let circle = Path::from_toml("shape = \"circle\"\nradius = 1.0\nzeta = 1.0\nduration = 6.28").unwrap();
+/// let t: Vec<f64> = (0..600).map(|k| k as f64 * 0.01).collect();
+/// let points: Vec<Vector3<f64>> = t.iter().map(|&s| circle.position(s) * 1.05).collect();
+/// let mut search = FootSearch::new(&circle, 0.0, 1.0);
+/// let mut feet = Vec::new();
+/// for (t, p) in t.iter().zip(&points) {
+///     search.push(*t, p, |d| feet.push(d.foot));
+///     assert!(search.undecided() <= 1); // one track: each sample is decided at once
+/// }
+/// search.finish(|d| feet.push(d.foot));
+/// assert_eq!(feet, foot_points(&circle, &t, &points, 0.0, 1.0).feet);
+/// ```
+#[derive(Clone, Debug)]
+pub struct FootSearch<'a> {
+    path: &'a Path,
+    start: f64,
+    window: f64,
+    tracks: Vec<Track>,
+    next_id: u32,
+    /// The entries of the undecided samples, oldest first; `ends[i]` closes sample
+    /// `decided + i`.
+    entries: Vec<Entry>,
+    ends: Vec<usize>,
+    /// Samples given out.
+    decided: usize,
+    /// Undecided samples at which the next look back is due (with several tracks alive).
+    look_back_at: usize,
+    last_t: Option<f64>,
+    clearance: Option<Clearance>,
+    /// Reused by the look back and the give-out, so that a step allocates nothing.
+    ids: Vec<u32>,
+    chosen: Vec<Decided>,
+    /// `false` only in the tests: everything waits for [`FootSearch::finish`].
+    eager: bool,
+}
+
+/// Undecided samples before the first look back through several tracks; it is due again after
+/// as many samples as are still undecided then (so a look back costs O(1) per sample).
+const LOOK_BACK: usize = 64;
+
+impl<'a> FootSearch<'a> {
+    /// A search on `path` from the local minimum `start` leads to (see [`foot_points`]).
+    pub fn new(path: &'a Path, start: f64, window: f64) -> Self {
+        FootSearch {
+            path,
+            start,
+            window,
+            tracks: Vec::with_capacity(MAX_TRACKS + 1),
+            next_id: 0,
+            entries: Vec::new(),
+            ends: Vec::new(),
+            decided: 0,
+            look_back_at: LOOK_BACK,
+            last_t: None,
+            clearance: None,
+            ids: Vec::with_capacity(MAX_TRACKS + 1),
+            chosen: Vec::new(),
+            eager: true,
+        }
+    }
+
+    /// The search over the whole flight in hindsight, against which the tests check the eager
+    /// one.
+    #[cfg(test)]
+    pub(crate) fn hindsight(path: &'a Path, start: f64, window: f64) -> Self {
+        FootSearch { eager: false, ..Self::new(path, start, window) }
+    }
+
+    /// Samples pushed whose foot point is not given out yet.
+    pub fn undecided(&self) -> usize {
+        self.ends.len()
+    }
+
+    /// The next sample, at time `t` (not before the previous one's); `decided` receives, in
+    /// order, every sample this one decides.
+    pub fn push(&mut self, t: f64, p: &Vector3<f64>, decided: impl FnMut(Decided)) {
+        let path = self.path;
+        let (window, exclude) = (self.window, 0.5 * self.window);
+        let first = self.last_t.is_none();
+        let dt = self.last_t.map_or(0.0, |last| t - last);
+        self.last_t = Some(t);
+        if first {
+            let foot = path.closest_following(p, self.start.clamp(0.0, path.duration()), window);
+            self.tracks.push(Track { id: 0, foot, arc: path.arc_length(foot.s), cost: 0.0 });
+            self.next_id = 1;
+        }
         // The cheapest sequence so far, from which any track may be entered at JUMP_COST.
-        let (best_id, best_cost) = cheapest(&tracks);
-        for track in &mut tracks {
-            if k > 0 {
+        let (best_id, best_cost) = cheapest(&self.tracks);
+        for track in &mut self.tracks {
+            if !first {
                 let hint = track.foot.s;
                 track.foot = path.closest_newton(p, hint, window).unwrap_or_else(|| path.closest_following(p, hint, window));
                 let arc = path.arc_length(track.foot.s);
@@ -108,34 +220,90 @@ pub fn foot_points(path: &Path, t: &[f64], points: &[Vector3<f64>], start: f64, 
                 track.id
             };
             track.cost += track.foot.distance * dt;
-            entries.push(Entry { id: track.id, from, foot: track.foot });
+            self.entries.push(Entry { id: track.id, from, foot: track.foot });
         }
         // Another branch nearer than every track starts a track of its own: a point more than
         // half a window from the nearest track's foot point in s (nearer is no new branch).
-        let near = tracks.iter().map(|tr| tr.foot).fold(Closest { s: 0.0, distance: f64::INFINITY }, |a, b| if b.distance < a.distance { b } else { a });
+        let near = self.tracks.iter().map(|tr| tr.foot).fold(Closest { s: 0.0, distance: f64::INFINITY }, |a, b| if b.distance < a.distance { b } else { a });
         let nearest = near.distance;
         // A look at the tree that found nothing near serves the next samples too (a recovery
         // flight off the path by more than REACQUIRE_ABOVE asked it at every sample: 9% of it).
-        let ruled_out = clearance.as_ref().is_some_and(|c| c.rules_out(p, nearest, near.s));
+        let ruled_out = self.clearance.as_ref().is_some_and(|c| c.rules_out(p, nearest, near.s));
         let look = nearest > REACQUIRE_ABOVE && !ruled_out;
         if look && !path.nearer_elsewhere(p, nearest, near.s, exclude) {
-            clearance = Some(path.clearance(p, near.s, exclude));
+            self.clearance = Some(path.clearance(p, near.s, exclude));
         } else if look {
             // Of the turns of a path flown over itself, the one that skips the least.
-            let from = tracks.iter().find(|tr| tr.id == best_id).map_or(start, |tr| tr.foot.s);
+            let from = self.tracks.iter().find(|tr| tr.id == best_id).map_or(self.start, |tr| tr.foot.s);
             let g = path.closest_global_preferring(p, from);
-            let new_branch = tracks.iter().all(|tr| (tr.foot.s - g.s).abs() > exclude);
+            let new_branch = self.tracks.iter().all(|tr| (tr.foot.s - g.s).abs() > exclude);
             if new_branch && g.distance < nearest * (1.0 - 1e-6) {
                 // Starting elsewhere than the schedule's branch costs a jump too.
-                tracks.push(Track { id: next_id, foot: g, arc: path.arc_length(g.s), cost: best_cost + JUMP_COST + g.distance * dt });
-                entries.push(Entry { id: next_id, from: best_id, foot: g });
-                next_id += 1;
+                let id = self.next_id;
+                self.tracks.push(Track { id, foot: g, arc: path.arc_length(g.s), cost: best_cost + JUMP_COST + g.distance * dt });
+                self.entries.push(Entry { id, from: best_id, foot: g });
+                self.next_id += 1;
             }
         }
-        prune(&mut tracks);
-        offsets.push(entries.len());
+        prune(&mut self.tracks);
+        self.ends.push(self.entries.len());
+        if self.eager && (self.tracks.len() == 1 || self.ends.len() >= self.look_back_at) {
+            self.give_out_shared(decided);
+        }
     }
-    backtrack(&tracks, &entries, &offsets)
+
+    /// Gives out the remaining samples along the cheapest track.
+    pub fn finish(mut self, decided: impl FnMut(Decided)) {
+        let id = cheapest(&self.tracks).0;
+        self.give_out(self.ends.len(), id, decided);
+    }
+
+    /// Gives out the samples up to the last one at which all live tracks descend from one entry.
+    fn give_out_shared(&mut self, decided: impl FnMut(Decided)) {
+        let mut ids = std::mem::take(&mut self.ids);
+        ids.clear();
+        ids.extend(self.tracks.iter().map(|tr| tr.id));
+        ids.sort_unstable();
+        for k in (0..self.ends.len()).rev() {
+            ids.dedup();
+            if let [id] = ids[..] {
+                self.give_out(k + 1, id, decided);
+                break;
+            }
+            for id in &mut ids {
+                *id = self.entry(k, *id).from;
+            }
+            ids.sort_unstable();
+        }
+        self.ids = ids;
+        self.look_back_at = (2 * self.ends.len()).max(LOOK_BACK);
+    }
+
+    /// Gives out the first `n` undecided samples, along the track `id` holds at the n-th, and
+    /// forgets them.
+    fn give_out(&mut self, n: usize, mut id: u32, mut decided: impl FnMut(Decided)) {
+        let mut chosen = std::mem::take(&mut self.chosen);
+        chosen.clear();
+        for k in (0..n).rev() {
+            let e = *self.entry(k, id);
+            let index = self.decided + k;
+            chosen.push(Decided { index, foot: e.foot, jump: e.from != e.id && index > 0 });
+            id = e.from;
+        }
+        chosen.iter().rev().for_each(|d| decided(*d));
+        self.chosen = chosen;
+        let used = if n == 0 { 0 } else { self.ends[n - 1] };
+        self.entries.drain(..used);
+        self.ends.drain(..n);
+        self.ends.iter_mut().for_each(|e| *e -= used);
+        self.decided += n;
+    }
+
+    /// The entry of track `id` at undecided sample `k`.
+    fn entry(&self, k: usize, id: u32) -> &Entry {
+        let begin = if k == 0 { 0 } else { self.ends[k - 1] };
+        self.entries[begin..self.ends[k]].iter().find(|e| e.id == id).expect("every live track has an entry at every sample since its start")
+    }
 }
 
 /// The cheapest track (the oldest among equals, so coincident branches keep the first).
@@ -157,21 +325,4 @@ fn prune(tracks: &mut Vec<Track>) {
         }
     }
     *tracks = kept;
-}
-
-/// The foot points of the cheapest track at the end, followed back through its jumps.
-fn backtrack(tracks: &[Track], entries: &[Entry], offsets: &[usize]) -> FootPoints {
-    let mut id = cheapest(tracks).0;
-    let mut out = FootPoints { feet: vec![Closest { s: 0.0, distance: 0.0 }; offsets.len()], jumps: Vec::new() };
-    for k in (0..offsets.len()).rev() {
-        let begin = if k == 0 { 0 } else { offsets[k - 1] };
-        let e = entries[begin..offsets[k]].iter().find(|e| e.id == id).expect("every live track has an entry at every sample since its start");
-        out.feet[k] = e.foot;
-        if e.from != e.id && k > 0 {
-            out.jumps.push(k);
-        }
-        id = e.from;
-    }
-    out.jumps.reverse();
-    out
 }

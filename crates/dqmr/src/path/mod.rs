@@ -21,7 +21,7 @@ mod foot;
 mod shapes;
 
 pub use attitude::{AttitudeProfile, AttitudeSpec, Sinusoid, Yaw, YawMode};
-pub use foot::{foot_points, FootPoints, BACKWARD_COST, JUMP_COST};
+pub use foot::{foot_points, Decided, FootPoints, FootSearch, BACKWARD_COST, JUMP_COST};
 pub use shapes::{Circle, Lemniscate, Segment, Shape, Spiral, Spline};
 
 use crate::error::{Error, Result};

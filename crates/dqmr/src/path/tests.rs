@@ -317,13 +317,44 @@ fn foot_on_branch(path: &Path, p: &Vector3<f64>, s_true: f64, half: f64) -> f64 
     argmin((fine - 1e-5).max(lo), (fine + 1e-5).min(hi), 200)
 }
 
+/// The foot points of [`foot_points`], checked against the search that decides nothing before
+/// the end (the hindsight Viterbi): the same to the bit, jumps included, in the order of the
+/// samples. Also checks that the eager search keeps few samples undecided: at most the longest
+/// stretch with several tracks alive, here under 10 s of the 100 Hz samples.
+fn eager_as_in_hindsight(path: &Path, t: &[f64], positions: &[Vector3<f64>], start: f64) -> FootPoints {
+    let collect = |mut search: FootSearch| {
+        let (mut out, mut index, mut most) = (FootPoints::default(), 0, 0);
+        let keep = |d: Decided, out: &mut FootPoints, index: &mut usize| {
+            assert_eq!(d.index, *index);
+            *index += 1;
+            if d.jump {
+                out.jumps.push(d.index);
+            }
+            out.feet.push(d.foot);
+        };
+        for (t, p) in t.iter().zip(positions) {
+            search.push(*t, p, |d| keep(d, &mut out, &mut index));
+            most = most.max(search.undecided());
+        }
+        search.finish(|d| keep(d, &mut out, &mut index));
+        (out, most)
+    };
+    let (eager, most) = collect(FootSearch::new(path, start, 1.0));
+    let (hindsight, all) = collect(FootSearch::hindsight(path, start, 1.0));
+    assert_eq!(all, t.len());
+    assert_eq!(eager, hindsight);
+    assert_eq!(eager, foot_points(path, t, positions, start, 1.0));
+    assert!(most < 1000, "{most} samples undecided at once");
+    eager
+}
+
 /// Flies `positions(s)` along `s_true` (one sample per 10 ms) and checks the foot points
 /// against the branch oracle, except where `s_true` is in `ambiguous`. Returns the samples
 /// where the nearest point of the whole path is on another branch: the case must have some, or
 /// it would not test the rule.
 fn feet_follow_the_branch(path: &Path, s_true: &[f64], positions: &[Vector3<f64>], half: f64, ambiguous: std::ops::Range<f64>) -> usize {
     let t: Vec<f64> = (0..s_true.len()).map(|k| k as f64 * 0.01).collect();
-    let feet = foot_points(path, &t, positions, s_true[0], 1.0).feet;
+    let feet = eager_as_in_hindsight(path, &t, positions, s_true[0]).feet;
     let mut elsewhere = 0;
     for (k, (p, s)) in positions.iter().zip(s_true).enumerate().filter(|(_, (_, s))| !ambiguous.contains(*s)) {
         let oracle = foot_on_branch(path, p, *s, half);
@@ -421,7 +452,7 @@ fn a_vehicle_that_cuts_across_to_the_end_is_measured_on_the_end() {
     positions.extend((1..=300).map(|k| from + (to - from) * (k as f64 / 300.0)));
     positions.extend(std::iter::repeat(to).take(1000));
     let t: Vec<f64> = (0..positions.len()).map(|k| k as f64 * 0.01).collect();
-    let FootPoints { feet, jumps } = foot_points(&path, &t, &positions, 0.0, 1.0);
+    let FootPoints { feet, jumps } = eager_as_in_hindsight(&path, &t, &positions, 0.0);
     assert!(feet[1399].s > 13.9 && feet.last().unwrap().s == 40.0 && feet.last().unwrap().distance < 1e-9);
     // It jumps only while crossing (to a loop it stays near long enough, then to the end), and
     // always onto the branch that is then the nearest.
