@@ -22,12 +22,36 @@ use crate::vehicle::{RotorVector, Vehicle};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Motors {
     speeds: RotorVector,
+    /// The lag's gains `1 − exp(−dt/T)` up and down, kept for the `dt` and the vehicle of the
+    /// last step: every step of a flight has the same ones (six `exp_m1` a step were 2% of a
+    /// flight).
+    lag: Option<Lag>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Lag {
+    dt: f64,
+    /// The vehicle's address: it cannot change while borrowed, and a plant holds its own.
+    vehicle: usize,
+    gain: [RotorVector; 2],
+}
+
+impl Lag {
+    fn of(vehicle: &Vehicle, dt: f64) -> Self {
+        let mut gain = [RotorVector::zeros(); 2];
+        for (i, r) in vehicle.rotors().iter().enumerate() {
+            for (k, tau) in [r.tau_up, r.tau_down].into_iter().enumerate() {
+                gain[k][i] = if tau > 0.0 { -(-dt / tau).exp_m1() } else { 1.0 };
+            }
+        }
+        Lag { dt, vehicle: std::ptr::from_ref(vehicle) as usize, gain }
+    }
 }
 
 impl Motors {
     /// Motors spinning at `speeds`.
     pub fn at(speeds: RotorVector) -> Self {
-        Motors { speeds }
+        Motors { speeds, lag: None }
     }
 
     /// Current speeds, rad/s.
@@ -38,13 +62,16 @@ impl Motors {
     /// Advances by `dt` toward `command` (clamped to each rotor's limits). Returns whether any
     /// command had to be clamped.
     pub fn step(&mut self, vehicle: &Vehicle, command: &RotorVector, dt: f64) -> bool {
+        let lag = match self.lag {
+            Some(lag) if lag.dt == dt && lag.vehicle == std::ptr::from_ref(vehicle) as usize => lag,
+            _ => *self.lag.insert(Lag::of(vehicle, dt)),
+        };
         let mut clamped = false;
         for (i, r) in vehicle.rotors().iter().enumerate() {
             let cmd = if command[i].is_nan() { r.w_min } else { command[i] };
             let target = cmd.clamp(r.w_min, r.w_max);
             clamped |= target != cmd;
-            let tau = if target > self.speeds[i] { r.tau_up } else { r.tau_down };
-            let gain = if tau > 0.0 { -(-dt / tau).exp_m1() } else { 1.0 };
+            let gain = lag.gain[usize::from(target <= self.speeds[i])][i];
             self.speeds[i] += gain * (target - self.speeds[i]);
         }
         clamped

@@ -226,7 +226,8 @@ pub struct RegulationSpec {
     /// Search window around the previous τ*.
     #[schemars(extend("unit" = "s", "exclusiveMinimum" = 0.0))]
     pub window: f64,
-    /// Newton steps on the distance after the window's grid search.
+    /// Newton steps on the distance per control step, from the previous τ* moved on at its rate
+    /// (a 16-point grid on the window where the distance is not convex there).
     pub newton_steps: usize,
 }
 

@@ -120,8 +120,18 @@ pub struct RegulationOptions {
 
 impl Default for RegulationOptions {
     fn default() -> Self {
-        RegulationOptions { feedforward: true, window: 0.5, newton_steps: 3 }
+        RegulationOptions { feedforward: true, window: 0.5, newton_steps: 2 }
     }
+}
+
+/// The search's state between steps: τ* at the previous step's time, and its rate there, from
+/// which the next search starts (`τ*_prev + rate · Δt`, a first-order guess where the previous
+/// τ* alone is a zeroth-order one: Newton then needs one step fewer; docs/control.md).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Searched {
+    t: f64,
+    tau_star: f64,
+    rate: f64,
 }
 
 /// τ* is kept this far past t0, inside the ramp where σ'' > 0: at t0 itself μ_d = 0 and a
@@ -137,7 +147,8 @@ pub struct Regulation {
     reference: Reference,
     options: RegulationOptions,
     recovery: Option<Recovery>,
-    tau_star: Option<f64>,
+    /// Where the search stands: τ* at the previous step.
+    searched: Option<Searched>,
     /// The reference pose at the reference time used at the previous step, where the chart is
     /// checked first (kept, not evaluated again).
     last_reference: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
@@ -175,7 +186,7 @@ impl Regulation {
             reference,
             options,
             recovery,
-            tau_star: None,
+            searched: None,
             last_reference: None,
             atlas: Atlas::default(),
             transfer: Transfer::default(),
@@ -200,13 +211,15 @@ impl Regulation {
     pub fn search(&mut self, t: f64, chart: &Chart, z: &ZVector) -> f64 {
         let law = self.reference.time_law();
         if t < law.t0() {
-            self.tau_star = Some(t);
+            self.searched = Some(Searched { t, tau_star: t, rate: 1.0 });
             return t;
         }
         // A schedule shorter than the offset (an absurd speed) leaves one point to search.
         let (lo_bound, hi_bound) = (law.t0() + START_OFFSET, law.end_time().max(law.t0() + START_OFFSET));
-        let prev = self.tau_star.unwrap_or(t).clamp(lo_bound, hi_bound);
+        let last = self.searched.unwrap_or(Searched { t, tau_star: t, rate: 0.0 });
+        let prev = last.tau_star.clamp(lo_bound, hi_bound);
         let w = self.options.window;
+        let (lo, hi) = ((prev - w).max(lo_bound), (prev + w).min(hi_bound));
         // φ(τ) = ‖z − z_d(τ)‖²_P, φ' = −2 eᵀ P ż_d, φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d).
         let phi = |tau: f64| {
             let r = self.reference.at_in(tau, chart);
@@ -214,8 +227,9 @@ impl Regulation {
             let (zd, zdd) = (r.z_rate(), r.z_accel());
             (self.p.dot(&e, &e), -2.0 * self.p.dot(&e, &zd), 2.0 * (self.p.dot(&zd, &zd) - self.p.dot(&e, &zdd)))
         };
-        let tau = super::local_minimum(prev, (prev - w).max(lo_bound), (prev + w).min(hi_bound), self.options.newton_steps, phi);
-        self.tau_star = Some(tau);
+        let tau = super::local_minimum((prev + last.rate * (t - last.t)).clamp(lo, hi), lo, hi, self.options.newton_steps, phi);
+        let rate = if t > last.t { (tau - last.tau_star) / (t - last.t) } else { last.rate };
+        self.searched = Some(Searched { t, tau_star: tau, rate });
         tau
     }
 
@@ -296,11 +310,11 @@ impl Controller for Regulation {
         let pose = (x.position(), x.attitude());
         let switched = self.atlas.update(&pose, &self.last_reference.unwrap_or_else(|| self.reference.pose(t)));
         let mut chart = *self.atlas.chart();
-        let before = self.tau_star;
+        let before = self.searched;
         let in_old = switched.then(|| {
             let z_old = old.z(x);
             let tau_star_old = self.search(t, &old, &z_old);
-            self.tau_star = before;
+            self.searched = before;
             (z_old, tau_star_old)
         });
         let mut z = chart.z(x);
