@@ -4,6 +4,7 @@
 //! The attitude is `R = R_z(ψ) R_y(θ) R_x(φ)` (ZYX), body to world.
 
 use super::Scalar;
+use std::ops::Mul;
 use crate::error::{finite, Error, Result};
 use serde::{Deserialize, Serialize};
 
@@ -57,13 +58,14 @@ impl Default for AttitudeProfile {
 }
 
 impl AttitudeProfile {
-    /// The unit quaternion `[w, x, y, z]` for roll, pitch and the yaw `psi` at `s`.
+    /// The unit quaternion `[w, x, y, z]` for roll and pitch at `s` and the yaw ψ given as
+    /// `(sin ψ/2, cos ψ/2)`, in `T` or, for a yaw that does not depend on `s`, in `f64`.
     #[inline]
-    pub(super) fn quaternion<T: Scalar>(&self, s: T, psi: T) -> [T; 4] {
+    pub(super) fn quaternion<T: Scalar + Mul<Y, Output = T>, Y: Copy>(&self, s: T, (sy, cy): (Y, Y)) -> [T; 4] {
         let (sr, cr) = (self.roll.at(s) * 0.5).sin_cos();
         let (sp, cp) = (self.pitch.at(s) * 0.5).sin_cos();
-        let (sy, cy) = (psi * 0.5).sin_cos();
-        [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
+        let (cc, ss, sc, cs) = (cr * cp, sr * sp, sr * cp, cr * sp);
+        [cc * cy + ss * sy, sc * cy - cs * sy, cs * cy + sc * sy, cc * sy - ss * cy]
     }
 }
 

@@ -90,6 +90,9 @@ pub struct Path {
     /// Parameter step between samples, and how far the path strays from a chord at most, m.
     sample_step: f64,
     sagitta: f64,
+    /// `sin, cos` of half a yaw that never changes, computed once: evaluating them at every
+    /// sample (a Dual3 sine of a constant in each pose jet) was a sixth of the jet's sines.
+    fixed_yaw: Option<(f64, f64)>,
 }
 
 /// A look at the path away from a foot point, kept for the points near it ([`Path::clearance`]).
@@ -133,7 +136,12 @@ impl Path {
             return Err(Error::field("path.attitude.yaw", "\"waypoints\"", "\"constant\" or \"tangent\" for a path without waypoints"));
         }
         let steps = ((duration * 16.0).ceil() as usize).clamp(64, 1 << 22);
-        let mut path = Path { shape, attitude, duration, table: Arc::new([]), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sagitta: 0.0 };
+        let fixed_yaw = match attitude.yaw {
+            Yaw::Constant(y) if attitude.yaw_rate == 0.0 => Some((y * 0.5).sin_cos()),
+            _ => None,
+        };
+        let mut path =
+            Path { shape, attitude, duration, table: Arc::new([]), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sagitta: 0.0, fixed_yaw };
         let mut table = Vec::with_capacity(steps + 1);
         table.push(0.0);
         for i in 0..steps {
@@ -232,7 +240,10 @@ impl Path {
     /// Attitude `[w, x, y, z]` with `w >= 0` (docs/model.md), generic.
     #[inline]
     fn quaternion<T: Scalar>(&self, s: T) -> [T; 4] {
-        let q = self.attitude.quaternion(s, self.yaw(s));
+        let q = match self.fixed_yaw {
+            Some(half_yaw) => self.attitude.quaternion(s, half_yaw),
+            None => self.attitude.quaternion(s, (self.yaw(s) * 0.5).sin_cos()),
+        };
         if q[0].re() < 0.0 {
             q.map(|c| -c)
         } else {
