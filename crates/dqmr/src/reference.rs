@@ -239,6 +239,12 @@ impl Reference {
         (self.path.position(s), self.path.attitude(s))
     }
 
+    /// [`Reference::pose`] at the time of `jet`, to the bit, its attitude read off the jet.
+    #[inline]
+    pub fn pose_of(&self, jet: &PoseJet) -> (Vector3<f64>, UnitQuaternion<f64>) {
+        (self.path.position(jet.timing.s), UnitQuaternion::new_unchecked(jet.pose.value.real))
+    }
+
     /// The state the schedule asks for at `tau`: its pose, body rate and body-frame velocity.
     pub fn state(&self, tau: f64) -> State {
         self.state_near(tau, Vector3::zeros(), [0.0; 3])

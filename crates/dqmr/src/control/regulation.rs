@@ -27,7 +27,7 @@ use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::linearize::ZVector;
-use crate::reference::Reference;
+use crate::reference::{PoseJet, Reference};
 use crate::vehicle::Vehicle;
 use nalgebra::{SMatrix, UnitQuaternion, Vector3, Vector6};
 
@@ -342,23 +342,26 @@ impl Controller for Regulation {
             Some((rho, never_leads)) => tau_star + rho * if never_leads { (t - tau_star).max(0.0) } else { t - tau_star },
         };
         let mut tau = tau_of(tau_star);
-        let law = |s: &Self, chart: &Chart, z: &ZVector, tau: f64| s.gains.mu(z, &s.reference.at_in(tau, chart), ff);
-        let mut from = in_old.map(|(z_old, ts)| (old, law(self, &old, &z_old, tau_of(ts))));
+        let law = |s: &Self, chart: &Chart, z: &ZVector, jet: &PoseJet| s.gains.mu(z, &jet.in_chart(chart), ff);
+        let mut from = in_old.map(|(z_old, ts)| (old, law(self, &old, &z_old, &self.reference.jet(tau_of(ts)))));
         // A reference time that ran far past the chart within the step (a fast τ_ref), or a
         // vehicle far from its origin, re-anchors at once, and τ* is searched again in the new
         // chart (the P-distance is the chart's: its minimizer moves, and the next step would
         // jump to it); anything nearer waits for the next step's check, where τ* is searched in
         // both.
-        let mut reference_pose = self.reference.pose(tau);
+        let mut jet = self.reference.jet(tau);
+        let mut reference_pose = self.reference.pose_of(&jet);
         if self.atlas.update_beyond(SAFETY_COS, &pose, &reference_pose) {
-            from = Some((chart, law(self, &chart, &z, tau)));
+            from = Some((chart, law(self, &chart, &z, &jet)));
             chart = *self.atlas.chart();
             z = chart.z(x);
             tau_star = self.search(t, &chart, &z);
             tau = tau_of(tau_star);
-            reference_pose = self.reference.pose(tau);
+            jet = self.reference.jet(tau);
+            reference_pose = self.reference.pose_of(&jet);
         }
-        let mut mu = law(self, &chart, &z, tau);
+        let sample = jet.in_chart(&chart);
+        let mut mu = self.gains.mu(&z, &sample, ff);
         let switched = from.is_some();
         if let Some((from_chart, mu_from)) = from {
             self.tail.carry(&mut self.transfer, self.observer.as_mut(), t, (&from_chart, &chart), x, (&mu_from, &mu))?;
@@ -367,9 +370,9 @@ impl Controller for Regulation {
         mu += self.transfer.at(t) - dd;
         self.last_reference = Some(reference_pose);
         self.last_mu_norm = mu.norm();
-        let mut cmd = self.tail.command(&chart, x, mu, tau, self.reference.time_law().at(tau))?;
+        let mut cmd = self.tail.command(&chart, x, mu, tau, jet.timing)?;
         if let Some(o) = &mut self.observer {
-            o.record(t, &mu, &z, &self.reference.at_in(tau, &chart).z, cmd.allocation.saturated);
+            o.record(t, &mu, &z, &sample.z, cmd.allocation.saturated);
         }
         cmd.tau_star = tau_star;
         cmd.rho = recovery.map_or(f64::NAN, |r| r.0);
