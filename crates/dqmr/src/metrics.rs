@@ -378,7 +378,7 @@ impl<'a> Meter<'a> {
         self.pending.push_back((t, path.arc_length(s_d)));
         let search = self.search.get_or_insert_with(|| FootSearch::new(path, s_d, window));
         let (pending, summary, release) = (&mut self.pending, &mut self.summary, &mut self.release);
-        search.push(t, &p, |d| decide(path, pending, summary, release, d));
+        search.push(t, &p, |d| decide(pending, summary, release, d));
     }
 
     /// The numbers of the flight, and its state at the last release (if it was held and got
@@ -388,18 +388,17 @@ impl<'a> Meter<'a> {
             return Err(e);
         }
         if let Some(search) = self.search.take() {
-            let (path, pending, summary, release) = (self.path, &mut self.pending, &mut self.summary, &mut self.release);
-            search.finish(|d| decide(path, pending, summary, release, d));
+            let (pending, summary, release) = (&mut self.pending, &mut self.summary, &mut self.release);
+            search.finish(|d| decide(pending, summary, release, d));
         }
         Ok((self.summary.finish(self.rows), self.release))
     }
 }
 
 /// A decided sample into the summary (its time and `L(s_d)` the oldest pending).
-fn decide(path: &Path, pending: &mut VecDeque<(f64, f64)>, summary: &mut Summary, release: &mut Option<Release>, d: Decided) {
+fn decide(pending: &mut VecDeque<(f64, f64)>, summary: &mut Summary, release: &mut Option<Release>, d: Decided) {
     let (t, arc_desired) = pending.pop_front().expect("a decided sample was pushed");
-    let arc = path.arc_length(d.foot.s);
-    summary.path_sample(t, d.foot.distance, arc_desired - arc, arc, d.jump);
+    summary.path_sample(t, d.foot.distance, arc_desired - d.arc, d.arc, d.jump);
     if let Some(r) = release.as_mut().filter(|r| r.index == d.index) {
         r.s = d.foot.s;
     }

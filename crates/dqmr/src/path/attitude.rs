@@ -4,9 +4,9 @@
 //! The attitude is `R = R_z(ψ) R_y(θ) R_x(φ)` (ZYX), body to world.
 
 use super::Scalar;
-use std::ops::Mul;
 use crate::error::{finite, Error, Result};
 use serde::{Deserialize, Serialize};
+use std::ops::Mul;
 
 /// `amp sin(freq s + phase)`, rad.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -63,7 +63,8 @@ impl AttitudeProfile {
     #[inline]
     pub(super) fn quaternion<T: Scalar + Mul<Y, Output = T>, Y: Copy>(&self, s: T, (sy, cy): (Y, Y)) -> [T; 4] {
         let (sr, cr) = (self.roll.at(s) * 0.5).sin_cos();
-        let (sp, cp) = (self.pitch.at(s) * 0.5).sin_cos();
+        // Roll and pitch alike (the paper's profile) share their sines.
+        let (sp, cp) = if self.pitch == self.roll { (sr, cr) } else { (self.pitch.at(s) * 0.5).sin_cos() };
         let (cc, ss, sc, cs) = (cr * cp, sr * sp, sr * cp, cr * sp);
         [cc * cy + ss * sy, sc * cy - cs * sy, cs * cy + sc * sy, cc * sy - ss * cy]
     }

@@ -51,6 +51,7 @@ struct Entry {
     id: u32,
     from: u32,
     foot: Closest,
+    arc: f64,
 }
 
 /// The foot points of a flight, and where they jump between branches.
@@ -103,6 +104,8 @@ pub struct Decided {
     pub index: usize,
     /// Its foot point.
     pub foot: Closest,
+    /// The arc length `L(s⊥)` from the path's start to the foot point, m.
+    pub arc: f64,
     /// Whether the foot point is on another branch than the previous sample's.
     pub jump: bool,
 }
@@ -220,7 +223,7 @@ impl<'a> FootSearch<'a> {
                 track.id
             };
             track.cost += track.foot.distance * dt;
-            self.entries.push(Entry { id: track.id, from, foot: track.foot });
+            self.entries.push(Entry { id: track.id, from, foot: track.foot, arc: track.arc });
         }
         // Another branch nearer than every track starts a track of its own: a point more than
         // half a window from the nearest track's foot point in s (nearer is no new branch).
@@ -240,8 +243,9 @@ impl<'a> FootSearch<'a> {
             if new_branch && g.distance < nearest * (1.0 - 1e-6) {
                 // Starting elsewhere than the schedule's branch costs a jump too.
                 let id = self.next_id;
-                self.tracks.push(Track { id, foot: g, arc: path.arc_length(g.s), cost: best_cost + JUMP_COST + g.distance * dt });
-                self.entries.push(Entry { id, from: best_id, foot: g });
+                let arc = path.arc_length(g.s);
+                self.tracks.push(Track { id, foot: g, arc, cost: best_cost + JUMP_COST + g.distance * dt });
+                self.entries.push(Entry { id, from: best_id, foot: g, arc });
                 self.next_id += 1;
             }
         }
@@ -287,7 +291,7 @@ impl<'a> FootSearch<'a> {
         for k in (0..n).rev() {
             let e = *self.entry(k, id);
             let index = self.decided + k;
-            chosen.push(Decided { index, foot: e.foot, jump: e.from != e.id && index > 0 });
+            chosen.push(Decided { index, foot: e.foot, arc: e.arc, jump: e.from != e.id && index > 0 });
             id = e.from;
         }
         chosen.iter().rev().for_each(|d| decided(*d));

@@ -41,8 +41,9 @@ pub(crate) fn project(rows: &[Row]) -> Option<(f64, f64)> {
             }
         } else if a.e < 0.0 {
             // a bounds v from below; pair it with every upper bound: a/|a.e| + b/b.e.
+            let p = -1.0 / a.e;
             for b in rows.iter().filter(|b| b.e > ZERO) {
-                let (p, q) = (-1.0 / a.e, 1.0 / b.e);
+                let q = 1.0 / b.e;
                 if !bound(a.k * p + b.k * q, a.r * p + b.r * q) {
                     return None;
                 }
