@@ -58,25 +58,26 @@ impl Topp {
         };
         let end = meet(last)
             .ok_or_else(|| Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin")))?;
-        let ok = |m: usize| m == last || meet(m).is_some_and(|(slack, _)| slack >= 0.0);
+        // Bisection on the first node met in time; the meetings at its two ends are kept.
         let (mut lo, mut hi) = (0, last);
+        let (mut at_lo, mut at_hi) = (None, None);
         while hi - lo > 1 {
             let mid = (lo + hi) / 2;
-            if ok(mid) {
-                hi = mid;
+            let met = meet(mid);
+            if met.as_ref().is_some_and(|(slack, _)| *slack >= 0.0) {
+                (hi, at_hi) = (mid, met);
             } else {
-                lo = mid;
+                (lo, at_lo) = (mid, met);
             }
         }
-        if hi == last {
+        let Some((slack_hi, profile)) = at_hi else {
             let (_, profile) = end;
             let time = (t + profile.duration).max(law.end_time());
             return Ok(CatchUp { time, s: s_end, s_dot: 0.0, profile, schedule_feasible });
-        }
-        let (slack_hi, profile) = meet(hi).expect("bisection ends on a reachable node");
-        let s_meet = match (lo > 0).then(|| meet(lo)).flatten() {
+        };
+        let s_meet = match at_lo {
             Some((slack_lo, _)) => self.s[lo] + (self.s[hi] - self.s[lo]) * slack_lo / (slack_lo - slack_hi),
-            _ => self.s[hi],
+            None => self.s[hi],
         };
         let time = law.time_of(s_meet);
         Ok(CatchUp { time, s: s_meet, s_dot: law.at(time).ds, profile, schedule_feasible })
