@@ -419,8 +419,8 @@ def fly_many(
     """Flies ``controllers[i]`` on ``scenarios[i]`` for every i (or the one controller named on
     every scenario), natively, in one call on ``threads`` threads (default: one per core) with
     the GIL released; one dict per flight, in order, each the numbers :meth:`Scenario.fly` gives
-    for the same flight. ``keep``: "metrics" (``controller``, ``error``, ``metrics``; the log is
-    dropped as each flight ends), "full" (the whole log as in :meth:`Scenario.fly`), or an
+    for the same flight. ``keep``: "metrics" (``controller``, ``error``, ``metrics``; measured as
+    the flight flies, with no log and memory that does not grow with the flight's duration), "full" (the whole log as in :meth:`Scenario.fly`), or an
     integer n (every n-th row of it; the metrics still see every row). ``seconds``: what the
     flight and its measurement took. ``metrics`` is None where a flight could not start,
     ``error`` says why."""
