@@ -61,9 +61,12 @@ def test_a_builtin_replayed_through_its_rotor_speeds_flies_the_builtins_flight(s
 
 def test_a_builtin_replayed_through_its_delivered_wrench_flies_the_builtins_flight(scenario):
     # A w² = f has one solution w² on the hexarotor (A is 6 × 6 and invertible): allocating the
-    # wrench the built-in's speeds deliver gives those speeds back, to rounding.
+    # wrench the built-in's speeds deliver gives those speeds back, to rounding. The rounding is
+    # in w², relative to the largest (the allocation's unknowns): a rotor near rest amplifies it
+    # in w = √w² (1e-7 rad/s at 0.08 rad/s).
     own, builtin = scenario.fly(Replay(scenario, "regulation", "wrench")), scenario.fly("regulation")
-    np.testing.assert_allclose(own["rotor_commands"], builtin["rotor_commands"], rtol=1e-9, atol=1e-7)
+    squared = builtin["rotor_commands"] ** 2
+    np.testing.assert_allclose(own["rotor_commands"] ** 2, squared, rtol=1e-9, atol=1e-12 * squared.max())
     np.testing.assert_allclose(own["position"], builtin["position"], rtol=0, atol=1e-7)
     assert own["metrics"]["delta_max_m"] == pytest.approx(builtin["metrics"]["delta_max_m"], abs=1e-6)
 
