@@ -151,6 +151,7 @@ impl FlightMetrics {
         let mut summary = Summary::new(path, law, holds, vehicle);
         let mut jumps = errors.jumps.iter().peekable();
         for (k, t) in log.t.iter().enumerate() {
+            while jumps.next_if(|&&j| j < k).is_some() {}
             let jump = jumps.next_if(|&&j| j == k).is_some();
             summary.path_sample(*t, errors.lambda[k], errors.delta[k], path.arc_length(errors.s_closest[k]), jump);
         }
@@ -311,6 +312,7 @@ pub struct Meter<'a> {
     /// Time and `L(s_d)` of the samples whose foot point is not decided yet, oldest first.
     pending: VecDeque<(f64, f64)>,
     rows: usize,
+    last_t: Option<f64>,
     /// The end of the last hold, and the flight's state at the first sample from then on.
     release_time: Option<f64>,
     release: Option<Release>,
@@ -343,6 +345,7 @@ impl<'a> Meter<'a> {
             summary: Summary::new(path, law, holds, vehicle),
             pending: VecDeque::new(),
             rows: 0,
+            last_t: None,
             release_time: holds.iter().map(|h| h.1).reduce(f64::max),
             release: None,
             failed: None,
@@ -362,12 +365,11 @@ impl<'a> Meter<'a> {
             self.failed = Some(Error::field(format!("positions[{k}]"), format!("{:?}", p.as_slice()), format!("finite coordinates within ±{MAX_COORDINATE:e} m")));
             return;
         }
-        let previous = self.pending.back().map(|e| e.0);
-        if !t.is_finite() || previous.is_some_and(|last| t < last) {
+        if !t.is_finite() || self.last_t.is_some_and(|last| t < last) {
             self.failed = Some(Error::field(format!("t[{k}]"), t, "a finite time, at least the previous one"));
             return;
         }
-        self.rows += 1;
+        (self.rows, self.last_t) = (k + 1, Some(t));
         self.summary.rotors(speeds);
         self.summary.saturated += usize::from(saturated);
         if self.release.is_none() && self.release_time.is_some_and(|r| t >= r) {
@@ -408,6 +410,7 @@ fn decide(pending: &mut VecDeque<(f64, f64)>, summary: &mut Summary, release: &m
 mod tests {
     use super::*;
     use crate::path::tests::paper_spiral;
+    use nalgebra::Vector3;
 
     #[test]
     fn delay_of_a_vehicle_held_still_grows_at_the_path_speed() {
@@ -449,6 +452,27 @@ mod tests {
         let ones = vec![-2.0; 101];
         let s = window_stats(&t, &ones, 1.0, 2.0).unwrap();
         assert!((s.rms - 2.0).abs() < 1e-15 && (s.mean + 2.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_meter_refuses_a_bad_sample_naming_it() {
+        let path = paper_spiral(10.0);
+        let (law, vehicle) = (TimeLaw::new(1.0, 1.0, 1.0, 10.0).unwrap(), Vehicle::preset("neo11").unwrap());
+        let fly = |bad: usize, x_bad: State, t_bad: f64| {
+            let mut meter = Meter::new(&path, &law, &[], &vehicle, 1.0);
+            for k in 0..5 {
+                let (t, x) = if k == bad { (t_bad, x_bad) } else { (k as f64, State::at_rest(path.position(0.0))) };
+                meter.record(t, &x, &RotorVector::zeros(), false);
+            }
+            meter.finish().map(|m| m.0).map_err(|e| e.to_string())
+        };
+        let at_rest = State::at_rest(path.position(0.0));
+        assert!(fly(9, at_rest, 0.0).is_ok());
+        let err = fly(3, State::at_rest(Vector3::new(f64::NAN, 0.0, 0.0)), 3.0).unwrap_err();
+        assert!(err.contains("positions[3]"), "{err}");
+        // Time going back (sample 2 at 0.5 s after sample 1 at 1 s), though sample 1 is decided.
+        let err = fly(2, at_rest, 0.5).unwrap_err();
+        assert!(err.contains("t[2] = 0.5"), "{err}");
     }
 
     #[test]

@@ -130,23 +130,6 @@ impl Log {
         self.t.is_empty()
     }
 
-    fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {
-        self.t.push(t);
-        self.states.push(loop_.state());
-        self.speeds.push(loop_.plant().speeds());
-        self.saturated.push(cmd.allocation.saturated);
-        self.commands.push(cmd.speeds);
-        self.mu.push(cmd.mu);
-        self.tau.push(cmd.tau);
-        self.progress.push(cmd.progress);
-        self.tau_star.push(cmd.tau_star);
-        self.rho.push(cmd.rho);
-        self.requested.push(cmd.allocation.requested);
-        self.delivered.push(cmd.allocation.delivered);
-        self.held.push(loop_.held());
-        self.chart.push(cmd.chart);
-    }
-
     /// Keeps rows 0, `every`, 2 `every`, ... (`every` at least 1).
     pub fn decimate(&mut self, every: usize) {
         keep_every(&mut self.t, every);
@@ -411,7 +394,20 @@ pub trait Recorder {
 
 impl Recorder for Log {
     fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {
-        Log::record(self, t, loop_, cmd);
+        self.t.push(t);
+        self.states.push(loop_.state());
+        self.speeds.push(loop_.plant().speeds());
+        self.saturated.push(cmd.allocation.saturated);
+        self.commands.push(cmd.speeds);
+        self.mu.push(cmd.mu);
+        self.tau.push(cmd.tau);
+        self.progress.push(cmd.progress);
+        self.tau_star.push(cmd.tau_star);
+        self.rho.push(cmd.rho);
+        self.requested.push(cmd.allocation.requested);
+        self.delivered.push(cmd.allocation.delivered);
+        self.held.push(loop_.held());
+        self.chart.push(cmd.chart);
     }
 }
 
