@@ -118,9 +118,13 @@ impl Chart {
     /// derivatives, all with the sign of the value's chart `q_r0 >= 0`.
     #[inline]
     pub fn output_jet(&self, jet: &Jet<DualQuaternion<f64>>) -> Jet<Vector6<f64>> {
-        let sign = if (self.left * jet.value).real.w < 0.0 { -1.0 } else { 1.0 };
-        let y = |q: &DualQuaternion<f64>| crate::linearize::output(&(self.left * *q)) * sign;
-        Jet { value: y(&jet.value), d1: y(&jet.d1), d2: y(&jet.d2), d3: y(&jet.d3) }
+        // The world chart's `c*` is the identity: its products are skipped (they are exact).
+        let world = self.left == DualQuaternion::identity();
+        let read = |q: &DualQuaternion<f64>| if world { *q } else { self.left * *q };
+        let value = read(&jet.value);
+        let sign = if value.real.w < 0.0 { -1.0 } else { 1.0 };
+        let y = |q: &DualQuaternion<f64>| crate::linearize::output(q) * sign;
+        Jet { value: y(&value), d1: y(&read(&jet.d1)), d2: y(&read(&jet.d2)), d3: y(&read(&jet.d3)) }
     }
 }
 

@@ -273,10 +273,10 @@ impl Path {
     #[inline]
     pub fn pose_jet(&self, s: f64) -> Jet<DualQuaternion<f64>> {
         let q = self.pose(Dual3::from_re(s).derivative());
-        let part = |f: &dyn Fn(&Dual3<f64>) -> f64| {
+        let part = |f: fn(&Dual3<f64>) -> f64| {
             DualQuaternion::from_real_and_dual(Quaternion::new(f(&q[0]), f(&q[1]), f(&q[2]), f(&q[3])), Quaternion::new(f(&q[4]), f(&q[5]), f(&q[6]), f(&q[7])))
         };
-        Jet { value: part(&|d| d.re), d1: part(&|d| d.v1), d2: part(&|d| d.v2), d3: part(&|d| d.v3) }
+        Jet { value: part(|d| d.re), d1: part(|d| d.v1), d2: part(|d| d.v2), d3: part(|d| d.v3) }
     }
 
     /// `y_d(s) = [vec q_r; vec q_d]` (18) in the world frame and its first three derivatives in `s`.
