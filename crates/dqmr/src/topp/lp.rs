@@ -17,6 +17,8 @@ pub(crate) struct Row {
 
 /// Below this, a (normalized) coefficient counts as zero.
 const ZERO: f64 = 1e-12;
+/// Rows whose scaled upper bounds fit on the stack (the paper's hexarotor gives at most 28).
+const STACK: usize = 64;
 /// Relative slack allowed when deciding that a range is empty (rounding of the pairs).
 pub(crate) const SLACK: f64 = 1e-9;
 
@@ -34,6 +36,22 @@ pub(crate) fn project(rows: &[Row]) -> Option<(f64, f64)> {
         }
         true
     };
+    // Each upper bound of v divided by its e once (b/b.e), for every pair below: a pair is then
+    // two sums (the same numbers as dividing in each pair; this was most of a catch-up bound).
+    let mut stack = [(0.0, 0.0); STACK];
+    let mut heap = Vec::new();
+    let upper: &mut [(f64, f64)] = if rows.len() <= STACK {
+        &mut stack
+    } else {
+        heap.resize(rows.len(), (0.0, 0.0));
+        &mut heap
+    };
+    let mut n = 0;
+    for b in rows.iter().filter(|b| b.e > ZERO) {
+        let q = 1.0 / b.e;
+        upper[n] = (b.k * q, b.r * q);
+        n += 1;
+    }
     for a in rows {
         if a.e.abs() <= ZERO {
             if !bound(a.k, a.r) {
@@ -42,9 +60,9 @@ pub(crate) fn project(rows: &[Row]) -> Option<(f64, f64)> {
         } else if a.e < 0.0 {
             // a bounds v from below; pair it with every upper bound: a/|a.e| + b/b.e.
             let p = -1.0 / a.e;
-            for b in rows.iter().filter(|b| b.e > ZERO) {
-                let q = 1.0 / b.e;
-                if !bound(a.k * p + b.k * q, a.r * p + b.r * q) {
+            let (k, r) = (a.k * p, a.r * p);
+            for (bk, br) in &upper[..n] {
+                if !bound(k + bk, r + br) {
                     return None;
                 }
             }
@@ -87,23 +105,26 @@ mod tests {
         use rand_distr::{Distribution, StandardNormal};
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let mut uniform = || -> f64 { StandardNormal.sample(&mut rng) };
-        let (mut feasible, mut empty) = (0, 0);
-        for _ in 0..500 {
+        let (mut feasible, mut empty, mut many) = (0, 0, 0);
+        // 8 cuts, and 80 (more rows than the stack holds) in every tenth polygon.
+        for case in 0..500 {
             // A box keeps the polygon bounded; random cuts may empty it.
             let mut rows = vec![Row { e: 1.0, k: 0.0, r: 2.0 }, Row { e: -1.0, k: 0.0, r: 2.0 }, Row { e: 0.0, k: 1.0, r: 2.0 }, Row { e: 0.0, k: -1.0, r: 2.0 }];
-            for _ in 0..8 {
+            let (cuts, depth) = if case % 10 == 0 { (80, 1.2) } else { (8, 0.4) };
+            for _ in 0..cuts {
                 let (e, k) = (uniform(), uniform());
-                rows.push(Row { e, k, r: e.hypot(k) * (0.4 + 0.5 * uniform()) });
+                rows.push(Row { e, k, r: e.hypot(k) * (depth + 0.5 * uniform()) });
             }
             match (project(&rows), by_vertices(&rows)) {
                 (Some(a), Some(b)) => {
                     feasible += 1;
+                    many += usize::from(cuts == 80);
                     assert!((a.0 - b.0).abs() < 1e-9 && (a.1 - b.1).abs() < 1e-9, "{a:?} vs {b:?}");
                 }
                 (None, None) => empty += 1,
                 (a, b) => panic!("projection {a:?}, vertices {b:?} for {rows:?}"),
             }
         }
-        assert!(feasible > 50 && empty > 50, "{feasible} feasible, {empty} empty");
+        assert!(feasible > 50 && empty > 50 && many > 10, "{feasible} feasible ({many} of 84 rows), {empty} empty");
     }
 }
