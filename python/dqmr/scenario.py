@@ -420,8 +420,9 @@ def fly_many(
     every scenario), natively, in one call on ``threads`` threads (default: one per core) with
     the GIL released; one dict per flight, in order, each the numbers :meth:`Scenario.fly` gives
     for the same flight. ``keep``: "metrics" (``controller``, ``error``, ``metrics``; measured as
-    the flight flies, with no log and memory that does not grow with the flight's duration), "full" (the whole log as in :meth:`Scenario.fly`), or an
-    integer n (every n-th row of it; the metrics still see every row). ``seconds``: what the
+    the flight flies, with no log and memory that does not grow with the flight's duration),
+    "full" (the whole log as in :meth:`Scenario.fly`), or an integer n (every n-th row of it;
+    the metrics still see every row). ``seconds``: what the
     flight and its measurement took. ``metrics`` is None where a flight could not start,
     ``error`` says why."""
     names = [controllers] * len(scenarios) if isinstance(controllers, str) else list(controllers)

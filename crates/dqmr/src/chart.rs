@@ -94,7 +94,7 @@ impl Chart {
     /// `c* ⊗ q̂`, with the sign that keeps the chart's `q_r0 >= 0`.
     #[inline]
     pub fn pose(&self, pose: &DualQuaternion<f64>) -> DualQuaternion<f64> {
-        let p = self.left * *pose;
+        let p = self.read(pose);
         if p.real.w < 0.0 {
             -p
         } else {
@@ -118,13 +118,21 @@ impl Chart {
     /// derivatives, all with the sign of the value's chart `q_r0 >= 0`.
     #[inline]
     pub fn output_jet(&self, jet: &Jet<DualQuaternion<f64>>) -> Jet<Vector6<f64>> {
-        // The world chart's `c*` is the identity: its products are skipped (they are exact).
-        let world = self.left == DualQuaternion::identity();
-        let read = |q: &DualQuaternion<f64>| if world { *q } else { self.left * *q };
-        let value = read(&jet.value);
+        let value = self.read(&jet.value);
         let sign = if value.real.w < 0.0 { -1.0 } else { 1.0 };
         let y = |q: &DualQuaternion<f64>| crate::linearize::output(q) * sign;
-        Jet { value: y(&value), d1: y(&read(&jet.d1)), d2: y(&read(&jet.d2)), d3: y(&read(&jet.d3)) }
+        Jet { value: y(&value), d1: y(&self.read(&jet.d1)), d2: y(&self.read(&jet.d2)), d3: y(&self.read(&jet.d3)) }
+    }
+
+    /// `c* ⊗ q`, without the product in the world chart, whose `c*` is the identity (the
+    /// product is exact there).
+    #[inline]
+    fn read(&self, q: &DualQuaternion<f64>) -> DualQuaternion<f64> {
+        if self.left == DualQuaternion::identity() {
+            *q
+        } else {
+            self.left * *q
+        }
     }
 }
 
