@@ -239,7 +239,8 @@ impl Reference {
         (self.path.position(s), self.path.attitude(s))
     }
 
-    /// [`Reference::pose`] at the time of `jet`, to the bit, its attitude read off the jet.
+    /// [`Reference::pose`] at the time of `jet`, its attitude read off the jet: to the bit for a
+    /// jet the path evaluated, to rounding for one carried ([`crate::path::JetMemo`]).
     #[inline]
     pub fn pose_of(&self, jet: &PoseJet) -> (Vector3<f64>, UnitQuaternion<f64>) {
         (self.path.position(jet.timing.s), UnitQuaternion::new_unchecked(jet.pose.value.real))

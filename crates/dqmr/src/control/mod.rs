@@ -34,9 +34,10 @@ use crate::chart::{Atlas, Chart, Transfer};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::linearize::{self, ZVector};
+use crate::path::{Jet, JetMemo, Path};
 use crate::reference::{PoseJet, Reference, ReferenceSample, Timing};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use nalgebra::Vector6;
+use nalgebra::{DualQuaternion, Vector6};
 use observer::Estimator;
 
 /// Diagonal PD gains on the six output channels `[vec q_r; vec q_d]`.
@@ -269,12 +270,45 @@ impl ChartedPd {
     }
 }
 
+/// How far along s (path parameter) the first Newton step of a warm-started search may run on the
+/// previous search's last jet carried to its start: that jet's curvature is then off by
+/// `Δs² q⁗ / 2`, which moves the step's end by about 1e-9 s, and the exact step after it
+/// corrects that to rounding (docs/control.md).
+const PREDICTION_REACH: f64 = 0.01;
+
+/// The path jets of one warm-started search on φ (τ* of regulation, the vehicle's path point of
+/// recovery-optimal): the first on the last search's jet carried to it ([`JetMemo`]) where that
+/// is within [`PREDICTION_REACH`], more Newton steps follow and φ'' > 0 there; the others
+/// evaluated, and remembered for the next search.
+pub(crate) struct Search<'a> {
+    memo: &'a mut JetMemo,
+    path: &'a Path,
+    predict: bool,
+}
+
+impl<'a> Search<'a> {
+    /// A search of `steps` Newton steps on `path`, from `memo`.
+    pub(crate) fn new(memo: &'a mut JetMemo, path: &'a Path, steps: usize) -> Self {
+        Search { memo, path, predict: steps > 1 }
+    }
+
+    /// `f` (φ, φ', φ'') on the path's pose jet at `s`.
+    pub(crate) fn eval(&mut self, s: f64, f: impl Fn(Jet<DualQuaternion<f64>>) -> (f64, f64, f64)) -> (f64, f64, f64) {
+        if std::mem::take(&mut self.predict) {
+            if let Some(v) = self.memo.near(s, PREDICTION_REACH).map(&f).filter(|v| v.2 > 0.0) {
+                return v;
+            }
+        }
+        f(self.memo.evaluate(self.path, s))
+    }
+}
+
 /// A local minimum of φ on `[lo, hi]` from `start`, with `f(x) = (φ, φ', φ'')`: Newton steps
 /// while `φ'' > 0`, and where it is not (a saddle, a maximum) the best of 17 grid points. At a
 /// bound where φ is flat (`φ' = φ'' = 0`: a reference at rest at the end of its schedule) the
 /// bound itself, unless the grid point next to it is lower: one evaluation instead of 17 at
 /// every step the vehicle waits there.
-pub(crate) fn local_minimum(start: f64, lo: f64, hi: f64, steps: usize, f: impl Fn(f64) -> (f64, f64, f64)) -> f64 {
+pub(crate) fn local_minimum(start: f64, lo: f64, hi: f64, steps: usize, mut f: impl FnMut(f64) -> (f64, f64, f64)) -> f64 {
     let mut x = start;
     for _ in 0..steps {
         let (phi, g, h) = f(x);

@@ -9,11 +9,12 @@
 //! Newton steps in a window; its speed `v_v = ⟨y_d', ẏ⟩_W / (⟨y_d', y_d'⟩_W − ⟨e, y_d''⟩_W)`
 //! (the derivative of the minimizer) is the rate at which the vehicle moves along the path.
 
-use super::{local_minimum, lyapunov_p, ChartedPd, Command, Controller, Gains, Linearizing, Observer, Progress};
+use super::{local_minimum, lyapunov_p, ChartedPd, Command, Controller, Gains, Linearizing, Observer, Progress, Search};
 use crate::allocation::AllocationWeights;
 use crate::chart::{Atlas, Chart};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
+use crate::path::JetMemo;
 use crate::reference::{PoseJet, Reference};
 use crate::vehicle::Vehicle;
 use nalgebra::Vector6;
@@ -37,6 +38,8 @@ pub struct RecoveryOptimal {
     progress: Progress,
     weights: Vector6<f64>,
     s_v: Option<f64>,
+    /// The search's last exact evaluation of the path.
+    memo: JetMemo,
     /// What the previous step asked of the rotors beyond the reference's own wrench (feedback,
     /// the disturbance estimate), force first.
     extra: Option<Vector6<f64>>,
@@ -50,7 +53,7 @@ impl RecoveryOptimal {
             return Err(Error::field("recovery_optimal.progress", "another schedule", "the progress governor of this reference's schedule"));
         }
         let tail = Linearizing::new(vehicle, gravity, weights, "time-optimal recovery")?;
-        Ok(RecoveryOptimal { pd: ChartedPd::new(tail, gains, observer), reference, progress, weights: lyapunov_p(&gains).a, s_v: None, extra: None })
+        Ok(RecoveryOptimal { pd: ChartedPd::new(tail, gains, observer), reference, progress, weights: lyapunov_p(&gains).a, s_v: None, memo: JetMemo::default(), extra: None })
     }
 
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
@@ -66,16 +69,19 @@ impl RecoveryOptimal {
         let path = self.reference.path();
         let w = &self.weights;
         let dot = |a: &Vector6<f64>, b: &Vector6<f64>| a.component_mul(w).dot(b);
+        let mut search = Search::new(&mut self.memo, path, NEWTON_STEPS);
         let phi = |s: f64| {
-            let yd = chart.output_jet(&path.pose_jet(s));
-            let e = y - yd.value;
-            (dot(&e, &e), -2.0 * dot(&e, &yd.d1), 2.0 * (dot(&yd.d1, &yd.d1) - dot(&e, &yd.d2)))
+            search.eval(s, |jet| {
+                let yd = chart.output_jet(&jet);
+                let e = y - yd.value;
+                (dot(&e, &e), -2.0 * dot(&e, &yd.d1), 2.0 * (dot(&yd.d1, &yd.d1) - dot(&e, &yd.d2)))
+            })
         };
         let prev = self.s_v.unwrap_or(start).clamp(0.0, path.duration());
         let s = local_minimum(prev, (prev - WINDOW).max(0.0), (prev + WINDOW).min(path.duration()), NEWTON_STEPS, phi);
         self.s_v = Some(s);
         // ds/dt of the minimizer: ⟨y_d', ẏ⟩ / (⟨y_d', y_d'⟩ − ⟨e, y_d''⟩) = 2⟨y_d', ẏ⟩ / φ''.
-        let yd = chart.output_jet(&path.pose_jet(s));
+        let yd = chart.output_jet(&self.memo.at(path, s));
         let e = y - yd.value;
         let curvature = dot(&yd.d1, &yd.d1) - dot(&e, &yd.d2);
         (s, if curvature > 0.0 { dot(&yd.d1, &y_dot) / curvature } else { 0.0 })

@@ -21,12 +21,13 @@
 //!   once `t − τ*` is a few seconds: a small ρ then moves τ_ref far ahead, ‖μ‖ jumps above μ_max
 //!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
 
-use super::{Command, Controller, Estimator, Gains, Linearizing, Observer};
+use super::{Command, Controller, Estimator, Gains, Linearizing, Observer, Search};
 use crate::allocation::AllocationWeights;
 use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::linearize::ZVector;
+use crate::path::JetMemo;
 use crate::reference::{PoseJet, Reference};
 use crate::vehicle::Vehicle;
 use nalgebra::{SMatrix, UnitQuaternion, Vector3, Vector6};
@@ -114,7 +115,8 @@ pub struct RegulationOptions {
     pub feedforward: bool,
     /// Half width of the τ* search window around the previous τ*, s.
     pub window: f64,
-    /// Newton steps per control step.
+    /// Newton steps per control step, the first of two or more on the last search's jet carried
+    /// to its start ([`crate::path::JetMemo`]).
     pub newton_steps: usize,
 }
 
@@ -149,6 +151,8 @@ pub struct Regulation {
     recovery: Option<Recovery>,
     /// Where the search stands: τ* at the previous step.
     searched: Option<Searched>,
+    /// The search's last exact evaluation of the path.
+    memo: JetMemo,
     /// The reference pose at the reference time used at the previous step, where the chart is
     /// checked first (kept, not evaluated again).
     last_reference: Option<(Vector3<f64>, UnitQuaternion<f64>)>,
@@ -187,6 +191,7 @@ impl Regulation {
             options,
             recovery,
             searched: None,
+            memo: JetMemo::default(),
             last_reference: None,
             atlas: Atlas::default(),
             transfer: Transfer::default(),
@@ -221,16 +226,27 @@ impl Regulation {
         let w = self.options.window;
         let (lo, hi) = ((prev - w).max(lo_bound), (prev + w).min(hi_bound));
         // φ(τ) = ‖z − z_d(τ)‖²_P, φ' = −2 eᵀ P ż_d, φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d).
+        let p = &self.p;
+        let mut search = Search::new(&mut self.memo, self.reference.path(), self.options.newton_steps);
         let phi = |tau: f64| {
-            let r = self.reference.at_in(tau, chart);
-            let e = z - r.z;
-            let (zd, zdd) = (r.z_rate(), r.z_accel());
-            (self.p.dot(&e, &e), -2.0 * self.p.dot(&e, &zd), 2.0 * (self.p.dot(&zd, &zd) - self.p.dot(&e, &zdd)))
+            let timing = law.at(tau);
+            search.eval(timing.s, |pose| {
+                let r = PoseJet { timing, pose }.in_chart(chart);
+                let e = z - r.z;
+                let (zd, zdd) = (r.z_rate(), r.z_accel());
+                (p.dot(&e, &e), -2.0 * p.dot(&e, &zd), 2.0 * (p.dot(&zd, &zd) - p.dot(&e, &zdd)))
+            })
         };
         let tau = super::local_minimum((prev + last.rate * (t - last.t)).clamp(lo, hi), lo, hi, self.options.newton_steps, phi);
         let rate = if t > last.t { (tau - last.tau_star) / (t - last.t) } else { last.rate };
         self.searched = Some(Searched { t, tau_star: tau, rate });
         tau
+    }
+
+    /// The reference's jet at `tau` ([`JetMemo::at`]).
+    fn jet(&self, tau: f64) -> PoseJet {
+        let timing = self.reference.time_law().at(tau);
+        PoseJet { timing, pose: self.memo.at(self.reference.path(), timing.s) }
     }
 
     /// A default μ_max from the rotor limits around the nominal trajectory: along the schedule
@@ -323,7 +339,7 @@ impl Controller for Regulation {
         // ρ, and whether τ_ref is kept from leading t (the saturation-aware variant).
         let recovery = self.recovery.map(|rc| match rc.variant {
             RecoveryVariant::Paper => {
-                let mu_mr = self.gains.mu(&z, &self.reference.at_in(tau_star, &chart), ff);
+                let mu_mr = self.gains.mu(&z, &self.jet(tau_star).in_chart(&chart), ff);
                 (rc.k_rc * (mu_mr.norm() - rc.mu_max).abs(), false)
             }
             RecoveryVariant::SaturationAware => {
@@ -343,13 +359,13 @@ impl Controller for Regulation {
         };
         let mut tau = tau_of(tau_star);
         let law = |s: &Self, chart: &Chart, z: &ZVector, jet: &PoseJet| s.gains.mu(z, &jet.in_chart(chart), ff);
-        let mut from = in_old.map(|(z_old, ts)| (old, law(self, &old, &z_old, &self.reference.jet(tau_of(ts)))));
+        let mut from = in_old.map(|(z_old, ts)| (old, law(self, &old, &z_old, &self.jet(tau_of(ts)))));
         // A reference time that ran far past the chart within the step (a fast τ_ref), or a
         // vehicle far from its origin, re-anchors at once, and τ* is searched again in the new
         // chart (the P-distance is the chart's: its minimizer moves, and the next step would
         // jump to it); anything nearer waits for the next step's check, where τ* is searched in
         // both.
-        let mut jet = self.reference.jet(tau);
+        let mut jet = self.jet(tau);
         let mut reference_pose = self.reference.pose_of(&jet);
         if self.atlas.update_beyond(SAFETY_COS, &pose, &reference_pose) {
             from = Some((chart, law(self, &chart, &z, &jet)));
@@ -357,7 +373,7 @@ impl Controller for Regulation {
             z = chart.z(x);
             tau_star = self.search(t, &chart, &z);
             tau = tau_of(tau_star);
-            jet = self.reference.jet(tau);
+            jet = self.jet(tau);
             reference_pose = self.reference.pose_of(&jet);
         }
         let sample = jet.in_chart(&chart);

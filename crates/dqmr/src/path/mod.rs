@@ -65,6 +65,61 @@ pub struct Jet<V> {
     pub d3: V,
 }
 
+impl<V: Copy + std::ops::Add<Output = V> + std::ops::Mul<f64, Output = V>> Jet<V> {
+    /// The jet at `s + h` from its own third-order Taylor series: the value to O(h⁴), the
+    /// derivatives to O(h³), O(h²) and O(h).
+    ///
+    /// ```
+    /// use dqmr::path::Jet;
+    /// // A cubic is its own Taylor series: x³ at 1 carried to 1.5.
+    /// let cube = Jet { value: 1.0, d1: 3.0, d2: 6.0, d3: 6.0 }.shifted(0.5);
+    /// assert_eq!([cube.value, cube.d1, cube.d2, cube.d3], [3.375, 6.75, 9.0, 6.0]);
+    /// ```
+    #[inline]
+    pub fn shifted(&self, h: f64) -> Self {
+        Jet {
+            value: self.value + (self.d1 + (self.d2 + self.d3 * (h / 3.0)) * (h / 2.0)) * h,
+            d1: self.d1 + (self.d2 + self.d3 * (h / 2.0)) * h,
+            d2: self.d2 + self.d3 * h,
+            d3: self.d3,
+        }
+    }
+}
+
+/// How far along s (path parameter) [`JetMemo::at`] carries a jet instead of evaluating the
+/// path: its second derivative is then off by `Δs² q⁗ / 2`, below rounding (docs/control.md).
+pub const CARRY_REACH: f64 = 1e-7;
+
+/// The pose jet of a search's last exact evaluation. A warm-started search (τ*, a vehicle's path
+/// point) takes its first Newton step on it, carried to where the step starts
+/// ([`Jet::shifted`]), and its result is read off it where that is within [`CARRY_REACH`] of the
+/// last evaluation: the last Newton step moves by far less than that (docs/control.md).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct JetMemo(Option<(f64, Jet<DualQuaternion<f64>>)>);
+
+impl JetMemo {
+    /// The remembered jet carried to `s`, if it was evaluated within `reach` of it.
+    #[inline]
+    pub fn near(&self, s: f64, reach: f64) -> Option<Jet<DualQuaternion<f64>>> {
+        self.0.filter(|(at, _)| (s - at).abs() <= reach).map(|(at, jet)| if s == at { jet } else { jet.shifted(s - at) })
+    }
+
+    /// [`Path::pose_jet`] at `s`, remembered.
+    #[inline]
+    pub fn evaluate(&mut self, path: &Path, s: f64) -> Jet<DualQuaternion<f64>> {
+        let jet = path.pose_jet(s);
+        self.0 = Some((s, jet));
+        jet
+    }
+
+    /// The pose jet at `s`: the remembered one carried there within [`CARRY_REACH`], else
+    /// [`Path::pose_jet`] (not remembered).
+    #[inline]
+    pub fn at(&self, path: &Path, s: f64) -> Jet<DualQuaternion<f64>> {
+        self.near(s, CARRY_REACH).unwrap_or_else(|| path.pose_jet(s))
+    }
+}
+
 /// A point of the path nearest to a query.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Closest {

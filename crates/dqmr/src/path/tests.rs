@@ -82,6 +82,36 @@ fn pose_jet_is_the_pose_and_its_derivatives() {
 }
 
 #[test]
+fn a_carried_jet_is_the_taylor_series_of_the_pose_jet() {
+    // Against the path's own jet at s + h: the value is off by O(h⁴), the derivatives by O(h³),
+    // O(h²), O(h), so halving h divides each error by 16, 8, 4, 2 (a wrong coefficient in
+    // `shifted` leaves an error one order lower).
+    let part = |j: &Jet<DualQuaternion<f64>>, k: usize| [j.value, j.d1, j.d2, j.d3][k];
+    let err = |j: &Jet<DualQuaternion<f64>>, e: &Jet<DualQuaternion<f64>>, k: usize| {
+        let d = part(j, k) - part(e, k);
+        d.real.norm().hypot(d.dual.norm())
+    };
+    for (name, path) in all_shapes() {
+        let s = 0.37 * path.duration();
+        let errors = |h: f64| {
+            let (carried, exact) = (path.pose_jet(s).shifted(h), path.pose_jet(s + h));
+            [0, 1, 2, 3].map(|k| err(&carried, &exact, k))
+        };
+        let (coarse, fine) = (errors(0.02), errors(0.01));
+        for k in 0..4 {
+            let order = (coarse[k] / fine[k]).log2();
+            assert!((order - (4 - k) as f64).abs() < 0.3, "{name}: derivative {k} converges at order {order}");
+        }
+        // Within the reach the controllers carry jets, their μ_d is exact to rounding.
+        let mut memo = JetMemo::default();
+        memo.evaluate(&path, s);
+        let (carried, exact) = (memo.at(&path, s + CARRY_REACH), path.pose_jet(s + CARRY_REACH));
+        assert!((0..3).all(|k| err(&carried, &exact, k) < 1e-13), "{name}: {:?}", (0..4).map(|k| err(&carried, &exact, k)).collect::<Vec<_>>());
+        assert_eq!(memo.at(&path, s + 2.0 * CARRY_REACH), path.pose_jet(s + 2.0 * CARRY_REACH), "{name}: beyond the reach the path is evaluated");
+    }
+}
+
+#[test]
 fn output_is_the_pose_of_position_and_attitude() {
     for (name, path) in all_shapes() {
         for k in 0..10 {
