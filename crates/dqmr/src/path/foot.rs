@@ -43,6 +43,9 @@ struct Track {
     /// `L(foot.s)`, for the backward cost of the next step.
     arc: f64,
     cost: f64,
+    /// How far the foot point moved at the last sample, in s: the next search starts that much
+    /// further on, and Newton needs one step fewer.
+    step: f64,
 }
 
 /// One track's foot point at one sample and the track it came from at the previous sample.
@@ -203,7 +206,7 @@ impl<'a> FootSearch<'a> {
         self.last_t = Some(t);
         if first {
             let foot = path.closest_following(p, self.start.clamp(0.0, path.duration()), window);
-            self.tracks.push(Track { id: 0, foot, arc: path.arc_length(foot.s), cost: 0.0 });
+            self.tracks.push(Track { id: 0, foot, arc: path.arc_length(foot.s), cost: 0.0, step: 0.0 });
             self.next_id = 1;
         }
         // The cheapest sequence so far, from which any track may be entered at JUMP_COST.
@@ -211,7 +214,9 @@ impl<'a> FootSearch<'a> {
         for track in &mut self.tracks {
             if !first {
                 let hint = track.foot.s;
-                track.foot = path.closest_newton(p, hint, window).unwrap_or_else(|| path.closest_following(p, hint, window));
+                let guess = (hint + track.step).clamp(0.0, path.duration());
+                track.foot = path.closest_newton(p, guess, window).unwrap_or_else(|| path.closest_following(p, hint, window));
+                track.step = track.foot.s - hint;
                 let arc = path.arc_length(track.foot.s);
                 track.cost += BACKWARD_COST * (track.arc - arc).max(0.0);
                 track.arc = arc;
@@ -244,7 +249,7 @@ impl<'a> FootSearch<'a> {
                 // Starting elsewhere than the schedule's branch costs a jump too.
                 let id = self.next_id;
                 let arc = path.arc_length(g.s);
-                self.tracks.push(Track { id, foot: g, arc, cost: best_cost + JUMP_COST + g.distance * dt });
+                self.tracks.push(Track { id, foot: g, arc, cost: best_cost + JUMP_COST + g.distance * dt, step: 0.0 });
                 self.entries.push(Entry { id, from: best_id, foot: g, arc });
                 self.next_id += 1;
             }
@@ -319,6 +324,9 @@ fn cheapest(tracks: &[Track]) -> (u32, f64) {
 /// that cost a jump more than the cheapest (entering them from it would be no dearer), and
 /// keeps at most [`MAX_TRACKS`].
 fn prune(tracks: &mut Vec<Track>) {
+    if tracks.len() == 1 {
+        return;
+    }
     tracks.sort_by(|a, b| a.cost.total_cmp(&b.cost).then(a.id.cmp(&b.id)));
     let best = tracks[0].cost;
     let mut kept: Vec<Track> = Vec::with_capacity(tracks.len());

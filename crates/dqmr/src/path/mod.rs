@@ -532,10 +532,12 @@ impl Path {
                 return None;
             }
             let next = (s - f / df).clamp(0.0, self.duration);
-            let converged = (next - s).abs() <= 1e-12 * (1.0 + self.duration);
+            let step = next - s;
             s = next;
-            if converged {
-                return ((s - hint).abs() < window).then(|| Closest { s, distance: (self.position(s) - p).norm() });
+            if step.abs() <= 1e-12 * (1.0 + self.duration) {
+                // The last jet carried by the step: the distance is off by O(step²), far below
+                // rounding, without evaluating the path again.
+                return ((s - hint).abs() < window).then(|| Closest { s, distance: (e + jet.d1 * step).norm() });
             }
         }
         None
