@@ -221,12 +221,11 @@ impl Progress {
         }
         // The path's own wrench within the margin, and with the extra within the rotors' range:
         // the margin is the room kept for feedback, the extra is the feedback.
-        let range = |x: f64| {
-            let (a, b) = self.topp.acceleration_range(self.topp.wrench_set(), s, x, &Vector6::zeros());
-            let (c, d) = self.topp.acceleration_range(&self.physical, s, x, &self.extra);
-            (a.max(c), b.min(d))
-        };
-        let (lo, hi) = range(v * v);
+        // At the reference's speed, the schedule's and the vehicle's.
+        let speeds = [v * v, sched.ds * sched.ds, v_v * v_v];
+        let margin = self.topp.acceleration_ranges(self.topp.wrench_set(), s, speeds, &Vector6::zeros());
+        let rotors = self.topp.acceleration_ranges(&self.physical, s, speeds, &self.extra);
+        let [(lo, hi), (lo_s, hi_s), (lo_v, _)] = [0, 1, 2].map(|i| (margin[i].0.max(rotors[i].0), margin[i].1.min(rotors[i].1)));
         let c = 0.25 * gain;
         // A braking curve plans with the deceleration the rotors give at the speed it brakes
         // to: at the reference's own speed it vanishes on the maximum-velocity curve, which the
@@ -234,7 +233,6 @@ impl Progress {
         let planned = |room: f64| (brake * room).clamp(MIN_BRAKE, 1e3);
         // Toward the schedule: behind it, braking onto it; ahead, falling back to it.
         let e = sched.s - s;
-        let (lo_s, hi_s) = range(sched.ds * sched.ds);
         let (w, dw) = approach(e, planned(if e >= 0.0 { sched.dds - lo_s } else { hi_s - sched.dds }), c);
         let schedule = (sched.ds + w, sched.dds + dw * (sched.ds - v));
         // No further than the leash ahead of the vehicle.
@@ -242,7 +240,7 @@ impl Progress {
         // nominal pace: a held vehicle is pulled by the PD toward a point `probe` ahead only, and
         // at the release that pull, not a long one, starts it.
         let leash = self.options.probe.max(leash * v_v.abs().min(1.0));
-        let (w, dw) = approach(s_v + leash - s, planned(-range(v_v * v_v).0), c);
+        let (w, dw) = approach(s_v + leash - s, planned(-lo_v), c);
         let vehicle = (v_v + w, dw * (v_v - v));
         // Under the controllable set's upper end: d(√K)/dt = K'/2 on it.
         let (k, dk) = self.speed_cap(s);

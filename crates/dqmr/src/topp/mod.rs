@@ -243,20 +243,29 @@ impl Topp {
     /// [`Topp::coefficients_at`]. Above the maximum-velocity curve no `s̈` does, and the range
     /// comes out empty, `lo > hi`.
     pub fn acceleration_range(&self, set: &WrenchSet, s: f64, x: f64, extra: &Vector6<f64>) -> (f64, f64) {
+        self.acceleration_ranges(set, s, [x], extra)[0]
+    }
+
+    /// [`Topp::acceleration_range`] at one `s` for several `ṡ²`, the coefficients and each
+    /// facet's `nᵀa` taken once.
+    pub fn acceleration_ranges<const N: usize>(&self, set: &WrenchSet, s: f64, xs: [f64; N], extra: &Vector6<f64>) -> [(f64, f64); N] {
         let k = self.coefficients_at(s);
-        let rest = k.b * x + k.c + extra;
-        let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+        let rests = xs.map(|x| k.b * x + k.c + extra);
+        let mut ranges = [(f64::NEG_INFINITY, f64::INFINITY); N];
         for (n, h) in set.facets() {
-            let (e, room) = (n.dot(&k.a), h - n.dot(&rest));
-            if e > 0.0 {
-                hi = hi.min(room / e);
-            } else if e < 0.0 {
-                lo = lo.max(room / e);
-            } else if room < 0.0 {
-                return (f64::INFINITY, f64::NEG_INFINITY); // a limit no s̈ can meet
+            let e = n.dot(&k.a);
+            for (range, rest) in ranges.iter_mut().zip(&rests) {
+                let room = h - n.dot(rest);
+                if e > 0.0 {
+                    range.1 = range.1.min(room / e);
+                } else if e < 0.0 {
+                    range.0 = range.0.max(room / e);
+                } else if room < 0.0 {
+                    *range = (f64::INFINITY, f64::NEG_INFINITY); // a limit no s̈ can meet
+                }
             }
         }
-        (lo, hi)
+        ranges
     }
 
     fn unreachable_pose(&self, s: f64) -> Error {

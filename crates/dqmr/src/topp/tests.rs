@@ -340,13 +340,13 @@ fn acceleration_range_under_an_extra_wrench_is_each_rotors_range() {
         }
     }
     assert!(checked >= 3);
-    // At the nodes, with no extra, a range exists just under the MVC and none just above it.
+    // At the nodes, with no extra, a range exists just under the MVC and none just above it
+    // (both speeds in one call: an empty range must not leak into the other).
     let mvc = topp.max_velocity_curve().unwrap();
     for i in [0, 57, 200, 399] {
         let (s, x) = (topp.grid()[i], mvc[i] * mvc[i]);
-        let (a, b) = topp.acceleration_range(topp.wrench_set(), s, x * (1.0 - 1e-6), &Vector6::zeros());
-        assert!(a <= b, "node {i}: just under the MVC a range must exist");
-        let (a, b) = topp.acceleration_range(topp.wrench_set(), s, x * (1.0 + 1e-6), &Vector6::zeros());
-        assert!(a > b, "node {i}: just over the MVC none may");
+        let [under, over] = topp.acceleration_ranges(topp.wrench_set(), s, [x * (1.0 - 1e-6), x * (1.0 + 1e-6)], &Vector6::zeros());
+        assert!(under.0 <= under.1, "node {i}: just under the MVC a range must exist");
+        assert!(over.0 > over.1, "node {i}: just over the MVC none may");
     }
 }
