@@ -112,6 +112,17 @@ fn a_carried_jet_is_the_taylor_series_of_the_pose_jet() {
 }
 
 #[test]
+fn a_spec_built_again_is_the_path_built_before() {
+    let text = "shape = \"circle\"\nradius = 1.3\nzeta = 0.7\nduration = 9.0";
+    let (first, again) = (Path::from_toml(text).unwrap(), Path::from_toml(text).unwrap());
+    assert!(Arc::ptr_eq(&first.index, &again.index) && Arc::ptr_eq(&first.table, &again.table));
+    // Another radius is another path, with its own index, even right after this one.
+    let other = Path::from_toml(&text.replace("1.3", "1.4")).unwrap();
+    assert!(!Arc::ptr_eq(&first.index, &other.index));
+    assert!((other.position(2.0).norm() - 1.4).abs() < 1e-12 && (first.position(2.0).norm() - 1.3).abs() < 1e-12);
+}
+
+#[test]
 fn output_is_the_pose_of_position_and_attitude() {
     for (name, path) in all_shapes() {
         for k in 0..10 {
