@@ -112,8 +112,15 @@ pub fn renormalize(q: &DualQuaternion<f64>) -> DualQuaternion<f64> {
 /// Eq. (9)/(11): `d/dt q̂ = ½ q̂ ⊗ ω̂` with the body twist `ω̂ = ω + ε v`.
 #[inline]
 pub fn kinematics(q: &DualQuaternion<f64>, omega: &Vector3<f64>, v: &Vector3<f64>) -> DualQuaternion<f64> {
-    let w = pure(omega);
-    DualQuaternion::from_real_and_dual(q.real * w * 0.5, (q.real * pure(v) + q.dual * w) * 0.5)
+    DualQuaternion::from_real_and_dual(times_pure(&q.real, omega) * 0.5, (times_pure(&q.real, v) + times_pure(&q.dual, omega)) * 0.5)
+}
+
+/// `q ⊗ [0, v]`: the full product with its terms in `0` left out, in the same order, so the
+/// same numbers (the plant's RK4 takes three at every stage).
+#[inline]
+fn times_pure(q: &Quaternion<f64>, v: &Vector3<f64>) -> Quaternion<f64> {
+    let (w, i, j, k) = (q.w, q.i, q.j, q.k);
+    Quaternion::new(-i * v.x - j * v.y - k * v.z, w * v.x + j * v.z - k * v.y, w * v.y - i * v.z + k * v.x, w * v.z + i * v.y - j * v.x)
 }
 
 /// `(sin θ / θ, (cos θ − sin θ / θ) / θ²)`, with their series near θ = 0.
