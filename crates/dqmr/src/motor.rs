@@ -62,10 +62,11 @@ impl Motors {
     /// Advances by `dt` toward `command` (clamped to each rotor's limits). Returns whether any
     /// command had to be clamped.
     pub fn step(&mut self, vehicle: &Vehicle, command: &RotorVector, dt: f64) -> bool {
-        let lag = match self.lag {
-            Some(lag) if lag.dt == dt && lag.vehicle == std::ptr::from_ref(vehicle) as usize => lag,
-            _ => *self.lag.insert(Lag::of(vehicle, dt)),
-        };
+        let address = std::ptr::from_ref(vehicle) as usize;
+        if !self.lag.as_ref().is_some_and(|lag| lag.dt == dt && lag.vehicle == address) {
+            self.lag = Some(Lag::of(vehicle, dt));
+        }
+        let lag = self.lag.as_ref().expect("kept just above");
         let mut clamped = false;
         for (i, r) in vehicle.rotors().iter().enumerate() {
             let cmd = if command[i].is_nan() { r.w_min } else { command[i] };

@@ -294,7 +294,12 @@ impl Limits {
         if let Some((lo, hi)) = self.region.filter(|(lo, hi)| (0..3).any(|i| p[i] < lo[i] || p[i] > hi[i])) {
             return Some(format!("crashed: flew out of the region {:.2?}..{:.2?} m around the path (position {:.3?})", lo.as_slice(), hi.as_slice(), p.as_slice()));
         }
-        let tilt = (x.attitude() * Vector3::z()).z.clamp(-1.0, 1.0).acos();
+        let up = (x.attitude() * Vector3::z()).z;
+        // Upright within any limit of 90° or more: no acos at every control step.
+        if up >= 0.0 && self.max_tilt >= std::f64::consts::FRAC_PI_2 {
+            return None;
+        }
+        let tilt = up.clamp(-1.0, 1.0).acos();
         (tilt > self.max_tilt).then(|| format!("crashed: tilted {:.1}° from upright, beyond {:.1}°", tilt.to_degrees(), self.max_tilt.to_degrees()))
     }
 }
@@ -717,5 +722,9 @@ mod limit_tests {
         assert!(limits.violation(&at(Vector3::zeros(), 61.0)).unwrap().contains("tilted 61.0°"));
         assert!(limits.violation(&at(Vector3::zeros(), 179.0)).unwrap().contains("tilted 179.0°"));
         assert_eq!(Limits::none().violation(&at(Vector3::new(1e6, 0.0, -1e6), 179.0)), None);
+        // The default 90°, on either side (upright states skip the angle).
+        let square = Limits { max_tilt: 90f64.to_radians(), ..Limits::none() };
+        assert_eq!(square.violation(&at(Vector3::zeros(), 89.9)), None);
+        assert!(square.violation(&at(Vector3::zeros(), 90.1)).unwrap().contains("tilted 90.1°"));
     }
 }
