@@ -26,7 +26,7 @@
 
 use crate::error::{Error, Result};
 use crate::reference::{TimeLaw, Timing};
-use crate::topp::{Interval, Topp, WrenchSet};
+use crate::topp::{FacetTable, Interval, Topp, WrenchSet};
 use nalgebra::Vector6;
 
 /// The governor's parameters.
@@ -97,8 +97,10 @@ pub struct Progress {
     extra: Vector6<f64>,
     /// `s̈_r − σ''` at the last step.
     departure: f64,
-    /// The rotors' whole range, for the path's wrench plus the extra.
-    physical: WrenchSet,
+    /// The margin's facets and those of the rotors' whole range (for the path's wrench plus the
+    /// extra) against the grid.
+    margin: FacetTable,
+    physical: FacetTable,
 }
 
 /// Time constant of the low-pass on the extra wrench, s: slower than the loop it would otherwise
@@ -128,7 +130,8 @@ impl Progress {
             )));
         }
         let k_hi: Vec<f64> = sets.iter().map(|k| k.expect("checked above").hi).collect();
-        Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, physical })
+        let (margin, physical) = (topp.facet_table(topp.wrench_set()), topp.facet_table(&physical));
+        Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, margin, physical })
     }
 
     /// The parameters.
@@ -223,8 +226,8 @@ impl Progress {
         // the margin is the room kept for feedback, the extra is the feedback.
         // At the reference's speed, the schedule's and the vehicle's.
         let speeds = [v * v, sched.ds * sched.ds, v_v * v_v];
-        let margin = self.topp.acceleration_ranges(self.topp.wrench_set(), s, speeds, &Vector6::zeros());
-        let rotors = self.topp.acceleration_ranges(&self.physical, s, speeds, &self.extra);
+        let margin = self.topp.acceleration_ranges_in(&self.margin, s, speeds, &Vector6::zeros());
+        let rotors = self.topp.acceleration_ranges_in(&self.physical, s, speeds, &self.extra);
         let [(lo, hi), (lo_s, hi_s), (lo_v, _)] = [0, 1, 2].map(|i| (margin[i].0.max(rotors[i].0), margin[i].1.min(rotors[i].1)));
         let c = 0.25 * gain;
         // A braking curve plans with the deceleration the rotors give at the speed it brakes

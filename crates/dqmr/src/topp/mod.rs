@@ -38,6 +38,7 @@ use crate::vehicle::Vehicle;
 use lp::{project, Row, SLACK};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// Cap on `ṡ²`, so that every LP is bounded where nothing else limits the speed (a node
 /// where the path stands still). Far above any speed a multirotor reaches on a path in seconds.
@@ -145,6 +146,15 @@ pub struct Topp {
     set: WrenchSet,
 }
 
+/// A wrench set's facets `(n, h)` against a TOPP grid's coefficients: `[nᵀa, nᵀb, nᵀc]` at each
+/// node, facet by facet ([`Topp::facet_table`]). Clones share it.
+#[derive(Clone, Debug)]
+pub struct FacetTable {
+    rows: Arc<[[f64; 3]]>,
+    normals: Arc<[(Vector6<f64>, f64)]>,
+    facets: usize,
+}
+
 impl Topp {
     /// The constraints of `path` between `s0` and `s1` on `options.intervals` equal steps.
     pub fn new(path: &Path, vehicle: &Vehicle, gravity: f64, s0: f64, s1: f64, options: &Options) -> Result<Self> {
@@ -244,6 +254,40 @@ impl Topp {
     /// comes out empty, `lo > hi`.
     pub fn acceleration_range(&self, set: &WrenchSet, s: f64, x: f64, extra: &Vector6<f64>) -> (f64, f64) {
         self.acceleration_ranges(set, s, [x], extra)[0]
+    }
+
+    /// `set`'s facets against the coefficients at every node, for
+    /// [`Topp::acceleration_ranges_in`].
+    pub fn facet_table(&self, set: &WrenchSet) -> FacetTable {
+        let rows = self.coefficients.iter().flat_map(|k| set.facets().map(move |(n, _)| [n.dot(&k.a), n.dot(&k.b), n.dot(&k.c)])).collect();
+        FacetTable { rows, normals: set.facets().map(|(n, h)| (*n, h)).collect::<Vec<_>>().into(), facets: set.len() }
+    }
+
+    /// [`Topp::acceleration_ranges`] from a [`FacetTable`] of this grid: `nᵀa`, `nᵀb` and `nᵀc`
+    /// interpolated between the nodes as the coefficients are (the same ranges to rounding),
+    /// `nᵀextra` once per facet. The time-optimal governor asks this at every control step.
+    pub fn acceleration_ranges_in<const N: usize>(&self, table: &FacetTable, s: f64, xs: [f64; N], extra: &Vector6<f64>) -> [(f64, f64); N] {
+        let i = self.interval_of(s);
+        let theta = ((s - self.s[i]) / self.step(i)).clamp(0.0, 1.0);
+        let (here, next) = (&table.rows[i * table.facets..(i + 1) * table.facets], &table.rows[(i + 1) * table.facets..(i + 2) * table.facets]);
+        let lerp = |a: f64, b: f64| a + (b - a) * theta;
+        let mut ranges = [(f64::NEG_INFINITY, f64::INFINITY); N];
+        let free = *extra == Vector6::zeros();
+        for ((p, q), (n, h)) in here.iter().zip(next).zip(table.normals.iter()) {
+            let (e, nb) = (lerp(p[0], q[0]), lerp(p[1], q[1]));
+            let rest = lerp(p[2], q[2]) + if free { 0.0 } else { n.dot(extra) };
+            for (range, x) in ranges.iter_mut().zip(xs) {
+                let room = h - (nb * x + rest);
+                if e > 0.0 {
+                    range.1 = range.1.min(room / e);
+                } else if e < 0.0 {
+                    range.0 = range.0.max(room / e);
+                } else if room < 0.0 {
+                    *range = (f64::INFINITY, f64::NEG_INFINITY); // a limit no s̈ can meet
+                }
+            }
+        }
+        ranges
     }
 
     /// [`Topp::acceleration_range`] at one `s` for several `ṡ²`, the coefficients and each

@@ -340,9 +340,25 @@ fn acceleration_range_under_an_extra_wrench_is_each_rotors_range() {
         }
     }
     assert!(checked >= 3);
+    // The facet table, which the governor asks at every step, gives the same ranges to rounding,
+    // empty ones included (over the MVC), with and without an extra wrench.
+    let table = topp.facet_table(topp.wrench_set());
+    let mvc = topp.max_velocity_curve().unwrap();
+    for k in 0..200 {
+        let s = 40.0 * (k as f64 + 0.37) / 200.0;
+        let i = topp.interval_of(s);
+        let top = mvc[i].min(mvc[i + 1]).powi(2);
+        for extra in [Vector6::zeros(), extra] {
+            let xs = [0.0, 0.5 * top, 0.999 * top, 1.5 * top];
+            let (direct, tabled) = (topp.acceleration_ranges(topp.wrench_set(), s, xs, &extra), topp.acceleration_ranges_in(&table, s, xs, &extra));
+            for (d, t) in direct.iter().zip(&tabled) {
+                let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-9 * (1.0 + a.abs());
+                assert!(if d.0 > d.1 { t.0 > t.1 } else { close(d.0, t.0) && close(d.1, t.1) }, "s = {s}: {d:?} against {t:?}");
+            }
+        }
+    }
     // At the nodes, with no extra, a range exists just under the MVC and none just above it
     // (both speeds in one call: an empty range must not leak into the other).
-    let mvc = topp.max_velocity_curve().unwrap();
     for i in [0, 57, 200, 399] {
         let (s, x) = (topp.grid()[i], mvc[i] * mvc[i]);
         let [under, over] = topp.acceleration_ranges(topp.wrench_set(), s, [x * (1.0 - 1e-6), x * (1.0 + 1e-6)], &Vector6::zeros());
