@@ -146,6 +146,19 @@ pub struct Topp {
     set: WrenchSet,
 }
 
+/// The `s̈` range cut by one facet, `e s̈ <= room`: an upper bound, a lower one, or, where `e = 0`
+/// and `room < 0`, a limit no `s̈` meets (the range empty, `lo > hi`, for good).
+#[inline]
+fn cut(range: &mut (f64, f64), e: f64, room: f64) {
+    if e > 0.0 {
+        range.1 = range.1.min(room / e);
+    } else if e < 0.0 {
+        range.0 = range.0.max(room / e);
+    } else if room < 0.0 {
+        *range = (f64::INFINITY, f64::NEG_INFINITY);
+    }
+}
+
 /// A wrench set's facets `(n, h)` against a TOPP grid's coefficients: `[nᵀa, nᵀb, nᵀc]` at each
 /// node, facet by facet ([`Topp::facet_table`]). Clones share it.
 #[derive(Clone, Debug)]
@@ -277,14 +290,7 @@ impl Topp {
             let (e, nb) = (lerp(p[0], q[0]), lerp(p[1], q[1]));
             let rest = lerp(p[2], q[2]) + if free { 0.0 } else { n.dot(extra) };
             for (range, x) in ranges.iter_mut().zip(xs) {
-                let room = h - (nb * x + rest);
-                if e > 0.0 {
-                    range.1 = range.1.min(room / e);
-                } else if e < 0.0 {
-                    range.0 = range.0.max(room / e);
-                } else if room < 0.0 {
-                    *range = (f64::INFINITY, f64::NEG_INFINITY); // a limit no s̈ can meet
-                }
+                cut(range, e, h - (nb * x + rest));
             }
         }
         ranges
@@ -299,14 +305,7 @@ impl Topp {
         for (n, h) in set.facets() {
             let e = n.dot(&k.a);
             for (range, rest) in ranges.iter_mut().zip(&rests) {
-                let room = h - n.dot(rest);
-                if e > 0.0 {
-                    range.1 = range.1.min(room / e);
-                } else if e < 0.0 {
-                    range.0 = range.0.max(room / e);
-                } else if room < 0.0 {
-                    *range = (f64::INFINITY, f64::NEG_INFINITY); // a limit no s̈ can meet
-                }
+                cut(range, e, h - n.dot(rest));
             }
         }
         ranges
