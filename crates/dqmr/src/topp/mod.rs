@@ -279,7 +279,11 @@ impl Topp {
     /// [`Topp::acceleration_ranges`] from a [`FacetTable`] of this grid: `nᵀa`, `nᵀb` and `nᵀc`
     /// interpolated between the nodes as the coefficients are (the same ranges to rounding),
     /// `nᵀextra` once per facet. The time-optimal governor asks this at every control step.
+    ///
+    /// # Panics
+    /// With a table of a grid of another length (a table belongs to the grid that made it).
     pub fn acceleration_ranges_in<const N: usize>(&self, table: &FacetTable, s: f64, xs: [f64; N], extra: &Vector6<f64>) -> [(f64, f64); N] {
+        assert_eq!(table.rows.len(), self.s.len() * table.facets, "a facet table of another TOPP grid");
         let i = self.interval_of(s);
         let theta = ((s - self.s[i]) / self.step(i)).clamp(0.0, 1.0);
         let (here, next) = (&table.rows[i * table.facets..(i + 1) * table.facets], &table.rows[(i + 1) * table.facets..(i + 2) * table.facets]);
