@@ -101,7 +101,10 @@ impl JetMemo {
     /// The remembered jet carried to `s`, if it was evaluated within `reach` of it.
     #[inline]
     pub fn near(&self, s: f64, reach: f64) -> Option<Jet<DualQuaternion<f64>>> {
-        self.0.filter(|(at, _)| (s - at).abs() <= reach).map(|(at, jet)| if s == at { jet } else { jet.shifted(s - at) })
+        match &self.0 {
+            Some((at, jet)) if (s - at).abs() <= reach => Some(if s == *at { *jet } else { jet.shifted(s - at) }),
+            _ => None,
+        }
     }
 
     /// [`Path::pose_jet`] at `s`, remembered.

@@ -165,7 +165,6 @@ fn cut(range: &mut (f64, f64), e: f64, room: f64) {
 pub struct FacetTable {
     rows: Arc<[[f64; 3]]>,
     normals: Arc<[(Vector6<f64>, f64)]>,
-    facets: usize,
 }
 
 impl Topp {
@@ -273,7 +272,7 @@ impl Topp {
     /// [`Topp::acceleration_ranges_in`].
     pub fn facet_table(&self, set: &WrenchSet) -> FacetTable {
         let rows = self.coefficients.iter().flat_map(|k| set.facets().map(move |(n, _)| [n.dot(&k.a), n.dot(&k.b), n.dot(&k.c)])).collect();
-        FacetTable { rows, normals: set.facets().map(|(n, h)| (*n, h)).collect::<Vec<_>>().into(), facets: set.len() }
+        FacetTable { rows, normals: set.facets().map(|(n, h)| (*n, h)).collect::<Vec<_>>().into() }
     }
 
     /// [`Topp::acceleration_ranges`] from a [`FacetTable`] of this grid: `nᵀa`, `nᵀb` and `nᵀc`
@@ -283,10 +282,11 @@ impl Topp {
     /// # Panics
     /// With a table of a grid of another length (a table belongs to the grid that made it).
     pub fn acceleration_ranges_in<const N: usize>(&self, table: &FacetTable, s: f64, xs: [f64; N], extra: &Vector6<f64>) -> [(f64, f64); N] {
-        assert_eq!(table.rows.len(), self.s.len() * table.facets, "a facet table of another TOPP grid");
+        let facets = table.normals.len();
+        assert_eq!(table.rows.len(), self.s.len() * facets, "a facet table of another TOPP grid");
         let i = self.interval_of(s);
         let theta = ((s - self.s[i]) / self.step(i)).clamp(0.0, 1.0);
-        let (here, next) = (&table.rows[i * table.facets..(i + 1) * table.facets], &table.rows[(i + 1) * table.facets..(i + 2) * table.facets]);
+        let (here, next) = (&table.rows[i * facets..(i + 1) * facets], &table.rows[(i + 1) * facets..(i + 2) * facets]);
         let lerp = |a: f64, b: f64| a + (b - a) * theta;
         let mut ranges = [(f64::NEG_INFINITY, f64::INFINITY); N];
         let free = *extra == Vector6::zeros();

@@ -344,6 +344,7 @@ fn acceleration_range_under_an_extra_wrench_is_each_rotors_range() {
     // empty ones included (over the MVC), with and without an extra wrench.
     let table = topp.facet_table(topp.wrench_set());
     let mvc = topp.max_velocity_curve().unwrap();
+    let (mut ranges, mut empties) = (0, 0);
     for k in 0..200 {
         let s = 40.0 * (k as f64 + 0.37) / 200.0;
         let i = topp.interval_of(s);
@@ -354,9 +355,11 @@ fn acceleration_range_under_an_extra_wrench_is_each_rotors_range() {
             for (d, t) in direct.iter().zip(&tabled) {
                 let close = |a: f64, b: f64| a == b || (a - b).abs() <= 1e-9 * (1.0 + a.abs());
                 assert!(if d.0 > d.1 { t.0 > t.1 } else { close(d.0, t.0) && close(d.1, t.1) }, "s = {s}: {d:?} against {t:?}");
+                (ranges, empties) = if d.0 > d.1 { (ranges, empties + 1) } else { (ranges + 1, empties) };
             }
         }
     }
+    assert!(ranges > 500 && empties > 100, "{ranges} ranges, {empties} empty");
     // At the nodes, with no extra, a range exists just under the MVC and none just above it
     // (both speeds in one call: an empty range must not leak into the other).
     for i in [0, 57, 200, 399] {
