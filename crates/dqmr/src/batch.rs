@@ -3,6 +3,13 @@
 //! disturbances, so a batch gives the same numbers as the flights flown one by one, in any
 //! order and on any number of threads.
 //!
+//! Flights that are one flight for a while are flown that far once: metrics-only flights of one
+//! controller whose scenarios differ only in their disturbances' windows or their durations
+//! ([`Scenario::shared_until`]), such as a sweep of the paper's hold length, share everything up
+//! to the first moment they can part. Of such a family, the flight that shares the most with the
+//! others is flown from the start, and each other flight is copied off it at the last control
+//! step they share and flown on from there as its own (the same numbers, to the bit).
+//!
 //! ```
 //! use dqmr::batch::{fly_many, pool, Job};
 //! use dqmr::scenario::{ControllerKind, Keep, Scenario};
@@ -20,10 +27,13 @@
 //! ```
 
 use crate::error::{Error, Result};
+use crate::metrics::Release;
 use crate::scenario::{ControllerKind, FlightResult, Keep, Scenario};
 use crate::sim::NativePlant;
 use rayon::prelude::*;
 use rayon::ThreadPool;
+use std::collections::HashMap;
+use std::sync::{Mutex, OnceLock};
 
 /// One flight of a batch: a scenario and one of its controllers, on the native plant.
 #[derive(Clone, Copy, Debug)]
@@ -57,7 +67,124 @@ pub fn pool(threads: usize) -> Result<ThreadPool> {
 /// the flight's own (a flight that diverged is `Ok` with its reason in its outcome; `Err` is a
 /// job that could not fly, e.g. a controller the vehicle cannot carry).
 pub fn fly_many(jobs: &[Job], keep: Keep, pool: &ThreadPool) -> Vec<Result<FlightResult>> {
-    // One job per task: flights differ in cost by 10× (controllers, durations), so work
-    // stealing, not equal shares, keeps both cores busy to the end.
-    pool.install(|| jobs.par_iter().with_max_len(1).map(|job| job.fly(keep)).collect())
+    if keep != Keep::Metrics {
+        // One job per task: flights differ in cost by 10× (controllers, durations), so work
+        // stealing, not equal shares, keeps both cores busy to the end.
+        return pool.install(|| jobs.par_iter().with_max_len(1).map(|job| job.fly(keep)).collect());
+    }
+    let slots: Vec<OnceLock<Result<FlightResult>>> = jobs.iter().map(|_| OnceLock::new()).collect();
+    pool.install(|| families(jobs).par_iter().with_max_len(1).for_each(|family| fly_family(jobs, family, &slots)));
+    slots.into_iter().map(|slot| slot.into_inner().unwrap_or_else(|| Err(Error::Infeasible("a job of the batch was not flown".into())))).collect()
+}
+
+/// Metrics-only flights of one controller that share their start: `trunk` flies from the
+/// first step, and each branch `(job, k)` is copied off it at control step `k`, by `k`.
+#[derive(Debug, PartialEq)]
+struct Family {
+    trunk: usize,
+    branches: Vec<(usize, usize)>,
+}
+
+/// The jobs in families: by controller and everything but disturbances and duration, then
+/// around the flight that shares the most control steps with the others; flights that share
+/// no step with it form families of their own the same way.
+fn families(jobs: &[Job]) -> Vec<Family> {
+    let mut groups: Vec<Vec<usize>> = Vec::new();
+    let mut by_key: HashMap<(ControllerKind, String), usize> = HashMap::new();
+    for (i, job) in jobs.iter().enumerate() {
+        match job.scenario.trunk_key() {
+            Some(key) => {
+                let g = *by_key.entry((job.controller, key)).or_insert_with(|| {
+                    groups.push(Vec::new());
+                    groups.len() - 1
+                });
+                groups[g].push(i);
+            }
+            None => groups.push(vec![i]),
+        }
+    }
+    let mut families = Vec::new();
+    for mut group in groups {
+        while !group.is_empty() {
+            let rates = *jobs[group[0]].scenario.rates();
+            let shared = |a: usize, b: usize| rates.steps_before(jobs[a].scenario.schedule_shared_until(jobs[b].scenario));
+            let trunk = *group.iter().max_by_key(|&&a| group.iter().filter(|&&b| b != a).map(|&b| shared(a, b)).sum::<usize>()).expect("not empty");
+            let (mut branches, rest): (Vec<_>, Vec<_>) = group.iter().filter(|&&b| b != trunk).map(|&b| (b, shared(trunk, b))).partition(|(_, k)| *k > 0);
+            branches.sort_by_key(|(_, k)| *k);
+            families.push(Family { trunk, branches });
+            group = rest.into_iter().map(|(b, _)| b).collect();
+        }
+    }
+    families
+}
+
+/// Flies `family` into the jobs' `slots`, each branch on as its own task (so that one family
+/// keeps every thread busy too), then the catch-up bounds of them all at once
+/// ([`Scenario::bounds_after`]: the flights of a hold-length family are released from one
+/// point).
+fn fly_family(jobs: &[Job], family: &Family, slots: &[OnceLock<Result<FlightResult>>]) {
+    let trunk = &jobs[family.trunk];
+    let Ok(mut flight) = trunk.scenario.take_off(trunk.controller) else {
+        // Each job reports its own error.
+        let members: Vec<usize> = std::iter::once(family.trunk).chain(family.branches.iter().map(|(i, _)| *i)).collect();
+        members.par_iter().for_each(|&i| drop(slots[i].set(jobs[i].fly(Keep::Metrics))));
+        return;
+    };
+    let landed = Mutex::new(Vec::new());
+    rayon::scope(|scope| {
+        for &(i, k) in &family.branches {
+            trunk.scenario.fly_to(&mut flight, k);
+            let (job, landed, slot) = (&jobs[i], &landed, &slots[i]);
+            match job.scenario.continue_from(&flight) {
+                Some(mut branch) => scope.spawn(move |_| {
+                    job.scenario.fly_to(&mut branch, usize::MAX);
+                    let result = Scenario::land(job.controller.name(), branch);
+                    landed.lock().expect("no flight panics").push((i, result));
+                }),
+                None => scope.spawn(move |_| drop(slot.set(job.fly(Keep::Metrics)))),
+            }
+        }
+        trunk.scenario.fly_to(&mut flight, usize::MAX);
+        let result = Scenario::land(trunk.controller.name(), flight);
+        landed.lock().expect("no flight panics").push((family.trunk, result));
+    });
+    let landed = landed.into_inner().expect("no flight panics");
+    // The members' scenarios differ in their disturbances only: the trunk's path, schedule
+    // and TOPP grid are theirs.
+    let released: Vec<(usize, Release)> = landed.iter().enumerate().filter_map(|(n, (_, r))| Some((n, r.as_ref().ok()?.1?))).collect();
+    let bounds = trunk.scenario.bounds_after(&released.iter().map(|(_, r)| *r).collect::<Vec<_>>());
+    let mut bound_of = vec![None; landed.len()];
+    released.iter().zip(bounds).for_each(|((n, _), b)| bound_of[*n] = b);
+    for ((i, result), bound) in landed.into_iter().zip(bound_of) {
+        let result = result.map(|(mut r, _)| {
+            r.metrics.catch_up_bound_s = bound;
+            r
+        });
+        drop(slots[i].set(result));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_family_grows_around_a_long_hold_and_parts_where_the_holds_end() {
+        let text = |seed: u64, hold: f64| {
+            format!("duration = 8.0\nseed = {seed}\n[vehicle]\npreset = \"neo11-tilted\"\n[path]\nshape = \"circle\"\nradius = 1.0\nzeta = 0.5\nduration = 5.0\n[[disturbances]]\nkind = \"hold\"\nstart = 2.0\nduration = {hold}\n")
+        };
+        let scenarios: Vec<Scenario> = [(0, 1.5), (0, 3.0), (1, 3.0), (0, 2.0)].iter().map(|&(seed, hold)| Scenario::from_toml(&text(seed, hold)).unwrap()).collect();
+        let mut jobs: Vec<Job> = scenarios.iter().map(|scenario| Job { scenario, controller: ControllerKind::Tracking }).collect();
+        jobs.push(Job { scenario: &scenarios[0], controller: ControllerKind::Regulation });
+        // Control step k runs physics from 2k ms and 2k + 1 ms: a family parts at the first step
+        // with a physics step at or after the shorter hold's end.
+        let rates = *scenarios[0].rates();
+        let parts = |end: f64| (0..).find(|&k: &usize| (0..2).any(|j| k as f64 * rates.control_dt() + j as f64 * rates.physics_dt >= end)).unwrap();
+        assert_eq!(parts(3.5), 1750);
+        let mut found = families(&jobs);
+        found.sort_by_key(|f| f.trunk);
+        // The 2 s and 3 s holds share as much with the rest (the last of them is the trunk); the
+        // other seed and the other controller fly alone.
+        assert_eq!(found, [Family { trunk: 2, branches: vec![] }, Family { trunk: 3, branches: vec![(0, parts(3.5)), (1, parts(4.0))] }, Family { trunk: 4, branches: vec![] }]);
+    }
 }

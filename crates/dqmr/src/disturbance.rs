@@ -197,6 +197,46 @@ fn normal3(rng: &mut ChaCha8Rng) -> Vector3<f64> {
     Vector3::new(StandardNormal.sample(rng), StandardNormal.sample(rng), StandardNormal.sample(rng))
 }
 
+impl Disturbance {
+    /// The window `[start, start + duration)` it acts over, if it has one.
+    fn window(&self) -> Option<(f64, f64)> {
+        match self {
+            Disturbance::Hold { start, duration } | Disturbance::Gust { start, duration, .. } | Disturbance::Pulse { start, duration, .. } => Some((*start, *duration)),
+            Disturbance::Wind { .. } | Disturbance::Turbulence { .. } => None,
+        }
+    }
+}
+
+/// The time up to which the lists `a` and `b` (under one seed, sensor noise and physics step)
+/// act the same on a flight, s: infinite for equal lists; where entries differ, the first start
+/// of either, except that two holds from the same start agree until the shorter one ends. Lists
+/// that differ otherwise (in length, wind, turbulence) agree nowhere: 0.
+///
+/// ```
+/// use dqmr::disturbance::{shared_until, Disturbance};
+/// let hold = |duration| Disturbance::Hold { start: 9.0, duration };
+/// let gust = |start| Disturbance::Gust { start, duration: 2.0, peak: [3.0, 0.0, 0.0] };
+/// assert_eq!(shared_until(&[hold(7.0), gust(30.0)], &[hold(3.0), gust(20.0)]), 12.0);
+/// assert_eq!(shared_until(&[hold(7.0)], &[hold(7.0)]), f64::INFINITY);
+/// assert_eq!(shared_until(&[hold(7.0)], &[]), 0.0);
+/// ```
+pub fn shared_until(a: &[Disturbance], b: &[Disturbance]) -> f64 {
+    if a.len() != b.len() {
+        return 0.0;
+    }
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| match (x, y) {
+            _ if x == y => f64::INFINITY,
+            (Disturbance::Hold { start: s, duration: d }, Disturbance::Hold { start: s2, duration: d2 }) if s == s2 => s + d.min(*d2),
+            _ => match (x.window(), y.window()) {
+                (Some((s, _)), Some((s2, _))) => s.min(s2),
+                _ => 0.0,
+            },
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Runtime state of a scenario's disturbances, stepped once per physics step of `dt`.
 #[derive(Clone, Debug)]
 pub struct Disturbances {
@@ -230,6 +270,13 @@ impl Disturbances {
     /// No disturbance at all.
     pub fn none() -> Self {
         Disturbances { list: Vec::new(), noise: SensorNoise::default(), rng: ChaCha8Rng::seed_from_u64(0), turbulence: Vec::new() }
+    }
+
+    /// `other`'s list and noise carried on from where these disturbances are: their random
+    /// stream and turbulence filters, for a flight continued as another that they act the same
+    /// on so far ([`shared_until`]).
+    pub(crate) fn continued_as(&self, other: Disturbances) -> Disturbances {
+        Disturbances { rng: self.rng.clone(), turbulence: self.turbulence.clone(), ..other }
     }
 
     /// Whether the vehicle is held at time `t`.

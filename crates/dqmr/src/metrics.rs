@@ -198,7 +198,7 @@ impl Summary {
         Summary {
             length: path.length(),
             t0: law.t0(),
-            release: holds.iter().map(|h| h.1).fold(law.t0(), f64::max),
+            release: last_release(holds).map_or(law.t0(), |r| r.max(law.t0())),
             lambda_max_after_release: 0.0,
             lambda_squares: 0.0,
             lambda_samples: 0,
@@ -346,10 +346,20 @@ impl<'a> Meter<'a> {
             pending: VecDeque::new(),
             rows: 0,
             last_t: None,
-            release_time: holds.iter().map(|h| h.1).reduce(f64::max),
+            release_time: last_release(holds),
             release: None,
             failed: None,
         }
+    }
+
+    /// The same flight measured as one held over `holds` instead: a flight continued as another
+    /// that agrees with it so far ([`crate::batch`]), before either's last release (only samples
+    /// from there on read the holds).
+    pub(crate) fn rescheduled(&mut self, holds: &[(f64, f64)]) {
+        let before = |release: Option<f64>| self.last_t.zip(release).map_or(true, |(t, r)| t < r);
+        debug_assert!(before(self.release_time) && before(last_release(holds)));
+        self.summary.release = last_release(holds).map_or(self.law.t0(), |r| r.max(self.law.t0()));
+        self.release_time = last_release(holds);
     }
 
     /// One control step: its time (not before the previous one's), the true state, the rotor
@@ -395,6 +405,11 @@ impl<'a> Meter<'a> {
         }
         Ok((self.summary.finish(self.rows), self.release))
     }
+}
+
+/// The end of the last of `holds`, if any.
+fn last_release(holds: &[(f64, f64)]) -> Option<f64> {
+    holds.iter().map(|h| h.1).reduce(f64::max)
 }
 
 /// A decided sample into the summary (its time and `L(s_d)` the oldest pending).

@@ -540,6 +540,22 @@ pub struct Scenario {
     tail: std::sync::OnceLock<Arc<Tail>>,
 }
 
+/// A metrics-only flight of a scenario between two control steps, owning what it carries, so
+/// that it can be copied mid-air and flown on as the flight of another scenario that agrees with
+/// it so far ([`Scenario::shared_until`]): how [`crate::batch`] flies the start such flights
+/// share once.
+pub(crate) struct Airborne<'a> {
+    controller: Box<dyn Controller>,
+    plant: NativePlant,
+    disturbances: Disturbances,
+    meter: Meter<'a>,
+    /// Control steps flown.
+    k: usize,
+    outcome: Result<()>,
+    /// Wall time spent flying it, s (a continued flight's includes the start it shares).
+    seconds: f64,
+}
+
 /// What a flight keeps of its log once measured: the metrics always see every row.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Keep {
@@ -896,13 +912,9 @@ impl Scenario {
         let mut disturbances = self.disturbances();
         let (rates, duration, limits) = (&self.rates, self.duration(), &self.limits);
         let mut result = if keep == Keep::Metrics {
-            let holds = self.hold_windows();
-            let mut meter = Meter::new(self.reference.path(), self.reference.time_law(), &holds, &self.vehicle, 1.0);
+            let mut meter = self.meter();
             let outcome = sim::fly_recording(&mut meter, plant, controller, rates, duration, &mut disturbances, limits);
-            let (mut metrics, release) = meter.finish()?;
-            metrics.catch_up_bound_s = release.and_then(|r| self.bound_after(&r));
-            let flight = Flight { log: sim::Log::default(), outcome };
-            FlightResult { controller: name.to_string(), flight, s_desired: Vec::new(), errors: PathErrors::default(), metrics, seconds: 0.0 }
+            self.measured(name, meter, outcome)?
         } else {
             let mut log = sim::Log::with_capacity(rates.steps(duration));
             let outcome = sim::fly_recording(&mut log, plant, controller, rates, duration, &mut disturbances, limits);
@@ -914,6 +926,117 @@ impl Scenario {
         }
         result.seconds = start.elapsed().as_secs_f64();
         Ok(result)
+    }
+
+    /// How this scenario's flights are measured as they fly.
+    fn meter(&self) -> Meter<'_> {
+        Meter::new(self.reference.path(), self.reference.time_law(), &self.hold_windows(), &self.vehicle, 1.0)
+    }
+
+    /// A metrics-only flight's result from its meter and outcome.
+    fn measured(&self, name: &str, meter: Meter, outcome: Result<()>) -> Result<FlightResult> {
+        let (mut result, release) = Self::unbounded(name, meter, outcome)?;
+        result.metrics.catch_up_bound_s = release.and_then(|r| self.bound_after(&r));
+        Ok(result)
+    }
+
+    /// [`Scenario::measured`] but for the catch-up bound, and the state it starts from.
+    fn unbounded(name: &str, meter: Meter, outcome: Result<()>) -> Result<(FlightResult, Option<Release>)> {
+        let (metrics, release) = meter.finish()?;
+        let flight = Flight { log: sim::Log::default(), outcome };
+        Ok((FlightResult { controller: name.to_string(), flight, s_desired: Vec::new(), errors: PathErrors::default(), metrics, seconds: 0.0 }, release))
+    }
+
+    /// The time up to which a flight of this scenario and one of `other` under the same
+    /// controller are one flight, s: where the scenarios are the same but for their names,
+    /// descriptions, durations and disturbances, the shorter duration or the time their
+    /// disturbances part ([`crate::disturbance::shared_until`]), whichever is first; 0 otherwise.
+    ///
+    /// ```
+    /// use dqmr::scenario::Scenario;
+    /// let paper = std::fs::read_to_string("../../scenarios/paper.toml").unwrap();
+    /// let held = |d: &str| Scenario::from_toml(&paper.replace("duration = 7.0", &format!("duration = {d}"))).unwrap();
+    /// // Held from 9 s for 3 s or for 7 s: one flight until the shorter hold ends.
+    /// assert_eq!(held("3.0").shared_until(&held("7.0")), 12.0);
+    /// let other_seed = Scenario::from_toml(&paper.replace("seed = 1", "seed = 2")).unwrap();
+    /// assert_eq!(held("7.0").shared_until(&other_seed), 0.0);
+    /// ```
+    pub fn shared_until(&self, other: &Scenario) -> f64 {
+        if self.trunk_spec() != other.trunk_spec() {
+            return 0.0;
+        }
+        self.schedule_shared_until(other)
+    }
+
+    /// What flights of one controller must have in common to share their start: the spec but
+    /// its name, description, duration and disturbances.
+    fn trunk_spec(&self) -> ScenarioSpec {
+        ScenarioSpec { name: None, description: None, duration: None, disturbances: Vec::new(), ..self.spec.clone() }
+    }
+
+    /// [`Scenario::trunk_spec`] as text, to group many scenarios by (`None`: not groupable).
+    pub(crate) fn trunk_key(&self) -> Option<String> {
+        serde_json::to_string(&self.trunk_spec()).ok()
+    }
+
+    /// [`Scenario::shared_until`] of two scenarios with the same [`Scenario::trunk_key`].
+    pub(crate) fn schedule_shared_until(&self, other: &Scenario) -> f64 {
+        crate::disturbance::shared_until(&self.spec.disturbances, &other.spec.disturbances).min(self.duration()).min(other.duration())
+    }
+
+    /// This scenario's flight of `kind` before its first step, measured as it flies.
+    pub(crate) fn take_off(&self, kind: ControllerKind) -> Result<Airborne<'_>> {
+        Ok(Airborne {
+            controller: self.controller(kind)?,
+            plant: NativePlant::sharing(self.vehicle.clone(), self.spec.gravity, self.initial_state()),
+            disturbances: self.disturbances(),
+            meter: self.meter(),
+            k: 0,
+            outcome: Ok(()),
+            seconds: 0.0,
+        })
+    }
+
+    /// Flies `flight` on to control step `k`, or to this scenario's end; nothing once it has
+    /// stopped.
+    pub(crate) fn fly_to(&self, flight: &mut Airborne, k: usize) {
+        let end = k.min(self.rates.steps(self.duration()));
+        if flight.outcome.is_err() || flight.k >= end {
+            return;
+        }
+        let start = std::time::Instant::now();
+        let a = flight;
+        a.outcome = sim::fly_steps(&mut a.meter, &mut a.plant, a.controller.as_mut(), &self.rates, a.k..end, &mut a.disturbances, &self.limits);
+        a.k = end;
+        a.seconds += start.elapsed().as_secs_f64();
+    }
+
+    /// A copy of `flight`, the flight of a scenario that agrees with this one until its control
+    /// step now ([`Scenario::shared_until`], [`sim::Rates::steps_before`]), flying on as this
+    /// scenario's: under its disturbances from now on, measured against its holds. `None` where
+    /// the controller cannot be copied.
+    pub(crate) fn continue_from<'a>(&self, flight: &Airborne<'a>) -> Option<Airborne<'a>> {
+        let mut meter = flight.meter.clone();
+        meter.rescheduled(&self.hold_windows());
+        Some(Airborne {
+            controller: flight.controller.fork()?,
+            plant: flight.plant.clone(),
+            disturbances: flight.disturbances.continued_as(self.disturbances()),
+            meter,
+            k: flight.k,
+            outcome: flight.outcome.clone(),
+            seconds: flight.seconds,
+        })
+    }
+
+    /// `flight`'s result, flown to the end or stopped, and its state at the last release: what
+    /// [`Scenario::fly_keeping`] gives with [`Keep::Metrics`] once
+    /// [`Scenario::bounds_after`] adds the catch-up bound.
+    pub(crate) fn land(name: &str, flight: Airborne) -> Result<(FlightResult, Option<Release>)> {
+        let start = std::time::Instant::now();
+        let (mut result, release) = Self::unbounded(name, flight.meter, flight.outcome)?;
+        result.seconds = flight.seconds + start.elapsed().as_secs_f64();
+        Ok((result, release))
     }
 
     /// The schedule σ(t), the path errors and the metrics of a log on this scenario, whoever
@@ -937,8 +1060,30 @@ impl Scenario {
     /// path and the foot point's speed `v·p'/|p'|²`. `None` where the vehicle is not behind the
     /// schedule then.
     fn bound_after(&self, release: &Release) -> Option<f64> {
-        let tangent = self.reference.path().position_jet(release.s).d1;
-        let s_dot = (release.velocity.dot(&tangent) / tangent.norm_squared()).max(0.0);
-        self.catch_up_bound(release.t, release.s, s_dot, None).ok().map(|c| c.time - release.t)
+        self.bounds_after(&[*release])[0]
+    }
+
+    /// [`Scenario::bound_after`] of many flights, with one TOPP for those released at one point
+    /// with one velocity (flights held for different lengths there) and each profile to a node
+    /// computed once for them ([`Topp::catch_ups`]).
+    pub(crate) fn bounds_after(&self, releases: &[Release]) -> Vec<Option<f64>> {
+        let (law, end) = (self.reference.time_law(), self.reference.path().duration());
+        let mut bounds = vec![None; releases.len()];
+        let mut done = vec![false; releases.len()];
+        for (i, r) in releases.iter().enumerate() {
+            if done[i] {
+                continue;
+            }
+            let alike: Vec<usize> = (i..releases.len()).filter(|&j| !done[j] && releases[j].s.to_bits() == r.s.to_bits() && releases[j].velocity == r.velocity).collect();
+            alike.iter().for_each(|&j| done[j] = true);
+            let tangent = self.reference.path().position_jet(r.s).d1;
+            let s_dot = (r.velocity.dot(&tangent) / tangent.norm_squared()).max(0.0);
+            let times: Vec<f64> = alike.iter().map(|&j| releases[j].t).collect();
+            let Ok(Ok(catch_ups)) = self.topp(r.s, end, None).map(|topp| topp.catch_ups(law, &times, s_dot)) else { continue };
+            for (&j, c) in alike.iter().zip(catch_ups) {
+                bounds[j] = c.ok().map(|c| c.time - releases[j].t);
+            }
+        }
+        bounds
     }
 }

@@ -65,6 +65,31 @@ impl Rates {
     pub fn steps(&self, duration: f64) -> usize {
         (duration / self.control_dt()).round() as usize
     }
+
+    /// How many control steps from the first have every physics step start before `t`: as far
+    /// as two flights whose disturbances agree until `t` are one flight (`usize::MAX` for an
+    /// infinite `t`).
+    ///
+    /// ```
+    /// let rates = dqmr::sim::Rates::from_hz(1000.0, 500.0).unwrap();
+    /// // Step 5 runs physics from 10 ms and from 11 ms: steps 0 to 4 start before 10.5 ms.
+    /// assert_eq!((rates.steps_before(0.0105), rates.steps_before(0.0115), rates.steps_before(0.0)), (5, 6, 0));
+    /// ```
+    pub fn steps_before(&self, t: f64) -> usize {
+        if t == f64::INFINITY {
+            return usize::MAX;
+        }
+        // The time of the last physics step of control step k, as the loop computes it.
+        let last = |k: usize| k as f64 * self.control_dt() + (self.physics_per_control - 1) as f64 * self.physics_dt;
+        let mut k = (t.max(0.0) / self.control_dt()) as usize;
+        while k > 0 && last(k - 1) >= t {
+            k -= 1;
+        }
+        while last(k) < t {
+            k += 1;
+        }
+        k
+    }
 }
 
 /// One row per control step.
@@ -432,9 +457,22 @@ pub fn fly_recording(
     disturbances: &mut Disturbances,
     limits: &Limits,
 ) -> Result<()> {
-    let steps = rates.steps(duration);
-    let mut loop_ = Stepper::new(plant, disturbances, rates, limits);
-    for _ in 0..steps {
+    fly_steps(recorder, plant, controller, rates, 0..rates.steps(duration), disturbances, limits)
+}
+
+/// Control steps `steps` of a flight whose earlier steps (if any) `plant`, `controller` and
+/// `disturbances` have flown, recorded into `recorder`: [`fly_recording`] in parts.
+pub fn fly_steps(
+    recorder: &mut impl Recorder,
+    plant: &mut dyn Plant,
+    controller: &mut dyn Controller,
+    rates: &Rates,
+    steps: std::ops::Range<usize>,
+    disturbances: &mut Disturbances,
+    limits: &Limits,
+) -> Result<()> {
+    let mut loop_ = Stepper::resume(plant, disturbances, rates, limits, steps.start);
+    for _ in steps {
         let t = loop_.time();
         let estimate = loop_.observe()?;
         let cmd = controller.command(t, &estimate).map_err(|e| Error::Diverged { t, reason: e.to_string() })?;

@@ -59,3 +59,41 @@ fn what_a_flight_keeps_is_the_full_logs_rows() {
     assert_eq!(lean.metrics, full.metrics);
     assert!(lean.seconds > 0.0);
 }
+
+#[test]
+fn flights_that_share_their_start_in_a_batch_are_each_flight_alone() {
+    // Hold lengths (one family per seed and controller), a gust from two starts, and a torque
+    // pulse that throws one flight out of its region after the hold: each flown alone and in
+    // a batch that flies their common start once.
+    let with = |seed: u64, hold: f64, extra: &str| {
+        Scenario::from_toml(&(TEXT.replace("seed = 3", &format!("seed = {seed}")).replace("duration = 1.5", &format!("duration = {hold}")) + extra)).unwrap()
+    };
+    let gust = |start: f64| format!("[[disturbances]]\nkind = \"gust\"\nstart = {start}\nduration = 1.0\npeak = [2.0, 0.0, 0.0]\n");
+    let crash = "[[disturbances]]\nkind = \"pulse\"\nstart = 5.0\nduration = 1.0\ntorque = [0.0, 40.0, 0.0]\n";
+    let mut scenarios: Vec<Scenario> = [(0, 1.5), (0, 3.0), (0, 0.5), (1, 1.5), (1, 2.5)].iter().map(|&(seed, hold)| with(seed, hold, &gust(5.0))).collect();
+    scenarios.extend([with(0, 1.5, &gust(6.0)), with(0, 3.0, crash), with(0, 1.0, crash)]);
+    assert_eq!(scenarios[0].shared_until(&scenarios[1]), 3.5);
+    assert_eq!(scenarios[0].shared_until(&scenarios[5]), 5.0);
+    assert_eq!(scenarios[1].shared_until(&scenarios[5]), 3.5);
+    assert_eq!(scenarios[0].shared_until(&scenarios[3]), 0.0);
+    let kinds = [ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal];
+    let jobs: Vec<Job> = scenarios.iter().flat_map(|s| kinds.map(|controller| Job { scenario: s, controller })).collect();
+    let alone: Vec<_> = jobs.iter().map(|j| j.fly(Keep::Metrics).unwrap()).collect();
+    let crashed = alone.iter().filter(|a| a.flight.outcome.is_err()).count();
+    assert!(crashed >= 3, "{crashed} of the pulsed flights crashed");
+    let bounded = alone.iter().filter(|a| a.metrics.catch_up_bound_s.is_some()).count();
+    assert!(bounded >= 12, "{bounded} flights with a catch-up bound");
+    // The hold lengths part the flights: none is another's.
+    assert_ne!(alone[0].metrics, alone[kinds.len()].metrics);
+    assert_ne!(alone[0].metrics.delta_max_m, alone[2 * kinds.len()].metrics.delta_max_m);
+    for threads in [1, 2] {
+        let flights = fly_many(&jobs, Keep::Metrics, &pool(threads).unwrap());
+        for ((f, a), job) in flights.iter().zip(&alone).zip(&jobs) {
+            let f = f.as_ref().unwrap();
+            let what = format!("{} held {:?} on {threads} threads", a.controller, job.scenario.hold_windows());
+            assert_eq!(f.controller, a.controller, "{what}");
+            assert_eq!(f.metrics, a.metrics, "{what}");
+            assert_eq!(f.flight.outcome, a.flight.outcome, "{what}");
+        }
+    }
+}

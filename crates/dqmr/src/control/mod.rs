@@ -114,6 +114,13 @@ impl Command {
 pub trait Controller: Send + Sync {
     /// Rotor speed commands for state estimate `x` at time `t`.
     fn command(&mut self, t: f64, x: &State) -> Result<Command>;
+
+    /// A copy of this controller as it stands mid-flight, to fly on from here as another flight
+    /// ([`crate::batch`]: flights that share their start); `None`, the default, where it cannot
+    /// be copied.
+    fn fork(&self) -> Option<Box<dyn Controller>> {
+        None
+    }
 }
 
 /// The common tail of the feedback-linearizing controllers: μ → wrench (20) + (25) → speeds.
@@ -360,6 +367,10 @@ impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
         self.pd.command(t, x, &self.reference.jet(t), t, true).map(|(cmd, _)| cmd)
+    }
+
+    fn fork(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
     }
 }
 

@@ -108,6 +108,10 @@ impl Controller for RecoveryOptimal {
         self.extra = Some(cmd.allocation.requested.force_first() - own.force_first());
         Ok(cmd)
     }
+
+    fn fork(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
 }
 
 #[cfg(test)]

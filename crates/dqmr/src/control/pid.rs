@@ -129,4 +129,8 @@ impl Controller for Pid {
         self.last = Some((t, allocation.saturated));
         Ok(Command::of(allocation, Vector6::repeat(f64::NAN), t, self.reference.time_law().at(t), Chart::world()))
     }
+
+    fn fork(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
 }

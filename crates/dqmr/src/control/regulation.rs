@@ -394,6 +394,10 @@ impl Controller for Regulation {
         cmd.rho = recovery.map_or(f64::NAN, |r| r.0);
         Ok(cmd)
     }
+
+    fn fork(&self) -> Option<Box<dyn Controller>> {
+        Some(Box::new(self.clone()))
+    }
 }
 
 #[cfg(test)]

@@ -35,15 +35,20 @@ impl Topp {
     /// `law`. The grid must end at the law's end of path, and the state must be on or behind the
     /// schedule (`σ(t) >= s`).
     pub fn catch_up(&self, law: &TimeLaw, t: f64, s_dot: f64) -> Result<CatchUp> {
+        self.catch_ups(law, &[t], s_dot)?.pop().expect("one time, one bound")
+    }
+
+    /// [`Topp::catch_up`] from one state at each of `times` (flights held for different lengths
+    /// at one point, [`crate::batch`]): each profile to a node is computed once for them all,
+    /// and each bound is the one [`Topp::catch_up`] gives. `Err` for a grid that does not end
+    /// with the schedule; each time's own error (a state ahead of the schedule, no way to the
+    /// end) in its place.
+    pub fn catch_ups(&self, law: &TimeLaw, times: &[f64], s_dot: f64) -> Result<Vec<Result<CatchUp>>> {
         non_negative("s_dot", s_dot)?;
-        crate::error::finite("t", &[t])?;
         let (s0, last) = (self.s[0], self.s.len() - 1);
         let s_end = law.at(law.end_time()).s;
         if (self.s[last] - s_end).abs() > 1e-9 * (1.0 + s_end) {
             return Err(Error::field("topp.range", format!("[{s0}, {}]", self.s[last]), format!("a grid that ends where the schedule does, s = {s_end}")));
-        }
-        if law.at(t).s < s0 - 1e-9 {
-            return Err(Error::field("s", s0, format!("a state on or behind the schedule, s <= σ(t) = {}", law.at(t).s)));
         }
         let x0 = s_dot * s_dot;
         let tau: Vec<f64> = self.s.iter().map(|&s| law.time_of(s)).collect();
@@ -51,35 +56,48 @@ impl Topp {
             let m = law.at(tm);
             rows[..self.own].iter().all(|r| r.e * m.dds + r.k * m.ds * m.ds <= r.r + 1e-9 * (1.0 + r.r.abs()))
         });
-        // (slack τ_m − t − T_m, profile) of meeting at node m; None if unreachable.
-        let meet = |m: usize| -> Option<(f64, Profile)> {
-            let ds = if m == last { 0.0 } else { law.at(tau[m]).ds };
-            self.profile_to(m, x0, ds * ds).map(|p| (tau[m] - t - p.duration, p))
+        // The profile to meet the schedule at node m; None if unreachable.
+        let mut profiles: Vec<Option<Option<Profile>>> = vec![None; last + 1];
+        let mut profile = |m: usize| -> Option<Profile> {
+            profiles[m]
+                .get_or_insert_with(|| {
+                    let ds = if m == last { 0.0 } else { law.at(tau[m]).ds };
+                    self.profile_to(m, x0, ds * ds)
+                })
+                .clone()
         };
-        let end = meet(last)
-            .ok_or_else(|| Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin")))?;
-        // Bisection on the first node met in time; the meetings at its two ends are kept.
-        let (mut lo, mut hi) = (0, last);
-        let (mut at_lo, mut at_hi) = (None, None);
-        while hi - lo > 1 {
-            let mid = (lo + hi) / 2;
-            let met = meet(mid);
-            if met.as_ref().is_some_and(|(slack, _)| *slack >= 0.0) {
-                (hi, at_hi) = (mid, met);
-            } else {
-                (lo, at_lo) = (mid, met);
+        let at = |t: f64, profile: &mut dyn FnMut(usize) -> Option<Profile>| -> Result<CatchUp> {
+            crate::error::finite("t", &[t])?;
+            if law.at(t).s < s0 - 1e-9 {
+                return Err(Error::field("s", s0, format!("a state on or behind the schedule, s <= σ(t) = {}", law.at(t).s)));
             }
-        }
-        let Some((slack_hi, profile)) = at_hi else {
-            let (_, profile) = end;
-            let time = (t + profile.duration).max(law.end_time());
-            return Ok(CatchUp { time, s: s_end, s_dot: 0.0, profile, schedule_feasible });
+            let end = profile(last)
+                .ok_or_else(|| Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin")))?;
+            // (slack τ_m − t − T_m, profile) of meeting at node m.
+            let mut meet = |m: usize| profile(m).map(|p| (tau[m] - t - p.duration, p));
+            // Bisection on the first node met in time; the meetings at its two ends are kept.
+            let (mut lo, mut hi) = (0, last);
+            let (mut at_lo, mut at_hi) = (None, None);
+            while hi - lo > 1 {
+                let mid = (lo + hi) / 2;
+                let met = meet(mid);
+                if met.as_ref().is_some_and(|(slack, _)| *slack >= 0.0) {
+                    (hi, at_hi) = (mid, met);
+                } else {
+                    (lo, at_lo) = (mid, met);
+                }
+            }
+            let Some((slack_hi, profile)) = at_hi else {
+                let time = (t + end.duration).max(law.end_time());
+                return Ok(CatchUp { time, s: s_end, s_dot: 0.0, profile: end, schedule_feasible });
+            };
+            let s_meet = match at_lo {
+                Some((slack_lo, _)) => self.s[lo] + (self.s[hi] - self.s[lo]) * slack_lo / (slack_lo - slack_hi),
+                None => self.s[hi],
+            };
+            let time = law.time_of(s_meet);
+            Ok(CatchUp { time, s: s_meet, s_dot: law.at(time).ds, profile, schedule_feasible })
         };
-        let s_meet = match at_lo {
-            Some((slack_lo, _)) => self.s[lo] + (self.s[hi] - self.s[lo]) * slack_lo / (slack_lo - slack_hi),
-            None => self.s[hi],
-        };
-        let time = law.time_of(s_meet);
-        Ok(CatchUp { time, s: s_meet, s_dot: law.at(time).ds, profile, schedule_feasible })
+        Ok(times.iter().map(|&t| at(t, &mut profile)).collect())
     }
 }

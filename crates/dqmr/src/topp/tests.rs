@@ -265,17 +265,23 @@ fn catch_up_on_a_segment_is_the_double_integrator_bang_bang() {
     let path = segment(length);
     let (dec, acc) = segment_accel_range(&v, &path, margin);
     let law = TimeLaw::new(1.0, 1.0, 1.0, length).unwrap();
-    let (t, s0) = (5.0, law.at(3.0).s);
+    let s0 = law.at(3.0).s;
     let topp = Topp::new(&path, &v, G, s0, length, &opts(margin, 2000)).unwrap();
-    let c = topp.catch_up(&law, t, 0.0).unwrap();
-    // Gap e = σ − s: e(0) = Δ, ė(0) = 1, ë = −acc then +|dec| until e = ė = 0.
-    let (gap, d) = (law.at(t).s - s0, -dec);
-    let (qa, qb, qc) = (-(acc / 2.0 + acc * acc / (2.0 * d)), 1.0 + acc / d, gap - 1.0 / (2.0 * d));
-    let t1 = (-qb - (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
-    let expected = t + t1 + (acc * t1 - 1.0) / d;
-    assert!((c.time - expected).abs() < 2e-3 * (expected - t), "{} vs {expected}", c.time);
-    assert!(c.schedule_feasible && (c.s_dot - 1.0).abs() < 1e-9);
-    assert!((law.at(c.time).s - c.s).abs() < 1e-6);
+    // Held at s0 until t, for three lengths of hold: the bounds at once are each alone.
+    let times = [5.0, 6.5, 8.0];
+    let at_once = topp.catch_ups(&law, &times, 0.0).unwrap();
+    for (&t, c) in times.iter().zip(at_once) {
+        let c = c.unwrap();
+        assert_eq!(c, topp.catch_up(&law, t, 0.0).unwrap());
+        // Gap e = σ − s: e(0) = Δ, ė(0) = 1, ë = −acc then +|dec| until e = ė = 0.
+        let (gap, d) = (law.at(t).s - s0, -dec);
+        let (qa, qb, qc) = (-(acc / 2.0 + acc * acc / (2.0 * d)), 1.0 + acc / d, gap - 1.0 / (2.0 * d));
+        let t1 = (-qb - (qb * qb - 4.0 * qa * qc).sqrt()) / (2.0 * qa);
+        let expected = t + t1 + (acc * t1 - 1.0) / d;
+        assert!((c.time - expected).abs() < 2e-3 * (expected - t), "{} vs {expected} from {t} s", c.time);
+        assert!(c.schedule_feasible && (c.s_dot - 1.0).abs() < 1e-9);
+        assert!((law.at(c.time).s - c.s).abs() < 1e-6);
+    }
 }
 
 #[test]
