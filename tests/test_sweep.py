@@ -47,6 +47,29 @@ def test_sweep_equals_the_same_runs_one_by_one(tmp_path):
     assert (tmp_path / "out" / "sweep.csv").read_text().count("\n") == 5
 
 
+def test_runs_that_may_share_their_start_fly_in_one_batch(tmp_path):
+    # Hold lengths vary first in the file's order, but runs of one controller and seed (the
+    # core flies their common start once) go side by side, each such family in one batch.
+    f = write_sweep(
+        tmp_path,
+        'controllers = ["tracking", "regulation"]\n[[parameters]]\npath = "disturbances[0].duration"\nvalues = [1.0, 2.0, 3.0]\n'
+        '[[parameters]]\npath = "seed"\nvalues = [0, 1, 2, 3]\n',
+    )
+    sw = sweep.Sweep.from_toml(f)
+    native, others = sweep._by_plant(sw, sw.runs())
+    assert others == [] and sorted(r.key for r in native) == sorted(r.key for r in sw.runs())
+    for size, spread in ((7, 1), (2, 2)):
+        batches = sweep._batches(native, size)
+        assert sorted(r.key for b in batches for r in b) == sorted(r.key for r in native)
+        assert max(map(len, batches)) <= size
+        where: dict[tuple, set] = {}
+        for i, b in enumerate(batches):
+            for r in b:
+                where.setdefault((r.controller, r.params["seed"]), set()).add(i)
+        # 8 families of 3: whole in batches of 7, in two batches of at most 2.
+        assert len(where) == 8 and all(len(v) == spread for v in where.values()), where
+
+
 def test_a_sweep_can_fly_both_plants(tmp_path):
     # backend as a parameter: each run on native and on MuJoCo, equal to the flights flown one by
     # one on each; and a whole sweep on MuJoCo keys its runs apart from the native ones.

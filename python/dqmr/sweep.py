@@ -522,11 +522,40 @@ BATCH = 128
 RAY_BATCH = 16
 
 
+#: Parameters that move when a disturbance acts or how long a flight lasts: runs that differ in
+#: these alone are one flight for a while, which the core flies once (``dqmr.fly_many``).
+_WINDOW = re.compile(r"disturbances\[\d+\]\.(start|duration)|duration")
+
+
+def _family(run: Run) -> tuple:
+    """What runs must have in common to share the start of their flights: the controller and
+    every parameter but the windows (:data:`_WINDOW`)."""
+    return (run.controller, json.dumps({p: v for p, v in run.params.items() if not _WINDOW.fullmatch(p)}, sort_keys=True, default=str))
+
+
 def _by_plant(sweep: Sweep, todo: list[Run]) -> tuple[list[Run], list[Run]]:
     """The native runs of dqmr's controllers, flown in batches, and the others (MuJoCo, or a
-    controller of one's own: Python, so one process each), each in order."""
+    controller of one's own: Python, so one process each). The native runs that may share
+    their start side by side, so that they fly in one batch; the others in order."""
     native = [sweep.plant_of(r)["backend"] == "native" and own_controller(r.controller) is None for r in todo]
-    return [r for r, n in zip(todo, native) if n], [r for r, n in zip(todo, native) if not n]
+    first: dict[tuple, int] = {}
+    for i, r in enumerate(todo):
+        first.setdefault(_family(r), i)
+    together = sorted((r for r, n in zip(todo, native) if n), key=lambda r: first[_family(r)])
+    return together, [r for r, n in zip(todo, native) if not n]
+
+
+def _batches(runs: list[Run], size: int) -> list[list[Run]]:
+    """``runs`` (side by side by :func:`_family`) in batches of about ``size``, a family split
+    only where it alone is larger."""
+    batches: list[list[Run]] = [[]]
+    for _, family in itertools.groupby(runs, key=_family):
+        members = list(family)
+        for part in (members[i : i + size] for i in range(0, len(members), size)):
+            if batches[-1] and len(batches[-1]) + len(part) > size:
+                batches.append([])
+            batches[-1].extend(part)
+    return [b for b in batches if b]
 
 
 def _local(sweep: Sweep, todo: list[Run], workers: int):
@@ -536,7 +565,7 @@ def _local(sweep: Sweep, todo: list[Run], workers: int):
     native, others = _by_plant(sweep, todo)
     # Small sweeps in small batches too, so that a killed one has kept most of its runs.
     size = max(workers, min(BATCH, len(native) // (4 * workers)))
-    batches = [native[i : i + size] for i in range(0, len(native), size)]
+    batches = _batches(native, size)
     with ThreadPoolExecutor(max_workers=1) as flier:
         pending = None
         for batch in batches:
@@ -573,7 +602,7 @@ def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
         # Native runs go in batches, one CPU each; a MuJoCo run goes alone.
         one, many = ray.remote(num_cpus=1)(fly_run), ray.remote(num_cpus=1)(fly_batch)
         native, others = _by_plant(sweep, todo)
-        batches = (native[i : i + RAY_BATCH] for i in range(0, len(native), RAY_BATCH))
+        batches = _batches(native, RAY_BATCH)
         pending = {many.remote([sweep.spec_of(r) for r in b], b): b for b in batches}
         pending |= {one.remote(sweep.spec_of(r), sweep.for_worker(r), sweep.plant_of(r)): [r] for r in others}
         while pending:
