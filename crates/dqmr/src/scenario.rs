@@ -1005,10 +1005,10 @@ impl Scenario {
             return;
         }
         let start = std::time::Instant::now();
-        let a = flight;
-        a.outcome = sim::fly_steps(&mut a.meter, &mut a.plant, a.controller.as_mut(), &self.rates, a.k..end, &mut a.disturbances, &self.limits);
-        a.k = end;
-        a.seconds += start.elapsed().as_secs_f64();
+        let Airborne { controller, plant, disturbances, meter, k: done, outcome, seconds } = flight;
+        *outcome = sim::fly_steps(meter, plant, controller.as_mut(), &self.rates, *done..end, disturbances, &self.limits);
+        *done = end;
+        *seconds += start.elapsed().as_secs_f64();
     }
 
     /// A copy of `flight`, the flight of a scenario that agrees with this one until its control
