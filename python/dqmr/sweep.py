@@ -530,7 +530,10 @@ _WINDOW = re.compile(r"disturbances\[\d+\]\.(start|duration)|duration")
 def _family(run: Run) -> tuple:
     """What runs must have in common to share the start of their flights: the controller and
     every parameter but the windows (:data:`_WINDOW`)."""
-    return (run.controller, json.dumps({p: v for p, v in run.params.items() if not _WINDOW.fullmatch(p)}, sort_keys=True, default=str))
+    return (
+        run.controller,
+        json.dumps({p: v for p, v in run.params.items() if not _WINDOW.fullmatch(p)}, sort_keys=True, default=str),
+    )
 
 
 def _by_plant(sweep: Sweep, todo: list[Run]) -> tuple[list[Run], list[Run]]:
