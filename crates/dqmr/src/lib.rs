@@ -38,6 +38,7 @@ pub mod linearize;
 pub mod metrics;
 pub mod motor;
 pub mod path;
+mod recent;
 pub mod reference;
 pub mod scenario;
 pub mod schema;

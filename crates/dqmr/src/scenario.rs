@@ -540,6 +540,13 @@ pub struct Scenario {
     tail: std::sync::OnceLock<Arc<Tail>>,
 }
 
+/// What recovery-optimal's progress governor is built from: path, vehicle, gravity, schedule,
+/// `[topp]` and `[recovery_optimal]`.
+type ProgressKey = (PathSpec, VehicleSpec, f64, TimingSpec, ToppSpec, RecoveryOptimalSpec);
+
+/// Progress governors built last ([`Scenario::progress`]).
+static BUILT_PROGRESS: crate::recent::Recent<ProgressKey, Progress, 4> = crate::recent::Recent::new();
+
 /// A metrics-only flight of a scenario between two control steps, owning what it carries, so
 /// that it can be copied mid-air and flown on as the flight of another scenario that agrees with
 /// it so far ([`Scenario::shared_until`]): how [`crate::batch`] flies the start such flights
@@ -812,18 +819,24 @@ impl Scenario {
         })
     }
 
-    /// The progress governor of `recovery-optimal` (`[recovery_optimal]` on the `[topp]` grid).
+    /// The progress governor of `recovery-optimal` (`[recovery_optimal]` on the `[topp]` grid),
+    /// shared by the scenarios of one path, vehicle, schedule and grid (a sweep's runs; its two
+    /// TOPP grids were 2.8 ms of building each such scenario).
     fn progress(&self) -> Result<Progress> {
         if let Some(p) = self.progress.get() {
             return Ok(p.clone());
         }
-        let o = &self.spec.recovery_optimal;
-        let options = ProgressOptions { leash: o.leash, probe: o.probe, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
-        let end = self.reference.path().duration();
-        let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
-        let [lo, hi] = o.rotor_range;
-        let physical = WrenchSet::new(&self.vehicle, RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?)?;
-        let progress = Progress::new(self.topp(0.0, end, None)?, &reserved, physical, *self.reference.time_law(), options)?;
+        let sp = &self.spec;
+        let key = (sp.path.clone(), sp.vehicle.clone(), sp.gravity, sp.timing.clone(), sp.topp.clone(), sp.recovery_optimal.clone());
+        let progress = BUILT_PROGRESS.get_or_build(&key, || {
+            let o = &self.spec.recovery_optimal;
+            let options = ProgressOptions { leash: o.leash, probe: o.probe, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
+            let end = self.reference.path().duration();
+            let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
+            let [lo, hi] = o.rotor_range;
+            let physical = WrenchSet::new(&self.vehicle, RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?)?;
+            Progress::new(self.topp(0.0, end, None)?, &reserved, physical, *self.reference.time_law(), options)
+        })?;
         Ok(self.progress.get_or_init(|| progress).clone())
     }
 

@@ -97,3 +97,17 @@ fn flights_that_share_their_start_in_a_batch_are_each_flight_alone() {
         }
     }
 }
+
+#[test]
+fn scenarios_alike_share_the_governor_and_another_reserve_builds_its_own() {
+    // recovery-optimal's TOPP grids are built once for the scenarios of one path, vehicle,
+    // schedule and [topp]/[recovery_optimal]: the same file built again flies the same flight,
+    // and one with another speed-cap reserve, built in between, flies its own.
+    let text = TEXT.replace("seed = 3", "seed = 5");
+    let other = Scenario::from_toml(&(text.clone() + "[recovery_optimal]\nreserve = 0.2\n")).unwrap();
+    let (first, again) = (Scenario::from_toml(&text).unwrap(), Scenario::from_toml(&text).unwrap());
+    let fly = |s: &Scenario| Job { scenario: s, controller: ControllerKind::RecoveryOptimal }.fly(Keep::Metrics).unwrap().metrics;
+    let (a, b, c) = (fly(&first), fly(&other), fly(&again));
+    assert_eq!(a, c);
+    assert_ne!(a, b);
+}

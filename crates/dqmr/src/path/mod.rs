@@ -31,7 +31,7 @@ use rstar::primitives::{GeomWithData, Line};
 use rstar::PointDistance;
 use rstar::RTree;
 use serde::{Deserialize, Serialize};
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 /// Largest coordinate, m, of a point given to the closest-point searches: beyond it a squared
 /// distance overflows (the searches then return infinity).
@@ -777,28 +777,13 @@ fn per_shape(schema: &mut schemars::Schema) {
 /// Paths built last, by their specs: a sweep or a batch of episodes builds the same path for
 /// every run, and building it (the R*-tree of its chords, the arc-length table) cost as much as
 /// a second of flight. Built paths are immutable and their clones share everything.
-static BUILT: Mutex<Vec<(PathSpec, Path)>> = Mutex::new(Vec::new());
-
-/// Paths [`BUILT`] keeps.
-const KEPT_PATHS: usize = 4;
+static BUILT: crate::recent::Recent<PathSpec, Path, 4> = crate::recent::Recent::new();
 
 impl PathSpec {
     /// Builds the path, naming any missing, extra or invalid field (a spec built before gives
     /// the path built then).
     pub fn build(&self) -> Result<Path> {
-        let built = |b: &[(PathSpec, Path)]| b.iter().find(|(spec, _)| spec == self).map(|(_, path)| path.clone());
-        if let Some(path) = built(&BUILT.lock().unwrap_or_else(|e| e.into_inner())) {
-            return Ok(path);
-        }
-        let path = self.build_anew()?;
-        let mut b = BUILT.lock().unwrap_or_else(|e| e.into_inner());
-        if built(&b).is_none() {
-            if b.len() == KEPT_PATHS {
-                b.remove(0);
-            }
-            b.push((self.clone(), path.clone()));
-        }
-        Ok(path)
+        BUILT.get_or_build(self, || self.build_anew())
     }
 
     fn build_anew(&self) -> Result<Path> {
