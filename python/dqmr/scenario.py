@@ -422,8 +422,11 @@ def fly_many(
     for the same flight. ``keep``: "metrics" (``controller``, ``error``, ``metrics``; measured as
     the flight flies, with no log and memory that does not grow with the flight's duration),
     "full" (the whole log as in :meth:`Scenario.fly`), or an integer n (every n-th row of it;
-    the metrics still see every row). ``seconds``: what the
-    flight and its measurement took. ``metrics`` is None where a flight could not start,
+    the metrics still see every row). With "metrics", flights of one controller whose scenarios
+    differ only in when their disturbances act or in their duration (a sweep of hold lengths)
+    fly the start they share once, each then on its own (``Scenario.shared_until`` in the core;
+    the same numbers). ``seconds``: what the flight and its measurement took (a shared start
+    counted in each flight that shares it). ``metrics`` is None where a flight could not start,
     ``error`` says why."""
     names = [controllers] * len(scenarios) if isinstance(controllers, str) else list(controllers)
     if threads is not None and (not isinstance(threads, int) or isinstance(threads, bool) or threads < 1):
