@@ -237,6 +237,16 @@ pub fn shared_until(a: &[Disturbance], b: &[Disturbance]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The hold windows `(start, end)` of `list`.
+pub fn hold_windows(list: &[Disturbance]) -> Vec<(f64, f64)> {
+    list.iter()
+        .filter_map(|d| match d {
+            Disturbance::Hold { start, duration } => Some((*start, start + duration)),
+            _ => None,
+        })
+        .collect()
+}
+
 /// Runtime state of a scenario's disturbances, stepped once per physics step of `dt`.
 #[derive(Clone, Debug)]
 pub struct Disturbances {
@@ -286,13 +296,7 @@ impl Disturbances {
 
     /// The hold windows `(start, end)`.
     pub fn hold_windows(&self) -> Vec<(f64, f64)> {
-        self.list
-            .iter()
-            .filter_map(|d| match d {
-                Disturbance::Hold { start, duration } => Some((*start, start + duration)),
-                _ => None,
-            })
-            .collect()
+        hold_windows(&self.list)
     }
 
     /// Wind, force and torque acting over the physics step starting at `t` (advances the

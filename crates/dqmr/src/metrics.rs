@@ -353,11 +353,12 @@ impl<'a> Meter<'a> {
     }
 
     /// The same flight measured as one held over `holds` instead: a flight continued as another
-    /// that agrees with it so far ([`crate::batch`]), before either's last release (only samples
-    /// from there on read the holds).
+    /// that agrees with it so far ([`crate::batch`]), which must end its last hold when this one
+    /// does or be continued before either's last release (only samples from there on read the
+    /// holds, and samples before the schedule's start where there is no hold).
     pub(crate) fn rescheduled(&mut self, holds: &[(f64, f64)]) {
-        let before = |release: Option<f64>| self.last_t.zip(release).map_or(true, |(t, r)| t < r);
-        debug_assert!(before(self.release_time) && before(last_release(holds)));
+        let before = |release: Option<f64>| self.last_t.zip(release.or(Some(self.law.t0()))).map_or(true, |(t, r)| t < r);
+        debug_assert!(last_release(holds) == self.release_time || (before(self.release_time) && before(last_release(holds))));
         self.summary.release = last_release(holds).map_or(self.law.t0(), |r| r.max(self.law.t0()));
         self.release_time = last_release(holds);
     }
@@ -408,7 +409,7 @@ impl<'a> Meter<'a> {
 }
 
 /// The end of the last of `holds`, if any.
-fn last_release(holds: &[(f64, f64)]) -> Option<f64> {
+pub(crate) fn last_release(holds: &[(f64, f64)]) -> Option<f64> {
     holds.iter().map(|h| h.1).reduce(f64::max)
 }
 

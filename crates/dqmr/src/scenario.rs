@@ -770,7 +770,7 @@ impl Scenario {
     }
     /// Hold windows `(start, end)`.
     pub fn hold_windows(&self) -> Vec<(f64, f64)> {
-        self.disturbances().hold_windows()
+        crate::disturbance::hold_windows(&self.spec.disturbances)
     }
 
     /// Flight time, s: the file's `duration`, or its default.
@@ -994,7 +994,17 @@ impl Scenario {
 
     /// [`Scenario::shared_until`] of two scenarios with the same [`Scenario::trunk_key`].
     pub(crate) fn schedule_shared_until(&self, other: &Scenario) -> f64 {
-        crate::disturbance::shared_until(&self.spec.disturbances, &other.spec.disturbances).min(self.duration()).min(other.duration())
+        let shared = crate::disturbance::shared_until(&self.spec.disturbances, &other.spec.disturbances).min(self.duration()).min(other.duration());
+        // The metrics count "after the release" from the last hold's end (the schedule's start
+        // without one): flights that end their holds apart are measured alike only until then.
+        let release = |s: &Scenario| metrics::last_release(&s.hold_windows());
+        match (release(self), release(other)) {
+            (a, b) if a == b => shared,
+            (a, b) => {
+                let t0 = self.reference.time_law().t0();
+                shared.min(a.unwrap_or(t0)).min(b.unwrap_or(t0))
+            }
+        }
     }
 
     /// This scenario's flight of `kind` before its first step, measured as it flies.
@@ -1087,7 +1097,8 @@ impl Scenario {
             if done[i] {
                 continue;
             }
-            let alike: Vec<usize> = (i..releases.len()).filter(|&j| !done[j] && releases[j].s.to_bits() == r.s.to_bits() && releases[j].velocity == r.velocity).collect();
+            let alike: Vec<usize> =
+                (i..releases.len()).filter(|&j| j == i || (!done[j] && releases[j].s.to_bits() == r.s.to_bits() && releases[j].velocity == r.velocity)).collect();
             alike.iter().for_each(|&j| done[j] = true);
             let tangent = self.reference.path().position_jet(r.s).d1;
             let s_dot = (r.velocity.dot(&tangent) / tangent.norm_squared()).max(0.0);

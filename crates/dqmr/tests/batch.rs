@@ -87,14 +87,32 @@ fn flights_that_share_their_start_in_a_batch_are_each_flight_alone() {
     assert_ne!(alone[0].metrics, alone[kinds.len()].metrics);
     assert_ne!(alone[0].metrics.delta_max_m, alone[2 * kinds.len()].metrics.delta_max_m);
     for threads in [1, 2] {
-        let flights = fly_many(&jobs, Keep::Metrics, &pool(threads).unwrap());
-        for ((f, a), job) in flights.iter().zip(&alone).zip(&jobs) {
-            let f = f.as_ref().unwrap();
-            let what = format!("{} held {:?} on {threads} threads", a.controller, job.scenario.hold_windows());
-            assert_eq!(f.controller, a.controller, "{what}");
-            assert_eq!(f.metrics, a.metrics, "{what}");
-            assert_eq!(f.flight.outcome, a.flight.outcome, "{what}");
-        }
+        assert_alone(&jobs, &alone, threads);
+    }
+    // Pairs (one family each, so that one is copied off the other) where the metrics' release
+    // matters: a second hold against a gust from its start (the last holds end apart, so the
+    // two are measured alike only until the first of them ends), and two durations (one flight
+    // until the shorter ends, long after the release).
+    let shorter = Scenario::from_toml(&(TEXT.replace("seed = 3", "seed = 0").replace("duration = 8.0", "duration = 7.5") + &gust(5.0))).unwrap();
+    let pairs = [(&scenarios[0], with(0, 1.5, "[[disturbances]]\nkind = \"hold\"\nstart = 5.0\nduration = 1.0\n")), (&scenarios[0], shorter)];
+    assert_eq!(pairs[0].0.shared_until(&pairs[0].1), 3.5);
+    assert_eq!(pairs[1].0.shared_until(&pairs[1].1), 7.5);
+    for (a, b) in &pairs {
+        let jobs: Vec<Job> = kinds.iter().flat_map(|&controller| [Job { scenario: a, controller }, Job { scenario: b, controller }]).collect();
+        let alone: Vec<_> = jobs.iter().map(|j| j.fly(Keep::Metrics).unwrap()).collect();
+        assert_alone(&jobs, &alone, 2);
+    }
+}
+
+/// `jobs` flown in one batch on `threads` threads give the flights `alone`, to the bit.
+fn assert_alone(jobs: &[Job], alone: &[dqmr::scenario::FlightResult], threads: usize) {
+    let flights = fly_many(jobs, Keep::Metrics, &pool(threads).unwrap());
+    for ((f, a), job) in flights.iter().zip(alone).zip(jobs) {
+        let f = f.as_ref().unwrap();
+        let what = format!("{} held {:?} for {} s on {threads} threads", a.controller, job.scenario.hold_windows(), job.scenario.duration());
+        assert_eq!(f.controller, a.controller, "{what}");
+        assert_eq!(f.metrics, a.metrics, "{what}");
+        assert_eq!(f.flight.outcome, a.flight.outcome, "{what}");
     }
 }
 
