@@ -962,8 +962,10 @@ impl Scenario {
 
     /// The time up to which a flight of this scenario and one of `other` under the same
     /// controller are one flight, s: where the scenarios are the same but for their names,
-    /// descriptions, durations and disturbances, the shorter duration or the time their
-    /// disturbances part ([`crate::disturbance::shared_until`]), whichever is first; 0 otherwise.
+    /// descriptions, durations and disturbances, the shorter duration, the time their
+    /// disturbances part ([`crate::disturbance::shared_until`]) or, where their last holds end
+    /// apart, the first of those ends (the metrics count "after the release" from it), whichever
+    /// is first; 0 otherwise.
     ///
     /// ```
     /// use dqmr::scenario::Scenario;
