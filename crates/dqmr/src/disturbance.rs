@@ -294,11 +294,6 @@ impl Disturbances {
         self.list.iter().any(|d| matches!(d, Disturbance::Hold { start, duration } if t >= *start && t < start + duration))
     }
 
-    /// The hold windows `(start, end)`.
-    pub fn hold_windows(&self) -> Vec<(f64, f64)> {
-        hold_windows(&self.list)
-    }
-
     /// Wind, force and torque acting over the physics step starting at `t` (advances the
     /// turbulence by one step).
     pub fn environment(&mut self, t: f64) -> Environment {
@@ -410,14 +405,14 @@ mod tests {
             Disturbance::Pulse { start: 5.0, duration: 0.5, force: [0.0, 3.0, 0.0], torque: [0.0, 0.0, 0.1] },
             Disturbance::Hold { start: 6.0, duration: 1.0 },
         ];
-        let mut d = Disturbances::new(list, SensorNoise::default(), 10.0, 1e-3, 0).unwrap();
+        let mut d = Disturbances::new(list.clone(), SensorNoise::default(), 10.0, 1e-3, 0).unwrap();
         assert_eq!(d.environment(0.5).wind, Vector3::zeros());
         assert!((d.environment(2.0).wind.x - 4.0).abs() < 1e-12); // the peak, mid-gust
         assert!((d.environment(1.5).wind.x - 2.0).abs() < 1e-12);
         assert_eq!(d.environment(5.2).force, Vector3::new(0.0, 3.0, 0.0));
         assert_eq!(d.environment(5.6).force, Vector3::zeros());
         assert!(!d.held(5.99) && d.held(6.0) && d.held(6.99) && !d.held(7.0));
-        assert_eq!(d.hold_windows(), vec![(6.0, 7.0)]);
+        assert_eq!(hold_windows(&list), vec![(6.0, 7.0)]);
     }
 
     #[test]

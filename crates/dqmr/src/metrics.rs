@@ -357,10 +357,11 @@ impl<'a> Meter<'a> {
     /// does or be continued before either's last release (only samples from there on read the
     /// holds, and samples before the schedule's start where there is no hold).
     pub(crate) fn rescheduled(&mut self, holds: &[(f64, f64)]) {
-        let before = |release: Option<f64>| self.last_t.zip(release.or(Some(self.law.t0()))).map_or(true, |(t, r)| t < r);
-        debug_assert!(last_release(holds) == self.release_time || (before(self.release_time) && before(last_release(holds))));
-        self.summary.release = last_release(holds).map_or(self.law.t0(), |r| r.max(self.law.t0()));
-        self.release_time = last_release(holds);
+        let (release, t0) = (last_release(holds), self.law.t0());
+        let before = |r: Option<f64>| self.last_t.map_or(true, |t| t < r.unwrap_or(t0));
+        debug_assert!(release == self.release_time || (before(self.release_time) && before(release)));
+        self.summary.release = release.map_or(t0, |r| r.max(t0));
+        self.release_time = release;
     }
 
     /// One control step: its time (not before the previous one's), the true state, the rotor
