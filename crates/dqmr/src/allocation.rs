@@ -117,6 +117,53 @@ impl Allocator {
         decided.unwrap_or_else(|| self.allocate(wrench).error_norm() <= attainable_tolerance(wrench))
     }
 
+    /// How far along the segment from `from` to `to` (wrenches as `[f; τ]`) the rotors reach:
+    /// the largest `α = k / 2¹²`, `k < 2¹²`, with `from + (to − from) α` attainable, what twelve
+    /// bisections of [0, 1] find; `None` where `from` itself is out of reach. Where the rotors
+    /// are six independent ones, `A⁻¹` of the segment is a line, and where it leaves the box
+    /// gives `k` at once, confirmed by two checks (`k` in reach, `k + 1` not); elsewhere, or
+    /// where the confirmation fails within the tolerance, the bisection runs.
+    ///
+    /// ```
+    /// use dqmr::{allocation::Allocator, Vehicle};
+    /// let v = Vehicle::preset("neo11-tilted").unwrap();
+    /// let alloc = Allocator::new(&v, Default::default());
+    /// let hover = v.hover_wrench(9.81).force_first();
+    /// let alpha = alloc.reach(&hover, &(hover * 3.0)).unwrap();
+    /// // Three times the hover thrust is beyond the rotors, hover is not, and α is where between.
+    /// let at = |a: f64| dqmr::Wrench::from_force_first(&(hover + (hover * 3.0 - hover) * a));
+    /// assert!(alpha > 0.0 && alpha < 1.0);
+    /// assert!(alloc.is_attainable(&at(alpha)) && !alloc.is_attainable(&at(alpha + 1.0 / 4096.0)));
+    /// ```
+    pub fn reach(&self, from: &Vector6<f64>, to: &Vector6<f64>) -> Option<f64> {
+        const STEPS: u32 = 1 << 12;
+        let at = |k: u32| Wrench::from_force_first(&(from + (to - from) * (k as f64 / STEPS as f64)));
+        let ok = |k: u32| self.is_attainable(&at(k));
+        if !ok(0) {
+            return None;
+        }
+        let crossing = match &self.kernel {
+            Kernel::R6(k) => k.crossing(from, to),
+            Kernel::R4(_) | Kernel::R8(_) | Kernel::R12(_) => None,
+        };
+        if let Some(k) = crossing.map(|alpha| (alpha * STEPS as f64).floor().clamp(0.0, (STEPS - 1) as f64) as u32) {
+            if (k == 0 || ok(k)) && (k + 1 == STEPS || !ok(k + 1)) {
+                return Some(k as f64 / STEPS as f64);
+            }
+        }
+        // The same grid, halved twelve times from [0, STEPS].
+        let (mut lo, mut hi) = (0, STEPS);
+        while hi - lo > 1 {
+            let mid = (lo + hi) / 2;
+            if ok(mid) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        Some(lo as f64 / STEPS as f64)
+    }
+
     /// Rotor speeds for `requested`, within the limits, with a report (see the module docs).
     pub fn allocate(&self, requested: &Wrench) -> Allocation {
         match &self.kernel {
@@ -203,6 +250,28 @@ impl<const N: usize> BoxLsq<N> {
             return Some(true);
         }
         (self.half_sigma_min * outside.sqrt() > tolerance + miss).then_some(false)
+    }
+
+    /// Where the segment from `from` to `to` leaves the box (α in [0, 1], 1 if it does not),
+    /// where `a` is square and invertible: there `a⁻¹` maps it to a line. `None` elsewhere.
+    fn crossing(&self, from: &Vector6<f64>, to: &Vector6<f64>) -> Option<f64> {
+        if self.half_sigma_min == 0.0 {
+            return None;
+        }
+        let (start, end) = (self.pinv * from, self.pinv * to);
+        let mut alpha = 1.0f64;
+        for i in 0..self.n {
+            let d = end[i] - start[i];
+            let bound = if d > 0.0 {
+                self.hi[i]
+            } else if d < 0.0 {
+                self.lo[i]
+            } else {
+                continue;
+            };
+            alpha = alpha.min((bound - start[i]) / d);
+        }
+        Some(alpha)
     }
 
     fn allocate(&self, requested: &Wrench) -> Allocation {
@@ -403,6 +472,34 @@ pub(crate) mod tests {
             if let Some(answer) = early {
                 prop_assert_eq!(answer, full);
             }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        #[test]
+        fn reach_along_a_segment_is_what_twelve_bisections_find(
+            f in prop::array::uniform3(-60.0..60.0f64),
+            t in prop::array::uniform3(-6.0..6.0f64),
+            start in 0.0..1.2f64,
+            octo in any::<bool>(),
+        ) {
+            // From a fraction of hover (a start beyond the rotors now and then) towards a random
+            // wrench, against the bisection on `is_attainable` itself.
+            let v = if octo { octorotor() } else { tilted(20.0) };
+            let alloc = Allocator::new(&v, AllocationWeights::default());
+            let hover = v.hover_wrench(GRAVITY).force_first();
+            let (from, to) = (hover * start, hover + Vector6::new(t[0], t[1], t[2], f[0], f[1], f[2]));
+            let ok = |alpha: f64| alloc.is_attainable(&Wrench::from_force_first(&(from + (to - from) * alpha)));
+            let bisection = ok(0.0).then(|| {
+                let (mut lo, mut hi) = (0.0, 1.0);
+                for _ in 0..12 {
+                    let mid = 0.5 * (lo + hi);
+                    if ok(mid) { lo = mid } else { hi = mid }
+                }
+                lo
+            });
+            prop_assert_eq!(alloc.reach(&from, &to), bisection);
         }
     }
 

@@ -207,8 +207,8 @@ impl Linearizing {
         Ok(Command::of(allocation, mu, tau, progress, *chart))
     }
 
-    /// Where the rotors cannot deliver `mu`, the largest `α mu` (α in [0, 1], 12 bisections)
-    /// that they can: `μ = 0`, zero output acceleration, is the wrench that holds the current
+    /// Where the rotors cannot deliver `mu`, the largest `α mu` (α in [0, 1] to 2⁻¹²,
+    /// [`Allocator::reach`]) that they can: `μ = 0`, zero output acceleration, is the wrench that holds the current
     /// motion against gravity, and between it and the law's μ the law keeps its direction
     /// instead of the allocation's least squares giving away thrust (docs/control.md). Where even
     /// `μ = 0` is out of reach (upside down), the least-squares allocation of `mu` stands. The
@@ -217,21 +217,11 @@ impl Linearizing {
         // The linearizing wrench is affine in μ: one more evaluation, at μ = 0, gives it along
         // the whole segment.
         let (w0, w1) = (self.wrench(chart, x, &Vector6::zeros())?.force_first(), saturated.requested.force_first());
-        let at = |alpha: f64| Wrench::from_force_first(&(w0 + (w1 - w0) * alpha));
-        if !self.allocator.is_attainable(&at(0.0)) {
+        let Some(alpha) = self.allocator.reach(&w0, &w1) else {
             return Ok((mu, saturated));
-        }
-        let (mut lo, mut hi) = (0.0, 1.0);
-        for _ in 0..12 {
-            let mid = 0.5 * (lo + hi);
-            if self.allocator.is_attainable(&at(mid)) {
-                lo = mid;
-            } else {
-                hi = mid;
-            }
-        }
-        let allocation = self.allocator.allocate(&at(lo));
-        Ok((mu * lo, Allocation { requested: saturated.requested, saturated: true, ..allocation }))
+        };
+        let allocation = self.allocator.allocate(&Wrench::from_force_first(&(w0 + (w1 - w0) * alpha)));
+        Ok((mu * alpha, Allocation { requested: saturated.requested, saturated: true, ..allocation }))
     }
 }
 
