@@ -332,12 +332,14 @@ pub(crate) fn local_minimum(start: f64, lo: f64, hi: f64, steps: usize, mut f: i
 pub struct Tracking {
     pd: ChartedPd,
     reference: Reference,
+    /// The reference's last jets (the same one at every step where the schedule rests).
+    memo: JetMemo,
 }
 
 impl Tracking {
     /// Tracks `reference` on `vehicle` (refused unless fully actuated).
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, reference: Reference) -> Result<Self> {
-        Ok(Tracking { pd: ChartedPd::new(Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, None), reference })
+        Ok(Tracking { pd: ChartedPd::new(Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, None), reference, memo: JetMemo::default() })
     }
 
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
@@ -356,7 +358,9 @@ impl Tracking {
 impl Controller for Tracking {
     #[inline]
     fn command(&mut self, t: f64, x: &State) -> Result<Command> {
-        self.pd.command(t, x, &self.reference.jet(t), t, true).map(|(cmd, _)| cmd)
+        let timing = self.reference.time_law().at(t);
+        let jet = PoseJet { timing, pose: self.memo.pose_jet(self.reference.path(), timing.s) };
+        self.pd.command(t, x, &jet, t, true).map(|(cmd, _)| cmd)
     }
 
     fn fork(&self) -> Option<Box<dyn Controller>> {

@@ -94,7 +94,7 @@ impl Controller for RecoveryOptimal {
         let chart = *self.pd.atlas.chart();
         let (s_v, v_v) = self.path_point(&chart, x, law.at(t).s);
         let timing = self.progress.step(t, s_v, v_v, self.extra.as_ref())?;
-        let jet = PoseJet { timing, pose: self.reference.path().pose_jet(timing.s) };
+        let jet = PoseJet { timing, pose: self.memo.pose_jet(self.reference.path(), timing.s) };
         // A vehicle that stands still with the reference half a leash ahead is held: what stops
         // it is no disturbance to learn. (A vehicle that lags an accelerating reference is
         // following.) The reference waits only `probe` ahead of a held vehicle since the leash

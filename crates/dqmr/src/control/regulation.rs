@@ -244,7 +244,7 @@ impl Regulation {
     }
 
     /// The reference's jet at `tau` ([`JetMemo::at`]).
-    fn jet(&self, tau: f64) -> PoseJet {
+    fn jet(&mut self, tau: f64) -> PoseJet {
         let timing = self.reference.time_law().at(tau);
         PoseJet { timing, pose: self.memo.at(self.reference.path(), timing.s) }
     }
@@ -339,7 +339,8 @@ impl Controller for Regulation {
         // ρ, and whether τ_ref is kept from leading t (the saturation-aware variant).
         let recovery = self.recovery.map(|rc| match rc.variant {
             RecoveryVariant::Paper => {
-                let mu_mr = self.gains.mu(&z, &self.jet(tau_star).in_chart(&chart), ff);
+                let sample = self.jet(tau_star).in_chart(&chart);
+                let mu_mr = self.gains.mu(&z, &sample, ff);
                 (rc.k_rc * (mu_mr.norm() - rc.mu_max).abs(), false)
             }
             RecoveryVariant::SaturationAware => {
@@ -358,8 +359,9 @@ impl Controller for Regulation {
             Some((rho, never_leads)) => tau_star + rho * if never_leads { (t - tau_star).max(0.0) } else { t - tau_star },
         };
         let mut tau = tau_of(tau_star);
-        let law = |s: &Self, chart: &Chart, z: &ZVector, jet: &PoseJet| s.gains.mu(z, &jet.in_chart(chart), ff);
-        let mut from = in_old.map(|(z_old, ts)| (old, law(self, &old, &z_old, &self.jet(tau_of(ts)))));
+        let gains = self.gains;
+        let law = |chart: &Chart, z: &ZVector, jet: &PoseJet| gains.mu(z, &jet.in_chart(chart), ff);
+        let mut from = in_old.map(|(z_old, ts)| (old, law(&old, &z_old, &self.jet(tau_of(ts)))));
         // A reference time that ran far past the chart within the step (a fast τ_ref), or a
         // vehicle far from its origin, re-anchors at once, and τ* is searched again in the new
         // chart (the P-distance is the chart's: its minimizer moves, and the next step would
@@ -368,7 +370,7 @@ impl Controller for Regulation {
         let mut jet = self.jet(tau);
         let mut reference_pose = self.reference.pose_of(&jet);
         if self.atlas.update_beyond(SAFETY_COS, &pose, &reference_pose) {
-            from = Some((chart, law(self, &chart, &z, &jet)));
+            from = Some((chart, law(&chart, &z, &jet)));
             chart = *self.atlas.chart();
             z = chart.z(x);
             tau_star = self.search(t, &chart, &z);

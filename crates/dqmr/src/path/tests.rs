@@ -112,6 +112,22 @@ fn a_carried_jet_is_the_taylor_series_of_the_pose_jet() {
 }
 
 #[test]
+fn a_jet_asked_again_is_the_paths_own_to_the_bit() {
+    // The pattern of a reference at rest at the schedule's end (the end and the search's
+    // neighbour of it, over and over), then a third parameter that pushes the older one out,
+    // and one beyond the carry's reach of the search's last evaluation.
+    for (name, path) in all_shapes() {
+        let d = path.duration();
+        let mut memo = JetMemo::default();
+        for s in [d, 0.97 * d, d, 0.97 * d, d, 0.5 * d, 0.97 * d, d, 0.5 * d] {
+            assert_eq!(memo.pose_jet(&path, s), path.pose_jet(s), "{name} at s = {s}");
+            assert_eq!(memo.evaluate(&path, s), path.pose_jet(s), "{name} at s = {s}");
+            assert_eq!(memo.at(&path, s + 0.1), path.pose_jet(s + 0.1), "{name} at s = {s} + 0.1");
+        }
+    }
+}
+
+#[test]
 fn a_spec_built_again_is_the_path_built_before() {
     let text = "shape = \"circle\"\nradius = 1.3\nzeta = 0.7\nduration = 9.0";
     let (first, again) = (Path::from_toml(text).unwrap(), Path::from_toml(text).unwrap());
