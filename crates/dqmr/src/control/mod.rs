@@ -208,11 +208,11 @@ impl Linearizing {
     }
 
     /// Where the rotors cannot deliver `mu`, the largest `α mu` (α in [0, 1] to 2⁻¹²,
-    /// [`Allocator::reach`]) that they can: `μ = 0`, zero output acceleration, is the wrench that holds the current
-    /// motion against gravity, and between it and the law's μ the law keeps its direction
-    /// instead of the allocation's least squares giving away thrust (docs/control.md). Where even
-    /// `μ = 0` is out of reach (upside down), the least-squares allocation of `mu` stands. The
-    /// allocation reports the law's request and `saturated`.
+    /// [`Allocator::reach`]) that they can: `μ = 0`, zero output acceleration, is the wrench
+    /// that holds the current motion against gravity, and between it and the law's μ the law
+    /// keeps its direction instead of the allocation's least squares giving away thrust
+    /// (docs/control.md). Where even `μ = 0` is out of reach (upside down), the least-squares
+    /// allocation of `mu` stands. The allocation reports the law's request and `saturated`.
     fn scaled(&self, chart: &Chart, x: &State, mu: Vector6<f64>, saturated: Allocation) -> Result<(Vector6<f64>, Allocation)> {
         // The linearizing wrench is affine in μ: one more evaluation, at μ = 0, gives it along
         // the whole segment.
