@@ -1,4 +1,4 @@
-"""Throughput of the batch API (``dqmr.fly_many``) on the sweep's flights: the paper's scenario
+"""Throughput of the batch API (``dqmr.fly_many``) on flights like the sweep's: the paper's scenario
 with 5 mm of sensor noise, ``--holds`` hold lengths from 1 to 10 s (one family per controller:
 their flights share the start up to each release) × the five controllers of the Monte Carlo
 sweep. Against the baseline of the same flights each in a call of its own on one thread (no

@@ -124,6 +124,12 @@ impl Allocator {
     /// gives `k` at once, confirmed by two checks (`k` in reach, `k + 1` not); elsewhere, or
     /// where the confirmation fails within the tolerance, the bisection runs.
     ///
+    /// Both give a point where the reach ends, the same one wherever the reachable part of the
+    /// segment is one piece from `from`. It can be two only within the 1e-9 tolerance of
+    /// [`Allocator::is_attainable`]: a segment that starts on a face of the attainable set and
+    /// runs along it, out of reach and back in as the tolerance grows with the wrench. There
+    /// the bisection's answer is one of the ends and this one may be another.
+    ///
     /// ```
     /// use dqmr::{allocation::Allocator, Vehicle};
     /// let v = Vehicle::preset("neo11-tilted").unwrap();
@@ -475,32 +481,66 @@ pub(crate) mod tests {
         }
     }
 
+    /// `reach` as first written: twelve bisections of [0, 1] on `is_attainable` itself.
+    fn bisected(alloc: &Allocator, from: &Vector6<f64>, to: &Vector6<f64>) -> Option<f64> {
+        let ok = |alpha: f64| alloc.is_attainable(&Wrench::from_force_first(&(from + (to - from) * alpha)));
+        ok(0.0).then(|| {
+            let (mut lo, mut hi) = (0.0, 1.0);
+            for _ in 0..12 {
+                let mid = 0.5 * (lo + hi);
+                if ok(mid) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            lo
+        })
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(300))]
         #[test]
         fn reach_along_a_segment_is_what_twelve_bisections_find(
             f in prop::array::uniform3(-60.0..60.0f64),
             t in prop::array::uniform3(-6.0..6.0f64),
-            start in 0.0..1.2f64,
+            start in 0.0..3.0f64,
             octo in any::<bool>(),
         ) {
-            // From a fraction of hover (a start beyond the rotors now and then) towards a random
-            // wrench, against the bisection on `is_attainable` itself.
+            // From a multiple of hover (beyond the rotors now and then) towards a random wrench.
             let v = if octo { octorotor() } else { tilted(20.0) };
             let alloc = Allocator::new(&v, AllocationWeights::default());
             let hover = v.hover_wrench(GRAVITY).force_first();
-            let (from, to) = (hover * start, hover + Vector6::new(t[0], t[1], t[2], f[0], f[1], f[2]));
-            let ok = |alpha: f64| alloc.is_attainable(&Wrench::from_force_first(&(from + (to - from) * alpha)));
-            let bisection = ok(0.0).then(|| {
-                let (mut lo, mut hi) = (0.0, 1.0);
-                for _ in 0..12 {
-                    let mid = 0.5 * (lo + hi);
-                    if ok(mid) { lo = mid } else { hi = mid }
-                }
-                lo
-            });
-            prop_assert_eq!(alloc.reach(&from, &to), bisection);
+            let (from, to) = (hover * start, hover + Vector6::new(f[0], f[1], f[2], t[0], t[1], t[2]));
+            prop_assert_eq!(alloc.reach(&from, &to), bisected(&alloc, &from, &to));
         }
+    }
+
+    #[test]
+    fn reach_where_the_line_is_not_the_answer_is_the_bisections() {
+        // Rotor 0 just past its top speed, within the attainability tolerance, and moving out so
+        // slowly that the whole segment stays within it: the line leaves the box before α = 0,
+        // but every grid point is attainable, so the confirmation fails and the bisection runs.
+        let v = tilted(20.0);
+        let alloc = Allocator::new(&v, AllocationWeights::default());
+        let (_, hi2) = v.squared_speed_bounds();
+        let hover = v.hover_speeds_with_gravity(GRAVITY).unwrap();
+        let at = |excess: f64| {
+            let mut w2 = hover.component_mul(&hover);
+            w2[0] = hi2[0] * (1.0 + excess);
+            v.wrench(&w2).force_first()
+        };
+        let (from, to) = (at(1e-9), at(2e-9));
+        let Kernel::R6(kernel) = &alloc.kernel else { unreachable!("six rotors") };
+        assert!(kernel.crossing(&from, &to).unwrap() < 0.0);
+        assert_eq!(alloc.reach(&from, &to), Some(4095.0 / 4096.0));
+        assert_eq!(alloc.reach(&from, &to), bisected(&alloc, &from, &to));
+        // A segment the rotors deliver to its end: the line never leaves the box.
+        let to = v.hover_wrench(GRAVITY).force_first() * 1.01;
+        let hover_wrench = v.hover_wrench(GRAVITY).force_first();
+        assert_eq!(kernel.crossing(&hover_wrench, &to), Some(1.0));
+        assert_eq!(alloc.reach(&hover_wrench, &to), Some(4095.0 / 4096.0));
+        assert_eq!(alloc.reach(&hover_wrench, &to), bisected(&alloc, &hover_wrench, &to));
     }
 
     /// A tilted octorotor (eight rotors, canted ±25° about their arms) from a vehicle file.

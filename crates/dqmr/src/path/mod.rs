@@ -137,7 +137,8 @@ impl JetMemo {
     /// [`Path::pose_jet`] at `s`, the one kept where `s` is one of the last two evaluated.
     #[inline]
     pub fn pose_jet(&mut self, path: &Path, s: f64) -> Jet<DualQuaternion<f64>> {
-        if let Some((_, jet)) = self.repeats.iter().flatten().find(|(at, _)| *at == s) {
+        // By the bits: −0 and +0 are one number but not one jet (the sines keep the sign).
+        if let Some((_, jet)) = self.repeats.iter().flatten().find(|(at, _)| at.to_bits() == s.to_bits()) {
             return *jet;
         }
         let jet = path.pose_jet(s);

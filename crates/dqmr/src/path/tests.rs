@@ -114,15 +114,38 @@ fn a_carried_jet_is_the_taylor_series_of_the_pose_jet() {
 #[test]
 fn a_jet_asked_again_is_the_paths_own_to_the_bit() {
     // The pattern of a reference at rest at the schedule's end (the end and the search's
-    // neighbour of it, over and over), then a third parameter that pushes the older one out,
-    // and one beyond the carry's reach of the search's last evaluation.
+    // neighbour of it), a third parameter that replaces the older of the two kept, and −0
+    // against +0: each jet the path's own, bit for bit, and the two kept the last two evaluated.
+    let bits = |j: &Jet<DualQuaternion<f64>>| [j.value, j.d1, j.d2, j.d3].map(|q| [q.real.coords, q.dual.coords].map(|c| c.map(f64::to_bits)));
     for (name, path) in all_shapes() {
         let d = path.duration();
         let mut memo = JetMemo::default();
-        for s in [d, 0.97 * d, d, 0.97 * d, d, 0.5 * d, 0.97 * d, d, 0.5 * d] {
-            assert_eq!(memo.pose_jet(&path, s), path.pose_jet(s), "{name} at s = {s}");
-            assert_eq!(memo.evaluate(&path, s), path.pose_jet(s), "{name} at s = {s}");
-            assert_eq!(memo.at(&path, s + 0.1), path.pose_jet(s + 0.1), "{name} at s = {s} + 0.1");
+        let kept = |memo: &JetMemo| {
+            let mut s: Vec<u64> = memo.repeats.iter().flatten().map(|(s, _)| s.to_bits()).collect();
+            s.sort_unstable();
+            s
+        };
+        let pairs = |a: f64, b: f64| {
+            let mut s = vec![a.to_bits(), b.to_bits()];
+            s.sort_unstable();
+            s
+        };
+        // A jet handed back writes nothing, so the slot the next one replaces stays the older.
+        for (s, then) in [
+            (d, None),
+            (0.97 * d, Some((d, 0.97 * d))),
+            (d, Some((d, 0.97 * d))),
+            (0.5 * d, Some((0.5 * d, 0.97 * d))),
+            (0.97 * d, Some((0.5 * d, 0.97 * d))),
+            (d, Some((0.5 * d, d))),
+            (0.0, Some((0.0, d))),
+            (-0.0, Some((-0.0, 0.0))),
+        ] {
+            let evaluated = if s == 0.97 * d { memo.evaluate(&path, s) } else { memo.pose_jet(&path, s) };
+            assert_eq!(bits(&evaluated), bits(&path.pose_jet(s)), "{name} at s = {s}");
+            if let Some((a, b)) = then {
+                assert_eq!(kept(&memo), pairs(a, b), "{name}: the jets kept after s = {s}");
+            }
         }
     }
 }
