@@ -5,8 +5,10 @@
 //! possible by `τ_m` exactly when the time-optimal profile to that state takes at most
 //! `τ_m − t`. If the schedule itself keeps within the rotor margin, that predicate stays true
 //! past the first node where it holds (meet earlier, then fly the schedule), so the first such
-//! node is found by bisection: about log₂ N profiles. Between it and the node before, the
-//! crossing of the slack `τ_m − t − T_m` is interpolated. At the path's end the schedule holds
+//! node is found by false position on the slack `τ_m − t − T_m`, which is smooth in `m`: four
+//! profiles on the paper's flight where bisection took ten, and never more than twice
+//! bisection's (an infeasible schedule, where the predicate need not be monotone, bisects).
+//! Between it and the node before, the crossing of the slack is interpolated. At the path's end the schedule holds
 //! still, so arriving there at rest is meeting it, at `max(t + T, end of schedule)`.
 
 use super::{Profile, Topp};
@@ -75,16 +77,30 @@ impl Topp {
                 .ok_or_else(|| Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin")))?;
             // (slack τ_m − t − T_m, profile) of meeting at node m.
             let mut meet = |m: usize| profile(m).map(|p| (tau[m] - t - p.duration, p));
-            // Bisection on the first node met in time; the meetings at its two ends are kept.
+            // The first node met in time: false position on the slack where the predicate is
+            // monotone (a feasible schedule), bisection elsewhere; the meetings at its two ends
+            // are kept. Node 0 (slack τ_0 − t) and the end (taken as met) are never asked.
             let (mut lo, mut hi) = (0, last);
             let (mut at_lo, mut at_hi) = (None, None);
+            let (mut slack_lo, mut slack_hi) = (Some(tau[0] - t), Some(tau[last] - t - end.duration));
+            // Bracket widths before the last two steps: where two steps did not halve it, the
+            // next one bisects, so that no search takes more than twice bisection's profiles.
+            let mut widths = [usize::MAX; 2];
             while hi - lo > 1 {
-                let mid = (lo + hi) / 2;
+                let mid = match (slack_lo, slack_hi) {
+                    (Some(a), Some(b)) if schedule_feasible && 2 * (hi - lo) <= widths[0] && a < 0.0 && b > 0.0 && b.is_finite() => {
+                        let root = lo as f64 + (hi - lo) as f64 * a / (a - b);
+                        (root.round() as usize).clamp(lo + 1, hi - 1)
+                    }
+                    _ => (lo + hi) / 2,
+                };
+                widths = [widths[1], hi - lo];
                 let met = meet(mid);
-                if met.as_ref().is_some_and(|(slack, _)| *slack >= 0.0) {
-                    (hi, at_hi) = (mid, met);
+                let slack = met.as_ref().map(|(slack, _)| *slack);
+                if slack.is_some_and(|slack| slack >= 0.0) {
+                    (hi, at_hi, slack_hi) = (mid, met, slack);
                 } else {
-                    (lo, at_lo) = (mid, met);
+                    (lo, at_lo, slack_lo) = (mid, met, slack);
                 }
             }
             let Some((slack_hi, profile)) = at_hi else {

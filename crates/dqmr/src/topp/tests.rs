@@ -285,6 +285,36 @@ fn catch_up_on_a_segment_is_the_double_integrator_bang_bang() {
 }
 
 #[test]
+fn catch_up_is_the_first_node_met_in_time() {
+    // Against every node in turn, on the paper's spiral released at rest, slow and at speed: the
+    // bound is the first node whose time-optimal meeting leaves no negative slack, its parameter
+    // interpolated on the slack from the node before (none before node 1).
+    let (path, v) = (paper_spiral(40.0), tilted());
+    let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
+    for (s0, t, s_dot) in [(4.0, 16.0, 0.0), (1.0, 9.0, 0.0), (12.0, 21.0, 0.5), (30.0, 36.0, 1.2)] {
+        let topp = Topp::new(&path, &v, G, s0, 40.0, &opts(RotorMargin::default(), 150)).unwrap();
+        let c = topp.catch_up(&law, t, s_dot).unwrap();
+        assert!(c.schedule_feasible);
+        let last = topp.s.len() - 1;
+        let slack = |m: usize| {
+            let tau = law.time_of(topp.s[m]);
+            topp.profile_to(m, s_dot * s_dot, law.at(tau).ds.powi(2)).map(|p| tau - t - p.duration)
+        };
+        let met: Vec<bool> = (1..last).map(|m| slack(m).is_some_and(|x| x >= 0.0)).collect();
+        let first = met.iter().position(|&m| m).expect("met before the end") + 1;
+        assert!(met[first - 1..].iter().all(|&m| m), "from s0 = {s0}: met at node {first}, then missed");
+        let s_meet = match slack(first - 1) {
+            Some(before) if first > 1 => {
+                let after = slack(first).unwrap();
+                topp.s[first - 1] + (topp.s[first] - topp.s[first - 1]) * before / (before - after)
+            }
+            _ => topp.s[first],
+        };
+        assert_eq!((c.s, c.time), (s_meet, law.time_of(s_meet)), "from s0 = {s0}, met first at node {first}");
+    }
+}
+
+#[test]
 fn bad_arguments_name_their_field() {
     let (path, v) = (paper_spiral(40.0), tilted());
     let e = Topp::new(&path, &v, G, 5.0, 50.0, &opts(RotorMargin::default(), 10)).unwrap_err().to_string();
