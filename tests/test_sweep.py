@@ -178,6 +178,17 @@ def test_a_bad_value_refuses_the_sweep_before_anything_flies(tmp_path):
     assert sqlite3.connect(tmp_path / "out" / "sweep.sqlite").execute("SELECT COUNT(*) FROM runs").fetchone()[0] == 0
 
 
+def test_a_value_bad_for_one_controller_refuses_its_runs_alone(tmp_path):
+    # The check takes a scenario's controllers together; where that is refused, each run alone:
+    # tracking has no window, so only regulation's run at -1 is at fault.
+    body = 'controllers = ["tracking", "regulation"]\n[[parameters]]\npath = "regulation.window"\nvalues = [0.5, -1.0]\n'
+    f = write_sweep(tmp_path, body)
+    with pytest.raises(
+        ValueError, match=r"1 of 4 runs are not valid.*'regulation.window': -1.0\} with regulation: regulation.window = -1"
+    ):
+        sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=1, progress=False)
+
+
 def test_a_damaged_database_is_named_and_left_alone(tmp_path):
     f = write_sweep(tmp_path, 'controllers = ["tracking"]\n')
     (tmp_path / "out").mkdir()

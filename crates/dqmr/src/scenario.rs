@@ -475,7 +475,7 @@ impl Default for ToppSpec {
     }
 }
 
-/// The limits of `spec` around `path`: its bounding box (2001 samples) widened by
+/// The limits of `spec` around `path`: its bounding box ([`crate::path::Path::bounds`]) widened by
 /// `max_distance`, and the ground 2 m under its lowest point unless placed.
 fn limits(spec: &LimitsSpec, path: &crate::path::Path) -> Result<Limits> {
     crate::error::positive("limits.max_distance", spec.max_distance)?;
@@ -485,12 +485,7 @@ fn limits(spec: &LimitsSpec, path: &crate::path::Path) -> Result<Limits> {
     if let Some(z) = spec.ground_z {
         finite("limits.ground_z", &[z])?;
     }
-    let (mut lo, mut hi) = (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY));
-    for k in 0..=2000 {
-        let p = path.position(path.duration() * k as f64 / 2000.0);
-        lo = lo.inf(&p);
-        hi = hi.sup(&p);
-    }
+    let (lo, hi) = path.bounds();
     let ground_z = spec.ground.then(|| spec.ground_z.unwrap_or(lo.z - 2.0));
     let margin = Vector3::repeat(spec.max_distance);
     Ok(Limits { ground_z, region: Some((lo - margin, hi + margin)), max_tilt: spec.max_tilt_deg.to_radians() })

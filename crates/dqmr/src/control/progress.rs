@@ -28,6 +28,7 @@ use crate::error::{Error, Result};
 use crate::reference::{TimeLaw, Timing};
 use crate::topp::{FacetTable, Interval, Topp, WrenchSet};
 use nalgebra::Vector6;
+use std::sync::Arc;
 
 /// The governor's parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,9 +87,11 @@ fn approach(e: f64, b: f64, c: f64) -> (f64, f64) {
 /// The progress state `(s_r, ṡ_r, s̈_r)` and the TOPP sets that govern it.
 #[derive(Clone, Debug)]
 pub struct Progress {
-    topp: Topp,
+    /// The grid and its sets, shared by clones (every flight of a sweep's scenario starts from a
+    /// clone of one governor).
+    topp: Arc<Topp>,
     /// `K_hi` at each node: the largest `ṡ²` from which the path's end can be reached at rest.
-    k_hi: Vec<f64>,
+    k_hi: Arc<[f64]>,
     law: TimeLaw,
     options: ProgressOptions,
     state: Timing,
@@ -129,9 +132,20 @@ impl Progress {
                 grid[i], options.reserve
             )));
         }
-        let k_hi: Vec<f64> = sets.iter().map(|k| k.expect("checked above").hi).collect();
+        let k_hi: Arc<[f64]> = sets.iter().map(|k| k.expect("checked above").hi).collect();
         let (margin, physical) = (topp.facet_table(topp.wrench_set()), topp.facet_table(&physical));
-        Ok(Progress { topp, k_hi, law, options, state: Timing { s: 0.0, ds: 0.0, dds: 0.0 }, last_t: None, extra: Vector6::zeros(), departure: 0.0, margin, physical })
+        Ok(Progress {
+            topp: Arc::new(topp),
+            k_hi,
+            law,
+            options,
+            state: Timing { s: 0.0, ds: 0.0, dds: 0.0 },
+            last_t: None,
+            extra: Vector6::zeros(),
+            departure: 0.0,
+            margin,
+            physical,
+        })
     }
 
     /// The parameters.

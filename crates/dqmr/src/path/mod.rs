@@ -176,6 +176,8 @@ pub struct Path {
     /// `sin, cos` of half a yaw that never changes, computed once: evaluating them at every
     /// sample (a Dual3 sine of a constant in each pose jet) was a sixth of the jet's sines.
     fixed_yaw: Option<(f64, f64)>,
+    /// Lower and upper corners of the box around [`BOX_SAMPLES`] + 1 points of α uniform in s.
+    bounds: (Vector3<f64>, Vector3<f64>),
 }
 
 /// A look at the path away from a foot point, kept for the points near it ([`Path::clearance`]).
@@ -197,6 +199,9 @@ impl Clearance {
         (s - self.s).abs() <= self.margin && self.distance - (q - self.p).norm() > distance + self.sagitta
     }
 }
+
+/// Intervals of s between the samples of [`Path::bounds`].
+pub const BOX_SAMPLES: usize = 2000;
 
 /// At most this many samples in the spatial index (a 40 s spiral needs 2000).
 const MAX_SAMPLES: usize = 200_000;
@@ -223,8 +228,18 @@ impl Path {
             Yaw::Constant(y) if attitude.yaw_rate == 0.0 => Some((y * 0.5).sin_cos()),
             _ => None,
         };
-        let mut path =
-            Path { shape, attitude, duration, table: Arc::new([]), table_step: duration / steps as f64, index: Arc::new(RTree::new()), sample_step: 0.0, sagitta: 0.0, fixed_yaw };
+        let mut path = Path {
+            shape,
+            attitude,
+            duration,
+            table: Arc::new([]),
+            table_step: duration / steps as f64,
+            index: Arc::new(RTree::new()),
+            sample_step: 0.0,
+            sagitta: 0.0,
+            fixed_yaw,
+            bounds: (Vector3::repeat(f64::INFINITY), Vector3::repeat(f64::NEG_INFINITY)),
+        };
         let mut table = Vec::with_capacity(steps + 1);
         table.push(0.0);
         for i in 0..steps {
@@ -259,6 +274,10 @@ impl Path {
         let stray = |c: &Chord| c.geom().distance_2(&point((c.data as f64 + 0.5) * path.sample_step)).sqrt();
         path.sagitta = 2.0 * chords.iter().map(stray).fold(0.0, f64::max) + 1e-12 * (1.0 + path.length());
         path.index = Arc::new(RTree::bulk_load(chords));
+        for k in 0..=BOX_SAMPLES {
+            let p = path.position(duration * k as f64 / BOX_SAMPLES as f64);
+            path.bounds = (path.bounds.0.inf(&p), path.bounds.1.sup(&p));
+        }
         Ok(path)
     }
 
@@ -279,6 +298,18 @@ impl Path {
     /// End of the parameter range, s.
     pub fn duration(&self) -> f64 {
         self.duration
+    }
+
+    /// The lower and upper corners of the box around `BOX_SAMPLES + 1` points of α uniform in
+    /// s, ends included (computed with the path: a scenario's limits are drawn around it).
+    ///
+    /// ```
+    /// let path = dqmr::path::Path::from_toml("shape = \"circle\"\nradius = 2.0\nzeta = 0.5\nduration = 20.0").unwrap();
+    /// let (lo, hi) = path.bounds();
+    /// assert!((hi.x - 2.0).abs() < 1e-12 && (lo.y + 2.0).abs() < 1e-4);
+    /// ```
+    pub fn bounds(&self) -> (Vector3<f64>, Vector3<f64>) {
+        self.bounds
     }
 
     /// `α(s)`, m.
