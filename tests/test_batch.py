@@ -34,6 +34,33 @@ def test_a_batch_equals_each_flight_alone():
     assert every["metrics"] == alone[0]["metrics"]
 
 
+def _fly_in_child(scenario_spec, queue):
+    queue.put(dqmr.fly_many([dqmr.Scenario(scenario_spec)], "regulation", threads=2)[0]["metrics"])
+
+
+def test_batches_at_once_share_a_pool_and_a_forked_child_makes_its_own():
+    # Two batches at once from two threads (as a sweep flies them) on one pool of two threads:
+    # each the same as alone. Then a process forked from this one (a sweep's process pool) has
+    # the pool without its threads: its batch must fly on a pool of its own, not wait forever.
+    import multiprocessing
+    from concurrent.futures import ThreadPoolExecutor
+
+    scenarios = [short(0), short(1, 3.0)]
+    alone = [s.fly("regulation")["metrics"] for s in scenarios]
+    with ThreadPoolExecutor(max_workers=2) as ex:
+        at_once = list(ex.map(lambda s: dqmr.fly_many([s], "regulation", threads=2)[0]["metrics"], scenarios))
+    assert at_once == alone
+    ctx = multiprocessing.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_fly_in_child, args=(scenarios[1].spec, queue))
+    child.start()
+    child.join(timeout=60)
+    if child.is_alive():
+        child.kill()
+    assert child.exitcode == 0, "the forked child did not fly its batch"
+    assert queue.get(timeout=5) == alone[1]
+
+
 def test_a_diverging_flight_keeps_its_reason_and_the_others_fly():
     # Thrown hundreds of kilometres by a pulse: out of the limits at the next control step.
     calm = short(0)

@@ -570,10 +570,11 @@ def _batches(runs: list[Run], size: int) -> list[list[Run]]:
 
 def _local(sweep: Sweep, todo: list[Run], workers: int):
     """Lists of (run, result) as each batch finishes: native runs in batches on ``workers``
-    threads of this process, two batches at a time (the next starts while the last flights of
-    one finish and while its results are written), the next batch's scenarios built while they
-    fly; MuJoCo runs and controllers of one's own (they hold the GIL) one by one on a pool of
-    ``workers`` processes."""
+    threads of this process, two batches at a time on the core's one pool of that many
+    (``batch::shared_pool``: the next batch takes the threads that the last flights of the
+    other leave idle, and flies while its results are written), the next batch's scenarios
+    built while they fly; MuJoCo runs and controllers of one's own (they hold the GIL) one by
+    one on a pool of ``workers`` processes."""
     native, others = _by_plant(sweep, todo)
     # Small sweeps in small batches too, so that a killed one has kept most of its runs.
     size = max(workers, min(BATCH, len(native) // (4 * workers)))

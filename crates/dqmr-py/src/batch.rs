@@ -51,7 +51,7 @@ pub(crate) fn fly_many<'py>(
             Ok(Job { scenario: &s.inner, controller })
         })
         .collect::<PyResult<Vec<_>>>()?;
-    let pool = batch::pool(threads).map_err(value_error)?;
+    let pool = batch::shared_pool(threads).map_err(value_error)?;
     let flights = py.detach(|| batch::fly_many(&jobs, keep, &pool));
     flights
         .iter()

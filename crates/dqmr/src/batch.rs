@@ -33,7 +33,7 @@ use crate::sim::NativePlant;
 use rayon::prelude::*;
 use rayon::ThreadPool;
 use std::collections::HashMap;
-use std::sync::{Mutex, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// One flight of a batch: a scenario and one of its controllers, on the native plant.
 #[derive(Clone, Copy, Debug)]
@@ -52,6 +52,27 @@ impl Job<'_> {
         let mut plant = NativePlant::new(s.vehicle(), s.spec().gravity, s.initial_state());
         s.fly_keeping(self.controller.name(), controller.as_mut(), &mut plant, keep)
     }
+}
+
+/// The pool of `threads` threads (one per core for 0) that this process keeps for every batch
+/// asking that many: batches flown at once from several threads (a sweep keeps two in flight,
+/// so that the next one fills the threads that the last flights of the other leave idle) share
+/// its threads, so that they are `threads` in all.
+pub fn shared_pool(threads: usize) -> Result<Arc<ThreadPool>> {
+    static POOLS: Mutex<Vec<(u32, usize, Arc<ThreadPool>)>> = Mutex::new(Vec::new());
+    let mut pools = POOLS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    // A forked child (a process pool's worker) has the parent's pools without their threads:
+    // it makes its own, and leaves those alone (dropping one would signal threads it has not).
+    let pid = std::process::id();
+    let (own, inherited): (Vec<_>, Vec<_>) = std::mem::take(&mut *pools).into_iter().partition(|(p, _, _)| *p == pid);
+    inherited.into_iter().for_each(std::mem::forget);
+    *pools = own;
+    if let Some((_, _, p)) = pools.iter().find(|(_, n, _)| *n == threads) {
+        return Ok(p.clone());
+    }
+    let p = Arc::new(pool(threads)?);
+    pools.push((pid, threads, p.clone()));
+    Ok(p)
 }
 
 /// A pool of `threads` threads, or one per core for 0.
@@ -167,6 +188,13 @@ fn fly_family(jobs: &[Job], family: &Family, slots: &[OnceLock<Result<FlightResu
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn batches_asking_one_thread_count_share_one_pool_of_that_many() {
+        let (a, b, c) = (shared_pool(3).unwrap(), shared_pool(3).unwrap(), shared_pool(1).unwrap());
+        assert!(Arc::ptr_eq(&a, &b) && !Arc::ptr_eq(&a, &c));
+        assert_eq!((a.current_num_threads(), c.current_num_threads()), (3, 1));
+    }
 
     #[test]
     fn a_family_grows_around_a_long_hold_and_parts_where_the_holds_end() {
