@@ -8,8 +8,9 @@
 //! node is found by false position on the slack `τ_m − t − T_m`, which is smooth in `m`: four
 //! profiles on the paper's flight where bisection took ten, and never more than twice
 //! bisection's (an infeasible schedule, where the predicate need not be monotone, bisects).
-//! Between it and the node before, the crossing of the slack is interpolated. At the path's end the schedule holds
-//! still, so arriving there at rest is meeting it, at `max(t + T, end of schedule)`.
+//! Between it and the node before, the crossing of the slack is interpolated. At the path's
+//! end the schedule holds still, so arriving there at rest is meeting it, at
+//! `max(t + T, end of schedule)`.
 
 use super::{Profile, Topp};
 use crate::error::{non_negative, Error, Result};
