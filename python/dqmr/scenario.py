@@ -418,7 +418,8 @@ def fly_many(
 ) -> list[dict]:
     """Flies ``controllers[i]`` on ``scenarios[i]`` for every i (or the one controller named on
     every scenario), natively, in one call on ``threads`` threads (default: one per core) with
-    the GIL released; one dict per flight, in order, each the numbers :meth:`Scenario.fly` gives
+    the GIL released (a pool the core keeps per thread count: calls at once from several threads
+    share its threads); one dict per flight, in order, each the numbers :meth:`Scenario.fly` gives
     for the same flight. ``keep``: "metrics" (``controller``, ``error``, ``metrics``; measured as
     the flight flies, with no log and memory that does not grow with the flight's duration),
     "full" (the whole log as in :meth:`Scenario.fly`), or an integer n (every n-th row of it;
