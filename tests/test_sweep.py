@@ -187,6 +187,10 @@ def test_a_value_bad_for_one_controller_refuses_its_runs_alone(tmp_path):
         ValueError, match=r"1 of 4 runs are not valid.*'regulation.window': -1.0\} with regulation: regulation.window = -1"
     ):
         sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=1, progress=False)
+    # A parameter that sets the controllers themselves: each run is checked alone.
+    body = 'controllers = ["tracking", "regulation"]\n[[parameters]]\npath = "controllers"\nvalues = [["nonsense"]]\n'
+    with pytest.raises(ValueError, match=r"2 of 2 runs are not valid.*nonsense"):
+        sweep.run(sweep.Sweep.from_toml(write_sweep(tmp_path, body)), tmp_path / "out2", workers=1, progress=False)
 
 
 def test_a_damaged_database_is_named_and_left_alone(tmp_path):

@@ -257,18 +257,13 @@ class Sweep:
         and build; so a database never serves a result of another scenario or of other code."""
         paths = [p for p, _ in self.parameters]
         sources = {c: self.controller_source(c) for c in self.controllers}
-        # The scenario as the base and the run's values (what spec_of builds it from), the base's
-        # text taken once: the keys of the Monte Carlo sweep's 10 000 runs in a quarter of the
-        # time that building each scenario's text took.
-        base = json.dumps(self.base, sort_keys=True)
         out = []
         for combo in itertools.product(*(v for _, v in self.parameters)):
             params = dict(zip(paths, combo))
             for c in self.controllers:
                 run = Run("", params, c)
                 what = [
-                    base,
-                    params,
+                    self.spec_of(run),
                     c,
                     sources[c],
                     self.plant_of(run),
@@ -281,7 +276,7 @@ class Sweep:
     def spec_of(self, run: Run) -> dict:
         """The scenario of ``run``."""
         # A deep copy through pickle: three times as fast as copy.deepcopy on a scenario, and a
-        # sweep takes three of each run's (the check, the flight, its provenance).
+        # sweep takes three of each run's (its key, the flight, its provenance).
         spec = pickle.loads(pickle.dumps(self.base))
         if own_controller(run.controller) is None:
             spec["controllers"] = [run.controller]
@@ -645,10 +640,12 @@ def check(sweep: Sweep, runs: list[Run]) -> None:
         groups.setdefault(key, []).append(r)
     bad = []
     for group in groups.values():
-        spec = sweep.spec_of(group[0])
-        if len(group) > 1:
+        spec: dict | None = sweep.spec_of(group[0])
+        if len(group) > 1 and spec["controllers"] != [group[0].controller]:
+            spec = None  # a parameter sets the controllers: each run alone
+        elif len(group) > 1:
             spec["controllers"] = [r.controller for r in group]
-        if refused(spec) is not None:
+        if spec is None or refused(spec) is not None:
             bad.extend((r, err) for r in group if (err := refused(sweep.spec_of(r))) is not None)
     if bad:
         order = {r.key: i for i, r in enumerate(runs)}

@@ -54,25 +54,34 @@ impl Job<'_> {
     }
 }
 
-/// The pool of `threads` threads (one per core for 0) that this process keeps for every batch
-/// asking that many: batches flown at once from several threads (a sweep keeps two in flight,
-/// so that the next one fills the threads that the last flights of the other leave idle) share
-/// its threads, so that they are `threads` in all.
+/// The pool of `threads` threads (one per core for 0) that this process keeps, for its whole
+/// life, for every batch asking that many: batches flown at once from several threads (a sweep
+/// keeps two in flight, so that the next one fills the threads that the last flights of the
+/// other leave idle) share its threads, so that they are `threads` in all.
 pub fn shared_pool(threads: usize) -> Result<Arc<ThreadPool>> {
     static POOLS: Mutex<Vec<(u32, usize, Arc<ThreadPool>)>> = Mutex::new(Vec::new());
-    let mut pools = POOLS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-    // A forked child (a process pool's worker) has the parent's pools without their threads:
-    // it makes its own, and leaves those alone (dropping one would signal threads it has not).
     let pid = std::process::id();
-    let (own, inherited): (Vec<_>, Vec<_>) = std::mem::take(&mut *pools).into_iter().partition(|(p, _, _)| *p == pid);
-    inherited.into_iter().for_each(std::mem::forget);
-    *pools = own;
-    if let Some((_, _, p)) = pools.iter().find(|(_, n, _)| *n == threads) {
+    let kept = || {
+        let mut pools = POOLS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        // A forked child (a process pool's worker) has the parent's pools without their
+        // threads: it makes its own, and leaves those alone (dropping one would signal threads
+        // it has not).
+        let (own, inherited): (Vec<_>, Vec<_>) = std::mem::take(&mut *pools).into_iter().partition(|(p, _, _)| *p == pid);
+        inherited.into_iter().for_each(std::mem::forget);
+        *pools = own;
+        pools.iter().find(|(_, n, _)| *n == threads).map(|(_, _, p)| p.clone())
+    };
+    if let Some(p) = kept() {
+        return Ok(p);
+    }
+    // Built without the lock, which a fork while the threads start would leave held in the child.
+    let built = Arc::new(pool(threads)?);
+    let mut pools = POOLS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some((_, _, p)) = pools.iter().find(|(q, n, _)| *q == pid && *n == threads) {
         return Ok(p.clone());
     }
-    let p = Arc::new(pool(threads)?);
-    pools.push((pid, threads, p.clone()));
-    Ok(p)
+    pools.push((pid, threads, built.clone()));
+    Ok(built)
 }
 
 /// A pool of `threads` threads, or one per core for 0.

@@ -6,8 +6,9 @@
 //! `τ_m − t`. If the schedule itself keeps within the rotor margin, that predicate stays true
 //! past the first node where it holds (meet earlier, then fly the schedule), so the first such
 //! node is found by false position on the slack `τ_m − t − T_m`, which is smooth in `m`: four
-//! profiles on the paper's flight where bisection took ten, and never more than twice
-//! bisection's (an infeasible schedule, where the predicate need not be monotone, bisects).
+//! profiles on the paper's flight where bisection took ten; a step that follows two which did
+//! not halve the bracket bisects, so the bracket halves at least every three steps (an
+//! infeasible schedule, where the predicate need not be monotone, bisects throughout).
 //! Between it and the node before, the crossing of the slack is interpolated. At the path's
 //! end the schedule holds still, so arriving there at rest is meeting it, at
 //! `max(t + T, end of schedule)`.
@@ -29,7 +30,7 @@ pub struct CatchUp {
     /// times count from the state's `t`.
     pub profile: Profile,
     /// Whether the schedule keeps within the rotor margin at every node of the grid (what the
-    /// bisection relies on).
+    /// search relies on).
     pub schedule_feasible: bool,
 }
 
@@ -85,7 +86,7 @@ impl Topp {
             let (mut at_lo, mut at_hi) = (None, None);
             let (mut slack_lo, mut slack_hi) = (Some(tau[0] - t), Some(tau[last] - t - end.duration));
             // Bracket widths before the last two steps: where two steps did not halve it, the
-            // next one bisects, so that no search takes more than twice bisection's profiles.
+            // next one bisects, so that it halves at least every three steps.
             let mut widths = [usize::MAX; 2];
             while hi - lo > 1 {
                 let mid = match (slack_lo, slack_hi) {
