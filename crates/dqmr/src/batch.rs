@@ -61,27 +61,29 @@ impl Job<'_> {
 pub fn shared_pool(threads: usize) -> Result<Arc<ThreadPool>> {
     static POOLS: Mutex<Vec<(u32, usize, Arc<ThreadPool>)>> = Mutex::new(Vec::new());
     let pid = std::process::id();
+    // The kept pool of `threads`, if any. A forked child (a process pool's worker) has the
+    // parent's pools without their threads: it makes its own, and leaves those alone (dropping
+    // one would signal threads it has not).
     let kept = || {
         let mut pools = POOLS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        // A forked child (a process pool's worker) has the parent's pools without their
-        // threads: it makes its own, and leaves those alone (dropping one would signal threads
-        // it has not).
         let (own, inherited): (Vec<_>, Vec<_>) = std::mem::take(&mut *pools).into_iter().partition(|(p, _, _)| *p == pid);
         inherited.into_iter().for_each(std::mem::forget);
         *pools = own;
-        pools.iter().find(|(_, n, _)| *n == threads).map(|(_, _, p)| p.clone())
+        let found = pools.iter().find(|(_, n, _)| *n == threads).map(|(_, _, p)| p.clone());
+        (pools, found)
     };
-    if let Some(p) = kept() {
+    if let (_, Some(p)) = kept() {
         return Ok(p);
     }
     // Built without the lock, which a fork while the threads start would leave held in the child.
     let built = Arc::new(pool(threads)?);
-    let mut pools = POOLS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some((_, _, p)) = pools.iter().find(|(q, n, _)| *q == pid && *n == threads) {
-        return Ok(p.clone());
+    match kept() {
+        (_, Some(p)) => Ok(p),
+        (mut pools, None) => {
+            pools.push((pid, threads, built.clone()));
+            Ok(built)
+        }
     }
-    pools.push((pid, threads, built.clone()));
-    Ok(built)
 }
 
 /// A pool of `threads` threads, or one per core for 0.

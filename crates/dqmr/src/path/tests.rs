@@ -120,16 +120,13 @@ fn a_jet_asked_again_is_the_paths_own_to_the_bit() {
     for (name, path) in all_shapes() {
         let d = path.duration();
         let mut memo = JetMemo::default();
-        let kept = |memo: &JetMemo| {
-            let mut s: Vec<u64> = memo.repeats.iter().flatten().map(|(s, _)| s.to_bits()).collect();
-            s.sort_unstable();
-            s
+        let sorted_bits = |s: &mut dyn Iterator<Item = f64>| {
+            let mut bits: Vec<u64> = s.map(f64::to_bits).collect();
+            bits.sort_unstable();
+            bits
         };
-        let pairs = |a: f64, b: f64| {
-            let mut s = vec![a.to_bits(), b.to_bits()];
-            s.sort_unstable();
-            s
-        };
+        let kept = |memo: &JetMemo| sorted_bits(&mut memo.repeats.iter().flatten().map(|(s, _)| *s));
+        let pairs = |a: f64, b: f64| sorted_bits(&mut [a, b].into_iter());
         // A jet handed back writes nothing, so the slot the next one replaces stays the older.
         for (s, then) in [
             (d, None),
