@@ -229,7 +229,11 @@ impl Vehicle {
     /// Body wrench `A w²` of the rotor speeds squared (thrust and rotor drag torque only).
     #[inline]
     pub fn wrench(&self, speeds_squared: &RotorVector) -> Wrench {
-        Wrench::from_force_first(&(self.a * speeds_squared))
+        // Over the vehicle's rotors only, in the order of the full product: the columns past
+        // them are zero and would add zeros (a hexarotor's in half the flops, 1% of a flight).
+        let a = &self.a;
+        let f = (1..self.rotors.len()).fold(a.column(0) * speeds_squared[0], |f, i| f + a.column(i) * speeds_squared[i]);
+        Wrench::from_force_first(&f)
     }
 
     /// Per-rotor bounds on the squared speed, `(w_min², w_max²)`, zero past the rotor count.
@@ -739,6 +743,13 @@ mod tests {
         assert!((w.force - thrust).norm() < 1e-12);
         let drag = -r.axis.into_inner() * (r.k_m * r.k_f * 1.0e5); // ccw: reaction along −z_i
         assert!((w.torque - (r.position.cross(&thrust) + drag)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn the_wrench_over_the_rotors_is_the_padded_product_to_the_bit() {
+        let v = Vehicle::preset("neo11-tilted").unwrap();
+        let u = RotorVector::from_fn(|i, _| if i < v.n_rotors() { 1.0e5 * (1.0 + 0.37 * i as f64) } else { 0.0 });
+        assert_eq!(v.wrench(&u).force_first(), v.allocation_matrix() * u);
     }
 
     #[test]
