@@ -54,6 +54,9 @@ pub struct Chart {
     attitude: UnitQuaternion<f64>,
     /// `c*`, applied on the left.
     left: DualQuaternion<f64>,
+    /// Whether `c*` is the identity (the world chart): then the product is skipped, known
+    /// once here instead of by eight comparisons at each of a step's ten reads (3% of a flight).
+    world: bool,
 }
 
 impl Default for Chart {
@@ -71,7 +74,8 @@ impl Chart {
     /// The outputs relative to the frame at `origin` with `attitude` (to world).
     pub fn anchored(origin: Vector3<f64>, attitude: UnitQuaternion<f64>) -> Self {
         let c = dq::from_pose(&origin, &attitude);
-        Chart { origin, attitude, left: DualQuaternion::from_real_and_dual(c.real.conjugate(), c.dual.conjugate()) }
+        let left = DualQuaternion::from_real_and_dual(c.real.conjugate(), c.dual.conjugate());
+        Chart { origin, attitude, left, world: left == DualQuaternion::identity() }
     }
 
     /// The anchor's origin, world, m.
@@ -128,7 +132,7 @@ impl Chart {
     /// product is exact there).
     #[inline]
     fn read(&self, q: &DualQuaternion<f64>) -> DualQuaternion<f64> {
-        if self.left == DualQuaternion::identity() {
+        if self.world {
             *q
         } else {
             self.left * *q
