@@ -1,5 +1,6 @@
 """Sweeps: results equal single runs, survive a kill, never serve a stale result, refuse bad files."""
 
+import concurrent.futures
 import os
 import shutil
 import signal
@@ -140,6 +141,51 @@ def test_killed_sweep_resumes_without_loss_or_reflying(tmp_path):
     # written before the kill (a second flight would have written its own time).
     assert all(after[k] == v for k, v in before.items())
     assert f"{8 - len(before)} flown now, {len(before)} already there" in done
+
+
+def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch):
+    # Ctrl-C while waiting for the oldest of the two batches in flight: both finish anyway (the
+    # core's flights cannot be stopped), so both are written before the interrupt goes on.
+    f = write_sweep(
+        tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\ngrid = { start = 2.0, stop = 6.0, num = 8 }\n'
+    )
+    out = tmp_path / "out"
+    wait = concurrent.futures.Future.result
+    calls = []
+
+    def interrupted_once(self, timeout=None):
+        calls.append(self)
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+        return wait(self, timeout)
+
+    monkeypatch.setattr(concurrent.futures.Future, "result", interrupted_once)
+    with pytest.raises(KeyboardInterrupt):
+        sweep.run(sweep.Sweep.from_toml(f), out, workers=1, progress=False)
+    monkeypatch.undo()
+    # One thread, eight runs: batches of two, the interrupt at the third (two in flight).
+    rows = sqlite3.connect(out / "sweep.sqlite").execute("SELECT key FROM runs").fetchall()
+    assert len(rows) == 4
+    again = sweep.run(sweep.Sweep.from_toml(f), out, workers=1, progress=False)
+    assert again.flown == 4 and len(again.rows()) == 8
+
+
+def test_ctrl_c_stops_the_command_with_what_it_flew_written(tmp_path):
+    # Interrupted after its first batch of ten (of four): the rest still to fly, or its files.
+    f = write_sweep(
+        tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\ngrid = { start = 2.0, stop = 6.0, num = 40 }\n'
+    )
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "dqmr.cli", "sweep", str(f), "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    db = out / "sweep.sqlite"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (db.exists() and sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130 and "dqmr: interrupted" in err, err
+    assert 1 <= sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0] <= 40
 
 
 def test_a_changed_base_or_another_base_is_flown_again(tmp_path):

@@ -575,14 +575,24 @@ def _local(sweep: Sweep, todo: list[Run], workers: int):
     size = max(workers, min(BATCH, len(native) // (4 * workers)))
     batches = _batches(native, size)
     with ThreadPoolExecutor(max_workers=2) as flier:
-        pending: list = []
-        for batch in batches:
-            scenarios = _scenarios([sweep.spec_of(r) for r in batch])
-            if len(pending) == 2:
-                yield list(zip(*pending.pop(0).result()))
-            pending.append(flier.submit(lambda b, s: (b, _fly_native(s, b, workers)), batch, scenarios))
-        for done in pending:
-            yield list(zip(*done.result()))
+        pending: list = []  # (batch, its flights' future), oldest first
+        try:
+            for batch in batches:
+                scenarios = _scenarios([sweep.spec_of(r) for r in batch])
+                if len(pending) == 2:
+                    yield list(zip(pending[0][0], pending[0][1].result()))
+                    pending.pop(0)
+                pending.append((batch, flier.submit(_fly_native, scenarios, batch, workers)))
+        except KeyboardInterrupt:
+            # The core's flights cannot be stopped midway (the pool would wait for them anyway):
+            # the batches in flight are kept before the interrupt goes on.
+            runs = sum(len(b) for b, _ in pending)
+            print(f"\ninterrupted: writing the {runs} runs in flight first (Ctrl-C again: without them)", file=sys.stderr)
+            for b, done in pending:
+                yield list(zip(b, done.result()))
+            raise
+        for b, done in pending:
+            yield list(zip(b, done.result()))
     if others:
         with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
             futures = {pool.submit(fly_run, sweep.spec_of(r), sweep.for_worker(r), sweep.plant_of(r)): r for r in others}
