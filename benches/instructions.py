@@ -2,7 +2,8 @@
 and with 5 mm of sensor noise: callgrind's count of two flights less that of one (the
 scenario's build and the process cancel), from the core's ``flight_cost`` example. Unlike a
 time, the count does not move on a busy or shared machine, so it compares builds across
-sessions and machines (BENCHMARKS.md, "Measuring"). Needs valgrind.
+sessions and machines (BENCHMARKS.md, "Measuring"). Needs valgrind; builds into
+``CARGO_TARGET_DIR`` where that is set (another commit's build needs a directory of its own).
 
     .venv/bin/python benches/instructions.py [--controllers tracking recovery ...]
 """
@@ -10,6 +11,7 @@ sessions and machines (BENCHMARKS.md, "Measuring"). Needs valgrind.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import shutil
 import subprocess
@@ -33,6 +35,7 @@ def instructions(binary: Path, flights: int, controller: str, scenario: Path) ->
 
 
 def main() -> int:
+    """Prints the table (Markdown) of instructions per flight."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--controllers", nargs="+", default=CONTROLLERS)
     args = parser.parse_args()
@@ -40,7 +43,8 @@ def main() -> int:
         print("benches/instructions.py needs valgrind (callgrind)", file=sys.stderr)
         return 1
     subprocess.run(["cargo", "build", "--quiet", "--release", "-p", "dqmr", "--example", "flight_cost"], cwd=ROOT, check=True)
-    binary = ROOT / "target" / "release" / "examples" / "flight_cost"
+    # Cargo runs in ROOT, so a relative target directory is relative to it.
+    binary = ROOT / os.environ.get("CARGO_TARGET_DIR", "target") / "release" / "examples" / "flight_cost"
     paper = ROOT / "scenarios" / "paper.toml"
     with tempfile.TemporaryDirectory() as tmp:
         noisy = Path(tmp) / "paper_noisy.toml"

@@ -143,9 +143,9 @@ def test_killed_sweep_resumes_without_loss_or_reflying(tmp_path):
     assert f"{8 - len(before)} flown now, {len(before)} already there" in done
 
 
-def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch):
+def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch, capsys):
     # Ctrl-C while waiting for the oldest of the two batches in flight: both finish anyway (the
-    # core's flights cannot be stopped), so both are written before the interrupt goes on.
+    # core's flights cannot be stopped), so both are written, and nothing more starts.
     f = write_sweep(
         tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\ngrid = { start = 2.0, stop = 6.0, num = 8 }\n'
     )
@@ -156,13 +156,15 @@ def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch):
     def interrupted_once(self, timeout=None):
         calls.append(self)
         if len(calls) == 1:
-            raise KeyboardInterrupt
+            os.kill(os.getpid(), signal.SIGINT)
         return wait(self, timeout)
 
     monkeypatch.setattr(concurrent.futures.Future, "result", interrupted_once)
-    with pytest.raises(KeyboardInterrupt):
+    with pytest.raises(KeyboardInterrupt, match="4 of 8 runs flown and written"):
         sweep.run(sweep.Sweep.from_toml(f), out, workers=1, progress=False)
     monkeypatch.undo()
+    assert "interrupted: writing the runs in flight first" in capsys.readouterr().err
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     # One thread, eight runs: batches of two, the interrupt at the third (two in flight).
     rows = sqlite3.connect(out / "sweep.sqlite").execute("SELECT key FROM runs").fetchall()
     assert len(rows) == 4
@@ -171,7 +173,8 @@ def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch):
 
 
 def test_ctrl_c_stops_the_command_with_what_it_flew_written(tmp_path):
-    # Interrupted after its first batch of ten (of four): the rest still to fly, or its files.
+    # SIGINT after the first of four batches of ten: it lands while the rest fly (the batches
+    # in flight are written whole) or while the files are written.
     f = write_sweep(
         tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\ngrid = { start = 2.0, stop = 6.0, num = 40 }\n'
     )
@@ -179,13 +182,20 @@ def test_ctrl_c_stops_the_command_with_what_it_flew_written(tmp_path):
     cmd = [sys.executable, "-m", "dqmr.cli", "sweep", str(f), "--out", str(out), "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     db = out / "sweep.sqlite"
+
+    def written() -> int:
+        try:
+            return sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0] if db.exists() else 0
+        except sqlite3.OperationalError:  # the file made, its table not yet
+            return 0
+
     deadline = time.time() + 120
-    while time.time() < deadline and not (db.exists() and sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0]):
+    while time.time() < deadline and not written():
         time.sleep(0.05)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130 and "dqmr: interrupted" in err, err
-    assert 1 <= sqlite3.connect(db).execute("SELECT COUNT(*) FROM runs").fetchone()[0] <= 40
+    assert proc.returncode == 130 and "dqmr: interrupted" in err and "Traceback" not in err, err
+    assert written() in (10, 20, 30, 40)
 
 
 def test_a_changed_base_or_another_base_is_flown_again(tmp_path):

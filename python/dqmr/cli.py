@@ -393,10 +393,10 @@ def main(argv: list[str] | None = None) -> int:
     plots.headless()  # the commands write figure files: Agg, unless the caller chose a backend
     try:
         return args.func(args)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as err:
         if args.debug:
             raise
-        print("dqmr: interrupted", file=sys.stderr)
+        print(f"dqmr: interrupted{f': {err}' if str(err) else ''}", file=sys.stderr)
         return 130  # the shell's code for a command stopped by SIGINT
     except Exception as err:  # one clear line for any failure; --debug for the traceback
         if args.debug:

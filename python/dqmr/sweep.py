@@ -34,6 +34,7 @@ its error and does not stop the sweep. This sweep's runs are exported to ``sweep
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import importlib.util
 import itertools
@@ -44,6 +45,7 @@ import re
 import signal
 import sqlite3
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field, replace
@@ -385,6 +387,8 @@ def fly_batch(specs: list[dict], runs: list[Run], threads: int = 1) -> list[dict
 
 
 def _worker_init() -> None:
+    # A Ctrl-C at the terminal reaches the workers too: the sweep decides what stops.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     # One flight per core: BLAS threads would only compete with the other workers.
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
@@ -563,46 +567,44 @@ def _batches(runs: list[Run], size: int) -> list[list[Run]]:
     return [b for b in batches if b]
 
 
-def _local(sweep: Sweep, todo: list[Run], workers: int):
+def _local(sweep: Sweep, todo: list[Run], workers: int, stop: threading.Event):
     """Lists of (run, result) as each batch finishes: native runs in batches on ``workers``
     threads of this process, two batches at a time on the core's one pool of that many
     (``batch::shared_pool``: the next batch takes the threads that the last flights of the
     other leave idle, and flies while its results are written), the next batch's scenarios
     built while they fly; MuJoCo runs and controllers of one's own (they hold the GIL) one by
-    one on a pool of ``workers`` processes."""
+    one on a pool of ``workers`` processes. Once ``stop`` is set nothing more starts: the
+    batches in flight still come (the core's flights cannot be stopped midway), the process
+    pool's queued runs are cancelled."""
     native, others = _by_plant(sweep, todo)
     # Small sweeps in small batches too, so that a killed one has kept most of its runs.
     size = max(workers, min(BATCH, len(native) // (4 * workers)))
-    batches = _batches(native, size)
     with ThreadPoolExecutor(max_workers=2) as flier:
         pending: list = []  # (batch, its flights' future), oldest first
-        try:
-            for batch in batches:
-                scenarios = _scenarios([sweep.spec_of(r) for r in batch])
-                if len(pending) == 2:
-                    yield list(zip(pending[0][0], pending[0][1].result()))
-                    pending.pop(0)
-                pending.append((batch, flier.submit(_fly_native, scenarios, batch, workers)))
-        except KeyboardInterrupt:
-            # The core's flights cannot be stopped midway (the pool would wait for them anyway):
-            # the batches in flight are kept before the interrupt goes on.
-            runs = sum(len(b) for b, _ in pending)
-            print(f"\ninterrupted: writing the {runs} runs in flight first (Ctrl-C again: without them)", file=sys.stderr)
-            for b, done in pending:
-                yield list(zip(b, done.result()))
-            raise
-        for b, done in pending:
-            yield list(zip(b, done.result()))
-    if others:
+        for batch in _batches(native, size):
+            scenarios = _scenarios([sweep.spec_of(r) for r in batch])
+            if len(pending) == 2:
+                runs, flying = pending.pop(0)
+                yield list(zip(runs, flying.result()))
+            if stop.is_set():
+                break
+            pending.append((batch, flier.submit(_fly_native, scenarios, batch, workers)))
+        for runs, flying in pending:
+            yield list(zip(runs, flying.result()))
+    if others and not stop.is_set():
         with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init) as pool:
             futures = {pool.submit(fly_run, sweep.spec_of(r), sweep.for_worker(r), sweep.plant_of(r)): r for r in others}
             for fut in as_completed(futures):
                 yield [(futures[fut], fut.result())]
+                if stop.is_set():
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    break
 
 
-def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
+def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str, stop: threading.Event):
     """Lists of (run, result) as each task finishes, on Ray: a cluster at ``address`` (dqmr
-    must be installed on its nodes), or ``"local"`` for one started here with ``workers`` CPUs."""
+    must be installed on its nodes), or ``"local"`` for one started here with ``workers`` CPUs.
+    Once ``stop`` is set the tasks still out are given up."""
     try:
         import ray
     except ImportError:
@@ -623,7 +625,7 @@ def _ray(sweep: Sweep, todo: list[Run], workers: int, address: str):
         batches = _batches(native, RAY_BATCH)
         pending = {many.remote([sweep.spec_of(r) for r in b], b): b for b in batches}
         pending |= {one.remote(sweep.spec_of(r), sweep.for_worker(r), sweep.plant_of(r)): [r] for r in others}
-        while pending:
+        while pending and not stop.is_set():
             done, _ = ray.wait(list(pending), num_returns=1)
             for ref in done:
                 runs, results = pending.pop(ref), ray.get(ref)
@@ -666,6 +668,30 @@ def check(sweep: Sweep, runs: list[Run]) -> None:
         )
 
 
+@contextlib.contextmanager
+def _first_interrupt_stops(stop: threading.Event):
+    """While flying, the first Ctrl-C sets ``stop``: what is in flight is written, nothing more
+    starts; a second one interrupts at once. Only where Ctrl-C would interrupt (the main
+    thread, Python's handler in place: not a background job that ignores it)."""
+    if (
+        threading.current_thread() is not threading.main_thread()
+        or signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    ):
+        yield
+        return
+
+    def first(signum, frame):
+        stop.set()
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+        print("\ninterrupted: writing the runs in flight first (Ctrl-C again: without them)", file=sys.stderr)
+
+    signal.signal(signal.SIGINT, first)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = True, ray_address: str | None = None) -> Results:
     """Flies every run not yet in ``out/sweep.sqlite`` here on ``workers`` threads (default: the
     number of cores; MuJoCo runs on as many processes), or on Ray when ``ray_address`` is given;
@@ -680,18 +706,24 @@ def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = Tr
     started = time.perf_counter()
     if progress:
         _progress(0, len(todo), started)
-    flights = _local(sweep, todo, workers) if ray_address is None else _ray(sweep, todo, workers, ray_address)
+    stop = threading.Event()
     finished = 0
-    for batch in flights:
-        for r, result in batch:
-            results.add(r, result, provenance.of(sweep.spec_of(r), **sweep.plant_of(r)), commit=False)
-        # One commit (a disk sync) per batch.
-        results.db.commit()
-        finished += len(batch)
+    try:
+        with _first_interrupt_stops(stop):
+            flights = _local(sweep, todo, workers, stop) if ray_address is None else _ray(sweep, todo, workers, ray_address, stop)
+            for batch in flights:
+                for r, result in batch:
+                    results.add(r, result, provenance.of(sweep.spec_of(r), **sweep.plant_of(r)), commit=False)
+                # One commit (a disk sync) per batch.
+                results.db.commit()
+                finished += len(batch)
+                if progress:
+                    _progress(finished, len(todo), started)
+    finally:
         if progress:
-            _progress(finished, len(todo), started)
-    if progress:
-        print(file=sys.stderr)
+            print(file=sys.stderr)
+    if stop.is_set():
+        raise KeyboardInterrupt(f"{finished} of {len(todo)} runs flown and written")
     results.flown = len(todo)
     results.export_csv(out / "sweep.csv")
     if importlib.util.find_spec("pyarrow") is not None:

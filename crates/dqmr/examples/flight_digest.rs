@@ -2,6 +2,8 @@
 //! controller's flight of the paper's scenario, without and with 5 mm of sensor noise, as a
 //! hash of its states, λ and Δ by the bits, and its metrics in full. Run it before and after a
 //! change and compare the two outputs (`cmp`); a difference names the flight and the metric.
+//! The hashes are std's `DefaultHasher`, stable within one Rust toolchain only: compare two
+//! digests made with the same one.
 //!
 //! `cargo run --release -p dqmr --example flight_digest > digest.txt`
 

@@ -749,7 +749,7 @@ mod tests {
     fn the_wrench_over_the_rotors_is_the_padded_product_to_the_bit() {
         let v = Vehicle::preset("neo11-tilted").unwrap();
         let u = RotorVector::from_fn(|i, _| if i < v.n_rotors() { 1.0e5 * (1.0 + 0.37 * i as f64) } else { 0.0 });
-        assert_eq!(v.wrench(&u).force_first(), v.allocation_matrix() * u);
+        assert_eq!(v.wrench(&u).force_first().map(f64::to_bits), (v.allocation_matrix() * u).map(f64::to_bits));
     }
 
     #[test]
