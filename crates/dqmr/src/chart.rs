@@ -166,6 +166,10 @@ impl Transfer {
     /// The term to add to μ at `t`.
     #[inline]
     pub fn at(&self, t: f64) -> Vector6<f64> {
+        // No transfer (a flight in one chart): no exponential at every step.
+        if self.offset == Vector6::zeros() {
+            return self.offset;
+        }
         self.offset * (-(t - self.start).max(0.0) / TRANSFER_TIME_CONSTANT).exp()
     }
 }
