@@ -23,7 +23,10 @@ fn main() -> dqmr::Result<()> {
         let scenario = Scenario::from_toml(&text)?;
         for kind in ControllerKind::ALL {
             let r = scenario.fly(kind)?;
-            let states = digest(r.flight.log.states.iter().flat_map(|x| x.to_vector().iter().copied().collect::<Vec<_>>()));
+            let states = digest(r.flight.log.states.iter().flat_map(|x| {
+                let v = x.to_vector();
+                (0..v.len()).map(move |i| v[i])
+            }));
             let (lambda, delta) = (digest(r.errors.lambda.iter().copied()), digest(r.errors.delta.iter().copied()));
             println!("{name} {}: states {states:016x} λ {lambda:016x} Δ {delta:016x}", kind.name());
             println!("{name} {}: {:?}", kind.name(), r.metrics);
