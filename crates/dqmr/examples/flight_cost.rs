@@ -18,13 +18,13 @@ use nalgebra::{UnitQuaternion, Vector3};
 use std::hint::black_box;
 use std::time::Instant;
 
-/// Seconds per step of the bench's `step/baseline_rigid_body_rk4`, the fastest of three short runs
+/// Seconds per step of the bench's `step/baseline_rigid_body_rk4`, the fastest of five short runs
 /// (the same in both of callgrind's runs, so the count of two flights less one leaves it out).
 fn baseline(body: &RigidBody) -> f64 {
     let x = State::from_pose(&Vector3::new(0.4, -0.2, 1.0), &UnitQuaternion::from_euler_angles(0.08, -0.05, 0.6), Vector3::new(0.2, -0.1, 0.3), Vector3::new(0.5, 0.2, -0.1));
     let wrench = Wrench { force: Vector3::new(1.0, -0.5, 34.0), torque: Vector3::new(0.02, -0.01, 0.05) };
-    let steps = 50_000;
-    (0..3)
+    let steps = 10_000;
+    (0..5)
         .map(|_| {
             let start = Instant::now();
             for _ in 0..steps {
@@ -43,20 +43,20 @@ fn main() -> dqmr::Result<()> {
     let scenario = Scenario::from_toml(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}")))?;
     let job = Job { scenario: &scenario, controller: kind };
     let body = RigidBody::of(scenario.vehicle(), scenario.spec().gravity);
-    let before = baseline(&body);
+    let baseline_before = baseline(&body);
     let start = Instant::now();
     for _ in 0..n {
         black_box(job.fly(Keep::Metrics)?);
     }
     let per_flight = start.elapsed().as_secs_f64() / n.max(1) as f64;
-    let step = 0.5 * (before + baseline(&body));
+    let baseline_step = 0.5 * (baseline_before + baseline(&body));
     println!(
         "{} on {path}: {:.2} ms a flight ({:.0}× real time), {:.0} baseline steps ({:.3} µs each)",
         kind.name(),
         per_flight * 1e3,
         scenario.duration() / per_flight,
-        per_flight / step,
-        step * 1e6
+        per_flight / baseline_step,
+        baseline_step * 1e6
     );
     Ok(())
 }
