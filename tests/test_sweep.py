@@ -143,7 +143,17 @@ def test_killed_sweep_resumes_without_loss_or_reflying(tmp_path):
     assert f"{8 - len(before)} flown now, {len(before)} already there" in done
 
 
-def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch, capsys):
+@pytest.fixture
+def terminal_sigint():
+    """SIGINT handled as in a terminal: a shell without job control starts its background commands
+    (a CI runner's, say) with SIGINT ignored, and Python then installs no handler of its own. A
+    handler here also resets the signal to its default in the commands this test starts."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch, capsys, terminal_sigint):
     # Ctrl-C while waiting for the oldest of the two batches in flight: both finish anyway (the
     # core's flights cannot be stopped), so both are written, and nothing more starts.
     f = write_sweep(
@@ -172,7 +182,7 @@ def test_an_interrupt_keeps_the_batches_in_flight(tmp_path, monkeypatch, capsys)
     assert again.flown == 4 and len(again.rows()) == 8
 
 
-def test_ctrl_c_stops_the_command_with_what_it_flew_written(tmp_path):
+def test_ctrl_c_stops_the_command_with_what_it_flew_written(tmp_path, terminal_sigint):
     # SIGINT after the first of four batches of ten: it lands while the rest fly (the batches
     # in flight are written whole) or while the files are written.
     f = write_sweep(
