@@ -4,36 +4,55 @@
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
-STAMP  := $(VENV)/.installed
+EXTRAS := test,sweep,mujoco,gym,px4,viewers
+# .venv holds one build of the extension: the release one users run (codegen-units 1, LTO), or
+# the one the tests import, in the dev profile that `cargo test` and the C test build too, so
+# that `make test` compiles the workspace once. Each stamp says which one is there.
+STAMP      := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
+TOOLS      := $(VENV)/.tools
+SOURCES    := pyproject.toml Cargo.toml $(shell find crates python -name '*.rs' -o -name '*.py' -o -name Cargo.toml)
 
-.PHONY: demo test lint test-rust test-c test-python bench install clean
+.PHONY: demo test check test-rust test-c test-python test-quick bench install clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 
+# What lint needs, without building anything of the project's.
+$(TOOLS): $(PY)
+	$(PY) -m pip install --quiet "maturin>=1.7,<2" "ruff>=0.6"
+	touch $@
+
 # Rebuilt whenever the Rust or Python sources or the packaging change.
-$(STAMP): $(PY) pyproject.toml Cargo.toml $(shell find crates python -name '*.rs' -o -name '*.py' -o -name Cargo.toml)
-	$(PY) -m pip install --quiet "maturin>=1.7,<2"
-	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --release --extras test,sweep,mujoco,gym,px4,viewers
-	touch $(STAMP)
+$(STAMP): $(TOOLS) $(SOURCES)
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --release --extras $(EXTRAS)
+	rm -f $(TEST_STAMP)
+	touch $@
+
+$(TEST_STAMP): $(TOOLS) $(SOURCES)
+	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --profile dev --extras $(EXTRAS)
+	rm -f $(STAMP)
+	touch $@
 
 install: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-test: lint test-rust test-c test-python
+# Every test: lint first (it builds nothing), then the Rust, C and Python tests on one build.
+test: check test-rust test-c test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
-lint: $(STAMP)
+check: $(TOOLS)
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets -- -D warnings
-	$(VENV)/bin/ruff check python tests benches
-	$(VENV)/bin/ruff format --check python tests benches
+	$(VENV)/bin/ruff check python tests benches tools
+	$(VENV)/bin/ruff format --check python tests benches tools
 
+# dqmr-tools (benches, measuring tools, the header check) is no test: test-c runs its header check.
 test-rust:
-	cargo test --workspace
+	cargo test --workspace --exclude dqmr-tools
 
 # The C ABI (crates/dqmr-ffi, docs/embedded.md): the paper's experiment flown from C through
 # include/dqmr.h, each controller's commands checked against the Rust flight's step for step.
@@ -43,18 +62,25 @@ CC ?= cc
 C_FLIGHT := target/c/paper_flight
 
 test-c:
-	cargo build --quiet --release -p dqmr-ffi
+	cargo run --quiet -p dqmr-tools --bin header
+	cargo build --quiet -p dqmr-ffi
 	mkdir -p target/c
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Icrates/dqmr-ffi/include \
-		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c target/release/libdqmr_ffi.a -lm -lpthread -ldl
+		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c target/debug/libdqmr_ffi.a -lm -lpthread -ldl
 	$(C_FLIGHT) scenarios/paper.toml tracking pid regulation regulation-30 recovery recovery-optimal recovery-paper=1e-2
 
-test-python: $(STAMP)
-	$(PY) -m pytest -q
+# On every core (pytest-xdist); the slowest tests carry the `slow` mark.
+test-python: $(TEST_STAMP)
+	$(PY) -m pytest -q -n auto
+
+# The edit loop: the Rust tests and the Python tests but the slow ones.
+test-quick: $(TEST_STAMP)
+	cargo test --workspace --exclude dqmr-tools
+	$(PY) -m pytest -q -n auto -m "not slow"
 
 bench: $(STAMP)
-	cargo bench -p dqmr --bench core
-	cargo bench -p dqmr-ffi --bench boundary
+	cargo bench -p dqmr-tools --bench core
+	cargo bench -p dqmr-tools --bench boundary
 	$(PY) benches/summary.py
 
 clean:

@@ -25,7 +25,9 @@ def wheel(tmp_path_factory):
     if maturin is None:
         pytest.skip("maturin is not installed next to this Python (make install puts it in .venv)")
     out = tmp_path_factory.mktemp("wheels")
-    subprocess.run([maturin, "build", "--release", "--quiet", "--out", str(out)], cwd=ROOT, check=True, timeout=1200)
+    # The dev profile the tests' extension is built in (make test): the wheel is packaged as a
+    # release one, on the build the session already has instead of another of the whole workspace.
+    subprocess.run([maturin, "build", "--profile", "dev", "--quiet", "--out", str(out)], cwd=ROOT, check=True, timeout=1200)
     (file,) = out.glob("*.whl")
     return file
 

@@ -28,7 +28,7 @@
 
 use dqmr::control::{Command, Controller, Output};
 use dqmr::dynamics::State;
-use dqmr::episode::Episode;
+use dqmr::flight::{self, Episode};
 use dqmr::frames::Px4State;
 use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::vehicle::{RotorVector, MAX_ROTORS as CORE_MAX_ROTORS};
@@ -393,7 +393,7 @@ pub unsafe extern "C" fn dqmr_sim_new(scenario_toml: *const c_char, out: *mut *m
         let out = output("out", out)?;
         *out = std::ptr::null_mut();
         let s = scenario(scenario_toml)?;
-        let inner = s.episode(s.spec().seed).or_else(|e| fail(DqmrStatus::InvalidScenario, e.to_string()))?;
+        let inner = Episode::new(&s, s.spec().seed).or_else(|e| fail(DqmrStatus::InvalidScenario, e.to_string()))?;
         *out = Box::into_raw(Box::new(DqmrSim { inner, rotors: s.vehicle().rotors().len(), period: s.rates().control_dt(), poisoned: false }));
         Ok(())
     })
@@ -516,8 +516,8 @@ pub unsafe extern "C" fn dqmr_fly(
         if capacity < steps {
             return fail(DqmrStatus::InvalidArgument, format!("capacity = {capacity}: expected at least the flight's {steps} control steps"));
         }
-        let flight = s.fly(kind).or_else(|e| fail(DqmrStatus::InvalidScenario, e.to_string()))?;
-        let log = &flight.flight.log;
+        let flown = flight::fly(&s, kind).or_else(|e| fail(DqmrStatus::InvalidScenario, e.to_string()))?;
+        let log = &flown.flight.log;
         let n = s.vehicle().rotors().len();
         let out = unsafe { std::slice::from_raw_parts_mut(commands, log.len() * n) };
         for (row, c) in out.chunks_exact_mut(n).zip(&log.commands) {
@@ -530,7 +530,7 @@ pub unsafe extern "C" fn dqmr_fly(
             }
         }
         *rows = log.len();
-        flight.flight.outcome.or_else(|e| fail(DqmrStatus::FlightEnded, e.to_string()))
+        flown.flight.outcome.or_else(|e| fail(DqmrStatus::FlightEnded, e.to_string()))
     })
 }
 

@@ -1,8 +1,8 @@
-//! `fly_many`: a batch of flights on a thread pool with the GIL released (`dqmr::batch`).
+//! `fly_many`: a batch of flights on a thread pool with the GIL released (`dqmr::flight::batch`).
 
 use crate::{flight_dict, metrics_dict, value_error, PyScenario};
-use dqmr::batch::{self, Job};
-use dqmr::scenario::{ControllerKind, Keep};
+use dqmr::flight::{self, Job, Keep};
+use dqmr::scenario::ControllerKind;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyInt, PyString};
@@ -51,8 +51,8 @@ pub(crate) fn fly_many<'py>(
             Ok(Job { scenario: &s.inner, controller })
         })
         .collect::<PyResult<Vec<_>>>()?;
-    let pool = batch::shared_pool(threads).map_err(value_error)?;
-    let flights = py.detach(|| batch::fly_many(&jobs, keep, &pool));
+    let pool = dqmr::pool::shared_pool(threads).map_err(value_error)?;
+    let flights = py.detach(|| flight::fly_many(&jobs, keep, &pool));
     flights
         .iter()
         .zip(&jobs)

@@ -3,7 +3,7 @@
 
 use super::{value_error, PyScenario};
 use dqmr::control::Output;
-use dqmr::episode::{Episode, Episodes, Standing, OBSERVED};
+use dqmr::flight::{Episode, Episodes, Standing, OBSERVED};
 use dqmr::scenario::Scenario;
 use dqmr::vehicle::{RotorVector, Wrench};
 use nalgebra::Vector6;
@@ -72,7 +72,7 @@ impl PyEpisodes {
 }
 
 fn episode(s: &Scenario, seed: u64) -> PyResult<Episode> {
-    s.episode(seed).map_err(value_error)
+    Episode::new(s, seed).map_err(value_error)
 }
 
 #[pymethods]

@@ -5,11 +5,12 @@
 use dqmr::allocation::{AllocationWeights, Allocator};
 use dqmr::control::{Command, Controller, Output, Tail};
 use dqmr::dynamics::{RigidBody, State};
+use dqmr::flight::{self, FlightResult};
 use dqmr::linearize as lin;
 use dqmr::metrics;
 use dqmr::path::{ClosestTracker, Path, PathSpec};
 use dqmr::reference::{Reference, TimeLaw};
-use dqmr::scenario::{ControllerKind, FlightResult, Scenario};
+use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::vehicle::RotorVector;
 use dqmr::{dq, Vehicle, VehicleSpec, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
@@ -410,7 +411,7 @@ fn state_derivative<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Arr<'py>, u: A
 /// z = [y; ẏ] (12) of a state.
 #[pyfunction]
 fn z_coordinates<'py>(py: Python<'py>, x: Arr<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    Ok(PyArray1::from_slice(py, lin::z_coordinates(&state(&x)?).as_slice()))
+    Ok(PyArray1::from_slice(py, dqmr::outputs::z_coordinates(&state(&x)?).as_slice()))
 }
 
 fn attitude(field: &str, q: &Arr) -> PyResult<UnitQuaternion<f64>> {
@@ -651,10 +652,7 @@ fn flight_metrics<'py>(
         rows("saturated", sat.len())?;
         log.saturated = sat;
     }
-    let (s_desired, errors, mut m) = s.measure(&log).map_err(value_error)?;
-    if velocities.is_none() {
-        m.catch_up_bound_s = None; // it starts from the foot point's speed
-    }
+    let (s_desired, errors, m) = flight::measure(s, &log).map_err(value_error)?;
     let d = PyDict::new(py);
     d.set_item("metrics", metrics_dict(py, &m, None)?)?;
     d.set_item("lambda", PyArray1::from_vec(py, errors.lambda))?;
@@ -981,10 +979,10 @@ impl PyScenario {
                 }
                 let hover = s.vehicle().hover_speeds_with_gravity(s.spec().gravity).map_err(value_error)?;
                 p.reset(&s.initial_state(), &hover);
-                s.fly_controller_on(&name, own.as_mut(), &mut *p)
+                flight::fly_keeping(s, &name, own.as_mut(), &mut *p, flight::Keep::Full)
             }
             // A controller of the core flies without the GIL; one in Python takes it each step.
-            None => py.detach(|| s.fly_with(&name, own.as_mut())),
+            None => py.detach(|| flight::fly_with(s, &name, own.as_mut())),
         }
         .map_err(value_error)?;
         flight_dict(py, s, &result)
@@ -1074,7 +1072,7 @@ fn bench_controller<'py>(py: Python<'py>, scenario: &PyScenario, controller: &st
             black_box(ctl.command(black_box(20.0), black_box(&x)).ok());
         });
         let flight = median_ns(flights, 1, || {
-            black_box(s.fly(kind).ok());
+            black_box(flight::fly(s, kind).ok());
         }) * 1e-9;
         (baseline, step, flight)
     });

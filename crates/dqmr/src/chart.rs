@@ -42,8 +42,8 @@
 use crate::dq;
 use crate::dynamics::State;
 use crate::error::{Error, Result};
-use crate::linearize::ZVector;
-use crate::path::Jet;
+use crate::jet::Jet;
+use crate::outputs::ZVector;
 use nalgebra::{DualQuaternion, UnitQuaternion, Vector3, Vector6};
 
 /// A frame fixed in the world (its origin and attitude, the anchor), in which the outputs are
@@ -115,7 +115,7 @@ impl Chart {
     /// The linear coordinates `z = [y; ẏ]` of `x` in this chart.
     #[inline]
     pub fn z(&self, x: &State) -> ZVector {
-        crate::linearize::z_coordinates(&self.state(x))
+        crate::outputs::z_coordinates(&self.state(x))
     }
 
     /// A pose and its derivatives (in s or in time) as outputs of this chart and their
@@ -124,7 +124,7 @@ impl Chart {
     pub fn output_jet(&self, jet: &Jet<DualQuaternion<f64>>) -> Jet<Vector6<f64>> {
         let value = self.read(&jet.value);
         let sign = if value.real.w < 0.0 { -1.0 } else { 1.0 };
-        let y = |q: &DualQuaternion<f64>| crate::linearize::output(q) * sign;
+        let y = |q: &DualQuaternion<f64>| crate::outputs::output(q) * sign;
         Jet { value: y(&value), d1: y(&self.read(&jet.d1)), d2: y(&self.read(&jet.d2)), d3: y(&self.read(&jet.d3)) }
     }
 
@@ -302,7 +302,7 @@ mod tests {
     #[test]
     fn the_world_chart_changes_nothing() {
         let x = State::from_pose(&Vector3::new(1.0, -2.0, 0.5), &rotation([0.3, -0.2, 1.0]), Vector3::new(0.1, 0.2, 0.3), Vector3::new(-1.0, 0.5, 0.0));
-        assert_eq!(Chart::world().z(&x), crate::linearize::z_coordinates(&x));
+        assert_eq!(Chart::world().z(&x), crate::outputs::z_coordinates(&x));
         let mut atlas = Atlas::default();
         let here = (x.position(), x.attitude());
         assert!(!atlas.update(&here, &(Vector3::new(3.9, 0.0, 0.0), rotation([0.0, 0.0, 1.5]))));

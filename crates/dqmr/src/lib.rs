@@ -10,7 +10,9 @@
 //! - [`allocation`]: wrench to rotor speeds under the rotor limits.
 //! - [`motor`]: first-order motor lag.
 //! - [`dynamics`]: the rigid-body model (11)–(13) and its RK4 integration.
-//! - [`linearize`]: z-coordinates, E(x), D(x) and the linearizing input (20) + (25).
+//! - [`outputs`]: the paper's outputs y (18) and coordinates z = [y; ẏ].
+//! - [`jet`]: a value and its first three derivatives along a parameter.
+//! - [`linearize`]: E(x), D(x) and the linearizing input (20) + (25).
 //! - [`chart`]: the outputs read relative to an anchor frame, re-anchored so every attitude flies.
 //! - [`path`]: geometries, attitude profiles, arc length, closest point.
 //! - [`reference`]: time law and the desired trajectory z_d, μ_d.
@@ -19,25 +21,28 @@
 //! - [`disturbance`]: holds, wind, gusts, turbulence, pulses and sensor noise.
 //! - [`sim`]: the closed loop over a plant, and its log.
 //! - [`frames`]: PX4's NED/FRD frames and dqmr's ENU/FLU.
-//! - [`scenario`]: a whole experiment from one TOML file.
-//! - [`batch`]: many flights at once on a thread pool.
+//! - [`scenario`]: a whole experiment from one TOML file, and the parts it builds.
+//! - [`flight`]: a scenario's parts flown and measured: whole, stepped from outside, or many at once.
+//! - [`pool`]: the thread pools batches run on.
 //! - [`topp`]: time-optimal path parameterization (TOPP-RA) and the catch-up bound.
 #![warn(missing_docs)]
 
 pub mod allocation;
-pub mod batch;
 pub mod chart;
 pub mod control;
 pub mod disturbance;
 pub mod dq;
 pub mod dynamics;
-pub mod episode;
 pub mod error;
+pub mod flight;
 pub mod frames;
+pub mod jet;
 pub mod linearize;
 pub mod metrics;
 pub mod motor;
+pub mod outputs;
 pub mod path;
+pub mod pool;
 mod recent;
 pub mod reference;
 pub mod scenario;

@@ -29,10 +29,7 @@ use crate::dq::{self, DualQuaternion};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::vehicle::Wrench;
-use nalgebra::{Matrix3, Matrix6, SVector, Vector3, Vector6};
-
-/// `z = [y; ẏ] ∈ R¹²`.
-pub type ZVector = SVector<f64, 12>;
+use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 /// Below this |q_r0| the linearization is refused: E⁻¹ grows like 1/q_r0, and 1e-3 is a
 /// rotation within 0.12° of a half turn, far outside any flight.
@@ -58,35 +55,6 @@ fn check(pose: &DualQuaternion<f64>) -> Result<()> {
     } else {
         Ok(())
     }
-}
-
-/// Output (18): `y = [vec q_r; vec q_d]`.
-#[inline]
-pub fn output(pose: &DualQuaternion<f64>) -> Vector6<f64> {
-    let mut y = Vector6::zeros();
-    y.fixed_rows_mut::<3>(0).copy_from(&pose.real.imag());
-    y.fixed_rows_mut::<3>(3).copy_from(&pose.dual.imag());
-    y
-}
-
-/// `ẏ` from the body twist: `[½ G_r ω; ½ (G_r v + G_d ω)]`.
-#[inline]
-pub fn output_rate(x: &State) -> Vector6<f64> {
-    let gr = dq::g_matrix(&x.pose.real);
-    let gd = dq::g_matrix(&x.pose.dual);
-    let mut yd = Vector6::zeros();
-    yd.fixed_rows_mut::<3>(0).copy_from(&(gr * x.omega * 0.5));
-    yd.fixed_rows_mut::<3>(3).copy_from(&((gr * x.v + gd * x.omega) * 0.5));
-    yd
-}
-
-/// The linear coordinates `z = [y; ẏ]` of a state.
-#[inline]
-pub fn z_coordinates(x: &State) -> ZVector {
-    let mut z = ZVector::zeros();
-    z.fixed_rows_mut::<6>(0).copy_from(&output(&x.pose));
-    z.fixed_rows_mut::<6>(6).copy_from(&output_rate(x));
-    z
 }
 
 /// Back from `ẏ` to the body twist: `ω = 2 G_r⁻¹ ẏ_r`, `v = G_r⁻¹ (2 ẏ_d − G_d ω)`.
@@ -170,6 +138,7 @@ mod tests {
     use super::*;
     use crate::dq::UnitQuaternion;
     use crate::dynamics::StateVector;
+    use crate::outputs::{output, z_coordinates};
     use proptest::prelude::*;
 
     fn body() -> RigidBody {
@@ -197,7 +166,7 @@ mod tests {
         let ydot = |s: &StateVector| {
             let st = State::from_vector(s);
             let k = dq::kinematics(&st.pose, &st.omega, &st.v);
-            let jet = crate::path::Jet { value: st.pose, d1: k, d2: k, d3: k };
+            let jet = crate::jet::Jet { value: st.pose, d1: k, d2: k, d3: k };
             chart.output_jet(&jet).d1
         };
         let x0 = x.to_vector();

@@ -15,11 +15,12 @@
 //! assert!((e.lambda[0] - 0.5).abs() < 1e-12 && (e.delta[0] - 1.0).abs() < 1e-12);
 //! ```
 
+use crate::control::Command;
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::path::{foot_points, Decided, FootPoints, FootSearch, Path, MAX_COORDINATE};
 use crate::reference::TimeLaw;
-use crate::sim::Log;
+use crate::sim::{Log, Recorder, Stepper};
 use crate::vehicle::{RotorVector, Vehicle};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
@@ -125,9 +126,9 @@ pub struct FlightMetrics {
     /// From the last release until |Δ| stays below [`ON_SCHEDULE`], s.
     pub delta_recovery_time_s: Option<f64>,
     /// The catch-up bound from the flight's state at the last release ([`crate::topp`]): the
-    /// earliest the rotors could have had the vehicle back on schedule, s after release. Set by
-    /// [`crate::scenario::Scenario::fly_on`] where something is held and the vehicle is then
-    /// behind the schedule; `None` here.
+    /// earliest the rotors could have had the vehicle back on schedule, s after release;
+    /// `None` where nothing is held or the vehicle is not behind the schedule then
+    /// (`Scenario::bound_after`).
     pub catch_up_bound_s: Option<f64>,
     /// When the foot point reaches the path's end with the vehicle on the path, s.
     pub completion_time_s: Option<f64>,
@@ -146,8 +147,10 @@ pub struct FlightMetrics {
 
 impl FlightMetrics {
     /// Metrics of a logged flight with its path errors, which must have one row per log row
-    /// (as [`path_errors`] of the log gives).
-    pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle) -> Self {
+    /// (as [`path_errors`] of the log gives), and its catch-up bound (computed from the state
+    /// at the last release, or `None`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle, catch_up_bound_s: Option<f64>) -> Self {
         let mut summary = Summary::new(path, law, holds, vehicle);
         let mut jumps = errors.jumps.iter().peekable();
         for (k, t) in log.t.iter().enumerate() {
@@ -157,7 +160,7 @@ impl FlightMetrics {
         }
         log.speeds.iter().for_each(|w| summary.rotors(w));
         summary.saturated += log.saturated.iter().filter(|s| **s).count();
-        summary.finish(log.len())
+        summary.finish(log.len(), catch_up_bound_s)
     }
 }
 
@@ -255,7 +258,7 @@ impl Summary {
         w.iter().take(self.n_rotors).for_each(|w| (*lo, *hi) = (lo.min(*w), hi.max(*w)));
     }
 
-    fn finish(&self, rows: usize) -> FlightMetrics {
+    fn finish(&self, rows: usize, catch_up_bound_s: Option<f64>) -> FlightMetrics {
         let (lo, hi) = self.speed_range;
         FlightMetrics {
             lambda_max_after_release_m: self.lambda_max_after_release,
@@ -264,7 +267,7 @@ impl Summary {
             delta_final_m: self.delta_last,
             delta_max_m: self.delta_max,
             delta_recovery_time_s: self.settled.map(|s| s - self.release),
-            catch_up_bound_s: None,
+            catch_up_bound_s,
             completion_time_s: self.completion,
             path_skipped_m: self.skipped,
             saturated_fraction: if rows == 0 { 0.0 } else { self.saturated as f64 / rows as f64 },
@@ -295,11 +298,11 @@ impl Summary {
 ///     meter.record(t, &x, &w, false);
 ///     (log.t.push(t), log.states.push(x), log.speeds.push(w), log.saturated.push(false));
 /// }
-/// let (streamed, _) = meter.finish().unwrap();
+/// let streamed = meter.finish().unwrap().with_bound(None);
 /// let positions: Vec<_> = log.states.iter().map(State::position).collect();
 /// let s_d: Vec<_> = log.t.iter().map(|t| law.at(*t).s).collect();
 /// let errors = metrics::path_errors(&path, &log.t, &positions, &s_d, 1.0).unwrap();
-/// assert_eq!(streamed, FlightMetrics::compute(&log, &errors, &path, &law, &[], &vehicle));
+/// assert_eq!(streamed, FlightMetrics::compute(&log, &errors, &path, &law, &[], &vehicle, None));
 /// assert!((streamed.lambda_max_m - 0.5).abs() < 1e-12 && (streamed.delta_final_m - 1.0).abs() < 1e-12);
 /// ```
 #[derive(Clone, Debug)]
@@ -320,7 +323,7 @@ pub struct Meter<'a> {
 }
 
 /// The flight's state at the first sample at or after the last release: where the catch-up
-/// bound starts ([`crate::scenario::Scenario::measure`]).
+/// bound starts (`Scenario::bound_after`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Release {
     /// The sample's index.
@@ -353,7 +356,7 @@ impl<'a> Meter<'a> {
     }
 
     /// The same flight measured as one held over `holds` instead: a flight continued as another
-    /// that agrees with it so far ([`crate::batch`]), which must end its last hold when this one
+    /// that agrees with it so far (`dqmr::flight::batch`), which must end its last hold when this one
     /// does or be continued before either's last release (only samples from there on read the
     /// holds, and samples before the schedule's start where there is no hold).
     pub(crate) fn rescheduled(&mut self, holds: &[(f64, f64)]) {
@@ -395,9 +398,9 @@ impl<'a> Meter<'a> {
         search.push(t, &p, |d| decide(pending, summary, release, d));
     }
 
-    /// The numbers of the flight, and its state at the last release (if it was held and got
-    /// there).
-    pub fn finish(mut self) -> Result<(FlightMetrics, Option<Release>)> {
+    /// The flight measured to its end: its numbers once its catch-up bound is known, and its
+    /// state at the last release where the bound starts (if it was held and got there).
+    pub fn finish(mut self) -> Result<Measured> {
         if let Some(e) = self.failed {
             return Err(e);
         }
@@ -405,7 +408,31 @@ impl<'a> Meter<'a> {
             let (pending, summary, release) = (&mut self.pending, &mut self.summary, &mut self.release);
             search.finish(|d| decide(pending, summary, release, d));
         }
-        Ok((self.summary.finish(self.rows), self.release))
+        Ok(Measured { summary: self.summary, rows: self.rows, release: self.release })
+    }
+}
+
+/// A flight measured to its end, before its catch-up bound ([`Meter::finish`]): the bound
+/// starts from the flight's state at its release, and flights released alike share the
+/// bound's TOPP, so the metrics are made whole with it ([`Measured::with_bound`]).
+#[derive(Clone, Debug)]
+pub struct Measured {
+    summary: Summary,
+    rows: usize,
+    /// The flight's state at the first sample at or after the last release, if any.
+    pub release: Option<Release>,
+}
+
+impl Measured {
+    /// The flight's metrics, `catch_up_bound_s` its catch-up bound.
+    pub fn with_bound(self, catch_up_bound_s: Option<f64>) -> FlightMetrics {
+        self.summary.finish(self.rows, catch_up_bound_s)
+    }
+}
+
+impl Recorder for Meter<'_> {
+    fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {
+        Meter::record(self, t, &loop_.state(), &loop_.plant().speeds(), cmd.allocation.saturated);
     }
 }
 
@@ -481,7 +508,7 @@ mod tests {
                 let (t, x) = if k == bad { (t_bad, x_bad) } else { (k as f64, State::at_rest(path.position(0.0))) };
                 meter.record(t, &x, &RotorVector::zeros(), false);
             }
-            meter.finish().map(|m| m.0).map_err(|e| e.to_string())
+            meter.finish().map(|m| m.with_bound(None)).map_err(|e| e.to_string())
         };
         let at_rest = State::at_rest(path.position(0.0));
         assert!(fly(9, at_rest, 0.0).is_ok());

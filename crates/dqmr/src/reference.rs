@@ -19,8 +19,9 @@ use crate::chart::Chart;
 use crate::dq;
 use crate::dynamics::State;
 use crate::error::{positive, Error, Result};
-use crate::linearize::ZVector;
-use crate::path::{Jet, Path};
+use crate::jet::Jet;
+use crate::outputs::ZVector;
+use crate::path::Path;
 use nalgebra::{DualQuaternion, Quaternion, UnitQuaternion, Vector3, Vector6};
 
 /// `σ` and its derivatives at one time.

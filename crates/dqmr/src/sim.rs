@@ -348,7 +348,7 @@ impl<'a> Stepper<'a> {
     }
 
     /// At control step `k` of a flight whose plant and disturbances are kept elsewhere between
-    /// steps ([`crate::episode::Episode`]).
+    /// steps ([`crate::flight::Episode`]).
     pub fn resume(plant: &'a mut dyn Plant, disturbances: &'a mut Disturbances, rates: &Rates, limits: &Limits, k: usize) -> Self {
         Stepper { plant, disturbances, rates: *rates, limits: *limits, k }
     }
@@ -415,8 +415,8 @@ pub fn fly_on(plant: &mut dyn Plant, controller: &mut dyn Controller, rates: &Ra
     Flight { log, outcome }
 }
 
-/// Where the closed loop writes each control step: a [`Log`], or a
-/// [`crate::metrics::Meter`] that measures the flight without keeping it.
+/// Where the closed loop writes each control step: a [`Log`], or a meter that measures the
+/// flight without keeping it (`dqmr::metrics::Meter`).
 pub trait Recorder {
     /// The control step at `t`: the loop before the plant advances, and the command.
     fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command);
@@ -438,12 +438,6 @@ impl Recorder for Log {
         self.delivered.push(cmd.allocation.delivered);
         self.held.push(loop_.held());
         self.chart.push(cmd.chart);
-    }
-}
-
-impl Recorder for crate::metrics::Meter<'_> {
-    fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {
-        crate::metrics::Meter::record(self, t, &loop_.state(), &loop_.plant().speeds(), cmd.allocation.saturated);
     }
 }
 
@@ -529,10 +523,10 @@ mod tests {
         let flight = fly(&v, 9.81, x0, &mut c, &rates, 3.0, &mut Disturbances::none());
         flight.outcome.unwrap();
         assert!(!flight.log.saturated.iter().any(|s| *s));
-        let e0 = linearize::output(&x0.pose) - y_d;
+        let e0 = crate::outputs::output(&x0.pose) - y_d;
         let mut worst: f64 = 0.0;
         for (t, x) in flight.log.t.iter().zip(&flight.log.states) {
-            let e = linearize::output(&x.pose) - y_d;
+            let e = crate::outputs::output(&x.pose) - y_d;
             let decay = (1.0 + 2.0 * t) * (-2.0 * t).exp();
             worst = worst.max((e - e0 * decay).amax());
         }

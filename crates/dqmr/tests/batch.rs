@@ -1,8 +1,9 @@
 //! A batch of flights on a thread pool gives each flight exactly as it flies alone, whatever
 //! the number of threads, and what it keeps of a log is the alone flight's rows.
 
-use dqmr::batch::{fly_many, pool, Job};
-use dqmr::scenario::{ControllerKind, Keep, Scenario};
+use dqmr::flight::{self, fly_many, Job, Keep};
+use dqmr::pool::pool;
+use dqmr::scenario::{ControllerKind, Scenario};
 
 const TEXT: &str = "duration = 8.0\nseed = 3\n[vehicle]\npreset = \"neo11-tilted\"\n[timing]\nt0 = 1.0\n\
     [path]\nshape = \"lemniscate\"\na = 1.5\nzeta = 0.4\nduration = 10.0\n\
@@ -18,7 +19,7 @@ fn a_batch_on_any_number_of_threads_is_each_flight_alone() {
     let scenarios = scenarios();
     let kinds = [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Recovery, ControllerKind::RecoveryOptimal];
     let jobs: Vec<Job> = scenarios.iter().flat_map(|s| kinds.map(|controller| Job { scenario: s, controller })).collect();
-    let alone: Vec<_> = jobs.iter().map(|j| j.scenario.fly(j.controller).unwrap()).collect();
+    let alone: Vec<_> = jobs.iter().map(|j| flight::fly(j.scenario, j.controller).unwrap()).collect();
     // Different seeds draw different turbulence and noise: the flights differ.
     assert_ne!(alone[0].metrics, alone[kinds.len()].metrics);
     for threads in [1, 2] {
@@ -28,7 +29,7 @@ fn a_batch_on_any_number_of_threads_is_each_flight_alone() {
             assert_eq!(f.controller, a.controller);
             assert_eq!(f.metrics, a.metrics, "{} on {threads} threads", a.controller);
             assert_eq!(f.errors, a.errors);
-            let states = |r: &dqmr::scenario::FlightResult| r.flight.log.states.iter().map(|x| x.to_vector()).collect::<Vec<_>>();
+            let states = |r: &flight::FlightResult| r.flight.log.states.iter().map(|x| x.to_vector()).collect::<Vec<_>>();
             assert_eq!(states(f), states(a));
             assert_eq!(f.flight.log.commands, a.flight.log.commands);
         }
@@ -38,7 +39,7 @@ fn a_batch_on_any_number_of_threads_is_each_flight_alone() {
 #[test]
 fn what_a_flight_keeps_is_the_full_logs_rows() {
     let s = &scenarios()[1];
-    let full = s.fly(ControllerKind::Regulation).unwrap();
+    let full = flight::fly(s, ControllerKind::Regulation).unwrap();
     let jobs = [Job { scenario: s, controller: ControllerKind::Regulation }];
     let pool = pool(1).unwrap();
     let every = fly_many(&jobs, Keep::Every(7), &pool).pop().unwrap().unwrap();
@@ -72,10 +73,10 @@ fn flights_that_share_their_start_in_a_batch_are_each_flight_alone() {
     let crash = "[[disturbances]]\nkind = \"pulse\"\nstart = 5.0\nduration = 1.0\ntorque = [0.0, 40.0, 0.0]\n";
     let mut scenarios: Vec<Scenario> = [(0, 1.5), (0, 3.0), (0, 0.5), (1, 1.5), (1, 2.5)].iter().map(|&(seed, hold)| with(seed, hold, &gust(5.0))).collect();
     scenarios.extend([with(0, 1.5, &gust(6.0)), with(0, 3.0, crash), with(0, 1.0, crash)]);
-    assert_eq!(scenarios[0].shared_until(&scenarios[1]), 3.5);
-    assert_eq!(scenarios[0].shared_until(&scenarios[5]), 5.0);
-    assert_eq!(scenarios[1].shared_until(&scenarios[5]), 3.5);
-    assert_eq!(scenarios[0].shared_until(&scenarios[3]), 0.0);
+    assert_eq!(flight::shared_until(&scenarios[0], &scenarios[1]), 3.5);
+    assert_eq!(flight::shared_until(&scenarios[0], &scenarios[5]), 5.0);
+    assert_eq!(flight::shared_until(&scenarios[1], &scenarios[5]), 3.5);
+    assert_eq!(flight::shared_until(&scenarios[0], &scenarios[3]), 0.0);
     let kinds = [ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal];
     let jobs: Vec<Job> = scenarios.iter().flat_map(|s| kinds.map(|controller| Job { scenario: s, controller })).collect();
     let alone: Vec<_> = jobs.iter().map(|j| j.fly(Keep::Metrics).unwrap()).collect();
@@ -95,8 +96,8 @@ fn flights_that_share_their_start_in_a_batch_are_each_flight_alone() {
     // until the shorter ends, long after the release).
     let shorter = Scenario::from_toml(&(TEXT.replace("seed = 3", "seed = 0").replace("duration = 8.0", "duration = 7.5") + &gust(5.0))).unwrap();
     let pairs = [(&scenarios[0], with(0, 1.5, "[[disturbances]]\nkind = \"hold\"\nstart = 5.0\nduration = 1.0\n")), (&scenarios[0], shorter)];
-    assert_eq!(pairs[0].0.shared_until(&pairs[0].1), 3.5);
-    assert_eq!(pairs[1].0.shared_until(&pairs[1].1), 7.5);
+    assert_eq!(flight::shared_until(pairs[0].0, &pairs[0].1), 3.5);
+    assert_eq!(flight::shared_until(pairs[1].0, &pairs[1].1), 7.5);
     for (a, b) in &pairs {
         let jobs: Vec<Job> = kinds.iter().flat_map(|&controller| [Job { scenario: a, controller }, Job { scenario: b, controller }]).collect();
         let alone: Vec<_> = jobs.iter().map(|j| j.fly(Keep::Metrics).unwrap()).collect();
@@ -105,7 +106,7 @@ fn flights_that_share_their_start_in_a_batch_are_each_flight_alone() {
 }
 
 /// `jobs` flown in one batch on `threads` threads give the flights `alone`, to the bit.
-fn assert_alone(jobs: &[Job], alone: &[dqmr::scenario::FlightResult], threads: usize) {
+fn assert_alone(jobs: &[Job], alone: &[flight::FlightResult], threads: usize) {
     let flights = fly_many(jobs, Keep::Metrics, &pool(threads).unwrap());
     for ((f, a), job) in flights.iter().zip(alone).zip(jobs) {
         let f = f.as_ref().unwrap();

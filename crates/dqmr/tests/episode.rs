@@ -3,6 +3,7 @@
 //! episode's causal λ and Δ agree with the flight's on a path that never comes back near itself.
 
 use dqmr::control::Output;
+use dqmr::flight;
 use dqmr::scenario::{ControllerKind, Scenario};
 
 const TEXT: &str = "duration = 12.0\nseed = 3\n[vehicle]\npreset = \"neo11-tilted\"\n[timing]\nt0 = 1.0\n\
@@ -13,9 +14,9 @@ const TEXT: &str = "duration = 12.0\nseed = 3\n[vehicle]\npreset = \"neo11-tilte
 #[test]
 fn an_episode_driven_by_a_builtin_is_the_builtins_flight() {
     let s = Scenario::from_toml(TEXT).unwrap();
-    let flown = s.fly(ControllerKind::Regulation).unwrap();
+    let flown = flight::fly(&s, ControllerKind::Regulation).unwrap();
     let mut controller = s.controller(ControllerKind::Regulation).unwrap();
-    let mut e = s.episode(s.spec().seed).unwrap();
+    let mut e = flight::Episode::new(&s, s.spec().seed).unwrap();
     let mut k = 0;
     while !e.done() {
         assert_eq!(e.state().to_vector(), flown.flight.log.states[k].to_vector(), "step {k}");
@@ -40,17 +41,17 @@ fn many_episodes_on_threads_are_each_the_same_as_alone() {
     let output = |seed: u64| Output::Speeds(hover * (1.0 + 0.001 * seed as f64));
     let alone: Vec<_> = (0..N)
         .map(|seed| {
-            let mut e = s.episode(seed).unwrap();
+            let mut e = flight::Episode::new(&s, seed).unwrap();
             for _ in 0..100 {
                 e.step(output(seed)).unwrap();
             }
             e.state().to_vector()
         })
         .collect();
-    let mut together = dqmr::episode::Episodes::new((0..N).map(|seed| s.episode(seed).unwrap()).collect(), 2).unwrap();
+    let mut together = flight::Episodes::new((0..N).map(|seed| flight::Episode::new(&s, seed).unwrap()).collect(), 2).unwrap();
     let outputs: Vec<_> = (0..N).map(output).collect();
     for _ in 0..100 {
-        assert!(together.step(&outputs).iter().all(|s| *s == dqmr::episode::Standing::Flying));
+        assert!(together.step(&outputs).iter().all(|s| *s == flight::Standing::Flying));
     }
     for (e, x) in together.episodes.iter().zip(&alone) {
         assert_eq!(&e.state().to_vector(), x);

@@ -4,7 +4,8 @@
 //! their log show that the counter sees the log grow (about 700 bytes a control step).
 //! One test in this binary, so that no other test's allocations run beside it.
 
-use dqmr::scenario::{ControllerKind, Keep, Scenario};
+use dqmr::flight::{self, Keep};
+use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::sim::NativePlant;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering::Relaxed};
@@ -46,7 +47,7 @@ fn peak_of_flight(duration: f64, kind: ControllerKind, keep: Keep) -> usize {
     let mut plant = NativePlant::new(s.vehicle(), s.spec().gravity, s.initial_state());
     let before = LIVE.load(Relaxed);
     PEAK.store(before, Relaxed);
-    let result = s.fly_keeping(kind.name(), c.as_mut(), &mut plant, keep).unwrap();
+    let result = flight::fly_keeping(&s, kind.name(), c.as_mut(), &mut plant, keep).unwrap();
     assert!(result.flight.outcome.is_ok());
     PEAK.load(Relaxed) - before
 }

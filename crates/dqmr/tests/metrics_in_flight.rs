@@ -3,14 +3,15 @@
 //! hold (the catch-up bound from the state at the release included) and on a figure eight
 //! flown twice, whose crossings keep several foot-point tracks alive.
 
-use dqmr::scenario::{ControllerKind, Keep, Scenario};
+use dqmr::flight::{self, Keep};
+use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::sim::NativePlant;
 
 fn both_ways(s: &Scenario, kind: ControllerKind) {
-    let full = s.fly(kind).unwrap();
+    let full = flight::fly(s, kind).unwrap();
     let mut c = s.controller(kind).unwrap();
     let mut plant = NativePlant::new(s.vehicle(), s.spec().gravity, s.initial_state());
-    let lean = s.fly_keeping(kind.name(), c.as_mut(), &mut plant, Keep::Metrics).unwrap();
+    let lean = flight::fly_keeping(s, kind.name(), c.as_mut(), &mut plant, Keep::Metrics).unwrap();
     assert!(lean.flight.log.is_empty() && lean.errors.lambda.is_empty());
     assert_eq!(lean.flight.outcome.is_ok(), full.flight.outcome.is_ok());
     assert_eq!(lean.metrics, full.metrics, "{}", kind.name());
@@ -22,7 +23,7 @@ fn the_paper_measured_in_flight_is_the_logs_measure() {
     for kind in ControllerKind::DEFAULT {
         both_ways(&s, kind);
     }
-    assert!(s.fly(ControllerKind::Recovery).unwrap().metrics.catch_up_bound_s.is_some());
+    assert!(flight::fly(&s, ControllerKind::Recovery).unwrap().metrics.catch_up_bound_s.is_some());
 }
 
 /// A figure eight flown twice with the heading along it, held 4 s just before the first
@@ -34,7 +35,7 @@ const EIGHT: &str = "duration = 30.0\n[vehicle]\npreset = \"neo11-tilted\"\n[tim
 #[test]
 fn a_figure_eight_held_at_a_crossing_measured_in_flight_is_the_logs_measure() {
     let s = Scenario::from_toml(EIGHT).unwrap();
-    let full = s.fly(ControllerKind::Tracking).unwrap();
+    let full = flight::fly(&s, ControllerKind::Tracking).unwrap();
     // The hold lies where the foot point has another branch near: the case the eager search
     // must wait in.
     let held_at_crossing = full.flight.log.t.iter().zip(&full.errors.s_closest).any(|(t, s)| (12.3..16.3).contains(t) && (s - std::f64::consts::PI / 0.3).abs() < 0.3);

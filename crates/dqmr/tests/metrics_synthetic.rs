@@ -68,7 +68,7 @@ impl Synthetic {
 
     fn metrics(&self, holds: &[(f64, f64)]) -> FlightMetrics {
         let law = TimeLaw::new(T0, 1.0, 1.0, 10.0).unwrap();
-        FlightMetrics::compute(&self.log, &self.errors, &path(), &law, holds, &vehicle())
+        FlightMetrics::compute(&self.log, &self.errors, &path(), &law, holds, &vehicle(), None)
     }
 
     /// Sets `x[k] = f(t_k)` for every row.

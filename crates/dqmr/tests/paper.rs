@@ -1,6 +1,7 @@
 //! The paper's claims, measured on the simulated paper experiment (scenarios/paper.toml).
 
-use dqmr::scenario::{ControllerKind, FlightResult, Scenario};
+use dqmr::flight::{self, FlightResult};
+use dqmr::scenario::{ControllerKind, Scenario};
 use std::collections::HashMap;
 use std::sync::OnceLock;
 
@@ -12,7 +13,7 @@ fn flights() -> &'static HashMap<&'static str, FlightResult> {
     static FLIGHTS: OnceLock<HashMap<&'static str, FlightResult>> = OnceLock::new();
     FLIGHTS.get_or_init(|| {
         let s = Scenario::from_toml(&paper_text()).unwrap();
-        s.controllers().iter().map(|k| (k.name(), s.fly(*k).unwrap())).collect()
+        s.controllers().iter().map(|k| (k.name(), flight::fly(&s, *k).unwrap())).collect()
     })
 }
 
@@ -67,7 +68,7 @@ fn regulation_without_feedforward_never_starts() {
     // (docs/control.md). Oracle: the foot point never leaves the start, Δ ends at the whole
     // path's length, and nothing completes.
     let s = Scenario::from_toml(&paper_text()).unwrap();
-    let f = s.fly(dqmr::scenario::ControllerKind::RegulationNoFeedforward).unwrap();
+    let f = flight::fly(&s, dqmr::scenario::ControllerKind::RegulationNoFeedforward).unwrap();
     let moved = f.errors.s_closest.iter().fold(0.0f64, |m, s| m.max(*s));
     assert!(moved < 0.01, "the foot point reached s = {moved}");
     let length = s.reference().path().length();
@@ -160,7 +161,7 @@ fn undisturbed_regulation_keeps_tau_star_at_t_on_an_ideal_plant() {
     // No rotor drag, no motor lag: τ* follows t to within two control periods (the zero-order
     // hold of the 500 Hz control is the only non-ideality left) from start to end of the path.
     let s = undisturbed("regulation", "drag = 0.0\ntau_up = 0.0\ntau_down = 0.0");
-    let f = s.fly(ControllerKind::Regulation).unwrap();
+    let f = flight::fly(&s, ControllerKind::Regulation).unwrap();
     let lag = tau_star_lag(&f, 5.0, s.reference().time_law().end_time());
     assert!(lag < 2.0 * s.rates().control_dt(), "τ* strays {lag} s from t");
     assert!(f.metrics.lambda_max_m < 1e-3, "{:?}", f.metrics);
@@ -172,7 +173,7 @@ fn rotor_drag_makes_regulation_drift_behind() {
     // into τ*: the vehicle falls steadily behind (the paper's "slight delay ... caused by non
     // idealities"), about 5% of the elapsed time, while staying on the path.
     let s = undisturbed("regulation", "");
-    let f = s.fly(ControllerKind::Regulation).unwrap();
+    let f = flight::fly(&s, ControllerKind::Regulation).unwrap();
     let i = f.flight.log.t.iter().position(|t| *t >= 25.0).unwrap();
     let lag = 25.0 - f.flight.log.tau_star[i];
     assert!((0.5..1.5).contains(&lag), "{lag}");

@@ -8,7 +8,7 @@ use dqmr::allocation::AllocationWeights;
 use dqmr::chart::Chart;
 use dqmr::control::{lyapunov_p, Gains, Regulation, RegulationOptions};
 use dqmr::dynamics::State;
-use dqmr::linearize::{z_coordinates, ZVector};
+use dqmr::outputs::{z_coordinates, ZVector};
 use dqmr::path::Path;
 use dqmr::reference::{Reference, TimeLaw};
 use dqmr::Vehicle;

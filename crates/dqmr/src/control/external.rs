@@ -27,7 +27,7 @@
 //! let s = Scenario::from_toml(text).unwrap();
 //! let weight = s.vehicle().mass() * s.spec().gravity;
 //! let mut hover = Hover { tail: s.tail(), start: s.initial_state().position(), weight };
-//! let flown = s.fly_with("hover", &mut hover).unwrap();
+//! let flown = dqmr::flight::fly_with(&s, "hover", &mut hover).unwrap();
 //! assert!(flown.flight.outcome.is_ok());
 //! assert!(flown.metrics.lambda_max_m < 1e-3);
 //! ```

@@ -33,8 +33,10 @@ use crate::allocation::{Allocation, AllocationWeights, Allocator};
 use crate::chart::{Atlas, Chart, Transfer};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
-use crate::linearize::{self, ZVector};
-use crate::path::{Jet, JetMemo, Path};
+use crate::jet::Jet;
+use crate::linearize;
+use crate::outputs::ZVector;
+use crate::path::{JetMemo, Path};
 use crate::reference::{PoseJet, Reference, ReferenceSample, Timing};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::{DualQuaternion, Vector6};
@@ -116,7 +118,7 @@ pub trait Controller: Send + Sync {
     fn command(&mut self, t: f64, x: &State) -> Result<Command>;
 
     /// A copy of this controller as it stands mid-flight, to fly on from here as another flight
-    /// ([`crate::batch`]: flights that share their start); `None`, the default, where it cannot
+    /// ([`crate::flight::batch`]: flights that share their start); `None`, the default, where it cannot
     /// be copied.
     fn fork(&self) -> Option<Box<dyn Controller>> {
         None

@@ -11,7 +11,7 @@
 //! the same wrench: `E_new E_old⁻¹ d̂`.
 
 use crate::error::Result;
-use crate::linearize::ZVector;
+use crate::outputs::ZVector;
 use nalgebra::Vector6;
 
 /// The observer's parameters.

@@ -26,7 +26,7 @@ use crate::allocation::AllocationWeights;
 use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
-use crate::linearize::ZVector;
+use crate::outputs::ZVector;
 use crate::path::JetMemo;
 use crate::reference::{PoseJet, Reference};
 use crate::vehicle::Vehicle;

@@ -164,7 +164,7 @@ fn output_is_the_pose_of_position_and_attitude() {
         for k in 0..10 {
             let s = path.duration() * k as f64 / 9.0;
             let pose = dq::renormalize(&dq::from_pose(&path.position(s), &path.attitude(s)));
-            let y = crate::linearize::output(&pose);
+            let y = crate::outputs::output(&pose);
             assert!((path.output_jet(s).value - y).norm() < 1e-12, "{name} at s={s}");
         }
     }

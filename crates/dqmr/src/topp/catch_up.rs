@@ -43,7 +43,7 @@ impl Topp {
     }
 
     /// [`Topp::catch_up`] from one state at each of `times` (flights held for different lengths
-    /// at one point, [`crate::batch`]): each profile to a node is computed once for them all,
+    /// at one point, [`crate::flight::batch`]): each profile to a node is computed once for them all,
     /// and each bound is the one [`Topp::catch_up`] gives. `Err` for a grid that does not end
     /// with the schedule; each time's own error (a state ahead of the schedule, no way to the
     /// end) in its place.

@@ -1,11 +1,11 @@
 """Instructions per flight of the paper's scenario, metrics only, for each controller without
 and with 5 mm of sensor noise: callgrind's count of two flights less that of one (the
-scenario's build and the process cancel), from the core's ``flight_cost`` example. Unlike a
+scenario's build and the process cancel), from ``flight_cost`` (tools/src/bin). Unlike a
 time, the count does not move on a busy or shared machine, so it compares builds across
 sessions and machines (BENCHMARKS.md, "Measuring"). Needs valgrind; builds into
 ``CARGO_TARGET_DIR`` where that is set (another commit's build needs a directory of its own).
 
-    .venv/bin/python benches/instructions.py [--controllers tracking recovery ...]
+    .venv/bin/python tools/instructions.py [--controllers tracking recovery ...]
 """
 
 from __future__ import annotations
@@ -40,11 +40,11 @@ def main() -> int:
     parser.add_argument("--controllers", nargs="+", default=CONTROLLERS)
     args = parser.parse_args()
     if shutil.which("valgrind") is None:
-        print("benches/instructions.py needs valgrind (callgrind)", file=sys.stderr)
+        print("tools/instructions.py needs valgrind (callgrind)", file=sys.stderr)
         return 1
-    subprocess.run(["cargo", "build", "--quiet", "--release", "-p", "dqmr", "--example", "flight_cost"], cwd=ROOT, check=True)
+    subprocess.run(["cargo", "build", "--quiet", "--release", "-p", "dqmr-tools", "--bin", "flight_cost"], cwd=ROOT, check=True)
     # Cargo runs in ROOT, so a relative target directory is relative to it.
-    binary = ROOT / os.environ.get("CARGO_TARGET_DIR", "target") / "release" / "examples" / "flight_cost"
+    binary = ROOT / os.environ.get("CARGO_TARGET_DIR", "target") / "release" / "flight_cost"
     paper = ROOT / "scenarios" / "paper.toml"
     with tempfile.TemporaryDirectory() as tmp:
         noisy = Path(tmp) / "paper_noisy.toml"

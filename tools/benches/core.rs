@@ -4,11 +4,11 @@
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use dqmr::allocation::{AllocationWeights, Allocator};
-use dqmr::batch::Job;
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
+use dqmr::flight::{self, Job, Keep};
 use dqmr::path::{foot_points, ClosestTracker, Path};
 use dqmr::reference::{Reference, TimeLaw};
-use dqmr::scenario::{ControllerKind, Keep, Scenario};
+use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::{linearize, Vehicle, Wrench};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use std::hint::black_box;
@@ -41,7 +41,7 @@ fn benches(c: &mut Criterion) {
 }
 
 fn paper() -> Scenario {
-    Scenario::from_toml(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap()).unwrap()
+    Scenario::from_toml(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper.toml")).unwrap()).unwrap()
 }
 
 /// One control step of each controller at t = 20 s of the paper's flight, from a state 5 cm
@@ -66,14 +66,14 @@ fn controller_benches(c: &mut Criterion) {
 /// The native closed loop: the first 10 s of the paper's flight without the hold (1 kHz physics,
 /// 500 Hz control), λ and Δ included. `make bench` turns the medians into times real time.
 fn closed_loop_benches(c: &mut Criterion) {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper.toml")).unwrap();
     let text = text.replace("duration = 60.0\n", "duration = 10.0\n");
     let text = &text[..text.find("[[disturbances]]").unwrap()];
     let s = Scenario::from_toml(text).unwrap();
     let mut g = c.benchmark_group("closed_loop_10s");
     g.sample_size(10);
     for kind in [ControllerKind::Tracking, ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal] {
-        g.bench_function(kind.name(), |b| b.iter(|| s.fly(black_box(kind)).unwrap()));
+        g.bench_function(kind.name(), |b| b.iter(|| flight::fly(&s, black_box(kind)).unwrap()));
     }
     g.finish();
     // The whole 60 s paper flight with recovery, hold included, metrics only (what a sweep
@@ -81,7 +81,7 @@ fn closed_loop_benches(c: &mut Criterion) {
     // the cost per step must not grow with the path.
     let mut g = c.benchmark_group("paper_flight_60s");
     g.sample_size(10);
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper.toml")).unwrap();
     for (name, text) in [("recovery_40s_path", text.clone()), ("recovery_4000s_path", text.replace("duration = 40.0", "duration = 4000.0"))] {
         let s = Scenario::from_toml(&text).unwrap();
         let job = Job { scenario: &s, controller: ControllerKind::Recovery };

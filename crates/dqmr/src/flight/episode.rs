@@ -5,11 +5,12 @@
 //!
 //! ```
 //! use dqmr::control::Output;
+//! use dqmr::flight::Episode;
 //! use dqmr::scenario::Scenario;
 //!
 //! let text = "duration = 1.0\n[vehicle]\npreset = \"neo11-tilted\"\n[path]\nshape = \"circle\"\nradius = 1.0\nzeta = 0.5\nduration = 5.0\n";
 //! let s = Scenario::from_toml(text).unwrap();
-//! let mut e = s.episode(7).unwrap();
+//! let mut e = Episode::new(&s, 7).unwrap();
 //! let hover = s.vehicle().hover_speeds_with_gravity(s.spec().gravity).unwrap();
 //! while !e.done() {
 //!     e.step(Output::Speeds(hover)).unwrap();
@@ -24,6 +25,7 @@ use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::path::{ClosestTracker, Path};
 use crate::reference::TimeLaw;
+use crate::scenario::Scenario;
 use crate::sim::{Limits, NativePlant, Plant, Rates, Stepper};
 use rayon::prelude::*;
 use rayon::ThreadPool;
@@ -62,9 +64,12 @@ pub struct Episode {
 }
 
 impl Episode {
-    /// The flight of `plant` under `disturbances` for `steps` control periods.
-    #[allow(clippy::too_many_arguments)]
-    pub(crate) fn new(plant: NativePlant, disturbances: Disturbances, rates: Rates, limits: Limits, tail: Arc<Tail>, path: Path, law: TimeLaw, steps: usize) -> Result<Self> {
+    /// `scenario`'s flight to step from outside, its random draws (turbulence, sensor noise)
+    /// from `seed` instead of the file's.
+    pub fn new(scenario: &Scenario, seed: u64) -> Result<Self> {
+        let (plant, disturbances) = (scenario.plant(), scenario.disturbances_seeded(seed)?);
+        let (rates, limits, reference) = (*scenario.rates(), *scenario.limits(), scenario.reference());
+        let (tail, path, law, steps) = (scenario.shared_tail(), reference.path().clone(), *reference.time_law(), rates.steps(scenario.duration()));
         let x = plant.state();
         let mut e = Episode {
             plant,
@@ -237,7 +242,7 @@ const PER_TASK: usize = 32;
 impl Episodes {
     /// `episodes` stepped on a pool of `threads` threads (0: one per core).
     pub fn new(episodes: Vec<Episode>, threads: usize) -> Result<Self> {
-        Ok(Episodes { episodes, pool: Arc::new(crate::batch::pool(threads)?) })
+        Ok(Episodes { episodes, pool: Arc::new(crate::pool::pool(threads)?) })
     }
 
     /// Steps every episode that is not done with its output (`outputs[i]` for episode i); how

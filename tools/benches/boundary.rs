@@ -18,7 +18,7 @@ fn c_state(x: &State) -> DqmrState {
 }
 
 fn boundary(c: &mut Criterion) {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper.toml")).unwrap();
     let s = Scenario::from_toml(&text).unwrap();
     let text = CString::new(text).unwrap();
     let state_at = |t: f64| s.reference().state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);

@@ -4,15 +4,16 @@
 //! the flights. On a machine whose speed changed 2.5-fold within an hour the ratio moved by
 //! ±10% (BENCHMARKS.md, "Measuring").
 //!
-//! `cargo run --release -p dqmr --example flight_cost -- [N] [CONTROLLER] [SCENARIO.toml]`
+//! `cargo run --release -p dqmr-tools --bin flight_cost -- [N] [CONTROLLER] [SCENARIO.toml]`
 //! (defaults: 10, recovery, the paper's scenario). Its instructions per flight, which a busy
 //! or shared machine does not disturb, are the count of two flights less that of one
 //! (BENCHMARKS.md, "Measuring"):
-//! `valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/examples/flight_cost 2 recovery`.
+//! `valgrind --tool=callgrind --callgrind-out-file=/dev/null target/release/flight_cost 2 recovery`.
 
-use dqmr::batch::Job;
 use dqmr::dynamics::{RigidBody, State};
-use dqmr::scenario::{ControllerKind, Keep, Scenario};
+use dqmr::flight::Job;
+use dqmr::flight::Keep;
+use dqmr::scenario::{ControllerKind, Scenario};
 use dqmr::Wrench;
 use nalgebra::{UnitQuaternion, Vector3};
 use std::hint::black_box;
@@ -39,7 +40,7 @@ fn main() -> dqmr::Result<()> {
     let mut args = std::env::args().skip(1);
     let n: usize = args.next().map_or(10, |a| a.parse().expect("N: a number of flights"));
     let kind = ControllerKind::from_name(&args.next().unwrap_or_else(|| "recovery".into()))?;
-    let path = args.next().unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml").into());
+    let path = args.next().unwrap_or_else(|| concat!(env!("CARGO_MANIFEST_DIR"), "/../scenarios/paper.toml").into());
     let scenario = Scenario::from_toml(&std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}")))?;
     let job = Job { scenario: &scenario, controller: kind };
     let body = RigidBody::of(scenario.vehicle(), scenario.spec().gravity);

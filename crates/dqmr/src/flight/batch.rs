@@ -1,18 +1,19 @@
 //! Many flights at once on a thread pool (rayon), for sweeps and Monte Carlo studies. Each
-//! flight is the one [`Scenario::fly_keeping`] flies alone, with its own controller, plant and
+//! flight is the one [`super::fly_keeping`] flies alone, with its own controller, plant and
 //! disturbances, so a batch gives the same numbers as the flights flown one by one, in any
 //! order and on any number of threads.
 //!
 //! Flights that are one flight for a while are flown that far once: metrics-only flights of one
 //! controller whose scenarios differ only in their disturbances' windows or their durations
-//! ([`Scenario::shared_until`]), such as a sweep of the paper's hold length, share everything up
+//! ([`super::shared_until`]), such as a sweep of the paper's hold length, share everything up
 //! to the first moment they can part. Of such a family, the flight that shares the most with the
 //! others is flown from the start, and each other flight is copied off it at the last control
 //! step they share and flown on from there as its own (the same numbers, to the bit).
 //!
 //! ```
-//! use dqmr::batch::{fly_many, pool, Job};
-//! use dqmr::scenario::{ControllerKind, Keep, Scenario};
+//! use dqmr::flight::{self, fly_many, Job, Keep};
+//! use dqmr::pool::pool;
+//! use dqmr::scenario::{ControllerKind, Scenario};
 //!
 //! let text = "duration = 2.0\n[vehicle]\npreset = \"neo11-tilted\"\n[path]\nshape = \"circle\"\nradius = 1.0\nzeta = 0.5\nduration = 5.0\n";
 //! let short = Scenario::from_toml(text).unwrap();
@@ -22,18 +23,19 @@
 //!     .flat_map(|s| [ControllerKind::Tracking, ControllerKind::Regulation].map(|controller| Job { scenario: s, controller }))
 //!     .collect();
 //! let flights = fly_many(&jobs, Keep::Metrics, &pool(2).unwrap());
-//! let alone = longer.fly(ControllerKind::Regulation).unwrap();
+//! let alone = flight::fly(&longer, ControllerKind::Regulation).unwrap();
 //! assert_eq!(flights[3].as_ref().unwrap().metrics, alone.metrics);
 //! ```
 
+use super::trunk::{schedule_shared_until, trunk_key, Airborne};
+use super::{FlightResult, Keep};
 use crate::error::{Error, Result};
 use crate::metrics::Release;
-use crate::scenario::{ControllerKind, FlightResult, Keep, Scenario};
-use crate::sim::NativePlant;
+use crate::scenario::{ControllerKind, Scenario};
 use rayon::prelude::*;
 use rayon::ThreadPool;
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Mutex, OnceLock};
 
 /// One flight of a batch: a scenario and one of its controllers, on the native plant.
 #[derive(Clone, Copy, Debug)]
@@ -48,51 +50,8 @@ impl Job<'_> {
     /// This flight alone, measured, keeping `keep` of its log.
     pub fn fly(&self, keep: Keep) -> Result<FlightResult> {
         let s = self.scenario;
-        let mut controller = s.controller(self.controller)?;
-        let mut plant = NativePlant::new(s.vehicle(), s.spec().gravity, s.initial_state());
-        s.fly_keeping(self.controller.name(), controller.as_mut(), &mut plant, keep)
+        super::fly_keeping(s, self.controller.name(), s.controller(self.controller)?.as_mut(), &mut s.plant(), keep)
     }
-}
-
-/// The pool of `threads` threads (one per core for 0) that this process keeps, for its whole
-/// life, for every batch asking that many: batches flown at once from several threads (a sweep
-/// keeps two in flight, so that the next one fills the threads that the last flights of the
-/// other leave idle) share its threads, so that they are `threads` in all.
-pub fn shared_pool(threads: usize) -> Result<Arc<ThreadPool>> {
-    static POOLS: Mutex<Vec<(u32, usize, Arc<ThreadPool>)>> = Mutex::new(Vec::new());
-    let pid = std::process::id();
-    // The kept pool of `threads`, if any. A forked child (a process pool's worker) has the
-    // parent's pools without their threads: it makes its own, and leaves those alone (dropping
-    // one would signal threads it has not).
-    let kept = || {
-        let mut pools = POOLS.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-        let (own, inherited): (Vec<_>, Vec<_>) = std::mem::take(&mut *pools).into_iter().partition(|(p, _, _)| *p == pid);
-        inherited.into_iter().for_each(std::mem::forget);
-        *pools = own;
-        let found = pools.iter().find(|(_, n, _)| *n == threads).map(|(_, _, p)| p.clone());
-        (pools, found)
-    };
-    if let (_, Some(p)) = kept() {
-        return Ok(p);
-    }
-    // Built without the lock, which a fork while the threads start would leave held in the child.
-    let built = Arc::new(pool(threads)?);
-    match kept() {
-        (_, Some(p)) => Ok(p),
-        (mut pools, None) => {
-            pools.push((pid, threads, built.clone()));
-            Ok(built)
-        }
-    }
-}
-
-/// A pool of `threads` threads, or one per core for 0.
-pub fn pool(threads: usize) -> Result<ThreadPool> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .thread_name(|i| format!("dqmr-{i}"))
-        .build()
-        .map_err(|e| Error::Infeasible(format!("a pool of {threads} threads could not be started: {e}")))
 }
 
 /// Flies every job on `pool`, keeping `keep` of each log; the results in the jobs' order, each
@@ -124,7 +83,7 @@ fn families(jobs: &[Job]) -> Vec<Family> {
     let mut groups: Vec<Vec<usize>> = Vec::new();
     let mut by_key: HashMap<(ControllerKind, String), usize> = HashMap::new();
     for (i, job) in jobs.iter().enumerate() {
-        match job.scenario.trunk_key() {
+        match trunk_key(job.scenario) {
             Some(key) => {
                 let g = *by_key.entry((job.controller, key)).or_insert_with(|| {
                     groups.push(Vec::new());
@@ -139,7 +98,7 @@ fn families(jobs: &[Job]) -> Vec<Family> {
     for mut group in groups {
         while !group.is_empty() {
             let rates = *jobs[group[0]].scenario.rates();
-            let shared = |a: usize, b: usize| rates.steps_before(jobs[a].scenario.schedule_shared_until(jobs[b].scenario));
+            let shared = |a: usize, b: usize| rates.steps_before(schedule_shared_until(jobs[a].scenario, jobs[b].scenario));
             let trunk = *group.iter().max_by_key(|&&a| group.iter().filter(|&&b| b != a).map(|&b| shared(a, b)).sum::<usize>()).expect("not empty");
             let (mut branches, rest): (Vec<_>, Vec<_>) = group.iter().filter(|&&b| b != trunk).map(|&b| (b, shared(trunk, b))).partition(|(_, k)| *k > 0);
             branches.sort_by_key(|(_, k)| *k);
@@ -156,7 +115,7 @@ fn families(jobs: &[Job]) -> Vec<Family> {
 /// point).
 fn fly_family(jobs: &[Job], family: &Family, slots: &[OnceLock<Result<FlightResult>>]) {
     let trunk = &jobs[family.trunk];
-    let Ok(mut flight) = trunk.scenario.take_off(trunk.controller) else {
+    let Ok(mut flight) = Airborne::take_off(trunk.scenario, trunk.controller) else {
         // Each job reports its own error.
         let members: Vec<usize> = std::iter::once(family.trunk).chain(family.branches.iter().map(|(i, _)| *i)).collect();
         members.par_iter().for_each(|&i| drop(slots[i].set(jobs[i].fly(Keep::Metrics))));
@@ -165,47 +124,34 @@ fn fly_family(jobs: &[Job], family: &Family, slots: &[OnceLock<Result<FlightResu
     let landed = Mutex::new(Vec::new());
     rayon::scope(|scope| {
         for &(i, k) in &family.branches {
-            trunk.scenario.fly_to(&mut flight, k);
+            flight.fly_to(k);
             let (job, landed, slot) = (&jobs[i], &landed, &slots[i]);
-            match job.scenario.continue_from(&flight) {
+            match flight.continue_as(job.scenario) {
                 Some(mut branch) => scope.spawn(move |_| {
-                    job.scenario.fly_to(&mut branch, usize::MAX);
-                    let result = Scenario::land(job.controller.name(), branch);
-                    landed.lock().expect("no flight panics").push((i, result));
+                    branch.fly_to(usize::MAX);
+                    landed.lock().expect("no flight panics").push((i, branch.land(job.controller)));
                 }),
                 None => scope.spawn(move |_| drop(slot.set(job.fly(Keep::Metrics)))),
             }
         }
-        trunk.scenario.fly_to(&mut flight, usize::MAX);
-        let result = Scenario::land(trunk.controller.name(), flight);
-        landed.lock().expect("no flight panics").push((family.trunk, result));
+        flight.fly_to(usize::MAX);
+        landed.lock().expect("no flight panics").push((family.trunk, flight.land(trunk.controller)));
     });
     let landed = landed.into_inner().expect("no flight panics");
     // The members' scenarios differ in their disturbances only: the trunk's path, schedule
     // and TOPP grid are theirs.
-    let released: Vec<(usize, Release)> = landed.iter().enumerate().filter_map(|(n, (_, r))| Some((n, r.as_ref().ok()?.1?))).collect();
+    let released: Vec<(usize, Release)> = landed.iter().enumerate().filter_map(|(n, (_, r))| Some((n, r.as_ref().ok()?.release()?))).collect();
     let bounds = trunk.scenario.bounds_after(&released.iter().map(|(_, r)| *r).collect::<Vec<_>>());
     let mut bound_of = vec![None; landed.len()];
     released.iter().zip(bounds).for_each(|((n, _), b)| bound_of[*n] = b);
     for ((i, result), bound) in landed.into_iter().zip(bound_of) {
-        let result = result.map(|(mut r, _)| {
-            r.metrics.catch_up_bound_s = bound;
-            r
-        });
-        drop(slots[i].set(result));
+        drop(slots[i].set(result.map(|r| r.bounded(bound))));
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn batches_asking_one_thread_count_share_one_pool_of_that_many() {
-        let (a, b, c) = (shared_pool(3).unwrap(), shared_pool(3).unwrap(), shared_pool(1).unwrap());
-        assert!(Arc::ptr_eq(&a, &b) && !Arc::ptr_eq(&a, &c));
-        assert_eq!((a.current_num_threads(), c.current_num_threads()), (3, 1));
-    }
 
     #[test]
     fn a_family_grows_around_a_long_hold_and_parts_where_the_holds_end() {

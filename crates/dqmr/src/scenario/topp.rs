@@ -1,0 +1,62 @@
+//! The scenario's front end to the time-optimal parameterization ([`crate::topp`]): TOPP on its
+//! path, vehicle and `[topp]` grid, and the catch-up bound from a flight's state at its release.
+
+use super::Scenario;
+use crate::error::Result;
+use crate::metrics::Release;
+use crate::topp::{CatchUp, Options, RotorMargin, Topp};
+
+impl Scenario {
+    /// The rotor range of the TOPP bound, `[topp] margin`.
+    pub fn topp_margin(&self) -> RotorMargin {
+        RotorMargin { lo: self.spec.topp.margin[0], hi: self.spec.topp.margin[1] }
+    }
+
+    /// TOPP on the scenario's path between `s0` and `s1` for its vehicle and gravity, on the
+    /// `[topp]` grid density (intervals per path duration, at least 2), with `margin` or the
+    /// scenario's.
+    pub fn topp(&self, s0: f64, s1: f64, margin: Option<RotorMargin>) -> Result<Topp> {
+        let path = self.reference.path();
+        let n = ((self.spec.topp.intervals as f64 * (s1 - s0) / path.duration()).ceil() as usize).max(2);
+        let options = Options { margin: margin.unwrap_or(self.topp_margin()), intervals: n, discretization: self.spec.topp.discretization };
+        Topp::new(path, &self.vehicle, self.spec.gravity, s0, s1, &options)
+    }
+
+    /// The catch-up bound from `(s, ṡ)` at time `t` on the scenario's schedule
+    /// ([`Topp::catch_up`]).
+    pub fn catch_up_bound(&self, t: f64, s: f64, s_dot: f64, margin: Option<RotorMargin>) -> Result<CatchUp> {
+        self.topp(s, self.reference.path().duration(), margin)?.catch_up(self.reference.time_law(), t, s_dot)
+    }
+
+    /// The catch-up bound from a flight's state at its release, s from the release: TOPP from
+    /// its foot point on the path with the foot point's speed `v·p'/|p'|²`. `None` where the
+    /// vehicle is not behind the schedule then, or its velocity is not known (not finite).
+    pub fn bound_after(&self, release: &Release) -> Option<f64> {
+        self.bounds_after(&[*release])[0]
+    }
+
+    /// [`Scenario::bound_after`] of many flights, with one TOPP for those released at one point
+    /// with one velocity (flights held for different lengths there) and each profile to a node
+    /// computed once for them ([`Topp::catch_ups`]).
+    pub fn bounds_after(&self, releases: &[Release]) -> Vec<Option<f64>> {
+        let (law, end) = (self.reference.time_law(), self.reference.path().duration());
+        let mut bounds = vec![None; releases.len()];
+        let mut done = vec![false; releases.len()];
+        for (i, r) in releases.iter().enumerate() {
+            if done[i] || !r.velocity.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let alike: Vec<usize> =
+                (i..releases.len()).filter(|&j| j == i || (!done[j] && releases[j].s.to_bits() == r.s.to_bits() && releases[j].velocity == r.velocity)).collect();
+            alike.iter().for_each(|&j| done[j] = true);
+            let tangent = self.reference.path().position_jet(r.s).d1;
+            let s_dot = (r.velocity.dot(&tangent) / tangent.norm_squared()).max(0.0);
+            let times: Vec<f64> = alike.iter().map(|&j| releases[j].t).collect();
+            let Ok(Ok(catch_ups)) = self.topp(r.s, end, None).map(|topp| topp.catch_ups(law, &times, s_dot)) else { continue };
+            for (&j, c) in alike.iter().zip(catch_ups) {
+                bounds[j] = c.ok().map(|c| c.time - releases[j].t);
+            }
+        }
+        bounds
+    }
+}
