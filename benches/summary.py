@@ -20,7 +20,7 @@ def medians() -> dict[str, float]:
 def main() -> int:
     m = medians()
     if BASELINE not in m:
-        print(f"no baseline under {ROOT}; run `cargo bench -p dqmr --bench core` first", file=sys.stderr)
+        print(f"no baseline under {ROOT}; run `cargo bench -p dqmr-tools --bench core` first", file=sys.stderr)
         return 1
     base = m[BASELINE]
     print(f"| benchmark | median | ratio to {BASELINE} | |")

@@ -110,8 +110,9 @@ pub const ON_PATH: f64 = 0.1;
 /// |Δ| under which the vehicle counts as back on schedule, m.
 pub const ON_SCHEDULE: f64 = 0.1;
 
-/// The numbers a report gives for one flight.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The numbers a report gives for one flight. Its field names are the metrics' names wherever
+/// they appear (metrics.json, the Python dicts, sweeps' tables), through its `Serialize`.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct FlightMetrics {
     /// Largest λ after the last release (after t0 when nothing is held), m.
     pub lambda_max_after_release_m: f64,
