@@ -18,6 +18,19 @@ _Margin: TypeAlias = tuple[float, float] | None
 GRAVITY: float
 PRESETS: list[str]
 
+# The exceptions (crates/dqmr-py/src/errors.rs); every one is a ValueError.
+class DqmrError(ValueError):
+    """Base class of dqmr's errors (a ValueError): the message names what was wrong and what was expected."""
+
+class ScenarioError(DqmrError):
+    """A bad scenario, vehicle, path or argument value: the message names the field, the value and what was expected."""
+
+class InfeasibleError(DqmrError):
+    """A valid request the vehicle cannot serve: not fully actuated, cannot hover or produce the wrench, no TOPP profile, or the attitude at the linearization's singularity."""
+
+class DivergedError(DqmrError):
+    """A computation that left the finite numbers: a controller's step that diverged (a flight that diverges raises nothing: its `error` says why it stopped)."""
+
 class Allocation(TypedDict):
     speeds: _Floats
     delivered: _Floats

@@ -1,16 +1,17 @@
 //! `fly_many`: a batch of flights on a thread pool with the GIL released (`dqmr::batch`).
 
-use crate::{flight_dict, metrics_dict, value_error, PyScenario};
+use crate::errors::{core_error, ScenarioError};
+use crate::metrics::metrics_dict;
+use crate::scenario::{flight_dict, PyScenario};
 use dqmr::batch::{self, Job};
 use dqmr::scenario::{ControllerKind, Keep};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyInt, PyString};
 
 /// `keep`: "metrics", "full", or n (every n-th row).
 fn keep_of(keep: &Bound<'_, PyAny>) -> PyResult<Keep> {
     let expected =
-        || PyValueError::new_err(format!("keep = {}: expected 'metrics', 'full' or a row step n >= 1 (every n-th row)", keep.repr().map_or("?".into(), |r| r.to_string())));
+        || ScenarioError::new_err(format!("keep = {}: expected 'metrics', 'full' or a row step n >= 1 (every n-th row)", keep.repr().map_or("?".into(), |r| r.to_string())));
     if keep.is_instance_of::<PyString>() {
         return match keep.extract::<&str>()? {
             "metrics" => Ok(Keep::Metrics),
@@ -39,7 +40,7 @@ pub(crate) fn fly_many<'py>(
     threads: usize,
 ) -> PyResult<Vec<Bound<'py, PyDict>>> {
     if controllers.len() != scenarios.len() {
-        return Err(PyValueError::new_err(format!("controllers: {} names for {} scenarios: expected one per scenario", controllers.len(), scenarios.len())));
+        return Err(ScenarioError::new_err(format!("controllers: {} names for {} scenarios: expected one per scenario", controllers.len(), scenarios.len())));
     }
     let keep = keep_of(keep)?;
     let jobs = scenarios
@@ -47,11 +48,11 @@ pub(crate) fn fly_many<'py>(
         .zip(&controllers)
         .enumerate()
         .map(|(i, (s, c))| {
-            let controller = ControllerKind::from_name(c).map_err(|e| PyValueError::new_err(format!("controllers[{i}]: {e}")))?;
+            let controller = ControllerKind::from_name(c).map_err(|e| ScenarioError::new_err(format!("controllers[{i}]: {e}")))?;
             Ok(Job { scenario: &s.inner, controller })
         })
         .collect::<PyResult<Vec<_>>>()?;
-    let pool = batch::shared_pool(threads).map_err(value_error)?;
+    let pool = batch::shared_pool(threads).map_err(core_error)?;
     let flights = py.detach(|| batch::fly_many(&jobs, keep, &pool));
     flights
         .iter()

@@ -1,7 +1,8 @@
 //! Episodes of a scenario stepped from Python in batches (dqmr.gym): one call steps every
 //! vehicle one control period, with the GIL released and the episodes split across threads.
 
-use super::{value_error, PyScenario};
+use crate::errors::{core_error, ScenarioError};
+use crate::scenario::PyScenario;
 use dqmr::control::Output;
 use dqmr::episode::{Episode, Episodes, Standing, OBSERVED};
 use dqmr::scenario::Scenario;
@@ -9,7 +10,6 @@ use dqmr::vehicle::{RotorVector, Wrench};
 use nalgebra::Vector6;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 /// What an action is: rotor speeds (n, rad/s), a body wrench `[f; τ]` (6, N and N m), or μ (6).
@@ -29,7 +29,7 @@ impl Action {
             "speeds" => Ok(Action::Speeds),
             "wrench" => Ok(Action::Wrench),
             "mu" => Ok(Action::Mu),
-            other => Err(PyValueError::new_err(format!("action = {other:?}: expected 'speeds', 'wrench' or 'mu'"))),
+            other => Err(ScenarioError::new_err(format!("action = {other:?}: expected 'speeds', 'wrench' or 'mu'"))),
         }
     }
 
@@ -72,7 +72,7 @@ impl PyEpisodes {
 }
 
 fn episode(s: &Scenario, seed: u64) -> PyResult<Episode> {
-    s.episode(seed).map_err(value_error)
+    s.episode(seed).map_err(core_error)
 }
 
 #[pymethods]
@@ -84,11 +84,11 @@ impl PyEpisodes {
         let action = Action::of(action)?;
         let s = scenario.inner.clone();
         if action == Action::Mu {
-            s.vehicle().require_full_actuation("action = 'mu'").map_err(value_error)?;
+            s.vehicle().require_full_actuation("action = 'mu'").map_err(core_error)?;
         }
         let episodes = seeds.iter().map(|seed| episode(&s, *seed)).collect::<PyResult<Vec<_>>>()?;
         let width = action.width(s.vehicle().n_rotors());
-        Ok(PyEpisodes { scenario: s, inner: Episodes::new(episodes, threads).map_err(value_error)?, action, width })
+        Ok(PyEpisodes { scenario: s, inner: Episodes::new(episodes, threads).map_err(core_error)?, action, width })
     }
 
     /// Starts episode `index` again with `seed`, on `scenario` instead of this batch's if given
@@ -97,14 +97,14 @@ impl PyEpisodes {
     fn reset(&mut self, index: usize, seed: u64, scenario: Option<&PyScenario>) -> PyResult<()> {
         let n = self.inner.episodes.len();
         if index >= n {
-            return Err(PyValueError::new_err(format!("index = {index}: expected below {n}")));
+            return Err(ScenarioError::new_err(format!("index = {index}: expected below {n}")));
         }
         let e = match scenario {
             None => episode(&self.scenario, seed)?,
             Some(other) => {
                 let (a, b) = (&self.scenario, &other.inner);
                 if a.vehicle().n_rotors() != b.vehicle().n_rotors() || a.rates() != b.rates() {
-                    return Err(PyValueError::new_err("scenario: expected the batch's vehicle (rotor count) and rates"));
+                    return Err(ScenarioError::new_err("scenario: expected the batch's vehicle (rotor count) and rates"));
                 }
                 episode(b, seed)?
             }
@@ -130,7 +130,7 @@ impl PyEpisodes {
         let a = actions.as_array();
         let n = self.inner.episodes.len();
         if a.shape() != [n, self.width] {
-            return Err(PyValueError::new_err(format!("actions: expected shape ({n}, {}), got {:?}", self.width, a.shape())));
+            return Err(ScenarioError::new_err(format!("actions: expected shape ({n}, {}), got {:?}", self.width, a.shape())));
         }
         let outputs: Vec<Output> = a.rows().into_iter().map(|r| r.as_slice().map_or_else(|| self.action.output(&r.to_vec()), |row| self.action.output(row))).collect();
         let inner = &mut self.inner;

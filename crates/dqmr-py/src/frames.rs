@@ -1,11 +1,11 @@
 //! PX4's NED/FRD frames to dqmr's ENU/FLU for whole logs ([`dqmr::frames`]).
 
-use super::{points, Arr2};
+use crate::convert::{points, Arr2};
+use crate::errors::ScenarioError;
 use dqmr::frames;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray2};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -26,13 +26,13 @@ pub(crate) fn from_px4<'py>(py: Python<'py>, positions_ned: Arr2<'py>, attitudes
     let p = points("positions_ned", &positions_ned)?;
     let q = attitudes_ned_frd.as_array();
     if q.ncols() != 4 || q.nrows() != p.len() {
-        return Err(PyValueError::new_err(format!("attitudes_ned_frd: expected an ({}, 4) array (w, x, y, z per position), got shape {:?}", p.len(), q.shape())));
+        return Err(ScenarioError::new_err(format!("attitudes_ned_frd: expected an ({}, 4) array (w, x, y, z per position), got shape {:?}", p.len(), q.shape())));
     }
     let mut attitudes = Array2::zeros((p.len(), 4));
     for (i, r) in q.rows().into_iter().enumerate() {
         let raw = Quaternion::new(r[0], r[1], r[2], r[3]);
         if (raw.norm() - 1.0).abs().partial_cmp(&UNIT_TOLERANCE) != Some(std::cmp::Ordering::Less) {
-            return Err(PyValueError::new_err(format!("attitudes_ned_frd[{i}] = {:?}: expected a unit quaternion [w, x, y, z] (norm {})", r.to_vec(), raw.norm())));
+            return Err(ScenarioError::new_err(format!("attitudes_ned_frd[{i}] = {:?}: expected a unit quaternion [w, x, y, z] (norm {})", r.to_vec(), raw.norm())));
         }
         let dq = frames::attitude_from_ned_frd(&UnitQuaternion::from_quaternion(raw));
         attitudes.row_mut(i).assign(&numpy::ndarray::arr1(&[dq.w, dq.i, dq.j, dq.k]));
@@ -44,7 +44,7 @@ pub(crate) fn from_px4<'py>(py: Python<'py>, positions_ned: Arr2<'py>, attitudes
         Some(v) => {
             let v = points("velocities_ned", &v)?;
             if v.len() != p.len() {
-                return Err(PyValueError::new_err(format!("velocities_ned: expected {} rows (one per position), got {}", p.len(), v.len())));
+                return Err(ScenarioError::new_err(format!("velocities_ned: expected {} rows (one per position), got {}", p.len(), v.len())));
             }
             Some(rows3(py, &v.iter().map(frames::ned_to_enu).collect::<Vec<_>>()))
         }

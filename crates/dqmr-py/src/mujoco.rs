@@ -8,12 +8,12 @@
 //! core adds here is everything else that acts on the vehicle, rotor drag against the air and
 //! the disturbances' force and torque, as `xfrc_applied` on the body, and the hold as the weld.
 
+use crate::errors::ScenarioError;
 use dqmr::dynamics::{Environment, Multirotor, State};
 use dqmr::sim::Plant;
 use dqmr::vehicle::{RotorVector, Vehicle};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use numpy::{PyArray1, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use std::ffi::c_void;
 
@@ -53,9 +53,9 @@ fn buffer<T: numpy::Element>(owner: &Bound<'_, PyAny>, name: &str, row: Option<u
     if let Some(r) = row {
         a = a.get_item(r)?;
     }
-    let a = a.cast_into::<PyArray1<T>>().map_err(|e| PyValueError::new_err(format!("MuJoCo {name}: {e}")))?;
+    let a = a.cast_into::<PyArray1<T>>().map_err(|e| ScenarioError::new_err(format!("MuJoCo {name}: {e}")))?;
     if !a.is_contiguous() || a.len() < len {
-        return Err(PyValueError::new_err(format!("MuJoCo {name}: expected a contiguous array of at least {len}, got {:?}", a.shape())));
+        return Err(ScenarioError::new_err(format!("MuJoCo {name}: expected a contiguous array of at least {len}, got {:?}", a.shape())));
     }
     Ok(a.data())
 }
@@ -63,9 +63,9 @@ fn buffer<T: numpy::Element>(owner: &Bound<'_, PyAny>, name: &str, row: Option<u
 /// Where MuJoCo counts the warning `name` (`data.warning.number` is a strided view).
 fn warning_count(data: &Bound<'_, PyAny>, name: &str) -> PyResult<*const i32> {
     let index: usize = data.py().import("mujoco")?.getattr("mjtWarning")?.getattr(name)?.extract()?;
-    let numbers = data.getattr("warning")?.getattr("number")?.cast_into::<PyArray1<i32>>().map_err(|e| PyValueError::new_err(format!("MuJoCo warning.number: {e}")))?;
+    let numbers = data.getattr("warning")?.getattr("number")?.cast_into::<PyArray1<i32>>().map_err(|e| ScenarioError::new_err(format!("MuJoCo warning.number: {e}")))?;
     if numbers.len() <= index {
-        return Err(PyValueError::new_err(format!("MuJoCo warning.number: {} entries, expected more than {index}", numbers.len())));
+        return Err(ScenarioError::new_err(format!("MuJoCo warning.number: {} entries, expected more than {index}", numbers.len())));
     }
     Ok(numbers.data().cast::<u8>().wrapping_offset(numbers.strides()[0] * index as isize).cast::<i32>())
 }
@@ -76,7 +76,7 @@ impl MujocoPlant {
     /// of MuJoCo's `mj_step` in the library that `mujoco` loaded. Internal: build it through
     /// `mujoco_backend.Plant`, which passes the right address (any other is undefined behaviour).
     #[new]
-    fn new(vehicle: &crate::PyVehicle, gravity: f64, model: Bound<'_, PyAny>, data: Bound<'_, PyAny>, mj_step: usize) -> PyResult<Self> {
+    fn new(vehicle: &crate::vehicle::PyVehicle, gravity: f64, model: Bound<'_, PyAny>, data: Bound<'_, PyAny>, mj_step: usize) -> PyResult<Self> {
         let v: &Vehicle = &vehicle.inner;
         let n = v.n_rotors();
         let id = |kind: &str, name: &str| -> PyResult<usize> { model.call_method1(kind, (name,))?.getattr("id")?.extract() };
@@ -84,10 +84,10 @@ impl MujocoPlant {
         let nu: usize = model.getattr("nu")?.extract()?;
         let na: usize = model.getattr("na")?.extract()?;
         if nu != n || (na != 0 && na != n) {
-            return Err(PyValueError::new_err(format!("MuJoCo model: {nu} actuators and {na} actuator states, expected {n} (one per rotor)")));
+            return Err(ScenarioError::new_err(format!("MuJoCo model: {nu} actuators and {na} actuator states, expected {n} (one per rotor)")));
         }
         if mj_step == 0 {
-            return Err(PyValueError::new_err("mj_step: a null address"));
+            return Err(ScenarioError::new_err("mj_step: a null address"));
         }
         let buf = Buffers {
             qpos: buffer(&data, "qpos", None, 7)?,

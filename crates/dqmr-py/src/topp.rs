@@ -1,7 +1,8 @@
 //! The TOPP bound of a scenario (docs/topp.md): catch-up, maximum-velocity curve, time-optimal
 //! profiles and the TOPP-RA sets, as dicts of numbers and numpy arrays.
 
-use super::{value_error, PyScenario};
+use crate::errors::core_error;
+use crate::scenario::PyScenario;
 use dqmr::topp::{Interval, Profile, RotorMargin};
 use numpy::ndarray::Array2;
 use numpy::IntoPyArray;
@@ -10,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 fn margin(m: Option<(f64, f64)>) -> PyResult<Option<RotorMargin>> {
-    m.map(|(lo, hi)| RotorMargin::new("margin", lo, hi)).transpose().map_err(value_error)
+    m.map(|(lo, hi)| RotorMargin::new("margin", lo, hi)).transpose().map_err(core_error)
 }
 
 fn profile_dict<'py>(py: Python<'py>, p: &Profile) -> PyResult<Bound<'py, PyDict>> {
@@ -35,7 +36,7 @@ fn sets<'py>(py: Python<'py>, sets: &[Option<Interval>]) -> Bound<'py, PyArray2<
 #[pyo3(signature = (scenario, t, s, s_dot, margin = None))]
 pub(crate) fn catch_up_bound<'py>(py: Python<'py>, scenario: &PyScenario, t: f64, s: f64, s_dot: f64, margin: Option<(f64, f64)>) -> PyResult<Bound<'py, PyDict>> {
     let m = self::margin(margin)?;
-    let c = py.detach(|| scenario.inner.catch_up_bound(t, s, s_dot, m)).map_err(value_error)?;
+    let c = py.detach(|| scenario.inner.catch_up_bound(t, s, s_dot, m)).map_err(core_error)?;
     let d = PyDict::new(py);
     d.set_item("time", c.time)?;
     d.set_item("after", c.time - t)?;
@@ -50,10 +51,10 @@ pub(crate) fn catch_up_bound<'py>(py: Python<'py>, scenario: &PyScenario, t: f64
 #[pyfunction]
 #[pyo3(signature = (scenario, s0, s1, margin = None))]
 pub(crate) fn max_velocity_curve<'py>(py: Python<'py>, scenario: &PyScenario, s0: f64, s1: f64, margin: Option<(f64, f64)>) -> PyResult<Bound<'py, PyDict>> {
-    let topp = scenario.inner.topp(s0, s1, self::margin(margin)?).map_err(value_error)?;
+    let topp = scenario.inner.topp(s0, s1, self::margin(margin)?).map_err(core_error)?;
     let d = PyDict::new(py);
     d.set_item("s", PyArray1::from_slice(py, topp.grid()))?;
-    d.set_item("s_dot_max", PyArray1::from_vec(py, topp.max_velocity_curve().map_err(value_error)?))?;
+    d.set_item("s_dot_max", PyArray1::from_vec(py, topp.max_velocity_curve().map_err(core_error)?))?;
     Ok(d)
 }
 
@@ -70,8 +71,8 @@ pub(crate) fn time_optimal_profile<'py>(
     s_dot1: f64,
     margin: Option<(f64, f64)>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let topp = scenario.inner.topp(s0, s1, self::margin(margin)?).map_err(value_error)?;
-    profile_dict(py, &topp.profile(s_dot0, s_dot1).map_err(value_error)?)
+    let topp = scenario.inner.topp(s0, s1, self::margin(margin)?).map_err(core_error)?;
+    profile_dict(py, &topp.profile(s_dot0, s_dot1).map_err(core_error)?)
 }
 
 /// The TOPP-RA sets between `s0` and `s1`, in ṡ²: `controllable` to `s_dot1` at `s1` and
@@ -79,7 +80,7 @@ pub(crate) fn time_optimal_profile<'py>(
 #[pyfunction]
 #[pyo3(signature = (scenario, s0, s_dot0, s1, s_dot1, margin = None))]
 pub(crate) fn topp_sets<'py>(py: Python<'py>, scenario: &PyScenario, s0: f64, s_dot0: f64, s1: f64, s_dot1: f64, margin: Option<(f64, f64)>) -> PyResult<Bound<'py, PyDict>> {
-    let topp = scenario.inner.topp(s0, s1, self::margin(margin)?).map_err(value_error)?;
+    let topp = scenario.inner.topp(s0, s1, self::margin(margin)?).map_err(core_error)?;
     let (x0, x1) = (s_dot0 * s_dot0, s_dot1 * s_dot1);
     let d = PyDict::new(py);
     d.set_item("s", PyArray1::from_slice(py, topp.grid()))?;
