@@ -1,4 +1,5 @@
-"""Bad files and bad arrays: each ends in one ValueError that names the file or the argument.
+"""Bad files and bad arrays: each ends in one ValueError (a missing file: FileNotFoundError) that
+names the file or the argument.
 Array-likes of any layout give the same numbers as the contiguous float array (the oracle)."""
 
 import numpy as np
@@ -8,24 +9,33 @@ import dqmr
 
 
 @pytest.mark.parametrize(
-    "files, message",
+    "files, error, message",
     [
-        ({"a.toml": 'base = "a.toml"\n'}, r"a.toml: base files form a cycle: a.toml -> a.toml"),
-        ({"a.toml": 'base = "b.toml"\n', "b.toml": 'base = "a.toml"\n'}, r"base files form a cycle: a.toml -> b.toml -> a.toml"),
-        ({"a.toml": "base = 1.5\n"}, r"a.toml: base = 1.5: expected a bundled scenario"),
-        ({"a.toml": 'base = "nowhere.toml"\n'}, r"base = 'nowhere.toml': expected a bundled scenario .* or a file in"),
-        ({"a.toml": b'base = "paper"\nname = "\xff\xfe"\n'}, r"a.toml: not UTF-8 text"),
+        ({"a.toml": 'base = "a.toml"\n'}, dqmr.ScenarioError, r"a.toml: base files form a cycle: a.toml -> a.toml"),
+        (
+            {"a.toml": 'base = "b.toml"\n', "b.toml": 'base = "a.toml"\n'},
+            dqmr.ScenarioError,
+            r"base files form a cycle: a.toml -> b.toml -> a.toml",
+        ),
+        ({"a.toml": "base = 1.5\n"}, dqmr.ScenarioError, r"a.toml: base = 1.5: expected a bundled scenario"),
+        (
+            {"a.toml": 'base = "nowhere.toml"\n'},
+            FileNotFoundError,
+            r"base = 'nowhere.toml': no such file, nor a bundled scenario \(paper, .*\): '.*nowhere.toml'",
+        ),
+        ({"a.toml": b'base = "paper"\nname = "\xff\xfe"\n'}, dqmr.ScenarioError, r"a.toml: not UTF-8 text"),
         (
             {"a.toml": 'base = "paper"\nstart_offset = ' + "[" * 1000 + "]" * 1000 + "\n"},
+            dqmr.ScenarioError,
             r"a.toml: arrays or tables nested too deep",
         ),
-        ({"a.toml": 'base = "paper"\nduration = \n'}, r"a.toml: Invalid value"),
+        ({"a.toml": 'base = "paper"\nduration = \n'}, dqmr.ScenarioError, r"a.toml: Invalid value"),
     ],
 )
-def test_bad_scenario_files_name_the_file(tmp_path, files, message):
+def test_bad_scenario_files_name_the_file(tmp_path, files, error, message):
     for name, text in files.items():
         (tmp_path / name).write_bytes(text if isinstance(text, bytes) else text.encode())
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(error, match=message):
         dqmr.Scenario.from_toml(tmp_path / "a.toml")
 
 
@@ -112,7 +122,9 @@ def test_an_error_in_a_file_points_at_the_line_that_set_the_field(tmp_path, file
 
 
 def test_a_scenario_that_is_neither_a_file_nor_bundled_says_so(capsys):
-    with pytest.raises(ValueError, match=r"scenario 'nosuch': no such file, nor a bundled scenario \(one of paper, "):
+    with pytest.raises(
+        FileNotFoundError, match=r"scenario: no such file, nor a bundled scenario \(one of paper, .*\): 'nosuch'$"
+    ):
         dqmr.Scenario.load("nosuch")
     from dqmr import cli
 

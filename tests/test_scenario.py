@@ -276,8 +276,9 @@ def test_a_scenario_file_can_extend_another(tmp_path):
     (tmp_path / "spiral.toml").write_text('base = "paper"\n[path]\nshape = "spiral"\nr = 1.5\n')
     assert dqmr.Scenario.from_toml(tmp_path / "spiral.toml").spec["path"] == {**paper["path"], "r": 1.5}
     (tmp_path / "bad.toml").write_text('base = "nope.toml"\n')
-    with pytest.raises(ValueError, match="base = 'nope.toml': expected a bundled scenario"):
+    with pytest.raises(FileNotFoundError, match="base = 'nope.toml': no such file, nor a bundled scenario") as err:
         dqmr.Scenario.from_toml(tmp_path / "bad.toml")
+    assert err.value.filename == str(tmp_path / "nope.toml")
 
 
 def test_the_controller_stepped_from_python_is_the_one_the_simulator_flies():

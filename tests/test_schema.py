@@ -196,8 +196,11 @@ def test_a_vehicle_and_a_path_in_their_own_files(tmp_path):
     ):
         dqmr.Scenario.from_toml(f)
     f.write_text('vehicle = "missing.toml"\npath = "loop.toml"\n')
-    with pytest.raises(ValueError, match="vehicle = 'missing.toml': expected a \\[vehicle\\] table or a TOML file"):
+    with pytest.raises(
+        FileNotFoundError, match="vehicle = 'missing.toml': no such file \\(expected a \\[vehicle\\] table or a TOML file"
+    ) as err:
         dqmr.Scenario.from_toml(f)
+    assert err.value.filename == str(tmp_path / "missing.toml")
 
 
 def test_waypoints_from_a_csv_file(tmp_path):

@@ -138,7 +138,7 @@ def test_bad_rotor_axis_and_unknown_preset():
         )
     with pytest.raises(ValueError, match="vehicle.preset = octo"):
         dqmr.Vehicle.preset("octo")
-    with pytest.raises(OSError):
+    with pytest.raises(FileNotFoundError, match="/nonexistent/vehicle.toml"):
         dqmr.Vehicle.from_toml("/nonexistent/vehicle.toml")
 
 

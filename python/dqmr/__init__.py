@@ -6,6 +6,9 @@ numpy in and out, a command line (``dqmr``), and plots.
 States are ``x = [q_r(4), q_d(4), omega(3), v(3)]``: the pose as a unit dual quaternion
 (scalar first, body to world, ``q_d = 1/2 p ⊗ q_r``), the body rate and the body-frame velocity.
 Wrenches are ``[f; tau]`` for the allocation matrix and ``u = [tau; f]`` for the paper's input (17).
+
+Errors are ``ValueError``: ``DqmrError`` and its ``ScenarioError``, ``InfeasibleError`` and
+``DivergedError`` (:mod:`dqmr.errors`); a missing file is ``FileNotFoundError``.
 """
 
 from . import logs, provenance, schema
@@ -18,6 +21,7 @@ from ._core import (
     state_from_pose,
     z_coordinates,
 )
+from .errors import DivergedError, DqmrError, InfeasibleError, ScenarioError
 from .metrics import flight_metrics, path_errors, settling_time, window_stats
 from .scenario import Scenario, fly_many
 from .trajectories import Circle, Helix, Lemniscate, Path, Reference, Segment, Spiral, Spline, TimeLaw
@@ -29,6 +33,10 @@ __all__ = [
     "schema",
     "GRAVITY",
     "PRESETS",
+    "DivergedError",
+    "DqmrError",
+    "InfeasibleError",
+    "ScenarioError",
     "Circle",
     "Helix",
     "Lemniscate",

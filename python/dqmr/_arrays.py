@@ -4,16 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import ScenarioError
+
 
 def floats(field: str, x) -> np.ndarray:
     """``x`` as a C-contiguous float array (any array-like: lists, columns ``log[:, 0]``, ints);
-    a ValueError naming ``field`` if it holds something that is not a number."""
+    a ScenarioError (a ValueError) naming ``field`` if it holds something that is not a number."""
     if np.iscomplexobj(x):
-        raise ValueError(f"{field}: expected real numbers, got complex ones")
+        raise ScenarioError(f"{field}: expected real numbers, got complex ones")
     try:
         a = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as err:
         text = repr(x)
-        raise ValueError(f"{field} = {text[:60]}{'...' if len(text) > 60 else ''}: expected numbers ({err})") from None
+        raise ScenarioError(f"{field} = {text[:60]}{'...' if len(text) > 60 else ''}: expected numbers ({err})") from None
     # np.ascontiguousarray would make a scalar 1-D.
     return a if a.flags.c_contiguous else np.ascontiguousarray(a)

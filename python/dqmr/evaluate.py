@@ -20,6 +20,7 @@ import numpy as np
 
 from . import _core, plots, provenance, report
 from ._arrays import floats
+from .errors import no_such_file
 from .metrics import flight_metrics
 
 #: The PX4 topics :func:`read_ulog` reads, and their fields.
@@ -111,7 +112,7 @@ def read_ulog(path: str | Path) -> dict:
     except ImportError:
         raise ValueError(f'{file}: reading a ULog needs pyulog (the px4 extra): pip install "dqmr[px4]"') from None
     if not file.is_file():
-        raise ValueError(f"{file}: no such file")
+        raise no_such_file(file, "flight log: no such file")
     try:
         ulog = ULog(str(file), list(ULOG_TOPICS))
     except Exception as err:  # pyulog's own errors, and struct's on a truncated file
@@ -155,7 +156,7 @@ def _read_arrow(file: Path):
     import pyarrow.parquet as pq
 
     if not file.is_file():
-        raise ValueError(f"{file}: no such file")
+        raise no_such_file(file, "flight log: no such file")
     try:
         return pacsv.read_csv(file) if file.suffix.lower() == ".csv" else pq.read_table(file)
     except Exception as err:  # pyarrow's ArrowInvalid and the like: the file, not the code

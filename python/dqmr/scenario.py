@@ -20,6 +20,7 @@ import tomllib
 
 from . import _core, provenance
 from ._arrays import floats
+from .errors import DqmrError, ScenarioError, no_such_file
 from .trajectories import Path as TrajectoryPath
 from .trajectories import TimeLaw, read_waypoints
 from .vehicles import Vehicle
@@ -63,7 +64,7 @@ def _table_file(spec: dict, key: str, folder: Path) -> Path | None:
         return None
     file = folder / name
     if not file.is_file():
-        raise ValueError(f"{key} = {name!r}: expected a [{key}] table or a TOML file in {folder}")
+        raise no_such_file(file, f"{key} = {name!r}: no such file (expected a [{key}] table or a TOML file in {folder})")
     table = read_toml(file)
     spec[key] = table.get(key, table) if isinstance(table.get(key), dict) else table
     return file
@@ -84,16 +85,17 @@ def _files_of(spec: dict, folder: Path) -> list[Source]:
 
 
 def read_toml(file: str | Path) -> dict:
-    """A TOML file as a dict; an error (syntax, not UTF-8, nested too deep) names the file."""
+    """A TOML file as a dict; an error names the file: ScenarioError for its text (syntax, not
+    UTF-8, nested too deep), FileNotFoundError if there is none."""
     with Path(file).open("rb") as f:
         try:
             return tomllib.load(f)
         except tomllib.TOMLDecodeError as err:
-            raise ValueError(f"{file}: {err}") from None
+            raise ScenarioError(f"{file}: {err}") from None
         except UnicodeDecodeError as err:
-            raise ValueError(f"{file}: not UTF-8 text ({err})") from None
+            raise ScenarioError(f"{file}: not UTF-8 text ({err})") from None
         except RecursionError:
-            raise ValueError(f"{file}: arrays or tables nested too deep to read") from None
+            raise ScenarioError(f"{file}: arrays or tables nested too deep to read") from None
 
 
 #: Longest chain of ``base`` files (a scenario on a scenario on ...).
@@ -112,22 +114,22 @@ def _load(file: Path, chain: tuple[Path, ...]) -> tuple[dict, list[Source]]:
     names, then its bases'."""
     if file.resolve() in chain:
         names = [p.name for p in (*chain, file.resolve())]
-        raise ValueError(f"{file}: base files form a cycle: {' -> '.join(names)}")
+        raise ScenarioError(f"{file}: base files form a cycle: {' -> '.join(names)}")
     chain = (*chain, file.resolve())
     if len(chain) > MAX_BASE_DEPTH:
-        raise ValueError(f"{file}: more than {MAX_BASE_DEPTH} base files in a chain")
+        raise ScenarioError(f"{file}: more than {MAX_BASE_DEPTH} base files in a chain")
     spec = read_toml(file)
     sources = [(file, ""), *_files_of(spec, file.parent)]
     base = spec.pop("base", None)
     replace = spec.pop("replace", [])
     if not (isinstance(replace, list) and all(isinstance(r, str) for r in replace)):
-        raise ValueError(f'{file}: replace = {replace!r}: expected a list of table names, e.g. ["vehicle", "path.attitude"]')
+        raise ScenarioError(f'{file}: replace = {replace!r}: expected a list of table names, e.g. ["vehicle", "path.attitude"]')
     if base is None:
         if replace:
-            raise ValueError(f"{file}: replace = {replace!r}: expected a base to replace tables of (base = ...)")
+            raise ScenarioError(f"{file}: replace = {replace!r}: expected a base to replace tables of (base = ...)")
         return spec, sources
     if not isinstance(base, str):
-        raise ValueError(f"{file}: base = {base!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file name")
+        raise ScenarioError(f"{file}: base = {base!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file name")
     base_file = _base_file(base, file.parent)
     merged, files = _load(base_file, chain)
     return _merged(merged, spec, frozenset(replace)), [*sources, *files]
@@ -137,7 +139,7 @@ def _base_file(name: str, folder: Path) -> Path:
     if name in BUNDLED:
         return Path(str(resources.files("dqmr") / "scenarios" / f"{name}.toml"))
     if not (folder / name).is_file():
-        raise ValueError(f"base = {name!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file in {folder}")
+        raise no_such_file(folder / name, f"base = {name!r}: no such file, nor a bundled scenario ({', '.join(BUNDLED)})")
     return folder / name
 
 
@@ -194,12 +196,13 @@ class Scenario:
     @classmethod
     def from_toml(cls, file: str | Path) -> Scenario:
         """A scenario from a TOML file (see :func:`load_spec` for ``base``). An error about a
-        field starts with ``file:line:column`` where the field is set."""
+        field starts with ``file:line:column`` where the field is set, its class kept
+        (:class:`~dqmr.ScenarioError`, :class:`~dqmr.InfeasibleError`)."""
         spec, files = _load(Path(file), ())
         try:
             return cls(spec)
         except ValueError as err:
-            raise ValueError(located(str(err), files)) from None
+            raise (type(err) if isinstance(err, DqmrError) else ValueError)(located(str(err), files)) from None
 
     @classmethod
     def load(cls, source: str | Path) -> Scenario:
@@ -207,14 +210,14 @@ class Scenario:
         if str(source) in BUNDLED:
             return cls.bundled(str(source))
         if not Path(source).is_file():
-            raise ValueError(f"scenario {str(source)!r}: no such file, nor a bundled scenario (one of {', '.join(BUNDLED)})")
+            raise no_such_file(source, f"scenario: no such file, nor a bundled scenario (one of {', '.join(BUNDLED)})")
         return cls.from_toml(source)
 
     @classmethod
     def bundled(cls, name: str) -> Scenario:
         """One of the scenarios shipped with dqmr (see ``BUNDLED``)."""
         if name not in BUNDLED:
-            raise ValueError(f"scenario = {name!r}: expected one of {', '.join(BUNDLED)}")
+            raise ScenarioError(f"scenario = {name!r}: expected one of {', '.join(BUNDLED)}")
         return cls.from_toml(_base_file(name, Path(".")))
 
     @classmethod
@@ -338,7 +341,7 @@ class Scenario:
         self, s0: float, s_dot0: float, s1: float, s_dot1: float, margin: tuple[float, float] | None = None
     ) -> dict:
         """The time-optimal profile from (s0, s_dot0) to (s1, s_dot1): arrays ``s``, ``s_dot``,
-        ``s_ddot`` (per interval), ``t``, and ``duration``; ValueError if none exists."""
+        ``s_ddot`` (per interval), ``t``, and ``duration``; :class:`~dqmr.InfeasibleError` if none exists."""
         return _core.time_optimal_profile(self._core, s0, s_dot0, s1, s_dot1, margin)
 
     def topp_sets(self, s0: float, s_dot0: float, s1: float, s_dot1: float, margin: tuple[float, float] | None = None) -> dict:
@@ -366,26 +369,27 @@ class Scenario:
 
             flight = mujoco_backend.fly(self, controller, integrator)
         else:
-            raise ValueError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
+            raise ScenarioError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
         flight["provenance"] = provenance.of(self.resolved, backend, integrator)
         return flight
 
     def check(self, controllers: Iterable | None = None, backend: str = "native", integrator: str = "RK4") -> list:
         """The controllers a :meth:`run` would fly (names built, objects of one's own checked
         for ``command``), and the plant built, so that what would fail does so before the first
-        flight; ValueError naming what is wrong."""
+        flight; a ValueError naming what is wrong (:class:`~dqmr.ScenarioError`, or
+        :class:`~dqmr.InfeasibleError` for a vehicle a controller cannot fly)."""
         names = list(controllers) if controllers is not None else self.controllers
         for name in names:
             if isinstance(name, str):
                 self.controller(name)
             elif not callable(getattr(name, "command", None)):
-                raise ValueError(f"controllers: {name!r}: expected a controller name or an object with command(t, x)")
+                raise ScenarioError(f"controllers: {name!r}: expected a controller name or an object with command(t, x)")
         if backend == "mujoco":
             from . import mujoco_backend
 
             mujoco_backend.Plant.of(self, integrator)
         elif backend != "native":
-            raise ValueError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
+            raise ScenarioError(f"backend = {backend!r}: expected 'native' or 'mujoco'")
         return names
 
     def run(
@@ -403,7 +407,9 @@ class Scenario:
         for i, controller in enumerate(controllers):
             name = controller if isinstance(controller, str) else getattr(controller, "name", type(controller).__name__)
             if name in out:
-                raise ValueError(f"controllers: {name!r} twice: expected distinct names (give each of your own a name attribute)")
+                raise ScenarioError(
+                    f"controllers: {name!r} twice: expected distinct names (give each of your own a name attribute)"
+                )
             if progress:
                 progress(name, i, len(controllers), None)
             start = time.perf_counter()
@@ -431,7 +437,7 @@ def fly_many(
     ``error`` says why."""
     names = [controllers] * len(scenarios) if isinstance(controllers, str) else list(controllers)
     if threads is not None and (not isinstance(threads, int) or isinstance(threads, bool) or threads < 1):
-        raise ValueError(f"threads = {threads!r}: expected a number of threads >= 1, or None for one per core")
+        raise ScenarioError(f"threads = {threads!r}: expected a number of threads >= 1, or None for one per core")
     flights = _core.fly_many([s._core for s in scenarios], names, keep, threads or 0)
     origins = {id(s): provenance.of(s.resolved) for s in scenarios}
     for f, s in zip(flights, scenarios):

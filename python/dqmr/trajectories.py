@@ -19,6 +19,7 @@ import numpy as np
 
 from . import _core
 from ._arrays import floats
+from .errors import ScenarioError
 
 
 def _vectorized(fn, x):
@@ -205,13 +206,14 @@ class Spline(Path):
 
 def read_waypoints(file: str | FilePath) -> list[list[float]]:
     """The rows ``[t, x, y, z(, yaw_deg)]`` of a CSV file whose header names the columns t, x, y,
-    z and optionally yaw_deg (s, m, deg); an error names the file and line."""
+    z and optionally yaw_deg (s, m, deg); an error names the file and line (ScenarioError, or
+    FileNotFoundError)."""
     with open(file, newline="", encoding="utf-8") as f:
         reader = csv.DictReader(f)
         names = reader.fieldnames or []
         missing = {"t", "x", "y", "z"} - set(names)
         if missing:
-            raise ValueError(f"{file}: waypoint CSV needs columns t, x, y, z (missing {sorted(missing)})")
+            raise ScenarioError(f"{file}: waypoint CSV needs columns t, x, y, z (missing {sorted(missing)})")
         keys = ["t", "x", "y", "z", *(["yaw_deg"] if "yaw_deg" in names else [])]
         rows = []
         for r in reader:
@@ -219,11 +221,11 @@ def read_waypoints(file: str | FilePath) -> list[list[float]]:
                 rows.append([float(r[k]) for k in keys])
             except (TypeError, ValueError):
                 values = ",".join(str(r[k]) for k in keys)
-                raise ValueError(
+                raise ScenarioError(
                     f"{file}:{reader.line_num}: {values!r}: expected numbers in the columns {', '.join(keys)}"
                 ) from None
     if not rows:
-        raise ValueError(f"{file}: no waypoints (expected rows under the header t, x, y, z)")
+        raise ScenarioError(f"{file}: no waypoints (expected rows under the header t, x, y, z)")
     return rows
 
 
