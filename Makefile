@@ -11,6 +11,7 @@ EXTRAS := test,sweep,mujoco,gym,px4,viewers
 STAMP      := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 TOOLS      := $(VENV)/.tools
+DEPS       := $(VENV)/.deps
 SOURCES    := pyproject.toml Cargo.toml $(shell find crates python -name '*.rs' -o -name '*.py' -o -name Cargo.toml)
 
 .PHONY: demo test check test-rust test-c test-python test-quick bench install clean
@@ -24,13 +25,22 @@ $(TOOLS): $(PY)
 	$(PY) -m pip install --quiet "maturin>=1.7,<2" "ruff>=0.6"
 	touch $@
 
+# The Python packages the package and its extras need (pyproject.toml), without the package:
+# `make test` installs them while cargo builds.
+$(DEPS): $(TOOLS) pyproject.toml
+	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
+		print("\n".join(p["dependencies"] + [d for e in "$(EXTRAS)".split(",") for d in p["optional-dependencies"][e]]))' \
+		> $(VENV)/requirements.txt
+	$(PY) -m pip install --quiet -r $(VENV)/requirements.txt
+	touch $@
+
 # Rebuilt whenever the Rust or Python sources or the packaging change.
-$(STAMP): $(TOOLS) $(SOURCES)
+$(STAMP): $(DEPS) $(SOURCES)
 	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --release --extras $(EXTRAS)
 	rm -f $(TEST_STAMP)
 	touch $@
 
-$(TEST_STAMP): $(TOOLS) $(SOURCES)
+$(TEST_STAMP): $(DEPS) $(SOURCES)
 	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --profile dev --extras $(EXTRAS)
 	rm -f $(STAMP)
 	touch $@
@@ -40,8 +50,15 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-# Every test: lint first (it builds nothing), then the Rust, C and Python tests on one build.
-test: check test-rust test-c test-python
+# Every test: lint first (it builds nothing), then the Rust, C and Python tests on one build; the
+# Python packages install meanwhile (their log in .venv/deps.log, shown if they fail).
+test: $(TOOLS)
+	@$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & \
+	$(MAKE) --no-print-directory check test-rust test-c; rust=$$?; \
+	wait $$!; deps=$$?; \
+	if [ $$deps -ne 0 ]; then cat $(VENV)/deps.log; exit $$deps; fi; \
+	if [ $$rust -ne 0 ]; then exit $$rust; fi; \
+	$(MAKE) --no-print-directory test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
 check: $(TOOLS)

@@ -100,6 +100,7 @@ def test_constant_heading_paths_keep_the_world_chart():
 
 
 # Not imported here: MuJoCo picks its GL backend at import, which test_mujoco.py sets first.
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("mujoco") is None, reason="MuJoCo (the mujoco extra) is not installed")
 @pytest.mark.parametrize("name", ROUND + ["spiral-heading"])
 def test_round_headings_agree_on_mujoco(name):

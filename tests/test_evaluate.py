@@ -202,6 +202,7 @@ def test_tables_in_enu_and_ned_give_the_ulogs_metrics(flown, tmp_path):
     assert bare["metrics"]["lambda_rms_m"] == pytest.approx(a["metrics"]["lambda_rms_m"], abs=1e-12)
 
 
+@pytest.mark.slow
 def test_a_dqmr_run_evaluates_to_its_metrics_json(flown, tmp_path):
     s, _, folder = flown
     out = tmp_path / "run"
@@ -259,6 +260,7 @@ def test_bad_logs_are_refused_naming_the_file_and_the_field(flown, tmp_path, mon
     assert message in str(err.value)
 
 
+@pytest.mark.slow
 def test_cli_evaluate_writes_metrics_and_figures(flown, tmp_path, capsys):
     s, f, folder = flown
     out = tmp_path / "eval"
@@ -310,6 +312,7 @@ def test_doubtful_alignments_are_written_with_warnings(flown, tmp_path):
     assert evaluate.evaluate(folder / "flight.ulg", s, start=0.0)["warnings"] == []
 
 
+@pytest.mark.slow
 def test_the_folder_holding_the_log_is_not_an_out_folder(flown, tmp_path, capsys):
     s, _, folder = flown
     out = tmp_path / "run"

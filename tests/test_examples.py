@@ -91,6 +91,7 @@ def test_own_plant_agrees_with_the_native_plant(tmp_path):
     assert 1e-3 < printed < 2e-2  # the rotor drag's steady offset, 7 mm: not a trivial zero
 
 
+@pytest.mark.slow
 def test_own_scenario_prints_the_apis_metrics(tmp_path):
     out_dir = tmp_path / "out"
     out = run("own_scenario", out_dir, tmp_path)
@@ -147,6 +148,7 @@ def test_mujoco_example_without_mujoco_exits_0(tmp_path):
     assert "mujoco is not installed" in out
 
 
+@pytest.mark.slow
 def test_se3_controller_prints_its_flights_metrics_and_flies_like_pd_tracking(tmp_path):
     """``se3_controller``: the printed λ max after release of the numpy SE(3) law against the
     metrics recomputed by ``dqmr.flight_metrics`` from the arrays of the same controller flown

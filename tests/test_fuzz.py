@@ -177,6 +177,7 @@ STATE_COLUMNS = (
 )
 
 
+@pytest.mark.slow
 @BUDGET
 @given(mutated_scenarios())
 def test_a_mutated_scenario_flies_finite_numbers_or_names_the_field(case):
@@ -243,6 +244,7 @@ CALLS = {
 }
 
 
+@pytest.mark.slow
 @BUDGET
 @given(st.sampled_from(sorted(CALLS)), _arrays(), _arrays())
 def test_a_public_call_returns_finite_numbers_or_names_the_argument(name, a, b):

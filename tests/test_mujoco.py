@@ -70,6 +70,7 @@ def test_motors_with_two_time_constants_are_refused_on_mujoco():
     assert "dyntype" in mb.mjcf(dqmr.Vehicle.preset("neo11-tilted", inertia=inertia, tau_up=0.02, tau_down=0.02))
 
 
+@pytest.mark.slow
 def test_flights_agree_with_the_native_backend():
     # The paper's experiment (hold and release included, rotor drag on).
     # Differences come from the motor model (MuJoCo lags the thrust, dqmr the rotor speed),
@@ -186,6 +187,7 @@ def test_export_mjcf_command(tmp_path):
     assert both.returncode == 2 and "not both" in both.stderr
 
 
+@pytest.mark.slow
 def test_cli_paper_flies_on_mujoco(tmp_path):
     # dqmr paper --backend mujoco flies the paper's scenario (its preset has a rigid body's
     # inertia); the same scenario flown natively, by name, gives metrics close to it.
@@ -220,6 +222,7 @@ def test_rotors_inertia_on_mujoco_is_refused_before_any_flight(tmp_path):
     assert "flying" not in run.stderr and not (tmp_path / "o").exists()
 
 
+@pytest.mark.slow
 def test_compare_command_reports_the_backends_apart(tmp_path):
     # dqmr compare flies both plants; its numbers are those of the flights it flew, rebuilt here
     # from the same scenario flown through the Python API.
@@ -240,6 +243,7 @@ def test_compare_command_reports_the_backends_apart(tmp_path):
     assert (tmp_path / "backends.png").exists() and "regulation" in run.stdout
 
 
+@pytest.mark.slow
 def test_render_writes_the_expected_frames(tmp_path):
     pytest.importorskip("imageio_ffmpeg", reason="imageio-ffmpeg (the mujoco extra) is not installed")
     if not HAVE_EGL:

@@ -83,6 +83,7 @@ def test_parquet_and_csv_hold_the_same_numbers(flown, tmp_path):
         logs.write(flights, s.path, tmp_path, "hdf5")
 
 
+@pytest.mark.slow
 def test_an_out_folder_holds_one_run(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(
@@ -112,3 +113,41 @@ def test_an_out_folder_holds_one_run(tmp_path):
     assert (out / "notes.txt").read_text() == "mine" and (out / "flights.parquet").exists()
     with pytest.raises(ValueError, match="expected a folder"):
         report.prepare(f)
+
+
+@pytest.mark.parametrize("name", ["../victim.txt", "VICTIM", "sub/../../victim.txt", "..", ""])
+def test_a_manifest_naming_a_file_outside_its_folder_is_refused_and_nothing_is_deleted(tmp_path, name):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    out = tmp_path / "out"
+    out.mkdir()
+    listed = str(victim) if name == "VICTIM" else name
+    (out / "manifest.json").write_text(json.dumps({"files": {listed: {}}}))
+    with pytest.raises(ValueError, match=r"manifest\.json: files\[.*\]: expected the name of a file in"):
+        report.prepare(out)
+    assert victim.read_text() == "keep me" and (out / "manifest.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "says"),
+    [("{not json", "does not parse"), ('{"files": 5}', "got int"), ('["a"]', "got NoneType"), ("{}", "got NoneType")],
+)
+def test_a_damaged_manifest_is_refused_naming_it(tmp_path, text, says):
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "manifest.json").write_text(text)
+    (out / "kept.png").write_text("x")
+    with pytest.raises(ValueError, match=rf"out/manifest\.json: expected .*{says}"):
+        report.prepare(out)
+    assert (out / "kept.png").exists()
+
+
+def test_the_command_line_refuses_a_manifest_pointing_outside(tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "manifest.json").write_text(json.dumps({"files": {"../victim.txt": {}}}))
+    run = subprocess.run([sys.executable, "-m", "dqmr", "paper", "--out", str(out)], capture_output=True, text=True)
+    assert run.returncode == 2 and "../victim.txt" in run.stderr and "Traceback" not in run.stderr
+    assert victim.read_text() == "keep me"

@@ -174,6 +174,7 @@ def test_turbulence_of_a_long_time_scale_starts_at_once(paper):
     assert f["error"] is None and np.isfinite(f["metrics"]["lambda_max_m"])
 
 
+@pytest.mark.slow
 def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
     out = tmp_path / "paper"
     run = subprocess.run(
@@ -224,6 +225,7 @@ def test_cli_run_reports_bad_files(tmp_path):
     assert run.returncode == 2 and "missing field" in run.stderr
 
 
+@pytest.mark.slow
 def test_cli_bench_prints_a_row_per_controller():
     # Structure only, one sample each: timing belongs to `make bench`, not to the test suite.
     run = subprocess.run(

@@ -107,6 +107,7 @@ def _processes_mentioning(text: str) -> list[int]:
     return out
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_without_loss_or_reflying(tmp_path):
     f = write_sweep(
         tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gains.kp"\ngrid = { start = 2.0, stop = 6.0, num = 8 }\n'
@@ -320,6 +321,7 @@ def test_parquet_export_matches_the_database(tmp_path):
         assert row["delta_max_m"] == by_key[row["key"]]["metrics"]["delta_max_m"]
 
 
+@pytest.mark.slow
 def test_ray_gives_the_same_results_as_local_processes(tmp_path):
     pytest.importorskip("ray", reason="Ray (the sweep extra) is not installed")
     f = write_sweep(

@@ -438,6 +438,7 @@ def readme_python() -> tuple[str, int]:
     return block.group(1), line
 
 
+@pytest.mark.slow
 def test_the_readme_python_passes_mypy(tmp_path, request):
     pytest.importorskip("mypy", reason="mypy is not installed (pip install mypy; the test extra)")
     code, first_line = readme_python()

@@ -217,6 +217,7 @@ SCENARIO = (
 )
 
 
+@pytest.mark.slow
 def test_the_command_line_writes_it_and_lists_it_in_the_manifest(tmp_path, capsys):
     f = tmp_path / "s.toml"
     f.write_text(SCENARIO)

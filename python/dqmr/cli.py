@@ -78,11 +78,11 @@ def cmd_bound(args) -> int:
     from . import plots, report
 
     scenario, out = _scenario(args.scenario), args.out
-    if not scenario.hold_windows:
+    if scenario.last_hold is None:
         raise ValueError(f'{scenario.name}: no hold, so no delay to recover from (add a [[disturbances]] kind = "hold")')
     controllers = scenario.check(args.controllers)
     report.prepare(out)
-    start, release = max(scenario.hold_windows, key=lambda h: h[1])
+    start, release = scenario.last_hold
     nominal = scenario.hold_bound()
     margin = list(scenario.topp_margin)
     print(

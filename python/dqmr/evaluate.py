@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core, plots, provenance, report
+from . import _core, logs, plots, provenance, report
 from ._arrays import floats
 from .errors import no_such_file
 from .metrics import flight_metrics
@@ -31,13 +31,8 @@ ULOG_TOPICS = {
 #: Frames a table's columns may be in (:func:`read_table`).
 FRAMES = ("enu", "ned")
 
-#: A table's columns, by name: dqmr's own (:func:`dqmr.logs.columns`, ENU/FLU) and short ones.
-_DQMR = {
-    "t": "t_s",
-    "position": ("p_world_x_m", "p_world_y_m", "p_world_z_m"),
-    "attitude": tuple(f"q_body_to_world_{a}" for a in "wxyz"),
-    "velocity": ("v_world_x_m_s", "v_world_y_m_s", "v_world_z_m_s"),
-}
+#: A table's columns, by name: dqmr's own (:data:`dqmr.logs.POSE`, ENU/FLU) and short ones.
+_DQMR = logs.POSE
 _SHORT = {"t": "t", "position": ("x", "y", "z"), "attitude": ("qw", "qx", "qy", "qz"), "velocity": ("vx", "vy", "vz")}
 
 

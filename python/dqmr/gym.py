@@ -47,8 +47,8 @@ from .scenario import Scenario
 
 #: Action kinds.
 ACTIONS = ("wrench", "speeds", "mu")
-#: Observed entries before the rotor speeds (see the module docstring).
-OBSERVED = 16
+#: Observed entries before the rotor speeds (see the module docstring), the core's.
+OBSERVED = _core.OBSERVED
 #: Torque scale of the "wrench" action, N m.
 TORQUE_SCALE = 0.5
 #: μ scale of the "mu" action.

@@ -25,9 +25,24 @@ FORMATS = ("parquet", "csv")
 _XYZ, _WXYZ = "xyz", "wxyz"
 
 
-def _vector(prefix: str, frame: str, unit: str, values: np.ndarray, axes: str = _XYZ) -> dict[str, np.ndarray]:
+def names(prefix: str, frame: str, unit: str, axes: str = _XYZ) -> tuple[str, ...]:
+    """The columns of a vector: ``{prefix}_{frame}_{axis}_{unit}``, one per axis."""
     tail = f"_{unit}" if unit else ""
-    return {f"{prefix}_{frame}_{a}{tail}": values[:, i] for i, a in enumerate(axes)}
+    return tuple(f"{prefix}_{frame}_{a}{tail}" for a in axes)
+
+
+#: The columns of the time and the flown pose and velocity, which readers of logs look for
+#: (``dqmr.evaluate``).
+POSE = {
+    "t": "t_s",
+    "position": names("p", "world", "m"),
+    "attitude": names("q", "body_to_world", "", _WXYZ),
+    "velocity": names("v", "world", "m_s"),
+}
+
+
+def _vector(prefix: str, frame: str, unit: str, values: np.ndarray, axes: str = _XYZ) -> dict[str, np.ndarray]:
+    return {name: values[:, i] for i, name in enumerate(names(prefix, frame, unit, axes))}
 
 
 def columns(flight: dict, path) -> dict[str, np.ndarray]:
@@ -43,7 +58,7 @@ def columns(flight: dict, path) -> dict[str, np.ndarray]:
         return {**_vector(f"force_{kind}", "body", "N", w[:, :3]), **_vector(f"torque_{kind}", "body", "N_m", w[:, 3:])}
 
     out = {
-        "t_s": flight["t"],
+        POSE["t"]: flight["t"],
         **_vector("p", "world", "m", flight["position"]),
         **_vector("q", "body_to_world", "", flight["attitude"], _WXYZ),
         **_vector("v", "world", "m_s", flight["velocity"]),

@@ -276,7 +276,7 @@ def phase_plane(flights: dict, scenario, fig=None, bound: dict | None = None):
         mvc = scenario.max_velocity_curve()
         ax.plot(mvc["s"], np.minimum(mvc["s_dot_max"], 10.0), color="k", lw=1.0, label="maximum-velocity curve")
         first = next(iter(flights.values()), None)
-        release = max((b for _, b in scenario.hold_windows), default=scenario.t0)
+        release = scenario.after_release
         fastest = [1.0]
         if first is not None:
             ds = np.gradient(first["s_desired"], first["t"])

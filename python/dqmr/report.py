@@ -33,14 +33,31 @@ _WHAT = {
 }
 
 
+def _listed(manifest: Path) -> set[str]:
+    """The files an earlier run's ``manifest`` lists: names of files in its own folder, each a
+    plain name (no folder, no ``..``, not absolute), or the manifest is refused, named."""
+    try:
+        doc = json.loads(manifest.read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{manifest}: expected the JSON manifest of a dqmr run, got text that does not parse ({e})") from None
+    files = doc.get("files") if isinstance(doc, dict) else None
+    if not isinstance(files, dict):
+        raise ValueError(f"{manifest}: expected a JSON object whose \"files\" is an object of file names, got {type(files).__name__}")
+    for name in files:
+        if not name or Path(name).name != name or name in (".", "..", MANIFEST):
+            raise ValueError(f"{manifest}: files[{name!r}]: expected the name of a file in {manifest.parent} (no folder, no '..')")
+    return set(files)
+
+
 def prepare(out: Path) -> Path:
     """``out`` ready for one run: created, or emptied of an earlier run's files (those its
-    manifest lists); a folder holding anything else is refused before anything flies."""
+    manifest lists, by plain name in the folder itself); a folder holding anything else, or a
+    manifest that is damaged or names a file elsewhere, is refused before anything flies."""
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out}: expected a folder, got a file")
     if out.exists():
         manifest = out / MANIFEST
-        listed = set(json.loads(manifest.read_text())["files"]) if manifest.is_file() else set()
+        listed = _listed(manifest) if manifest.is_file() else set()
         others = sorted(p.name for p in out.iterdir() if p.name not in listed and p.name != MANIFEST)
         if others:
             shown = ", ".join(others[:5]) + (", ..." if len(others) > 5 else "")
@@ -49,7 +66,8 @@ def prepare(out: Path) -> Path:
                 "or the folder of an earlier run (its manifest.json lists what it may replace)"
             )
         for name in listed:
-            (out / name).unlink(missing_ok=True)
+            if (out / name).is_file() and not (out / name).is_symlink():
+                (out / name).unlink()
         manifest.unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
     return out

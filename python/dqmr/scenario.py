@@ -285,6 +285,18 @@ class Scenario:
     def hold_windows(self) -> list[tuple[float, float]]:
         return self._core.hold_windows
 
+    @property
+    def last_hold(self) -> tuple[float, float] | None:
+        """The hold that ends last, ``(start, end)`` s: the one a flight is released from; None
+        without a hold."""
+        return self._core.last_hold
+
+    @property
+    def after_release(self) -> float:
+        """From when the metrics count "after the release", s: the last hold's end, or ``t0``
+        where nothing is held."""
+        return self._core.after_release
+
     def s_desired(self, t):
         """The schedule σ(t), the path parameter asked for at time(s) ``t`` (a float for a
         float, an array for an array)."""
@@ -326,9 +338,9 @@ class Scenario:
     def hold_bound(self, margin: tuple[float, float] | None = None) -> dict | None:
         """The catch-up bound (see :meth:`catch_up_bound`) of the schedule's own vehicle held where
         the last hold began and at rest when it ends; None without a hold."""
-        if not self.hold_windows:
+        if self.last_hold is None:
             return None
-        start, release = max(self.hold_windows, key=lambda h: h[1])
+        start, release = self.last_hold
         return self.catch_up_bound(release, self.s_desired(start), 0.0, margin)
 
     def max_velocity_curve(self, s0: float = 0.0, s1: float | None = None, margin: tuple[float, float] | None = None) -> dict:

@@ -528,17 +528,19 @@ BATCH = 128
 RAY_BATCH = 16
 
 
-#: Parameters that move when a disturbance acts or how long a flight lasts: runs that differ in
-#: these alone are one flight for a while, which the core flies once (``dqmr.fly_many``).
-_WINDOW = re.compile(r"disturbances\[\d+\]\.(start|duration)|duration")
+def _parting(param: str) -> bool:
+    """Whether runs that differ in ``param`` alone may be one flight for a while, which the core
+    flies once (``dqmr.fly_many``): a parameter under one of the core's ``PARTING_FIELDS``
+    (the duration, the disturbances)."""
+    return _parse_path(param)[0] in _core.PARTING_FIELDS
 
 
 def _family(run: Run) -> tuple:
     """What runs must have in common to share the start of their flights: the controller and
-    every parameter but the windows (:data:`_WINDOW`)."""
+    every parameter but the parting ones (:func:`_parting`)."""
     return (
         run.controller,
-        json.dumps({p: v for p, v in run.params.items() if not _WINDOW.fullmatch(p)}, sort_keys=True, default=str),
+        json.dumps({p: v for p, v in run.params.items() if not _parting(p)}, sort_keys=True, default=str),
     )
 
 

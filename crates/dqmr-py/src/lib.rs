@@ -61,5 +61,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(dynamics::state_from_pose, m)?)?;
     m.add("GRAVITY", dqmr::vehicle::GRAVITY)?;
     m.add("PRESETS", dqmr::vehicle::PRESETS)?;
+    m.add("OBSERVED", dqmr::flight::OBSERVED)?;
+    m.add("PARTING_FIELDS", dqmr::flight::PARTING_FIELDS)?;
     Ok(())
 }

@@ -170,6 +170,20 @@ impl PyScenario {
         self.inner.hold_windows()
     }
 
+    /// The hold that ends last, (start, end) s, the one a flight is released from; None
+    /// without a hold.
+    #[getter]
+    fn last_hold(&self) -> Option<(f64, f64)> {
+        self.inner.last_hold()
+    }
+
+    /// From when the metrics count "after the release", s: the last hold's end, or t0 where
+    /// nothing is held.
+    #[getter]
+    fn after_release(&self) -> f64 {
+        self.inner.after_release()
+    }
+
     /// The start, as [position (3), attitude wxyz (4)].
     fn initial_pose<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
         let x = self.inner.initial_state();

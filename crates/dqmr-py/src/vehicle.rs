@@ -174,11 +174,14 @@ impl PyVehicle {
         Ok(PyArray1::from_slice(py, self.inner.wrench(&w.component_mul(&w)).force_first().as_slice()))
     }
 
-    /// Rotor speeds for the body wrench [f; τ] within the rotor limits. Returns a dict with
-    /// `speeds`, `delivered` ([f; τ]), `saturated` and `iterations`.
-    #[pyo3(signature = (wrench, force_weight = 1.0, torque_weight = 10.0))]
-    fn allocate<'py>(&self, py: Python<'py>, wrench: Arr<'py>, force_weight: f64, torque_weight: f64) -> PyResult<Bound<'py, PyDict>> {
+    /// Rotor speeds for the body wrench [f; τ] within the rotor limits, the weights of its force
+    /// and torque errors where it cannot be met (default: the core's, `[allocation]`'s). Returns
+    /// a dict with `speeds`, `delivered` ([f; τ]), `saturated` and `iterations`.
+    #[pyo3(signature = (wrench, force_weight = None, torque_weight = None))]
+    fn allocate<'py>(&self, py: Python<'py>, wrench: Arr<'py>, force_weight: Option<f64>, torque_weight: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
         let w = Wrench::from_force_first(&Vector6::from(vector::<6>("wrench", &wrench)?));
+        let defaults = AllocationWeights::default();
+        let (force_weight, torque_weight) = (force_weight.unwrap_or(defaults.force), torque_weight.unwrap_or(defaults.torque));
         for (name, x) in [("force_weight", force_weight), ("torque_weight", torque_weight)] {
             if !(x.is_finite() && x > 0.0) {
                 return Err(ScenarioError::new_err(format!("{name} = {x}: expected a finite number > 0")));

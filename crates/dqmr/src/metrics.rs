@@ -202,7 +202,7 @@ impl Summary {
         Summary {
             length: path.length(),
             t0: law.t0(),
-            release: last_release(holds).map_or(law.t0(), |r| r.max(law.t0())),
+            release: counted_from(last_release(holds), law.t0()),
             lambda_max_after_release: 0.0,
             lambda_squares: 0.0,
             lambda_samples: 0,
@@ -364,7 +364,7 @@ impl<'a> Meter<'a> {
         let (release, t0) = (last_release(holds), self.law.t0());
         let before = |r: Option<f64>| self.last_t.map_or(true, |t| t < r.unwrap_or(t0));
         debug_assert!(release == self.release_time || (before(self.release_time) && before(release)));
-        self.summary.release = release.map_or(t0, |r| r.max(t0));
+        self.summary.release = counted_from(release, t0);
         self.release_time = release;
     }
 
@@ -437,9 +437,15 @@ impl Recorder for Meter<'_> {
     }
 }
 
-/// The end of the last of `holds`, if any.
+/// The end of the last of `holds`, if any: the release.
 pub(crate) fn last_release(holds: &[(f64, f64)]) -> Option<f64> {
     holds.iter().map(|h| h.1).reduce(f64::max)
+}
+
+/// From when "after the release" counts, s: the release, or the schedule's start `t0` where
+/// nothing is held or the release comes before it.
+pub(crate) fn counted_from(release: Option<f64>, t0: f64) -> f64 {
+    release.map_or(t0, |r| r.max(t0))
 }
 
 /// A decided sample into the summary (its time and `L(s_d)` the oldest pending).

@@ -2,7 +2,7 @@
 //! input μ each step, completed by dqmr's own tail into a [`Command`] (speeds within the rotor
 //! limits, the wrench through the allocation, μ through the linearization (20) + (25) in the
 //! world frame's outputs), so that it flies the same plant, disturbances, log and metrics as the
-//! built-in controllers ([`crate::scenario::Scenario::fly_with`]).
+//! built-in controllers ([`crate::flight::fly_with`]).
 //!
 //! ```
 //! use dqmr::control::{Command, Controller, Output, Tail};

@@ -120,6 +120,11 @@ pub struct RegulationOptions {
     pub newton_steps: usize,
 }
 
+impl RegulationOptions {
+    /// Most Newton steps per control step (`[regulation] newton_steps`).
+    pub const MAX_NEWTON_STEPS: usize = 64;
+}
+
 impl Default for RegulationOptions {
     fn default() -> Self {
         RegulationOptions { feedforward: true, window: 0.5, newton_steps: 2 }
@@ -179,8 +184,12 @@ impl Regulation {
         recovery: Option<Recovery>,
     ) -> Result<Self> {
         crate::error::positive("regulation.window", options.window)?;
-        if options.newton_steps == 0 {
-            return Err(Error::field("regulation.newton_steps", 0, "at least 1"));
+        if !(1..=RegulationOptions::MAX_NEWTON_STEPS).contains(&options.newton_steps) {
+            return Err(Error::field(
+                "regulation.newton_steps",
+                options.newton_steps,
+                format!("from 1 to {} (Newton converges in a few steps; more only cycle between two rounding neighbours)", RegulationOptions::MAX_NEWTON_STEPS),
+            ));
         }
         let needed_by = if recovery.is_some() { "maneuver regulation with recovery" } else { "maneuver regulation" };
         Ok(Regulation {

@@ -29,7 +29,7 @@ mod trunk;
 
 pub use batch::{fly_many, Job};
 pub use episode::{Episode, Episodes, Standing, StepErrors, OBSERVED};
-pub use trunk::shared_until;
+pub use trunk::{shared_until, PARTING_FIELDS};
 
 use crate::control::Controller;
 use crate::dynamics::State;

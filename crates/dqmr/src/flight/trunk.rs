@@ -7,12 +7,11 @@ use crate::control::Controller;
 use crate::disturbance::Disturbances;
 use crate::error::Result;
 use crate::metrics::{Measured, Meter, Release};
-use crate::scenario::{ControllerKind, Scenario, ScenarioSpec};
+use crate::scenario::{ControllerKind, Scenario};
 use crate::sim::{self, NativePlant};
 
 /// The time up to which flights of `a` and `b` under the same controller are one flight, s:
-/// where the scenarios are the same but for their names, descriptions, durations and
-/// disturbances, the shorter duration, the time their disturbances part
+/// where the scenarios are the same but for their [`PARTING_FIELDS`], the shorter duration, the time their disturbances part
 /// ([`crate::disturbance::shared_until`]) or, where their releases differ
 /// ([`Scenario::release_time`]), the first of those, whichever is first; 0 otherwise.
 ///
@@ -27,21 +26,29 @@ use crate::sim::{self, NativePlant};
 /// assert_eq!(shared_until(&held("7.0"), &other_seed), 0.0);
 /// ```
 pub fn shared_until(a: &Scenario, b: &Scenario) -> f64 {
-    if trunk_spec(a) != trunk_spec(b) {
-        return 0.0;
+    match (trunk(a), trunk(b)) {
+        (Some(ta), Some(tb)) if ta == tb => schedule_shared_until(a, b),
+        _ => 0.0,
     }
-    schedule_shared_until(a, b)
 }
+
+/// The fields of a scenario in which flights of one controller may differ and still be one
+/// flight for a while ([`shared_until`]): a sweep over them alone flies families of flights
+/// that share their start.
+pub const PARTING_FIELDS: [&str; 4] = ["name", "description", "duration", "disturbances"];
 
 /// What flights of one controller must have in common to share their start: the spec but its
-/// name, description, duration and disturbances.
-fn trunk_spec(s: &Scenario) -> ScenarioSpec {
-    ScenarioSpec { name: None, description: None, duration: None, disturbances: Vec::new(), ..s.spec().clone() }
+/// [`PARTING_FIELDS`] (`None`: not comparable).
+fn trunk(s: &Scenario) -> Option<serde_json::Value> {
+    let mut spec = serde_json::to_value(s.spec()).ok()?;
+    let fields = spec.as_object_mut()?;
+    PARTING_FIELDS.iter().for_each(|f| drop(fields.shift_remove(*f)));
+    Some(spec)
 }
 
-/// [`trunk_spec`] as text, to group many scenarios by (`None`: not groupable).
+/// [`trunk`] as text, to group many scenarios by (`None`: not groupable).
 pub(super) fn trunk_key(s: &Scenario) -> Option<String> {
-    serde_json::to_string(&trunk_spec(s)).ok()
+    trunk(s).map(|t| t.to_string())
 }
 
 /// [`shared_until`] of two scenarios with the same [`trunk_key`].

@@ -163,8 +163,12 @@ impl Scenario {
             None => None,
         };
         RotorMargin::new("topp.margin", spec.topp.margin[0], spec.topp.margin[1])?;
-        if spec.topp.intervals < 2 {
-            return Err(Error::field("topp.intervals", spec.topp.intervals, "at least 2 grid intervals"));
+        if !(2..=ToppSpec::MAX_INTERVALS).contains(&spec.topp.intervals) {
+            return Err(Error::field(
+                "topp.intervals",
+                spec.topp.intervals,
+                format!("from 2 to {} grid intervals (each costs about 130 bytes and a small LP per profile)", ToppSpec::MAX_INTERVALS),
+            ));
         }
         let observer = Observer::new(spec.observer.bandwidth, spec.observer.limit)?;
         let observed = spec
@@ -242,10 +246,21 @@ impl Scenario {
         self.spec.duration.expect("set in Scenario::new")
     }
 
-    /// The end of the last hold, s: where "after the release" starts in the metrics, and the
-    /// state the catch-up bound starts from ([`Scenario::bound_after`]). `None` without a hold.
+    /// The hold that ends last, `(start, end)` s: the one a flight is released from.
+    pub fn last_hold(&self) -> Option<(f64, f64)> {
+        self.hold_windows().into_iter().reduce(|a, b| if b.1 > a.1 { b } else { a })
+    }
+
+    /// The end of the last hold, s: the release, the state the catch-up bound starts from
+    /// ([`Scenario::bound_after`]). `None` without a hold.
     pub fn release_time(&self) -> Option<f64> {
         metrics::last_release(&self.hold_windows())
+    }
+
+    /// From when the metrics count "after the release" (`lambda_max_after_release_m`,
+    /// `delta_recovery_time_s`), s: the release, or the schedule's start where nothing is held.
+    pub fn after_release(&self) -> f64 {
+        metrics::counted_from(self.release_time(), self.reference.time_law().t0())
     }
 
     /// The `[limits]` that stop a flight.

@@ -152,6 +152,7 @@ pub struct RegulationSpec {
     pub window: f64,
     /// Newton steps on the distance per control step, from the previous τ* moved on at its rate
     /// (a 16-point grid on the window where the distance is not convex there).
+    #[schemars(extend("minimum" = 1, "maximum" = RegulationOptions::MAX_NEWTON_STEPS))]
     pub newton_steps: usize,
 }
 
@@ -385,10 +386,15 @@ pub struct ToppSpec {
     /// `[lo, hi]`, fractions of ω_max²: the rotor range the bound may use.
     pub margin: [f64; 2],
     /// Grid intervals over the whole path (a sub-range gets its share, at least 2).
-    #[schemars(extend("minimum" = 2))]
+    #[schemars(extend("minimum" = 2, "maximum" = ToppSpec::MAX_INTERVALS))]
     pub intervals: usize,
     /// Where the limits hold on each grid interval.
     pub discretization: Discretization,
+}
+
+impl ToppSpec {
+    /// Most grid intervals (`[topp] intervals`): 100 times the default, a 13 MB grid.
+    pub const MAX_INTERVALS: usize = 100_000;
 }
 
 impl Default for ToppSpec {

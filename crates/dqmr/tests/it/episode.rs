@@ -1,4 +1,4 @@
-//! A flight stepped from outside is the flight `Scenario::fly` flies: the same controller
+//! A flight stepped from outside is the flight `flight::fly` flies: the same controller
 //! driving an `Episode` through rotor speeds meets the same states, noise and holds, and the
 //! episode's causal λ and Δ agree with the flight's on a path that never comes back near itself.
 

@@ -65,3 +65,26 @@ fn a_default_duration_is_the_schedule_plus_every_hold_plus_the_settling_time() {
     assert!((s.duration() - (5.0 + 1.0 + 20.0 + 1.0 + 3.0 + dqmr::scenario::SETTLE_S)).abs() < 1e-12);
     assert_eq!(s.spec().duration, Some(s.duration()));
 }
+
+/// The integer knobs' bounds, as the schema states them: the largest value flies, one more is
+/// refused naming the field and the range.
+#[test]
+fn integer_knobs_are_bounded_where_the_schema_says() {
+    let schema = dqmr::schema::scenario();
+    for (table, spec, key, max, controller) in [
+        ("topp", "ToppSpec", "intervals", dqmr::scenario::ToppSpec::MAX_INTERVALS, "tracking"),
+        ("regulation", "RegulationSpec", "newton_steps", dqmr::control::RegulationOptions::MAX_NEWTON_STEPS, "regulation"),
+    ] {
+        assert_eq!(schema["$defs"][spec]["properties"][key]["maximum"].as_u64(), Some(max as u64), "{table}.{key} in the schema");
+        let with = |n: usize| {
+            format!(
+                "controllers = [\"{controller}\"]\nduration = 1.0\n[vehicle]\npreset = \"neo11-tilted\"\n\
+                 [path]\nshape = \"circle\"\nradius = 1.0\nzeta = 0.5\nduration = 5.0\n[{table}]\n{key} = {n}\n"
+            )
+        };
+        let flown = Scenario::from_toml(&with(max)).unwrap_or_else(|e| panic!("{table}.{key} = {max}: {e}"));
+        assert!(dqmr::flight::fly(&flown, flown.controllers()[0]).unwrap().flight.outcome.is_ok());
+        let e = Scenario::from_toml(&with(max + 1)).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{table}.{key} = {}: expected from ", max + 1)) && e.contains(&max.to_string()), "{e}");
+    }
+}
