@@ -14,10 +14,11 @@ import pytest
 
 import dqmr
 from dqmr import sweep
+from dqmr.sweep import execute
 
 
 def short_base(tmp_path, duration=20.0):
-    text = open(sweep.__file__.replace("sweep.py", "scenarios/paper.toml")).read()
+    text = (Path(dqmr.__file__).parent / "scenarios" / "paper.toml").read_text()
     text = text.replace("duration = 60.0\n", f"duration = {duration}\n")
     (tmp_path / "base.toml").write_text(text)
     return tmp_path / "base.toml"
@@ -57,10 +58,10 @@ def test_runs_that_may_share_their_start_fly_in_one_batch(tmp_path):
         '[[parameters]]\npath = "seed"\nvalues = [0, 1, 2, 3]\n',
     )
     sw = sweep.Sweep.from_toml(f)
-    native, others = sweep._by_plant(sw, sw.runs())
+    native, others = execute._by_plant(sw, sw.runs())
     assert others == [] and sorted(r.key for r in native) == sorted(r.key for r in sw.runs())
     for size, spread in ((7, 1), (2, 2)):
-        batches = sweep._batches(native, size)
+        batches = execute._batches(native, size)
         assert sorted(r.key for b in batches for r in b) == sorted(r.key for r in native)
         assert max(map(len, batches)) <= size
         where: dict[tuple, set] = {}

@@ -296,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     bd.add_argument("--out", type=Path, required=True, help="output folder (bound.json, phase_plane.png/pdf)")
     bd.add_argument("--controllers", nargs="+", help="fly these (default: the scenario's list)")
     sw = sub.add_parser("sweep", help="fly every combination of a sweep file, resumable, results in SQLite")
-    sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep.py)")
+    sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep/__init__.py)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
     sw.add_argument("--workers", type=int, default=None, help="threads, or processes for MuJoCo runs (default: one per core)")
     sw.add_argument(

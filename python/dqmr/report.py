@@ -42,10 +42,14 @@ def _listed(manifest: Path) -> set[str]:
         raise ValueError(f"{manifest}: expected the JSON manifest of a dqmr run, got text that does not parse ({e})") from None
     files = doc.get("files") if isinstance(doc, dict) else None
     if not isinstance(files, dict):
-        raise ValueError(f"{manifest}: expected a JSON object whose \"files\" is an object of file names, got {type(files).__name__}")
+        raise ValueError(
+            f'{manifest}: expected a JSON object whose "files" is an object of file names, got {type(files).__name__}'
+        )
     for name in files:
         if not name or Path(name).name != name or name in (".", "..", MANIFEST):
-            raise ValueError(f"{manifest}: files[{name!r}]: expected the name of a file in {manifest.parent} (no folder, no '..')")
+            raise ValueError(
+                f"{manifest}: files[{name!r}]: expected the name of a file in {manifest.parent} (no folder, no '..')"
+            )
     return set(files)
 
 

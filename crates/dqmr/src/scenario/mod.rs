@@ -1,6 +1,9 @@
 //! A whole experiment in one TOML file: vehicle, path, schedule, controllers and their
 //! parameters, disturbances, rates, duration and seed. Every field is validated
-//! before a run, with errors that name it.
+//! before a run, with errors that name it. A `Scenario` describes the experiment and builds its
+//! parts (vehicle, reference, controllers, disturbances, limits, the native plant); flying and
+//! measuring them is [`crate::flight`]'s. The format is `spec.rs`, the controller factory
+//! `controllers.rs`, the TOPP front end `topp.rs`.
 //!
 //! ```
 //! let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
