@@ -67,9 +67,12 @@ check: $(TOOLS)
 	$(VENV)/bin/ruff check python tests benches tools
 	$(VENV)/bin/ruff format --check python tests benches tools
 
-# dqmr-tools (benches, measuring tools, the header check) is no test: test-c runs its header check.
+# The tests' build, in the dev profile the extension is built in too (one build of the core for
+# both); dqmr-tools (benches, measuring tools) and dqmr-header (test-c runs it) hold no tests.
+CARGO_TEST := cargo test --profile dev --workspace --exclude dqmr-tools --exclude dqmr-header
+
 test-rust:
-	cargo test --workspace --exclude dqmr-tools
+	$(CARGO_TEST)
 
 # The C ABI (crates/dqmr-ffi, docs/embedded.md): the paper's experiment flown from C through
 # include/dqmr.h, each controller's commands checked against the Rust flight's step for step.
@@ -78,12 +81,16 @@ test-rust:
 CC ?= cc
 C_FLIGHT := target/c/paper_flight
 
+# The library is the tests' build of dqmr-ffi's staticlib, found in cargo's report of that build:
+# `cargo build -p dqmr-ffi` would resolve other features and compile the core again.
 test-c:
-	cargo run --quiet -p dqmr-tools --bin header
-	cargo build --quiet -p dqmr-ffi
+	cargo run --quiet -p dqmr-header
 	mkdir -p target/c
+	lib=$$($(CARGO_TEST) --quiet --no-run --message-format=json | $(PY) -c 'import json, sys; \
+		print(next(f for m in map(json.loads, sys.stdin) if m.get("reason") == "compiler-artifact" \
+		and m["target"]["name"] == "dqmr_ffi" for f in m["filenames"] if f.endswith(".a")))') && \
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Icrates/dqmr-ffi/include \
-		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c target/debug/libdqmr_ffi.a -lm -lpthread -ldl
+		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c $$lib -lm -lpthread -ldl
 	$(C_FLIGHT) scenarios/paper.toml tracking pid regulation regulation-30 recovery recovery-optimal recovery-paper=1e-2
 
 # On every core (pytest-xdist); the slowest tests carry the `slow` mark.
@@ -92,7 +99,7 @@ test-python: $(TEST_STAMP)
 
 # The edit loop: the Rust tests and the Python tests but the slow ones.
 test-quick: $(TEST_STAMP)
-	cargo test --workspace --exclude dqmr-tools
+	$(CARGO_TEST)
 	$(PY) -m pytest -q -n auto -m "not slow"
 
 bench: $(STAMP)
