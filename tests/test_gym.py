@@ -165,3 +165,25 @@ def test_a_randomized_vector_environment_gives_each_vehicle_its_own_scenario():
     other = dqmr._core.Scenario.from_dict({**s.spec, "controllers": ["tracking"], "rates": {"control_hz": 250.0}})
     with pytest.raises(ValueError, match="expected the batch's vehicle"):
         venv._episodes.reset(0, 1, other)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "says"),
+    [
+        ({"reward_weights": (float("nan"), 0.1, 0.01)}, r"reward_weights = .*: expected three finite numbers"),
+        ({"reward_weights": (1.0, 0.1)}, r"reward_weights = .*: expected three finite numbers"),
+        ({"reward_weights": ("a", 0.1, 0.01)}, r"reward_weights = .*: expected numbers"),
+        ({"crash_penalty": float("inf")}, r"crash_penalty = inf: expected a finite number"),
+        ({"crash_penalty": [1.0, 2.0]}, r"crash_penalty = \[1.0, 2.0\]: expected a finite number"),
+    ],
+)
+def test_a_reward_that_would_not_be_a_finite_number_is_refused(kwargs, says):
+    for make in (PathFollowEnv, lambda **k: PathFollowVectorEnv(num_envs=2, **k)):
+        with pytest.raises(dqmr.ScenarioError, match=says):
+            make(**kwargs)
+
+
+@pytest.mark.parametrize("num_envs", [0, -3, 2.5, True, "4"])
+def test_a_vector_environment_of_no_vehicles_is_refused(num_envs):
+    with pytest.raises(dqmr.ScenarioError, match=rf"num_envs = {num_envs!r}: expected a whole number of at least 1"):
+        PathFollowVectorEnv(num_envs=num_envs)

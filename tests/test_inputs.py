@@ -130,3 +130,17 @@ def test_a_scenario_that_is_neither_a_file_nor_bundled_says_so(capsys):
 
     assert cli.main(["run", "nosuch", "--out", "never"]) == 2
     assert "no such file, nor a bundled scenario" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("controllers", ["tracking", b"pid", 5])
+def test_controllers_that_are_not_a_list_are_refused_naming_them(controllers):
+    s = dqmr.Scenario.paper()
+    for call in (s.run, s.check):
+        with pytest.raises(dqmr.ScenarioError, match=r"controllers = .*: expected a list of controller names"):
+            call(controllers)
+
+
+@pytest.mark.parametrize("file", [5, None, ["paper.toml"]])
+def test_a_scenario_file_that_is_not_a_path_is_refused_naming_it(file):
+    with pytest.raises(dqmr.ScenarioError, match=r"file = .*: expected the path of a scenario file"):
+        dqmr.Scenario.from_toml(file)

@@ -164,3 +164,28 @@ def test_metrics_from_arrays_are_the_flights_own(scenario):
         dqmr.flight_metrics(scenario, [0.1, 0.0], [[1.0, 0.0, 0.0]] * 2)
     with pytest.raises(ValueError, match="rotor_speeds: expected 6 columns"):
         dqmr.flight_metrics(scenario, [0.0], [[1.0, 0.0, 0.0]], rotor_speeds=[[1.0, 2.0]])
+
+
+class Interrupted:
+    """Hovers, then is stopped by Ctrl-C at t = 0.5 s."""
+
+    name = "interrupted"
+
+    def __init__(self, scenario):
+        self.hover = scenario.vehicle.hover_speeds()
+
+    def command(self, t, x):
+        if t >= 0.5:
+            raise KeyboardInterrupt
+        return self.hover
+
+
+def test_ctrl_c_in_a_controller_of_ones_own_stops_the_flight_and_the_run():
+    s = dqmr.Scenario({**dqmr.Scenario.paper().spec, "duration": 2.0, "disturbances": []})
+    with pytest.raises(KeyboardInterrupt):
+        s.fly(Interrupted(s))
+    flown = []
+    with pytest.raises(KeyboardInterrupt):
+        s.run([Interrupted(s), "tracking"], progress=lambda name, i, n, seconds: flown.append((name, seconds)))
+    # The run stops at the interrupted flight: tracking never starts.
+    assert [name for name, _ in flown] == ["interrupted"]

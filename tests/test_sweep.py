@@ -255,10 +255,14 @@ def test_a_value_bad_for_one_controller_refuses_its_runs_alone(tmp_path):
         ValueError, match=r"1 of 4 runs are not valid.*'regulation.window': -1.0\} with regulation: regulation.window = -1"
     ):
         sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=1, progress=False)
-    # A parameter that sets the controllers themselves: each run is checked alone.
-    body = 'controllers = ["tracking", "regulation"]\n[[parameters]]\npath = "controllers"\nvalues = [["nonsense"]]\n'
-    with pytest.raises(ValueError, match=r"2 of 2 runs are not valid.*nonsense"):
-        sweep.run(sweep.Sweep.from_toml(write_sweep(tmp_path, body)), tmp_path / "out2", workers=1, progress=False)
+
+
+@pytest.mark.parametrize("workers", [0, -1, 1.5, True])
+def test_a_worker_count_below_one_is_refused_before_anything_flies(tmp_path, workers):
+    f = write_sweep(tmp_path, 'controllers = ["tracking"]\n')
+    with pytest.raises(ValueError, match=rf"workers = {workers!r}: expected a whole number of at least 1"):
+        sweep.run(sweep.Sweep.from_toml(f), tmp_path / "out", workers=workers, progress=False)
+    assert not (tmp_path / "out" / "sweep.sqlite").exists()
 
 
 def test_a_damaged_database_is_named_and_left_alone(tmp_path):
@@ -296,6 +300,17 @@ def test_a_damaged_database_is_named_and_left_alone(tmp_path):
         ),
         ('controllers = "tracking"\n', "sweep.controllers = 'tracking': expected a list"),
         ('controllers = ["tracking", "tracking"]\n', "given twice"),
+        (
+            '[[parameters]]\npath = "gains.kp"\nvalues = [1.0]\n[[parameters]]\npath = "gains.kp"\nvalues = [2.0]\n',
+            r"parameters\[1\].path = 'gains.kp': already swept by parameters\[0\]",
+        ),
+        ('[[parameters]]\npath = "controllers"\nvalues = [["pid"]]\n', r"path = 'controllers': expected a scenario field"),
+        (
+            '[[parameters]]\npath = "gains.kp"\nvalues = [1.0]\nvalue = [2.0]\n',
+            r"parameters\[0\]: unknown field\(s\) \['value'\]",
+        ),
+        ("[[parameters]]\npath = 5\nvalues = [1.0]\n", r"parameters\[0\].path = 5: expected a field path"),
+        ("parameters = [1, 2]\n", r"parameters\[0\] = 1: expected a \[\[parameters\]\] table"),
     ],
 )
 def test_bad_sweeps(tmp_path, body, message):

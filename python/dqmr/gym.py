@@ -43,6 +43,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
+from ._arrays import floats
+from .errors import ScenarioError
 from .scenario import Scenario
 
 #: Action kinds.
@@ -66,7 +68,12 @@ class _Setup:
         self.spec = {**copy.deepcopy(self.scenario.spec), "controllers": ["tracking"]}
         self.action, self.randomize = action, randomize
         self.fixed = _core.Scenario.from_dict(self.spec)
-        self.weights, self.crash_penalty = np.asarray(reward_weights, dtype=float), float(crash_penalty)
+        self.weights, penalty = floats("reward_weights", reward_weights), floats("crash_penalty", crash_penalty)
+        if self.weights.shape != (3,) or not np.all(np.isfinite(self.weights)):
+            raise ScenarioError(f"reward_weights = {reward_weights!r}: expected three finite numbers (λ, Δ, rotors)")
+        if penalty.shape != () or not np.isfinite(penalty):
+            raise ScenarioError(f"crash_penalty = {crash_penalty!r}: expected a finite number")
+        self.crash_penalty = float(penalty)
         v = self.scenario.vehicle
         self.n = v.n_rotors
         self.w_min, self.w_max = (np.asarray(w, dtype=float) for w in v.speed_limits)
@@ -197,6 +204,8 @@ class PathFollowVectorEnv(VectorEnv):
     ):
         import os
 
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ScenarioError(f"num_envs = {num_envs!r}: expected a whole number of at least 1")
         self._setup = _Setup(scenario, action, reward_weights, crash_penalty, randomize)
         self.num_envs = int(num_envs)
         self.single_observation_space, self.single_action_space = self._setup.observation_space, self._setup.action_space

@@ -198,6 +198,8 @@ class Scenario:
         """A scenario from a TOML file (see :func:`load_spec` for ``base``). An error about a
         field starts with ``file:line:column`` where the field is set, its class kept
         (:class:`~dqmr.ScenarioError`, :class:`~dqmr.InfeasibleError`)."""
+        if not isinstance(file, (str, Path)):
+            raise ScenarioError(f"file = {file!r}: expected the path of a scenario file (a str or a pathlib.Path)")
         spec, files = _load(Path(file), ())
         try:
             return cls(spec)
@@ -390,6 +392,11 @@ class Scenario:
         for ``command``), and the plant built, so that what would fail does so before the first
         flight; a ValueError naming what is wrong (:class:`~dqmr.ScenarioError`, or
         :class:`~dqmr.InfeasibleError` for a vehicle a controller cannot fly)."""
+        if isinstance(controllers, (str, bytes)) or (controllers is not None and not isinstance(controllers, Iterable)):
+            raise ScenarioError(
+                f"controllers = {controllers!r}: expected a list of controller names or objects with command(t, x) "
+                f"(one controller: [{controllers!r}])"
+            )
         names = list(controllers) if controllers is not None else self.controllers
         for name in names:
             if isinstance(name, str):

@@ -10,17 +10,21 @@ use dqmr::dq;
 use dqmr::dynamics::State;
 use dqmr::scenario::{ControllerKind, Scenario};
 use numpy::PyArray1;
+use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// A controller of one's own in Python: an object whose `command(t, x)` returns rotor speeds
 /// (an array), or a dict with one of `speeds`, `wrench` (`[f; τ]`, body frame) or `mu` (the
 /// linearizing input in the world frame's outputs); dqmr's [`Tail`] completes it. An exception
-/// in it stops the flight with its message, the log kept.
+/// in it stops the flight with its message, the log kept; a KeyboardInterrupt (or any other
+/// BaseException that is no Exception) stops it too, and is raised again once it has stopped
+/// ([`External::interrupt`]).
 pub(crate) struct External {
     object: Py<PyAny>,
     tail: Tail,
     n: usize,
+    interrupt: Option<PyErr>,
 }
 
 impl External {
@@ -32,7 +36,12 @@ impl External {
                 ControllerKind::ALL.map(|k| k.name()).join(", ")
             )));
         }
-        Ok(External { object: object.clone().unbind(), tail: s.tail(), n: s.vehicle().n_rotors() })
+        Ok(External { object: object.clone().unbind(), tail: s.tail(), n: s.vehicle().n_rotors(), interrupt: None })
+    }
+
+    /// The KeyboardInterrupt (or SystemExit, ...) that stopped the flight, to raise again.
+    pub(crate) fn interrupt(&mut self) -> Option<PyErr> {
+        self.interrupt.take()
     }
 
     /// The object's `name`, or its class's.
@@ -72,8 +81,14 @@ impl Controller for External {
             let state = PyArray1::from_slice(py, x.to_vector().as_slice());
             let result = self.object.bind(py).call_method1("command", (t, state))?;
             self.output(&result)
-        })
-        .map_err(|e| dqmr::error::Error::Infeasible(format!("the controller's command(t, x) raised {e}")))?;
+        });
+        let output = output.map_err(|e| {
+            let message = format!("the controller's command(t, x) raised {e}");
+            if !Python::attach(|py| e.is_instance_of::<PyException>(py)) {
+                self.interrupt = Some(e);
+            }
+            dqmr::error::Error::Infeasible(message)
+        })?;
         self.tail.command(t, x, output)
     }
 }

@@ -209,12 +209,16 @@ impl PyScenario {
     #[pyo3(signature = (controller, plant = None))]
     fn fly<'py>(&self, py: Python<'py>, controller: &Bound<'py, PyAny>, plant: Option<PyRefMut<'py, mujoco::MujocoPlant>>) -> PyResult<Bound<'py, PyDict>> {
         let s = &self.inner;
-        let (name, mut own): (String, Box<dyn Controller>) = match controller.extract::<&str>() {
+        let (name, mut builtin, mut external) = match controller.extract::<&str>() {
             Ok(name) => {
                 let kind = ControllerKind::from_name(name).map_err(core_error)?;
-                (kind.name().to_string(), s.controller(kind).map_err(core_error)?)
+                (kind.name().to_string(), Some(s.controller(kind).map_err(core_error)?), None)
             }
-            Err(_) => (External::name_of(controller)?, Box::new(External::new(controller, s)?)),
+            Err(_) => (External::name_of(controller)?, None, Some(External::new(controller, s)?)),
+        };
+        let own: &mut dyn Controller = match (&mut builtin, &mut external) {
+            (Some(c), _) => c.as_mut(),
+            (None, e) => e.as_mut().expect("a controller of one's own"),
         };
         let result = match plant {
             // MuJoCo's buffers stay with this thread, so the GIL stays held.
@@ -228,12 +232,15 @@ impl PyScenario {
                 }
                 let hover = s.vehicle().hover_speeds_with_gravity(s.spec().gravity).map_err(core_error)?;
                 p.reset(&s.initial_state(), &hover);
-                flight::fly_keeping(s, &name, own.as_mut(), &mut *p, flight::Keep::Full)
+                flight::fly_keeping(s, &name, own, &mut *p, flight::Keep::Full)
             }
             // A controller of the core flies without the GIL; one in Python takes it each step.
-            None => py.detach(|| flight::fly_with(s, &name, own.as_mut())),
+            None => py.detach(|| flight::fly_with(s, &name, own)),
+        };
+        // Ctrl-C in a controller of one's own stops its flight, then whatever flies it.
+        if let Some(interrupt) = external.as_mut().and_then(External::interrupt) {
+            return Err(interrupt);
         }
-        .map_err(core_error)?;
-        flight_dict(py, s, &result)
+        flight_dict(py, s, &result.map_err(core_error)?)
     }
 }

@@ -162,12 +162,10 @@ def check(sweep: Sweep, runs: list[Run]) -> None:
         groups.setdefault(key, []).append(r)
     bad = []
     for group in groups.values():
-        spec: dict | None = sweep.spec_of(group[0])
-        if len(group) > 1 and spec["controllers"] != [group[0].controller]:
-            spec = None  # a parameter sets the controllers: each run alone
-        elif len(group) > 1:
-            spec["controllers"] = [r.controller for r in group]
-        if spec is None or refused(spec) is not None:
+        # No parameter sets the controllers (Sweep refuses one that does).
+        spec = sweep.spec_of(group[0])
+        spec["controllers"] = [r.controller for r in group]
+        if refused(spec) is not None:
             bad.extend((r, err) for r in group if (err := refused(sweep.spec_of(r))) is not None)
     if bad:
         order = {r.key: i for i, r in enumerate(runs)}
@@ -206,6 +204,8 @@ def run(sweep: Sweep, out: Path, workers: int | None = None, progress: bool = Tr
     """Flies every run not yet in ``out/sweep.sqlite`` here on ``workers`` threads (default: the
     number of cores; MuJoCo runs on as many processes), or on Ray when ``ray_address`` is given;
     returns the results."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers = {workers!r}: expected a whole number of at least 1 (or None: one per core)")
     out.mkdir(parents=True, exist_ok=True)
     runs = sweep.runs()
     results = Results(out / "sweep.sqlite", [r.key for r in runs])

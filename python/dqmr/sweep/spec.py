@@ -133,10 +133,27 @@ class Sweep:
             raise ValueError(f"sweep.seed = {seed!r}: expected an integer from 0 to 2^64 - 1")
         rng = np.random.default_rng(seed)
         parameters = []
+        swept: dict[str, int] = {}
         for i, p in enumerate(spec.get("parameters", [])):
             field = f"parameters[{i}]"
+            if not isinstance(p, dict):
+                raise ValueError(f"{field} = {p!r}: expected a [[parameters]] table with path and values, grid or random")
             if "path" not in p:
                 raise ValueError(f"{field}.path = missing: expected the scenario field to vary")
+            if not isinstance(p["path"], str):
+                raise ValueError(f"{field}.path = {p['path']!r}: expected a field path like 'vehicle.cant_deg'")
+            unknown = set(p) - {"path", "values", "grid", "random"}
+            if unknown:
+                raise ValueError(f"{field}: unknown field(s) {sorted(unknown)}: expected path and one of values, grid, random")
+            if p["path"] in swept:
+                raise ValueError(
+                    f"{field}.path = {p['path']!r}: already swept by parameters[{swept[p['path']]}]; give its values once"
+                )
+            if p["path"] == "controllers":
+                raise ValueError(
+                    f"{field}.path = 'controllers': expected a scenario field; the sweep's own `controllers` chooses them"
+                )
+            swept[p["path"]] = i
             kinds = [k for k in ("values", "grid", "random") if k in p]
             if len(kinds) != 1:
                 raise ValueError(f"{field}: expected exactly one of values, grid, random (got {kinds or 'none'})")
