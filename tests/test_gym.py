@@ -187,3 +187,14 @@ def test_a_reward_that_would_not_be_a_finite_number_is_refused(kwargs, says):
 def test_a_vector_environment_of_no_vehicles_is_refused(num_envs):
     with pytest.raises(dqmr.ScenarioError, match=rf"num_envs = {num_envs!r}: expected a whole number of at least 1"):
         PathFollowVectorEnv(num_envs=num_envs)
+
+
+@pytest.mark.parametrize("action", ["wrench", "speeds", "mu"])
+def test_a_nan_action_ends_the_episode_naming_the_entry(action):
+    env = PathFollowEnv(dqmr.Scenario(SPEC), action=action)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, np.float32)
+    a[1] = np.nan
+    obs, reward, terminated, truncated, info = env.step(a)
+    assert terminated and not truncated and np.isfinite(reward)
+    assert "diverged" in info["reason"] and "NaN" in info["reason"], info["reason"]

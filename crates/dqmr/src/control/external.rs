@@ -80,7 +80,13 @@ impl Tail {
     pub fn command(&self, t: f64, x: &State, output: Output) -> Result<Command> {
         let (allocation, mu) = match output {
             Output::Speeds(speeds) => (self.clamped(&speeds)?, Vector6::repeat(f64::NAN)),
-            Output::Wrench(wrench) => (self.allocator().allocate(&wrench), Vector6::repeat(f64::NAN)),
+            Output::Wrench(wrench) => {
+                let w = wrench.force_first();
+                if let Some(i) = (0..6).find(|&i| !w[i].is_finite()) {
+                    return Err(Error::field(format!("wrench[{i}]"), w[i], "a finite body force (N, entries 0-2) or torque (N m, 3-5)"));
+                }
+                (self.allocator().allocate(&wrench), Vector6::repeat(f64::NAN))
+            }
             Output::Mu(mu) => {
                 // The built-ins' own tail: where the rotors cannot, the largest α μ they can.
                 let lin = self.linearizing.as_ref().map_err(|(why, _)| why.clone())?;
