@@ -321,3 +321,10 @@ def test_the_folder_holding_the_log_is_not_an_out_folder(flown, tmp_path, capsys
     assert cli.main(argv) == 2
     assert "holds the log being evaluated (flights.parquet)" in capsys.readouterr().err
     assert (out / "flights.parquet").is_file()
+
+
+@pytest.mark.parametrize("start", ["a", float("nan"), float("inf"), [0.0, 1.0]])
+def test_a_start_that_is_no_finite_time_is_refused_naming_it(flown, start):
+    s, _, folder = flown
+    with pytest.raises(dqmr.ScenarioError, match=r"start = .*: expected (a finite number|numbers)"):
+        evaluate.evaluate(folder / "flight.ulg", s, start=start)

@@ -144,3 +144,51 @@ def test_controllers_that_are_not_a_list_are_refused_naming_them(controllers):
 def test_a_scenario_file_that_is_not_a_path_is_refused_naming_it(file):
     with pytest.raises(dqmr.ScenarioError, match=r"file = .*: expected the path of a scenario file"):
         dqmr.Scenario.from_toml(file)
+
+
+@pytest.mark.parametrize(
+    ("scenarios", "says"),
+    [
+        ("paper", r"scenarios = 'paper': expected a list of dqmr.Scenario"),
+        (5, r"scenarios = 5: expected a list of dqmr.Scenario"),
+        ((s for s in ()), r"scenarios = <generator .*: expected a list of dqmr.Scenario"),
+        ("one", r"scenarios = <dqmr.scenario.Scenario .*: expected a list of dqmr.Scenario \(one scenario: \[scenario\]\)"),
+        (["paper"], r"scenarios\[0\] = 'paper': expected a dqmr.Scenario"),
+    ],
+)
+def test_fly_many_refuses_what_is_not_a_list_of_scenarios_naming_it(scenarios, says):
+    if scenarios == "one":
+        scenarios = dqmr.Scenario.paper()
+    with pytest.raises(dqmr.ScenarioError, match=says):
+        dqmr.fly_many(scenarios, "tracking")
+
+
+def test_fly_many_refuses_controllers_that_are_no_name_nor_list():
+    with pytest.raises(dqmr.ScenarioError, match=r"controllers = 5: expected a controller name, or a list"):
+        dqmr.fly_many([dqmr.Scenario.paper()], 5)
+
+
+def test_flight_metrics_takes_a_scenario_by_name_and_refuses_what_is_none():
+    s = dqmr.Scenario.paper()
+    f = s.fly("tracking")
+    by_name = dqmr.flight_metrics("paper", f["t"], f["position"], f["velocity"])
+    assert by_name["metrics"] == pytest.approx(
+        dqmr.flight_metrics(s, f["t"], f["position"], f["velocity"])["metrics"], nan_ok=True
+    )
+    with pytest.raises(FileNotFoundError, match="nosuch"):
+        dqmr.flight_metrics("nosuch", f["t"], f["position"])
+
+
+@pytest.mark.parametrize(
+    ("call", "says"),
+    [
+        (lambda t: dqmr.metrics.settling_time(t, t, float("nan")), r"threshold = nan: expected a finite number >= 0"),
+        (lambda t: dqmr.metrics.settling_time(t, t, -1.0), r"threshold = -1.0: expected a finite number >= 0"),
+        (lambda t: dqmr.metrics.settling_time(t, t, 0.1, float("inf")), r"after = inf: expected a finite number"),
+        (lambda t: dqmr.metrics.window_stats(t, t, float("nan"), 1.0), r"start = nan: expected a finite number"),
+        (lambda t: dqmr.metrics.window_stats(t, t, 0.0, "b"), r"end = 'b': expected numbers"),
+    ],
+)
+def test_statistics_refuse_thresholds_and_windows_that_are_no_finite_numbers(call, says):
+    with pytest.raises(dqmr.ScenarioError, match=says):
+        call(np.linspace(0.0, 1.0, 11))

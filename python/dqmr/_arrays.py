@@ -19,3 +19,12 @@ def floats(field: str, x) -> np.ndarray:
         raise ScenarioError(f"{field} = {text[:60]}{'...' if len(text) > 60 else ''}: expected numbers ({err})") from None
     # np.ascontiguousarray would make a scalar 1-D.
     return a if a.flags.c_contiguous else np.ascontiguousarray(a)
+
+
+def number(field: str, x, low: float = -np.inf) -> float:
+    """``x`` as one finite float of at least ``low``; a ScenarioError naming ``field`` otherwise."""
+    a = floats(field, x)
+    if a.shape != () or not np.isfinite(a) or a < low:
+        bound = "" if low == -np.inf else f" >= {low:g}"
+        raise ScenarioError(f"{field} = {x!r}: expected a finite number{bound}")
+    return float(a)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import _core
-from ._arrays import floats
+from ._arrays import floats, number
 from .trajectories import Path
 
 
@@ -21,12 +21,12 @@ def path_errors(path: Path, t, positions, s_desired, window: float = 1.0) -> dic
 
 def settling_time(t, x, threshold: float, after: float = 0.0):
     """First time at or after ``after`` from which |x| stays below ``threshold``; None if never."""
-    return _core.settling_time(floats("t", t), floats("x", x), threshold, after)
+    return _core.settling_time(floats("t", t), floats("x", x), number("threshold", threshold, 0.0), number("after", after))
 
 
 def window_stats(t, x, start: float, end: float):
     """rms, max_abs, mean and samples of x over start <= t <= end; None if no sample is in it."""
-    return _core.window_stats(floats("t", t), floats("x", x), start, end)
+    return _core.window_stats(floats("t", t), floats("x", x), number("start", start), number("end", end))
 
 
 def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, saturated=None) -> dict:
@@ -35,7 +35,11 @@ def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, s
     ``positions`` (N, 3, m) and, where you have them, world ``velocities`` (N, 3, m/s; the
     catch-up bound needs them), ``rotor_speeds`` (N, n, rad/s; thrust and speed extremes) and
     ``saturated`` (N booleans). Returns ``metrics``, ``lambda``, ``delta``, ``s_closest`` and
-    ``s_desired`` (the schedule σ(t) the delay is measured against)."""
+    ``s_desired`` (the schedule σ(t) the delay is measured against). ``scenario``: a
+    :class:`~dqmr.Scenario`, a bundled scenario's name or a scenario file."""
+    from .scenario import Scenario
+
+    scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
     arrays = lambda name, a: None if a is None else np.atleast_2d(floats(name, a))  # noqa: E731
     return _core.flight_metrics(
         scenario._core,

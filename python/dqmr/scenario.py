@@ -450,10 +450,17 @@ def fly_many(
     "full" (the whole log as in :meth:`Scenario.fly`), or an integer n (every n-th row of it;
     the metrics still see every row). With "metrics", flights of one controller whose scenarios
     differ only in when their disturbances act or in their duration (a sweep of hold lengths)
-    fly the start they share once, each then on its own (``Scenario.shared_until`` in the core;
+    fly the start they share once, each then on its own (``flight::shared_until`` in the core;
     the same numbers). ``seconds``: what the flight and its measurement took (a shared start
     counted in each flight that shares it). ``metrics`` is None where a flight could not start,
     ``error`` says why."""
+    if isinstance(scenarios, Scenario) or not isinstance(scenarios, Sequence) or isinstance(scenarios, (str, bytes)):
+        raise ScenarioError(f"scenarios = {scenarios!r}: expected a list of dqmr.Scenario (one scenario: [scenario])")
+    bad = next((i for i, s in enumerate(scenarios) if not isinstance(s, Scenario)), None)
+    if bad is not None:
+        raise ScenarioError(f"scenarios[{bad}] = {scenarios[bad]!r}: expected a dqmr.Scenario")
+    if not isinstance(controllers, (str, Sequence)) or isinstance(controllers, bytes):
+        raise ScenarioError(f"controllers = {controllers!r}: expected a controller name, or a list of one per scenario")
     names = [controllers] * len(scenarios) if isinstance(controllers, str) else list(controllers)
     if threads is not None and (not isinstance(threads, int) or isinstance(threads, bool) or threads < 1):
         raise ScenarioError(f"threads = {threads!r}: expected a number of threads >= 1, or None for one per core")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import plots, provenance, report
-from .._arrays import floats
+from .._arrays import floats, number
 from ..metrics import flight_metrics
 from .align import _warnings, alignment_rms, alignment_window, detect_start
 from .readers import read
@@ -57,7 +57,7 @@ def evaluate(
         position = position + shift
     window = alignment_window(scenario)
     if start is not None:
-        how, start = "given", float(start)
+        how, start = "given", number("start", start)
     elif track.get("start") is not None:
         how, start = "dqmr log", track["start"]
     else:

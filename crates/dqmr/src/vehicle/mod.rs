@@ -88,13 +88,34 @@ impl std::ops::Sub for Wrench {
 }
 
 /// Direction of rotation, seen from above along the rotor's own axis.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, schemars::JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Spin {
     /// Counter-clockwise: the reaction torque on the body is along −z_i.
     Ccw,
     /// Clockwise.
     Cw,
+}
+
+// By hand, so that anything but the two names (`spin = 1`) is refused listing them.
+impl<'de> Deserialize<'de> for Spin {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Name;
+        impl serde::de::Visitor<'_> for Name {
+            type Value = Spin;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("\"ccw\" or \"cw\"")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> std::result::Result<Spin, E> {
+                match v {
+                    "ccw" => Ok(Spin::Ccw),
+                    "cw" => Ok(Spin::Cw),
+                    _ => Err(E::invalid_value(serde::de::Unexpected::Str(v), &self)),
+                }
+            }
+        }
+        d.deserialize_any(Name)
+    }
 }
 
 impl Spin {
@@ -490,6 +511,20 @@ mod tests {
         assert!(err(custom).contains("vehicle.rotors[0].axis"));
         let no_kf = custom.replace("k_f = 1e-5\n", "").replace("[0.0, 0.0, 0.0]", "[0.0, 0.0, 2.0]");
         assert!(err(&no_kf).contains("vehicle.rotors[0].k_f = missing"));
+        // A spin that is not one of the two names says which they are.
+        for spin in ["1", "\"up\"", "{ a = 1 }"] {
+            let e = err(&custom.replace("spin = \"ccw\"", &format!("spin = {spin}")));
+            assert!(e.contains("expected \"ccw\" or \"cw\""), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_scenario_file_gives_its_vehicle_table() {
+        let paper = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+        let from_scenario = VehicleSpec::from_toml(&paper).unwrap();
+        let table: toml::Table = toml::from_str(&paper).unwrap();
+        assert_eq!(from_scenario, VehicleSpec::from_toml(&toml::to_string(&table["vehicle"]).unwrap()).unwrap());
+        assert_eq!(from_scenario.build().unwrap().name(), "neo11-tilted");
     }
 
     #[test]

@@ -226,9 +226,16 @@ pub struct VehicleSpec {
 pub const PRESETS: [&str; 3] = ["neo11", "neo11-tilted", "hex-coplanar"];
 
 impl VehicleSpec {
-    /// Parses a TOML vehicle description.
+    /// Parses a TOML vehicle description: a vehicle file's keys, or a file holding a
+    /// `[vehicle]` table (a scenario file), whose table is read.
     pub fn from_toml(text: &str) -> Result<Self> {
-        toml::from_str(text).map_err(|e| Error::Parse(format!("vehicle TOML: {e}")))
+        let parse = |e: toml::de::Error| Error::Parse(format!("vehicle TOML: {e}"));
+        let table: toml::Table = toml::from_str(text).map_err(parse)?;
+        match table.get("vehicle") {
+            Some(toml::Value::Table(vehicle)) => vehicle.clone().try_into().map_err(parse),
+            // Parsed as text again, so that an error keeps its line.
+            _ => toml::from_str(text).map_err(parse),
+        }
     }
 
     /// Builds the vehicle, validating every field.
