@@ -14,6 +14,11 @@ TOOLS      := $(VENV)/.tools
 DEPS       := $(VENV)/.deps
 SOURCES    := pyproject.toml Cargo.toml $(shell find crates python -name '*.rs' -o -name '*.py' -o -name Cargo.toml)
 
+# A CI run builds once from nothing: incremental compilation's bookkeeping only costs it time.
+ifeq ($(CI),true)
+export CARGO_INCREMENTAL := 0
+endif
+
 .PHONY: demo test check test-rust test-c test-python test-quick bench install clean
 
 $(PY):
@@ -95,7 +100,7 @@ test-c:
 
 # On every core (pytest-xdist); the slowest tests carry the `slow` mark.
 test-python: $(TEST_STAMP)
-	$(PY) -m pytest -q -n auto
+	$(PY) -m pytest -q -n auto --dist worksteal
 
 # The edit loop: the Rust tests and the Python tests but the slow ones.
 test-quick: $(TEST_STAMP)
