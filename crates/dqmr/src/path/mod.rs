@@ -81,6 +81,10 @@ pub struct Path {
     bounds: (Vector3<f64>, Vector3<f64>),
 }
 
+/// Largest coordinate of a path's points, m: a thousand kilometres round the origin, beyond any
+/// flight and far inside what the closest-point searches square ([`MAX_COORDINATE`]).
+pub const MAX_EXTENT: f64 = 1e6;
+
 /// Intervals of s between the samples of [`Path::bounds`].
 pub const BOX_SAMPLES: usize = 2000;
 
@@ -158,6 +162,11 @@ impl Path {
         for k in 0..=BOX_SAMPLES {
             let p = path.position(duration * k as f64 / BOX_SAMPLES as f64);
             path.bounds = (path.bounds.0.inf(&p), path.bounds.1.sup(&p));
+        }
+        let (lo, hi) = path.bounds;
+        if !(lo.amin() >= -MAX_EXTENT && hi.amax() <= MAX_EXTENT) {
+            let reach = format!("a box from {:?} to {:?} m", lo.as_slice(), hi.as_slice());
+            return Err(Error::field("path", reach, format!("a path within ±{MAX_EXTENT:e} m of the origin in x, y and z")));
         }
         Ok(path)
     }

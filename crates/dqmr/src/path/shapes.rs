@@ -221,29 +221,38 @@ pub(super) fn validate(shape: &Shape) -> Result<()> {
             }
             nonzero("path.zeta", p.zeta)?;
             finite("path.theta_in", &[p.theta_in])?;
-            finite("path.center", &p.center)
+            point("path.center", &p.center)
         }
         Shape::Circle(c) => {
             positive("path.radius", c.radius)?;
             nonzero("path.zeta", c.zeta)?;
             finite("path.phase", &[c.phase])?;
             finite("path.climb", &[c.climb])?;
-            finite("path.center", &c.center)
+            point("path.center", &c.center)
         }
         Shape::Lemniscate(l) => {
             positive("path.a", l.a)?;
             nonzero("path.zeta", l.zeta)?;
-            finite("path.center", &l.center)
+            point("path.center", &l.center)
         }
         Shape::Segment(g) => {
-            finite("path.start", &g.start)?;
-            finite("path.end", &g.end)?;
+            point("path.start", &g.start)?;
+            point("path.end", &g.end)?;
             if distance(&g.start, &g.end) < 1e-9 {
                 return Err(Error::field("path.end", format!("{:?}", g.end), "a point other than path.start (zero-length path)"));
             }
             positive("path.speed", g.speed).map(|_| ())
         }
         Shape::Spline(_) => Ok(()),
+    }
+}
+
+/// A point of the path as given: finite, within [`super::MAX_EXTENT`] of the origin.
+fn point(field: &str, xs: &[f64; 3]) -> Result<()> {
+    finite(field, xs)?;
+    match xs.iter().position(|x| x.abs() > super::MAX_EXTENT) {
+        None => Ok(()),
+        Some(i) => Err(Error::field(format!("{field}[{i}]"), format!("{:e}", xs[i]), format!("a coordinate within ±{:e} m", super::MAX_EXTENT))),
     }
 }
 

@@ -45,7 +45,8 @@ pub struct PathSpec {
     /// Spiral (33): angle θ_in at s = 0.
     #[schemars(extend("unit" = "deg"))]
     pub theta_in_deg: Option<f64>,
-    /// Centre of the spiral, circle, helix or lemniscate (default: the origin).
+    /// Centre of the spiral, circle, helix or lemniscate (default: the origin); each coordinate
+    /// within ±1e6 m, as every point of the path.
     #[schemars(extend("unit" = "m"))]
     pub center: Option<[f64; 3]>,
     /// Circle and helix radius.
@@ -60,10 +61,10 @@ pub struct PathSpec {
     /// Lemniscate of Gerono a [sin ζs, sin ζs cos ζs]: half width along x.
     #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
     pub a: Option<f64>,
-    /// Segment: first point.
+    /// Segment: first point (each coordinate within ±1e6 m).
     #[schemars(extend("unit" = "m"))]
     pub start: Option<[f64; 3]>,
-    /// Segment: last point.
+    /// Segment: last point (each coordinate within ±1e6 m).
     #[schemars(extend("unit" = "m"))]
     pub end: Option<[f64; 3]>,
     /// Segment: constant speed.

@@ -2,7 +2,7 @@
 //! written out) is a scenario file of its own, parsed to the same spec, for every kind of table
 //! the format has.
 
-use dqmr::scenario::Scenario;
+use dqmr::scenario::{ControllerKind, Scenario};
 
 fn paper() -> String {
     std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap()
@@ -87,4 +87,23 @@ fn integer_knobs_are_bounded_where_the_schema_says() {
         let e = Scenario::from_toml(&with(max + 1)).unwrap_err().to_string();
         assert!(e.starts_with(&format!("{table}.{key} = {}: expected from ", max + 1)) && e.contains(&max.to_string()), "{e}");
     }
+}
+
+/// A path far from the origin is refused before anything flies, naming the point where it is one
+/// (`center`, `start`, `end`) and the box where the shape's size takes it there.
+#[test]
+fn a_path_beyond_a_thousand_kilometres_is_refused_naming_why() {
+    let circle = |center: &str, radius: &str| {
+        format!("duration = 1.0\ncontrollers = [\"tracking\"]\n[vehicle]\npreset = \"neo11-tilted\"\n[path]\nshape = \"circle\"\nradius = {radius}\nzeta = 0.5\nduration = 5.0\ncenter = {center}\n")
+    };
+    let e = Scenario::from_toml(&circle("[1e300, 0.0, 1.0]", "1.0")).unwrap_err().to_string();
+    assert!(e.starts_with("path.center[0] = 1e300: expected a coordinate within ±1e6 m"), "{e}");
+    let e = Scenario::from_toml(&circle("[0.0, 0.0, 1.0]", "2e6")).unwrap_err().to_string();
+    assert!(e.starts_with("path = a box from ") && e.contains("expected a path within ±1e6 m of the origin"), "{e}");
+    let segment = "duration = 1.0\ncontrollers = [\"tracking\"]\n[vehicle]\npreset = \"neo11-tilted\"\n[path]\nshape = \"segment\"\nstart = [0.0, 0.0, 1.0]\nend = [0.0, -2e6, 1.0]\nspeed = 1.0\n";
+    let e = Scenario::from_toml(segment).unwrap_err().to_string();
+    assert!(e.starts_with("path.end[1] = -2e6: expected a coordinate within ±1e6 m"), "{e}");
+    // Just inside: it builds and flies.
+    let near = Scenario::from_toml(&circle("[9.9e5, 0.0, 1.0]", "1.0")).unwrap();
+    assert!(dqmr::flight::fly(&near, ControllerKind::Tracking).unwrap().flight.outcome.is_ok());
 }
