@@ -1,6 +1,7 @@
 """The wheel a user installs (docs/install.md): built by maturin for the stable ABI, holding the
 extension, its type stubs, the bundled scenarios and the command, and flying, imported from the
-wheel alone, the same numbers as the development build."""
+wheel alone, the same numbers as the development build. It is packaged here from the tests'
+own build (the dev profile); a wheel for users is the same package in the release profile."""
 
 from __future__ import annotations
 

@@ -437,9 +437,14 @@ impl Recorder for Meter<'_> {
     }
 }
 
+/// The hold of `holds` that ends last (the first of those ending together), if any.
+pub(crate) fn last_hold(holds: &[(f64, f64)]) -> Option<(f64, f64)> {
+    holds.iter().copied().reduce(|a, b| if b.1 > a.1 { b } else { a })
+}
+
 /// The end of the last of `holds`, if any: the release.
 pub(crate) fn last_release(holds: &[(f64, f64)]) -> Option<f64> {
-    holds.iter().map(|h| h.1).reduce(f64::max)
+    last_hold(holds).map(|h| h.1)
 }
 
 /// From when "after the release" counts, s: the release, or the schedule's start `t0` where

@@ -251,7 +251,7 @@ impl Scenario {
 
     /// The hold that ends last, `(start, end)` s: the one a flight is released from.
     pub fn last_hold(&self) -> Option<(f64, f64)> {
-        self.hold_windows().into_iter().reduce(|a, b| if b.1 > a.1 { b } else { a })
+        metrics::last_hold(&self.hold_windows())
     }
 
     /// The end of the last hold, s: the release, the state the catch-up bound starts from
