@@ -137,6 +137,7 @@ def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
         ({"colour": "red"}, "unknown field `colour`"),
         ({"recovery_optimal": {"brake": 2.0}}, r"recovery_optimal.brake = 2"),
         ({"recovery_optimal": {"rotor_range": [0.5, 0.2]}}, r"recovery_optimal.rotor_range = \[0.5, 0.2\]"),
+        ({"allocation": {"rotor_range": [0.0, 1.5]}}, r"allocation.rotor_range = \[0, 1.5\]: expected fractions"),
         ({"observer": {"controllers": ["pid"]}}, "observer.controllers = pid"),
         ({"observer": {"bandwidth": 0.0}}, "observer.bandwidth = 0"),
         ({"rates": [1000.0, 500.0, 7]}, r"rates = \[1000.0, 500.0, 7\]: expected a table \[rates\]"),

@@ -3,7 +3,7 @@
 //! prints every median with its ratio to it.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use dqmr::allocation::{AllocationWeights, Allocator};
+use dqmr::allocation::{AllocationOptions, Allocator};
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
 use dqmr::flight::{self, Job, Keep};
 use dqmr::path::{foot_points, ClosestTracker, Path};
@@ -26,7 +26,7 @@ fn benches(c: &mut Criterion) {
     let wrench = Wrench { force: Vector3::new(1.0, -0.5, 34.0), torque: Vector3::new(0.02, -0.01, 0.05) };
     let env = Environment { wind: Vector3::new(2.0, 0.0, 0.0), ..Default::default() };
     let mu = Vector6::new(0.01, -0.02, 0.03, 0.1, -0.05, 0.02);
-    let alloc = Allocator::new(&vehicle, AllocationWeights::default());
+    let alloc = Allocator::new(&vehicle, AllocationOptions::default());
     let mut saturating = vehicle.hover_wrench(9.81);
     saturating.force.x = 12.0; // beyond the 9.7 N of lateral force the 20° cant gives at hover
 

@@ -2,7 +2,7 @@
 
 use crate::convert::{contiguous, matrix, table, vector, Arr, VectorPair, VectorTriple};
 use crate::errors::{core_error, io_error, ScenarioError};
-use dqmr::allocation::{AllocationWeights, Allocator};
+use dqmr::allocation::{AllocationOptions, Allocator};
 use dqmr::{Vehicle, VehicleSpec, Wrench};
 use nalgebra::Vector6;
 use numpy::{PyArray1, PyArray2};
@@ -180,14 +180,14 @@ impl PyVehicle {
     #[pyo3(signature = (wrench, force_weight = None, torque_weight = None))]
     fn allocate<'py>(&self, py: Python<'py>, wrench: Arr<'py>, force_weight: Option<f64>, torque_weight: Option<f64>) -> PyResult<Bound<'py, PyDict>> {
         let w = Wrench::from_force_first(&Vector6::from(vector::<6>("wrench", &wrench)?));
-        let defaults = AllocationWeights::default();
+        let defaults = AllocationOptions::default();
         let (force_weight, torque_weight) = (force_weight.unwrap_or(defaults.force), torque_weight.unwrap_or(defaults.torque));
         for (name, x) in [("force_weight", force_weight), ("torque_weight", torque_weight)] {
             if !(x.is_finite() && x > 0.0) {
                 return Err(ScenarioError::new_err(format!("{name} = {x}: expected a finite number > 0")));
             }
         }
-        let out = Allocator::new(&self.inner, AllocationWeights { force: force_weight, torque: torque_weight }).allocate(&w);
+        let out = Allocator::new(&self.inner, AllocationOptions { force: force_weight, torque: torque_weight, ..defaults }).allocate(&w);
         let d = PyDict::new(py);
         d.set_item("speeds", PyArray1::from_slice(py, &out.speeds.as_slice()[..self.inner.n_rotors()]))?;
         d.set_item("delivered", PyArray1::from_slice(py, out.delivered.force_first().as_slice()))?;
@@ -199,7 +199,7 @@ impl PyVehicle {
     /// Whether the rotors can produce the body wrench [f; τ] exactly within their limits.
     fn is_attainable(&self, wrench: Arr<'_>) -> PyResult<bool> {
         let w = Wrench::from_force_first(&Vector6::from(vector::<6>("wrench", &wrench)?));
-        Ok(Allocator::new(&self.inner, AllocationWeights::default()).is_attainable(&w))
+        Ok(Allocator::new(&self.inner, AllocationOptions::default()).is_attainable(&w))
     }
 
     fn __repr__(&self) -> String {

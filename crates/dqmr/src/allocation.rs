@@ -9,12 +9,20 @@
 //! ```
 //!
 //! is solved by a primal active-set method on fixed-size matrices (no allocation), started from
-//! the clipped `A⁺` solution. `W` weighs force rows by [`AllocationWeights::force`] (per N) and
-//! torque rows by [`AllocationWeights::torque`] (per N m). The default 1 : 10 means one N m of
+//! the clipped `A⁺` solution, and the allocation is saturated where its solution misses the
+//! wrench: no split within the limits delivers it. `W` weighs force rows by [`AllocationOptions::force`] (per N) and
+//! torque rows by [`AllocationOptions::torque`] (per N m). The default 1 : 10 means one N m of
 //! torque error costs as much as ten N of force error: with the Neo 11's 0.29 m arms one N of
 //! rotor thrust makes about 0.3 N m, so torque is held about three times harder than force.
 //! Attitude is what keeps a saturated vehicle flyable, so it gets the priority. The tiny `ε`
 //! (1e-12 of the Hessian's trace) makes the solution unique when n > 6 and changes nothing else.
+//!
+//! With more rotors than six the wrench has many exact splits, and `A⁺`'s (the least-norm one)
+//! may ask a rotor for less than nothing where another split keeps every rotor spinning. There
+//! the same solve runs first on the preferred range [`AllocationOptions::rotor_range`]: the
+//! split it finds, where it delivers the wrench, keeps every rotor inside that range; only where
+//! none does are the physical limits used. Six independent rotors have one split, and nothing
+//! changes for them.
 //!
 //! ```
 //! use dqmr::{allocation::Allocator, Vehicle, Wrench};
@@ -24,26 +32,45 @@
 //! assert!(!out.saturated && out.error_norm() < 1e-9);
 //! ```
 
+use crate::error::{positive, Error, Result};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::{DMatrix, SMatrix, SVector, Vector6};
 use serde::{Deserialize, Serialize};
 
-/// Relative weights of the force and torque rows in the saturated case (the `[allocation]`
-/// table of a scenario).
+/// How a wrench is split (the `[allocation]` table of a scenario): the relative weights of the
+/// force and torque rows in the saturated case, and the rotor range kept where the split is free.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
-pub struct AllocationWeights {
+pub struct AllocationOptions {
     /// Weight of force errors in the saturated least squares.
     #[schemars(extend("unit" = "1/N", "exclusiveMinimum" = 0.0))]
     pub force: f64,
     /// Weight of torque errors in the saturated least squares.
     #[schemars(extend("unit" = "1/(N m)", "exclusiveMinimum" = 0.0))]
     pub torque: f64,
+    /// `[lo, hi]`, fractions of ω_max²: with more than six rotors, every rotor is kept in this
+    /// range wherever some split of the wrench allows it (the time-optimal governor's own
+    /// default range, `[recovery_optimal] rotor_range`).
+    pub rotor_range: [f64; 2],
 }
 
-impl Default for AllocationWeights {
+impl Default for AllocationOptions {
     fn default() -> Self {
-        AllocationWeights { force: 1.0, torque: 10.0 }
+        AllocationOptions { force: 1.0, torque: 10.0, rotor_range: [0.02, 0.97] }
+    }
+}
+
+impl AllocationOptions {
+    /// Refused unless both weights are finite and > 0 and `0 <= lo < hi <= 1`, naming the
+    /// field under `table` (`allocation`).
+    pub fn validate(&self, table: &str) -> Result<()> {
+        positive(&format!("{table}.force"), self.force)?;
+        positive(&format!("{table}.torque"), self.torque)?;
+        let [lo, hi] = self.rotor_range;
+        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
+            return Err(Error::field(format!("{table}.rotor_range"), format!("[{lo}, {hi}]"), "fractions [lo, hi] of ω_max² with 0 <= lo < hi <= 1"));
+        }
+        Ok(())
     }
 }
 
@@ -56,9 +83,10 @@ pub struct Allocation {
     pub delivered: Wrench,
     /// The wrench asked for.
     pub requested: Wrench,
-    /// Whether a rotor limit was active (the exact solution was out of bounds).
+    /// Whether no split within the rotor limits delivers the wrench (the delivered one misses
+    /// it by more than 1e-9 of its size).
     pub saturated: bool,
-    /// Active-set iterations (0 when the exact solution was feasible).
+    /// Active-set iterations (0 when the least-norm split was kept).
     pub iterations: usize,
 }
 
@@ -95,8 +123,9 @@ enum Kernel {
 }
 
 impl Allocator {
-    /// Precomputes `A⁺` and the weighted normal matrix of `vehicle`.
-    pub fn new(vehicle: &Vehicle, weights: AllocationWeights) -> Self {
+    /// Precomputes `A⁺` and the weighted normal matrix of `vehicle`; `options` must be valid
+    /// ([`AllocationOptions::validate`]: a preferred range outside [0, 1] is clamped into it).
+    pub fn new(vehicle: &Vehicle, weights: AllocationOptions) -> Self {
         let kernel = match vehicle.n_rotors() {
             0..=4 => Kernel::R4(BoxLsq::new(vehicle, weights)),
             5..=6 => Kernel::R6(BoxLsq::new(vehicle, weights)),
@@ -196,6 +225,8 @@ struct BoxLsq<const N: usize> {
     scale: SVector<f64, N>,
     lo: SVector<f64, N>,
     hi: SVector<f64, N>,
+    /// The preferred range within `[lo, hi]`, where the split is free (more rotors than six).
+    keep: Option<(SVector<f64, N>, SVector<f64, N>)>,
     weights: Vector6<f64>,
     hessian: SMatrix<f64, N, N>,
     /// Half the smallest singular value of `a` where it is square and invertible (six
@@ -208,7 +239,7 @@ struct BoxLsq<const N: usize> {
 const MAX_ITERATIONS: usize = 48;
 
 impl<const N: usize> BoxLsq<N> {
-    fn new(vehicle: &Vehicle, weights: AllocationWeights) -> Self {
+    fn new(vehicle: &Vehicle, weights: AllocationOptions) -> Self {
         let n = vehicle.n_rotors();
         debug_assert!(n <= N);
         let (lo2, hi2) = vehicle.squared_speed_bounds();
@@ -225,6 +256,12 @@ impl<const N: usize> BoxLsq<N> {
         }
         let used = DMatrix::from_fn(6, n, |i, j| a[(i, j)]);
         let sigma = used.singular_values();
+        let [keep_lo, keep_hi] = weights.rotor_range;
+        let free = n > 6 && sigma.min() > 1e-9 * sigma.max();
+        let keep = free.then(|| {
+            let keep_lo = SVector::<f64, N>::from_fn(|i, _| if i < n { lo[i].max(keep_lo).min(1.0) } else { 0.0 });
+            (keep_lo, SVector::from_fn(|i, _| if i < n { keep_hi.min(1.0).max(keep_lo[i]) } else { 0.0 }))
+        });
         let half_sigma_min = if n == 6 && sigma.min() > 1e-9 * sigma.max() { 0.5 * sigma.min() } else { 0.0 };
         let pinv_used = used.pseudo_inverse(1e-12).expect("SVD of a 6×n matrix converges");
         let mut pinv = SMatrix::<f64, N, 6>::zeros();
@@ -236,7 +273,7 @@ impl<const N: usize> BoxLsq<N> {
         for i in 0..n {
             hessian[(i, i)] += eps;
         }
-        BoxLsq { n, a, pinv, scale, lo, hi, weights: w.component_mul(&w), hessian, half_sigma_min }
+        BoxLsq { n, a, pinv, scale, lo, hi, keep, weights: w.component_mul(&w), hessian, half_sigma_min }
     }
 
     /// Whether `requested` is attainable, where that is decided without the active set (as
@@ -283,35 +320,50 @@ impl<const N: usize> BoxLsq<N> {
     fn allocate(&self, requested: &Wrench) -> Allocation {
         let target = requested.force_first();
         let exact = self.pinv * target;
+        let tolerance = attainable_tolerance(requested);
+        let within = |s: &SVector<f64, N>, (lo, hi): (&SVector<f64, N>, &SVector<f64, N>)| (0..self.n).all(|i| s[i] >= lo[i] && s[i] <= hi[i]);
         // A⁺t solves the weighted problem only where it reproduces t: with fewer than six
         // independent rotors (a quadrotor) it is the unweighted least squares instead (its
         // objective was 4.6 times the optimum on a 4-rotor vehicle).
         let reproduces = (self.a * exact - target).norm() <= 1e-9 * (1.0 + target.norm());
-        let feasible = reproduces && (0..self.n).all(|i| exact[i] >= self.lo[i] && exact[i] <= self.hi[i]);
-        let (s, iterations) = if feasible {
-            (exact, 0)
-        } else {
-            let g = -(self.a.transpose() * target.component_mul(&self.weights));
-            self.active_set(&g, &exact)
+        let physical = (&self.lo, &self.hi);
+        let g = -(self.a.transpose() * target.component_mul(&self.weights));
+        let (s, iterations) = match &self.keep {
+            Some((lo, hi)) if reproduces && !within(&exact, (lo, hi)) => {
+                // Another split within the preferred range, where one delivers the wrench.
+                let (kept, k) = self.active_set(&g, &exact, (lo, hi));
+                if (self.a * kept - target).norm() <= tolerance {
+                    (kept, k)
+                } else if within(&exact, physical) {
+                    (exact, k)
+                } else {
+                    let (s, more) = self.active_set(&g, &exact, physical);
+                    (s, k + more)
+                }
+            }
+            _ if reproduces && within(&exact, physical) => (exact, 0),
+            _ => self.active_set(&g, &exact, physical),
         };
+        let delivered = self.a * s;
         let mut speeds = RotorVector::zeros();
         for i in 0..self.n {
             speeds[i] = (s[i] * self.scale[i]).max(0.0).sqrt();
         }
-        Allocation { speeds, delivered: Wrench::from_force_first(&(self.a * s)), requested: *requested, saturated: !feasible, iterations }
+        let saturated = iterations > 0 && (delivered - target).norm() > tolerance;
+        Allocation { speeds, delivered: Wrench::from_force_first(&delivered), requested: *requested, saturated, iterations }
     }
 
-    /// Primal active-set method for `min ½ sᵀHs + gᵀs` on the box `[lo, hi]`, from `start`
-    /// clipped into the box. Slots past the rotor count stay held at zero.
-    fn active_set(&self, g: &SVector<f64, N>, start: &SVector<f64, N>) -> (SVector<f64, N>, usize) {
+    /// Primal active-set method for `min ½ sᵀHs + gᵀs` on the box `[lo, hi]` (the physical
+    /// one or the preferred one within it), from `start` clipped into the box. Slots past the rotor count stay held at zero.
+    fn active_set(&self, g: &SVector<f64, N>, start: &SVector<f64, N>, (lo, hi): (&SVector<f64, N>, &SVector<f64, N>)) -> (SVector<f64, N>, usize) {
         // bound[i]: 0 free, -1 held at lo, +1 held at hi.
         let mut bound = [-1i8; N];
         let mut s = SVector::<f64, N>::zeros();
         for i in 0..self.n {
-            s[i] = start[i].clamp(self.lo[i], self.hi[i]);
-            bound[i] = if start[i] < self.lo[i] {
+            s[i] = start[i].clamp(lo[i], hi[i]);
+            bound[i] = if start[i] < lo[i] {
                 -1
-            } else if start[i] > self.hi[i] {
+            } else if start[i] > hi[i] {
                 1
             } else {
                 0
@@ -326,7 +378,7 @@ impl<const N: usize> BoxLsq<N> {
                     continue;
                 }
                 let d = target[i] - s[i];
-                let room = if d < 0.0 { self.lo[i] - s[i] } else { self.hi[i] - s[i] };
+                let room = if d < 0.0 { lo[i] - s[i] } else { hi[i] - s[i] };
                 if d != 0.0 && room / d < alpha {
                     alpha = (room / d).max(0.0);
                     blocking = Some((i, if d < 0.0 { -1 } else { 1 }));
@@ -335,7 +387,7 @@ impl<const N: usize> BoxLsq<N> {
             s += (target - s) * alpha;
             if let Some((i, side)) = blocking {
                 bound[i] = side;
-                s[i] = if side < 0 { self.lo[i] } else { self.hi[i] };
+                s[i] = if side < 0 { lo[i] } else { hi[i] };
                 continue;
             }
             // At the subproblem's optimum: release the held unknown whose multiplier is wrong.
@@ -387,7 +439,7 @@ pub(crate) mod tests {
     use proptest::prelude::*;
 
     /// The same bounded least-squares problem solved by clarabel, an interior-point QP solver.
-    fn reference(v: &Vehicle, weights: AllocationWeights, wrench: &Wrench) -> Vec<f64> {
+    fn reference(v: &Vehicle, weights: AllocationOptions, wrench: &Wrench) -> Vec<f64> {
         use clarabel::algebra::CscMatrix;
         use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT};
         let n = v.n_rotors();
@@ -432,10 +484,10 @@ pub(crate) mod tests {
             cant in prop::sample::select(vec![5.0, 20.0, 35.0]),
         ) {
             let v = tilted(cant);
-            let alloc = Allocator::new(&v, AllocationWeights::default());
+            let alloc = Allocator::new(&v, AllocationOptions::default());
             let wrench = Wrench { force: Vector3::new(f[0], f[1], fz + f[2].abs()), torque: Vector3::from(t) };
             let out = alloc.allocate(&wrench);
-            let reference = reference(&v, AllocationWeights::default(), &wrench);
+            let reference = reference(&v, AllocationOptions::default(), &wrench);
             let (_, hi2) = v.squared_speed_bounds();
             for i in 0..6 {
                 let mine = out.speeds[i] * out.speeds[i];
@@ -460,7 +512,7 @@ pub(crate) mod tests {
             // Along the segment from hover to a random wrench, as the scaling of a saturated μ
             // probes it: the early answer, where there is one, is what the allocation says.
             let v = if octo { octorotor() } else { tilted(20.0) };
-            let alloc = Allocator::new(&v, AllocationWeights::default());
+            let alloc = Allocator::new(&v, AllocationOptions::default());
             let hover = v.hover_wrench(GRAVITY);
             let far = Wrench { force: hover.force + Vector3::from(f), torque: Vector3::from(t) };
             let wrench = Wrench { force: hover.force + (far.force - hover.force) * alpha, torque: far.torque * alpha };
@@ -477,6 +529,89 @@ pub(crate) mod tests {
             }
             if let Some(answer) = early {
                 prop_assert_eq!(answer, full);
+            }
+        }
+    }
+
+    /// How deep inside the box `[lo, hi]` (fractions of ω_max²) the deepest exact split of
+    /// `wrench` lies, by clarabel: the largest δ with `A w² = wrench` and `lo + δ <= w²/ω_max² <= hi − δ`
+    /// for every rotor (negative where no split lies in the box).
+    fn depth(v: &Vehicle, wrench: &Wrench, lo: &[f64], hi: f64) -> f64 {
+        use clarabel::algebra::CscMatrix;
+        use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
+        let n = v.n_rotors();
+        let (_, hi2) = v.squared_speed_bounds();
+        // Unknowns (s_1..s_n, δ): minimize −δ.
+        let p = CscMatrix::zeros((n + 1, n + 1));
+        let mut q = vec![0.0; n + 1];
+        q[n] = -1.0;
+        let mut rows = Vec::new();
+        let mut b = Vec::new();
+        let target = wrench.force_first();
+        for i in 0..6 {
+            rows.push((0..=n).map(|j| if j < n { v.allocation_matrix()[(i, j)] * hi2[j] } else { 0.0 }).collect::<Vec<_>>());
+            b.push(target[i]);
+        }
+        for (i, lo) in lo.iter().enumerate() {
+            // s_i + δ <= hi, −s_i + δ <= −lo_i.
+            let row = |own: f64| {
+                (0..=n)
+                    .map(|j| {
+                        if j == i {
+                            own
+                        } else if j == n {
+                            1.0
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect::<Vec<_>>()
+            };
+            rows.extend([row(1.0), row(-1.0)]);
+            b.extend([hi, -lo]);
+        }
+        let a = CscMatrix::from(rows.iter().map(|r| r.iter()));
+        let settings = DefaultSettingsBuilder::default().verbose(false).build().unwrap();
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &[ZeroConeT(6), NonnegativeConeT(2 * n)], settings).unwrap();
+        solver.solve();
+        assert_eq!(solver.solution.status, SolverStatus::Solved);
+        solver.solution.x[n]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(300))]
+        #[test]
+        fn every_rotor_stays_in_the_preferred_range_wherever_some_split_does(
+            f in prop::array::uniform3(-25.0..25.0f64),
+            t in prop::array::uniform3(-3.0..3.0f64),
+            lift in 0.3..2.2f64,
+            n in prop::sample::select(vec![6usize, 8, 12]),
+        ) {
+            // Against clarabel's deepest split: inside the preferred range by 1e-6 or more, ours
+            // keeps every rotor in it; inside the physical box, ours is not saturated; outside
+            // it by 1e-6, ours is (the cases within 1e-6 of a face are either).
+            let v = multirotor(n);
+            let options = AllocationOptions::default();
+            let alloc = Allocator::new(&v, options);
+            let hover = v.hover_wrench(GRAVITY);
+            let wrench = Wrench { force: hover.force * lift + Vector3::from(f), torque: Vector3::from(t) };
+            let out = alloc.allocate(&wrench);
+            let (lo2, hi2) = v.squared_speed_bounds();
+            let [keep_lo, keep_hi] = options.rotor_range;
+            let physical: Vec<f64> = (0..n).map(|i| lo2[i] / hi2[i]).collect();
+            let preferred: Vec<f64> = physical.iter().map(|l| l.max(keep_lo)).collect();
+            let fraction = |i: usize| out.speeds[i] * out.speeds[i] / hi2[i];
+            if depth(&v, &wrench, &preferred, keep_hi) > 1e-6 {
+                prop_assert!(!out.saturated && out.error_norm() <= 1e-9 * (1.0 + wrench.force_first().norm()));
+                for i in 0..n {
+                    prop_assert!(fraction(i) >= keep_lo - 1e-9 && fraction(i) <= keep_hi + 1e-9, "{n} rotors: rotor {i} at {} of ω_max²", fraction(i));
+                }
+            }
+            let physical_depth = depth(&v, &wrench, &physical, 1.0);
+            if physical_depth > 1e-6 {
+                prop_assert!(!out.saturated, "{n} rotors: saturated, but a split lies {physical_depth:.2e} inside the box");
+            } else if physical_depth < -1e-6 {
+                prop_assert!(out.saturated, "{n} rotors: not saturated, but no split lies within {:.2e} of the box", -physical_depth);
             }
         }
     }
@@ -509,7 +644,7 @@ pub(crate) mod tests {
         ) {
             // From a multiple of hover (beyond the rotors now and then) towards a random wrench.
             let v = if octo { octorotor() } else { tilted(20.0) };
-            let alloc = Allocator::new(&v, AllocationWeights::default());
+            let alloc = Allocator::new(&v, AllocationOptions::default());
             let hover = v.hover_wrench(GRAVITY).force_first();
             let (from, to) = (hover * start, hover + Vector6::new(f[0], f[1], f[2], t[0], t[1], t[2]));
             prop_assert_eq!(alloc.reach(&from, &to), bisected(&alloc, &from, &to));
@@ -522,7 +657,7 @@ pub(crate) mod tests {
         // slowly that the whole segment stays within it: the line leaves the box before α = 0,
         // but every grid point is attainable, so the confirmation fails and the bisection runs.
         let v = tilted(20.0);
-        let alloc = Allocator::new(&v, AllocationWeights::default());
+        let alloc = Allocator::new(&v, AllocationOptions::default());
         let (_, hi2) = v.squared_speed_bounds();
         let hover = v.hover_speeds_with_gravity(GRAVITY).unwrap();
         let at = |excess: f64| {
@@ -572,7 +707,7 @@ pub(crate) mod tests {
             let v = multirotor(n);
             assert_eq!(v.rank(), n.min(6), "{n} rotors");
             let (_, hi2) = v.squared_speed_bounds();
-            for weights in [AllocationWeights::default(), AllocationWeights { force: 10.0, torque: 1.0 }] {
+            for weights in [AllocationOptions::default(), AllocationOptions { force: 10.0, torque: 1.0, ..Default::default() }] {
                 let alloc = Allocator::new(&v, weights);
                 for (fx, fz, tz) in [(3.0, 40.0, 0.1), (20.0, 45.0, -0.8), (-5.0, 120.0, 2.0), (0.0, 5.0, 0.0)] {
                     let wrench = Wrench { force: Vector3::new(fx, -0.3 * fx, fz), torque: Vector3::new(0.05, -0.02, tz) };
@@ -594,7 +729,7 @@ pub(crate) mod tests {
     #[test]
     fn hover_is_exact_and_unsaturated() {
         let v = tilted(20.0);
-        let out = Allocator::new(&v, AllocationWeights::default()).allocate(&v.hover_wrench(GRAVITY));
+        let out = Allocator::new(&v, AllocationOptions::default()).allocate(&v.hover_wrench(GRAVITY));
         let w = v.hover_speeds().unwrap();
         assert!(!out.saturated && out.iterations == 0);
         assert!((out.speeds - w).amax() < 1e-9);
@@ -607,7 +742,7 @@ pub(crate) mod tests {
         let v = tilted(20.0);
         let mut wrench = v.hover_wrench(GRAVITY);
         wrench.force.z *= 3.0;
-        let out = Allocator::new(&v, AllocationWeights::default()).allocate(&wrench);
+        let out = Allocator::new(&v, AllocationOptions::default()).allocate(&wrench);
         assert!(out.saturated);
         assert!(out.error().torque.norm() < 1e-9);
         assert!(out.error().force.z > 0.0);

@@ -237,6 +237,13 @@ pub fn shared_until(a: &[Disturbance], b: &[Disturbance]) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// The windows `(start, end)` of the disturbances of `list` that can set the vehicle back on its
+/// schedule, holds, pulses and gusts: the last to end is the release the recovery is timed from
+/// (steady wind and turbulence do not end).
+pub fn setback_windows(list: &[Disturbance]) -> Vec<(f64, f64)> {
+    list.iter().filter_map(Disturbance::window).map(|(start, duration)| (start, start + duration)).collect()
+}
+
 /// The hold windows `(start, end)` of `list`.
 pub fn hold_windows(list: &[Disturbance]) -> Vec<(f64, f64)> {
     list.iter()

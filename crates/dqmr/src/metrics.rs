@@ -114,7 +114,8 @@ pub const ON_SCHEDULE: f64 = 0.1;
 /// they appear (metrics.json, the Python dicts, sweeps' tables), through its `Serialize`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct FlightMetrics {
-    /// Largest λ after the last release (after t0 when nothing is held), m.
+    /// Largest λ after the last release (the end of the last hold, pulse or gust; after t0
+    /// where there is none), m.
     pub lambda_max_after_release_m: f64,
     /// RMS of λ from t0 on, m.
     pub lambda_rms_m: f64,
@@ -128,7 +129,7 @@ pub struct FlightMetrics {
     pub delta_recovery_time_s: Option<f64>,
     /// The catch-up bound from the flight's state at the last release ([`crate::topp`]): the
     /// earliest the rotors could have had the vehicle back on schedule, s after release;
-    /// `None` where nothing is held or the vehicle is not behind the schedule then
+    /// `None` where nothing sets the vehicle back or it is not behind the schedule then
     /// (`Scenario::bound_after`).
     pub catch_up_bound_s: Option<f64>,
     /// When the foot point reaches the path's end with the vehicle on the path, s.
@@ -151,13 +152,14 @@ impl FlightMetrics {
     /// (as [`path_errors`] of the log gives), and its catch-up bound (computed from the state
     /// at the last release, or `None`).
     #[allow(clippy::too_many_arguments)]
-    pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle, catch_up_bound_s: Option<f64>) -> Self {
-        let mut summary = Summary::new(path, law, holds, vehicle);
+    pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, setbacks: &[(f64, f64)], vehicle: &Vehicle, catch_up_bound_s: Option<f64>) -> Self {
+        let mut summary = Summary::new(path, law, setbacks, vehicle);
         let mut jumps = errors.jumps.iter().peekable();
         for (k, t) in log.t.iter().enumerate() {
             while jumps.next_if(|&&j| j < k).is_some() {}
             let jump = jumps.next_if(|&&j| j == k).is_some();
-            summary.path_sample(*t, errors.lambda[k], errors.delta[k], path.arc_length(errors.s_closest[k]), jump);
+            let forward = || moving_on(path, errors.s_closest[k], &log.states[k].velocity_world());
+            summary.path_sample(*t, errors.lambda[k], errors.delta[k], path.arc_length(errors.s_closest[k]), jump, forward);
         }
         log.speeds.iter().for_each(|w| summary.rotors(w));
         summary.saturated += log.saturated.iter().filter(|s| **s).count();
@@ -172,7 +174,10 @@ impl FlightMetrics {
 struct Summary {
     length: f64,
     t0: f64,
-    release: f64,
+    /// The end of the last setback (`t0` without one), and the release: the first sample from
+    /// then on at which the vehicle does not move backwards along the path.
+    setback_end: f64,
+    release: Option<f64>,
     lambda_max_after_release: f64,
     lambda_squares: f64,
     lambda_samples: usize,
@@ -196,13 +201,14 @@ struct Summary {
 }
 
 impl Summary {
-    fn new(path: &Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle) -> Self {
+    fn new(path: &Path, law: &TimeLaw, setbacks: &[(f64, f64)], vehicle: &Vehicle) -> Self {
         let mut k_f = RotorVector::zeros();
         vehicle.rotors().iter().enumerate().for_each(|(i, r)| k_f[i] = r.k_f);
         Summary {
             length: path.length(),
             t0: law.t0(),
-            release: counted_from(last_release(holds), law.t0()),
+            setback_end: counted_from(last_release(setbacks), law.t0()),
+            release: None,
             lambda_max_after_release: 0.0,
             lambda_squares: 0.0,
             lambda_samples: 0,
@@ -223,10 +229,14 @@ impl Summary {
         }
     }
 
-    /// One sample's λ, Δ, the arc length `L(s⊥)` of its foot point and whether the foot point
-    /// jumped there.
-    fn path_sample(&mut self, t: f64, lambda: f64, delta: f64, arc: f64, jump: bool) {
-        if t >= self.release {
+    /// One sample's λ, Δ, the arc length `L(s⊥)` of its foot point, whether the foot point
+    /// jumped there, and whether the vehicle is not moving backwards along the path (asked only
+    /// until the release).
+    fn path_sample(&mut self, t: f64, lambda: f64, delta: f64, arc: f64, jump: bool, forward: impl FnOnce() -> bool) {
+        if self.release.is_none() && t >= self.setback_end && forward() {
+            self.release = Some(t);
+        }
+        if self.release.is_some() {
             self.lambda_max_after_release = self.lambda_max_after_release.max(lambda);
             // `settling_time`, one sample at a time.
             if delta.abs() >= ON_SCHEDULE {
@@ -267,7 +277,7 @@ impl Summary {
             lambda_max_m: self.lambda_max,
             delta_final_m: self.delta_last,
             delta_max_m: self.delta_max,
-            delta_recovery_time_s: self.settled.map(|s| s - self.release),
+            delta_recovery_time_s: self.settled.zip(self.release).map(|(s, r)| s - r),
             catch_up_bound_s,
             completion_time_s: self.completion,
             path_skipped_m: self.skipped,
@@ -313,58 +323,62 @@ pub struct Meter<'a> {
     window: f64,
     search: Option<FootSearch<'a>>,
     summary: Summary,
-    /// Time and `L(s_d)` of the samples whose foot point is not decided yet, oldest first.
-    pending: VecDeque<(f64, f64)>,
+    /// Time, `L(s_d)` and velocity of the samples whose foot point is not decided yet, oldest
+    /// first.
+    pending: VecDeque<(f64, f64, Vector3<f64>)>,
     rows: usize,
     last_t: Option<f64>,
-    /// The end of the last hold, and the flight's state at the first sample from then on.
+    /// The release (the end of the last setback), and the flight's state at the first sample
+    /// from then on.
     release_time: Option<f64>,
     release: Option<Release>,
     failed: Option<Error>,
 }
 
-/// The flight's state at the first sample at or after the last release: where the catch-up
-/// bound starts (`Scenario::bound_after`).
+/// The flight's state at its release, the first sample after the end of the last setback at
+/// which it does not move backwards along the path: where the catch-up bound starts
+/// (`Scenario::bound_after`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Release {
     /// The sample's index.
     pub index: usize,
     /// Its time, s.
     pub t: f64,
-    /// Its foot point's parameter s⊥ (NaN until decided).
+    /// Its foot point's parameter s⊥.
     pub s: f64,
     /// The vehicle's velocity then, world frame, m/s.
     pub velocity: Vector3<f64>,
 }
 
 impl<'a> Meter<'a> {
-    /// A flight on `path` scheduled by `law`, held over `holds`, by `vehicle`; `window` is the
+    /// A flight on `path` scheduled by `law`, set back over the windows `setbacks` (holds,
+    /// pulses, gusts: [`crate::disturbance::setback_windows`]), by `vehicle`; `window` is the
     /// foot-point search window ([`path_errors`]).
-    pub fn new(path: &'a Path, law: &TimeLaw, holds: &[(f64, f64)], vehicle: &Vehicle, window: f64) -> Self {
+    pub fn new(path: &'a Path, law: &TimeLaw, setbacks: &[(f64, f64)], vehicle: &Vehicle, window: f64) -> Self {
         Meter {
             path,
             law: *law,
             window,
             search: None,
-            summary: Summary::new(path, law, holds, vehicle),
+            summary: Summary::new(path, law, setbacks, vehicle),
             pending: VecDeque::new(),
             rows: 0,
             last_t: None,
-            release_time: last_release(holds),
+            release_time: last_release(setbacks),
             release: None,
             failed: None,
         }
     }
 
-    /// The same flight measured as one held over `holds` instead: a flight continued as another
-    /// that agrees with it so far (`dqmr::flight::batch`), which must end its last hold when this one
-    /// does or be continued before either's last release (only samples from there on read the
-    /// holds, and samples before the schedule's start where there is no hold).
-    pub(crate) fn rescheduled(&mut self, holds: &[(f64, f64)]) {
-        let (release, t0) = (last_release(holds), self.law.t0());
+    /// The same flight measured as one set back over `setbacks` instead: a flight continued as
+    /// another that agrees with it so far (`dqmr::flight::batch`), which must be released when
+    /// this one is or be continued before either's release (only samples from there on read the
+    /// setbacks, and samples before the schedule's start where there is none).
+    pub(crate) fn rescheduled(&mut self, setbacks: &[(f64, f64)]) {
+        let (release, t0) = (last_release(setbacks), self.law.t0());
         let before = |r: Option<f64>| self.last_t.map_or(true, |t| t < r.unwrap_or(t0));
         debug_assert!(release == self.release_time || (before(self.release_time) && before(release)));
-        self.summary.release = counted_from(release, t0);
+        self.summary.setback_end = counted_from(release, t0);
         self.release_time = release;
     }
 
@@ -388,15 +402,13 @@ impl<'a> Meter<'a> {
         (self.rows, self.last_t) = (k + 1, Some(t));
         self.summary.rotors(speeds);
         self.summary.saturated += usize::from(saturated);
-        if self.release.is_none() && self.release_time.is_some_and(|r| t >= r) {
-            self.release = Some(Release { index: k, t, s: f64::NAN, velocity: x.velocity_world() });
-        }
         let (path, window) = (self.path, self.window);
         let s_d = self.law.at(t).s;
-        self.pending.push_back((t, path.arc_length(s_d)));
+        self.pending.push_back((t, path.arc_length(s_d), x.velocity_world()));
         let search = self.search.get_or_insert_with(|| FootSearch::new(path, s_d, window));
         let (pending, summary, release) = (&mut self.pending, &mut self.summary, &mut self.release);
-        search.push(t, &p, |d| decide(pending, summary, release, d));
+        let set_back = self.release_time.is_some();
+        search.push(t, &p, |d| decide(path, pending, summary, set_back.then_some(release), d));
     }
 
     /// The flight measured to its end: its numbers once its catch-up bound is known, and its
@@ -407,7 +419,8 @@ impl<'a> Meter<'a> {
         }
         if let Some(search) = self.search.take() {
             let (pending, summary, release) = (&mut self.pending, &mut self.summary, &mut self.release);
-            search.finish(|d| decide(pending, summary, release, d));
+            let set_back = self.release_time.is_some();
+            search.finish(|d| decide(self.path, pending, summary, set_back.then_some(release), d));
         }
         Ok(Measured { summary: self.summary, rows: self.rows, release: self.release })
     }
@@ -437,29 +450,38 @@ impl Recorder for Meter<'_> {
     }
 }
 
-/// The hold of `holds` that ends last (the first of those ending together), if any.
-pub(crate) fn last_hold(holds: &[(f64, f64)]) -> Option<(f64, f64)> {
-    holds.iter().copied().reduce(|a, b| if b.1 > a.1 { b } else { a })
+/// The window of `windows` that ends last (the first of those ending together), if any.
+pub(crate) fn last_window(windows: &[(f64, f64)]) -> Option<(f64, f64)> {
+    windows.iter().copied().reduce(|a, b| if b.1 > a.1 { b } else { a })
 }
 
-/// The end of the last of `holds`, if any: the release.
-pub(crate) fn last_release(holds: &[(f64, f64)]) -> Option<f64> {
-    last_hold(holds).map(|h| h.1)
+/// The end of the last of the `setbacks` (holds, pulses, gusts), if any: the release.
+pub(crate) fn last_release(setbacks: &[(f64, f64)]) -> Option<f64> {
+    last_window(setbacks).map(|h| h.1)
 }
 
 /// From when "after the release" counts, s: the release, or the schedule's start `t0` where
-/// nothing is held or the release comes before it.
+/// nothing sets the vehicle back or the release comes before it.
 pub(crate) fn counted_from(release: Option<f64>, t0: f64) -> f64 {
     release.map_or(t0, |r| r.max(t0))
 }
 
-/// A decided sample into the summary (its time and `L(s_d)` the oldest pending).
-fn decide(pending: &mut VecDeque<(f64, f64)>, summary: &mut Summary, release: &mut Option<Release>, d: Decided) {
-    let (t, arc_desired) = pending.pop_front().expect("a decided sample was pushed");
-    summary.path_sample(t, d.foot.distance, arc_desired - d.arc, d.arc, d.jump);
-    if let Some(r) = release.as_mut().filter(|r| r.index == d.index) {
-        r.s = d.foot.s;
+/// A decided sample into the summary (its time, `L(s_d)` and velocity the oldest pending), and
+/// into `release` if it is the release of a flight set back.
+fn decide(path: &Path, pending: &mut VecDeque<(f64, f64, Vector3<f64>)>, summary: &mut Summary, release: Option<&mut Option<Release>>, d: Decided) {
+    let (t, arc_desired, velocity) = pending.pop_front().expect("a decided sample was pushed");
+    let released = summary.release.is_some();
+    summary.path_sample(t, d.foot.distance, arc_desired - d.arc, d.arc, d.jump, || moving_on(path, d.foot.s, &velocity));
+    if let Some(release) = release.filter(|_| !released && summary.release.is_some()) {
+        *release = Some(Release { index: d.index, t, s: d.foot.s, velocity });
     }
+}
+
+/// Whether `velocity` does not run backwards along the path at `s`, `velocity · p'(s) >= 0`
+/// (a velocity not known, not finite, counts as forward).
+pub(crate) fn moving_on(path: &Path, s: f64, velocity: &Vector3<f64>) -> bool {
+    let along = velocity.dot(&path.position_jet(s).d1);
+    along >= 0.0 || along.is_nan()
 }
 
 #[cfg(test)]

@@ -486,7 +486,7 @@ pub fn fly_steps(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::allocation::AllocationWeights;
+    use crate::allocation::AllocationOptions;
     use crate::control::{Command, Gains, Pid, PidGains, Regulation, RegulationOptions, Tracking};
     use crate::disturbance::{Disturbance, SensorNoise};
     use crate::linearize;
@@ -502,7 +502,7 @@ mod tests {
     }
 
     fn tracking(v: &Vehicle, r: Reference) -> Tracking {
-        Tracking::new(v, 9.81, AllocationWeights::default(), Gains::uniform(4.0, 4.0).unwrap(), r).unwrap()
+        Tracking::new(v, 9.81, AllocationOptions::default(), Gains::uniform(4.0, 4.0).unwrap(), r).unwrap()
     }
 
     #[test]
@@ -542,8 +542,8 @@ mod tests {
         let r = hover_reference([0.0, 0.0, 0.0], 0.0);
         let mut controllers: Vec<Box<dyn Controller>> = vec![
             Box::new(tracking(&v, r.clone())),
-            Box::new(Regulation::new(&v, 9.81, AllocationWeights::default(), Gains::uniform(4.0, 4.0).unwrap(), r.clone(), RegulationOptions::default(), None).unwrap()),
-            Box::new(Pid::new(&v, 9.81, AllocationWeights::default(), PidGains::default(), r).unwrap()),
+            Box::new(Regulation::new(&v, 9.81, AllocationOptions::default(), Gains::uniform(4.0, 4.0).unwrap(), r.clone(), RegulationOptions::default(), None).unwrap()),
+            Box::new(Pid::new(&v, 9.81, AllocationOptions::default(), PidGains::default(), r).unwrap()),
         ];
         for c in &mut controllers {
             let cmd = c.command(0.0, &hover).unwrap();
@@ -660,7 +660,7 @@ mod tests {
         let flat = Vehicle::preset("hex-coplanar").unwrap();
         let r = hover_reference([0.0, 0.0, 0.0], 0.0);
         let g = Gains::uniform(4.0, 4.0).unwrap();
-        let w = AllocationWeights::default();
+        let w = AllocationOptions::default();
         let msg = |e: Error| e.to_string();
         assert!(msg(Tracking::new(&flat, 9.81, w, g, r.clone()).unwrap_err()).contains("not fully actuated"));
         assert!(msg(Regulation::new(&flat, 9.81, w, g, r.clone(), RegulationOptions::default(), None).unwrap_err()).contains("maneuver regulation"));

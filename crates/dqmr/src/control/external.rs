@@ -33,7 +33,7 @@
 //! ```
 
 use super::{Command, Linearizing};
-use crate::allocation::{Allocation, AllocationWeights, Allocator};
+use crate::allocation::{Allocation, AllocationOptions, Allocator};
 use crate::chart::Chart;
 use crate::dynamics::State;
 use crate::error::{Error, Result};
@@ -66,7 +66,7 @@ pub struct Tail {
 
 impl Tail {
     /// For `vehicle` under gravity `g`, the log's reference on `law` (τ = t).
-    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, law: TimeLaw) -> Self {
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, law: TimeLaw) -> Self {
         let linearizing = Linearizing::new(vehicle, gravity, weights, "a controller giving μ").map_err(|why| (why, Allocator::new(vehicle, weights)));
         Tail { vehicle: vehicle.clone(), linearizing, law }
     }
@@ -129,7 +129,7 @@ mod tests {
         // The coplanar hexarotor cannot push sideways: no μ, but a vertical wrench it can give
         // is allocated and delivered (A w² of the speeds it commands).
         let v = Vehicle::preset("hex-coplanar").unwrap();
-        let tail = Tail::new(&v, GRAVITY, AllocationWeights::default(), TimeLaw::new(1.0, 1.0, 1.0, 5.0).unwrap());
+        let tail = Tail::new(&v, GRAVITY, AllocationOptions::default(), TimeLaw::new(1.0, 1.0, 1.0, 5.0).unwrap());
         let x = State::at_rest(nalgebra::Vector3::zeros());
         let hover = Wrench { force: nalgebra::Vector3::z() * (v.mass() * GRAVITY), torque: Default::default() };
         let cmd = tail.command(0.0, &x, Output::Wrench(hover)).unwrap();

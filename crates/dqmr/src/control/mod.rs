@@ -29,7 +29,7 @@ pub use pid::{Pid, PidGains};
 pub use progress::{Progress, ProgressOptions};
 pub use regulation::{lyapunov_p, LyapunovP, Recovery, RecoveryVariant, Regulation, RegulationOptions};
 
-use crate::allocation::{Allocation, AllocationWeights, Allocator};
+use crate::allocation::{Allocation, AllocationOptions, Allocator};
 use crate::chart::{Atlas, Chart, Transfer};
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
@@ -134,7 +134,7 @@ pub struct Linearizing {
 
 impl Linearizing {
     /// For `vehicle` under gravity `g`; refused unless the vehicle is fully actuated.
-    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, needed_by: &str) -> Result<Self> {
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, needed_by: &str) -> Result<Self> {
         vehicle.require_full_actuation(needed_by)?;
         Ok(Linearizing { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights) })
     }
@@ -340,7 +340,7 @@ pub struct Tracking {
 
 impl Tracking {
     /// Tracks `reference` on `vehicle` (refused unless fully actuated).
-    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, reference: Reference) -> Result<Self> {
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, gains: Gains, reference: Reference) -> Result<Self> {
         Ok(Tracking { pd: ChartedPd::new(Linearizing::new(vehicle, gravity, weights, "trajectory tracking")?, gains, None), reference, memo: JetMemo::default() })
     }
 

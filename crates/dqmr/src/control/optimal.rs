@@ -10,7 +10,7 @@
 //! (the derivative of the minimizer) is the rate at which the vehicle moves along the path.
 
 use super::{local_minimum, lyapunov_p, ChartedPd, Command, Controller, Gains, Linearizing, Observer, Progress, Search};
-use crate::allocation::AllocationWeights;
+use crate::allocation::AllocationOptions;
 use crate::chart::{Atlas, Chart};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
@@ -48,7 +48,7 @@ pub struct RecoveryOptimal {
 impl RecoveryOptimal {
     /// The controller for `reference` on `vehicle` (refused unless fully actuated), its progress
     /// governed by `progress` (built on the same path and schedule), with a disturbance `observer`.
-    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: Gains, observer: Option<Observer>, reference: Reference, progress: Progress) -> Result<Self> {
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, gains: Gains, observer: Option<Observer>, reference: Reference, progress: Progress) -> Result<Self> {
         if reference.time_law() != progress.time_law() {
             return Err(Error::field("recovery_optimal.progress", "another schedule", "the progress governor of this reference's schedule"));
         }
@@ -149,7 +149,8 @@ mod tests {
         let law = TimeLaw::new(1e6, 1.0, 1.0, 1.0).unwrap();
         let build = |margin| Topp::new(&path, &v, 9.81, 0.0, 1.0, &Options { margin, intervals: 50, ..Options::default() }).unwrap();
         let m = RotorMargin::default();
-        let progress = Progress::new(build(m), &build(m.reserve(0.02)), WrenchSet::new(&v, RotorMargin { lo: 0.0, hi: 1.0 }).unwrap(), law, Default::default()).unwrap();
+        let whole = RotorMargin { lo: 0.0, hi: 1.0 };
+        let progress = Progress::new(build(m), &build(m.reserve(0.02)), &build(whole.reserve(0.02)), WrenchSet::new(&v, whole).unwrap(), law, Default::default()).unwrap();
         let gains = Gains::uniform(4.0, 4.0).unwrap();
         let mut c = RecoveryOptimal::new(&v, 9.81, Default::default(), gains, observer, Reference::new(path, law), progress).unwrap();
         let mut plant = Pushed(NativePlant::new(&v, 9.81, State::at_rest(Vector3::zeros())), 1.0);

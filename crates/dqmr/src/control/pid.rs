@@ -9,7 +9,7 @@
 //! and frozen while the allocation is saturated (conditional integration).
 
 use super::{Command, Controller};
-use crate::allocation::{AllocationWeights, Allocator};
+use crate::allocation::{AllocationOptions, Allocator};
 use crate::chart::Chart;
 use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
@@ -78,7 +78,7 @@ pub struct Pid {
 impl Pid {
     /// A PID tracker of `reference` (refused unless the vehicle is fully actuated: the force is
     /// commanded in the body frame directly).
-    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, gains: PidGains, reference: Reference) -> Result<Self> {
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, gains: PidGains, reference: Reference) -> Result<Self> {
         vehicle.require_full_actuation("the PID baseline")?;
         gains.validate()?;
         Ok(Pid {

@@ -90,8 +90,10 @@ pub struct Progress {
     /// The grid and its sets, shared by clones (every flight of a sweep's scenario starts from a
     /// clone of one governor).
     topp: Arc<Topp>,
-    /// `K_hi` at each node: the largest `ṡ²` from which the path's end can be reached at rest.
+    /// `K_hi` at each node: the largest `ṡ²` from which the path's end can be reached at rest,
+    /// within the margin less the reserve, and within the whole rotor range less the reserve.
     k_hi: Arc<[f64]>,
+    k_wide: Arc<[f64]>,
     law: TimeLaw,
     options: ProgressOptions,
     state: Timing,
@@ -116,27 +118,34 @@ impl Progress {
     /// with the speed cap `K_hi` from `reserved`, the same grid on a rotor range narrower by
     /// what the controller adds (module docs). Both must span the whole path `[0, s_end]`.
     /// Refused if the path cannot be flown to rest at its end within the reserved range.
-    pub fn new(topp: Topp, reserved: &Topp, physical: WrenchSet, law: TimeLaw, options: ProgressOptions) -> Result<Self> {
+    /// `wide`, the same grid on the whole rotor range `physical` less the reserve, caps the
+    /// speed where the margin's cap would hold the reference below the schedule's pace.
+    /// Refused if the path cannot be flown to rest at its end within the reserved whole range.
+    pub fn new(topp: Topp, reserved: &Topp, wide: &Topp, physical: WrenchSet, law: TimeLaw, options: ProgressOptions) -> Result<Self> {
         options.validate()?;
         let (grid, s_end) = (topp.grid(), law.at(law.end_time()).s);
         let (first, last) = (grid[0], grid[grid.len() - 1]);
-        if first != 0.0 || (last - s_end).abs() > 1e-9 * (1.0 + s_end) || reserved.grid() != grid {
-            return Err(Error::field("topp.range", format!("[{first}, {last}]"), format!("the whole path, [0, {s_end}], on one grid for both rotor ranges")));
+        if first != 0.0 || (last - s_end).abs() > 1e-9 * (1.0 + s_end) || reserved.grid() != grid || wide.grid() != grid {
+            return Err(Error::field("topp.range", format!("[{first}, {last}]"), format!("the whole path, [0, {s_end}], on one grid for every rotor range")));
         }
-        let sets = reserved.controllable_sets(Interval { lo: 0.0, hi: 0.0 });
+        let wide_sets = wide.controllable_sets(Interval { lo: 0.0, hi: 0.0 });
         // The backward pass stops at the last node it cannot get through: name that one.
-        if let Some(i) = sets.iter().rposition(Option::is_none) {
+        if let Some(i) = wide_sets.iter().rposition(Option::is_none) {
             return Err(Error::Infeasible(format!(
-                "recovery-optimal: at s = {:.4} no speed lets the vehicle go on to the path's end within the rotor margin less the reserve ({}); \
-                 a gentler attitude profile, a wider [topp] margin or a smaller [recovery_optimal] reserve",
+                "recovery-optimal: at s = {:.4} no speed lets the vehicle go on to the path's end within the rotor range less the reserve ({}); \
+                 a gentler attitude profile, a wider [recovery_optimal] rotor_range or a smaller reserve",
                 grid[i], options.reserve
             )));
         }
-        let k_hi: Arc<[f64]> = sets.iter().map(|k| k.expect("checked above").hi).collect();
-        let (margin, physical) = (topp.facet_table(topp.wrench_set()), topp.facet_table(&physical));
+        let k_wide: Arc<[f64]> = wide_sets.iter().map(|k| k.expect("checked above").hi).collect();
+        // Where the margin less the reserve lets no speed through, its cap is 0, and the
+        // schedule's pace within the whole range is the floor (`acceleration`).
+        let k_hi: Arc<[f64]> = reserved.controllable_sets(Interval { lo: 0.0, hi: 0.0 }).iter().map(|k| k.map_or(0.0, |k| k.hi)).collect();
+        let (margin, physical) = (topp.facet_table(topp.wrench_set()), topp.facet_table_in_calm_air(&physical));
         Ok(Progress {
             topp: Arc::new(topp),
             k_hi,
+            k_wide,
             law,
             options,
             state: Timing { s: 0.0, ds: 0.0, dds: 0.0 },
@@ -161,8 +170,8 @@ impl Progress {
     /// `K_hi(s)`, linear between the nodes, and its slope, linear between the intervals'
     /// midpoints: a slope constant on each interval would step at every node, and so would the
     /// s̈_r that rides the cap (a sawtooth at the rate the reference crosses nodes).
-    fn speed_cap(&self, s: f64) -> (f64, f64) {
-        let (grid, k) = (self.topp.grid(), &self.k_hi);
+    fn speed_cap(&self, k: &[f64], s: f64) -> (f64, f64) {
+        let grid = self.topp.grid();
         let i = self.topp.interval_of(s);
         let slope = |j: usize| (k[j + 1] - k[j]) / (grid[j + 1] - grid[j]);
         let mid = |j: usize| 0.5 * (grid[j] + grid[j + 1]);
@@ -216,7 +225,14 @@ impl Progress {
         // jerk limit would let it run past the maximum-velocity curve.
         let step = if capped { f64::INFINITY } else { self.options.jerk * dt.unwrap_or(f64::INFINITY) };
         let smooth = schedule + (a - schedule).max(self.departure - step).min(self.departure + step);
-        self.state.dds = if lo <= hi { smooth.max(lo).min(hi) } else { smooth };
+        let dds = if lo <= hi { smooth.max(lo).min(hi) } else { smooth };
+        // At an end of the path the reference stands (the advance above stops it there): an
+        // s̈_r pointing out of the path would feed forward an acceleration it cannot make.
+        self.state.dds = match self.state {
+            Timing { s, ds, .. } if s <= 0.0 && ds <= 0.0 => dds.max(0.0),
+            Timing { s, ds, .. } if s >= s_end && ds >= 0.0 => dds.min(0.0),
+            _ => dds,
+        };
         self.departure = self.state.dds - schedule;
         if !self.state.dds.is_finite() {
             return Err(Error::NotFinite(format!("recovery-optimal: s̈_r at t = {t}, s_r = {}, ṡ_r = {}", self.state.s, self.state.ds)));
@@ -242,7 +258,20 @@ impl Progress {
         let speeds = [v * v, sched.ds * sched.ds, v_v * v_v];
         let margin = self.topp.acceleration_ranges_in(&self.margin, s, speeds, &Vector6::zeros());
         let rotors = self.topp.acceleration_ranges_in(&self.physical, s, speeds, &self.extra);
-        let [(lo, hi), (lo_s, hi_s), (lo_v, _)] = [0, 1, 2].map(|i| (margin[i].0.max(rotors[i].0), margin[i].1.min(rotors[i].1)));
+        // Under the controllable set's upper end: d(√K)/dt = K'/2 on it. Where the margin's cap
+        // holds the reference below the schedule's pace (a wind that leaves a rotor near the
+        // margin's floor at hover, say), the whole rotor range less the reserve lifts it to that
+        // pace, σ' then its rate: the margin is given up as far as the pace needs, no further,
+        // and the rotors' range alone bounds s̈.
+        let (k, dk) = self.speed_cap(&self.k_hi, s);
+        let pace = sched.ds.max(0.0);
+        let (path, within) = if k >= pace * pace {
+            ((k.max(0.0).sqrt(), 0.5 * dk), true)
+        } else {
+            let (k, dk) = self.speed_cap(&self.k_wide, s);
+            (if k > pace * pace { (pace, sched.dds) } else { (k.max(0.0).sqrt(), 0.5 * dk) }, false)
+        };
+        let [(lo, hi), (lo_s, hi_s), (lo_v, _)] = [0, 1, 2].map(|i| if within { (margin[i].0.max(rotors[i].0), margin[i].1.min(rotors[i].1)) } else { rotors[i] });
         let c = 0.25 * gain;
         // A braking curve plans with the deceleration the rotors give at the speed it brakes
         // to: at the reference's own speed it vanishes on the maximum-velocity curve, which the
@@ -256,12 +285,12 @@ impl Progress {
         // The leash grows with the vehicle's pace, from `probe` standing still to `leash` at the
         // nominal pace: a held vehicle is pulled by the PD toward a point `probe` ahead only, and
         // at the release that pull, not a long one, starts it.
-        let leash = self.options.probe.max(leash * v_v.abs().min(1.0));
+        // A vehicle moving backwards (pushed back) is waited for, not chased: its backward speed
+        // fed forward would carry the reference, and with it the vehicle, further back.
+        let forward = v_v.max(0.0);
+        let leash = self.options.probe.max(leash * forward.min(1.0));
         let (w, dw) = approach(s_v + leash - s, planned(-lo_v), c);
-        let vehicle = (v_v + w, dw * (v_v - v));
-        // Under the controllable set's upper end: d(√K)/dt = K'/2 on it.
-        let (k, dk) = self.speed_cap(s);
-        let path = (k.max(0.0).sqrt(), 0.5 * dk);
+        let vehicle = (forward + w, dw * (forward - v));
         let (target, ff) = [schedule, vehicle, path].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
         (ff + gain * (target - v), (lo, hi), sched.dds, target == path.0)
     }
@@ -285,9 +314,9 @@ mod tests {
         let vehicle = Vehicle::preset("neo11-tilted").unwrap();
         let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
         let build = |margin| Topp::new(&path, &vehicle, G, 0.0, 40.0, &Options { margin, intervals: 2000, ..Options::default() }).unwrap();
-        let m = RotorMargin::default();
-        let physical = WrenchSet::new(&vehicle, RotorMargin { lo: 0.0, hi: 1.0 }).unwrap();
-        let mut progress = Progress::new(build(m), &build(m.reserve(options.reserve)), physical, law, options).unwrap();
+        let (m, whole) = (RotorMargin::default(), RotorMargin { lo: 0.0, hi: 1.0 });
+        let physical = WrenchSet::new(&vehicle, whole).unwrap();
+        let mut progress = Progress::new(build(m), &build(m.reserve(options.reserve)), &build(whole.reserve(options.reserve)), physical, law, options).unwrap();
         let mut rows = Vec::new();
         let s_hold = law.at(9.0).s;
         let mut own = (0.0, 0.0);

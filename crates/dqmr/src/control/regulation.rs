@@ -22,7 +22,7 @@
 //!   and the next ρ is 0 (measured: ‖μ‖ alternating 0.39 / 0.93 at 250 Hz; docs/control.md).
 
 use super::{Command, Controller, Estimator, Gains, Linearizing, Observer, Search};
-use crate::allocation::AllocationWeights;
+use crate::allocation::AllocationOptions;
 use crate::chart::{Atlas, Chart, Transfer, SAFETY_COS};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
@@ -177,7 +177,7 @@ impl Regulation {
     pub fn new(
         vehicle: &Vehicle,
         gravity: f64,
-        weights: AllocationWeights,
+        weights: AllocationOptions,
         gains: Gains,
         reference: Reference,
         options: RegulationOptions,
@@ -263,7 +263,7 @@ impl Regulation {
     /// (centred at 0) that the rotors can deliver exactly, probed along the 12 axis directions
     /// and the 60 diagonal ones `(±e_i ± e_j)/√2` by bisection; the smallest radius met. μ is
     /// read in the chart a controller would use there.
-    pub fn default_mu_max(vehicle: &Vehicle, gravity: f64, weights: AllocationWeights, reference: &Reference) -> Result<f64> {
+    pub fn default_mu_max(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, reference: &Reference) -> Result<f64> {
         let tail = Linearizing::new(vehicle, gravity, weights, "the default μ_max")?;
         let mut directions: Vec<Vector6<f64>> = Vec::with_capacity(72);
         for i in 0..6 {

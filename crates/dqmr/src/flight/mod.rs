@@ -136,7 +136,7 @@ pub fn fly_keeping(scenario: &Scenario, name: &str, controller: &mut dyn Control
 /// How a scenario's flights are measured as they fly.
 fn meter(scenario: &Scenario) -> Meter<'_> {
     let reference = scenario.reference();
-    Meter::new(reference.path(), reference.time_law(), &scenario.hold_windows(), scenario.vehicle(), 1.0)
+    Meter::new(reference.path(), reference.time_law(), &scenario.setback_windows(), scenario.vehicle(), 1.0)
 }
 
 /// The schedule σ(t), the path errors and the metrics of a log of `scenario`, whoever flew it:
@@ -144,14 +144,17 @@ fn meter(scenario: &Scenario) -> Meter<'_> {
 /// velocities for the catch-up bound, none where they are not finite), the rotor speeds and
 /// the saturation flags, where given (empty: none).
 pub fn measure(scenario: &Scenario, log: &sim::Log) -> Result<(Vec<f64>, PathErrors, FlightMetrics)> {
-    let (reference, holds) = (scenario.reference(), scenario.hold_windows());
+    let (reference, setbacks) = (scenario.reference(), scenario.setback_windows());
     let law = reference.time_law();
     let s_desired: Vec<f64> = log.t.iter().map(|t| law.at(*t).s).collect();
     let positions: Vec<Vector3<f64>> = log.states.iter().map(State::position).collect();
     let errors = metrics::path_errors(reference.path(), &log.t, &positions, &s_desired, 1.0)?;
-    let i = scenario.release_time().and_then(|r| log.t.iter().position(|t| *t >= r));
+    // The release as the metrics find it: the first sample from the end of the last setback on
+    // at which the vehicle does not move backwards along the path.
+    let moving_on = |i: usize| metrics::moving_on(reference.path(), errors.s_closest[i], &log.states[i].velocity_world());
+    let i = scenario.release_time().and_then(|_| (0..log.len()).find(|&i| log.t[i] >= scenario.after_release() && moving_on(i)));
     let release = i.map(|i| Release { index: i, t: log.t[i], s: errors.s_closest[i], velocity: log.states[i].velocity_world() });
     let bound = release.and_then(|r| scenario.bound_after(&r));
-    let metrics = FlightMetrics::compute(log, &errors, reference.path(), law, &holds, scenario.vehicle(), bound);
+    let metrics = FlightMetrics::compute(log, &errors, reference.path(), law, &setbacks, scenario.vehicle(), bound);
     Ok((s_desired, errors, metrics))
 }

@@ -11,9 +11,9 @@ use crate::scenario::{ControllerKind, Scenario};
 use crate::sim::{self, NativePlant};
 
 /// The time up to which flights of `a` and `b` under the same controller are one flight, s:
-/// where the scenarios are the same but for their [`PARTING_FIELDS`], the shorter duration, the time their disturbances part
-/// ([`crate::disturbance::shared_until`]) or, where their releases differ
-/// ([`Scenario::release_time`]), the first of those, whichever is first; 0 otherwise.
+/// where the scenarios are the same but for their [`PARTING_FIELDS`], the shorter duration or
+/// the time their disturbances part ([`crate::disturbance::shared_until`]), whichever is first;
+/// 0 otherwise.
 ///
 /// ```
 /// use dqmr::flight::shared_until;
@@ -53,16 +53,10 @@ pub(super) fn trunk_key(s: &Scenario) -> Option<String> {
 
 /// [`shared_until`] of two scenarios with the same [`trunk_key`].
 pub(super) fn schedule_shared_until(a: &Scenario, b: &Scenario) -> f64 {
-    let shared = crate::disturbance::shared_until(&a.spec().disturbances, &b.spec().disturbances).min(a.duration()).min(b.duration());
-    // The metrics count "after the release" from it (the schedule's start without one):
-    // flights released apart are measured alike only until the first release.
-    match (a.release_time(), b.release_time()) {
-        (ra, rb) if ra == rb => shared,
-        (ra, rb) => {
-            let t0 = a.reference().time_law().t0();
-            shared.min(ra.unwrap_or(t0)).min(rb.unwrap_or(t0))
-        }
-    }
+    // The metrics count "after the release" from the end of the last hold, pulse or gust: two
+    // lists that part at a window's start part no later than either's release, which is the end
+    // of a window no sooner than it starts, so the disturbances alone decide.
+    crate::disturbance::shared_until(&a.spec().disturbances, &b.spec().disturbances).min(a.duration()).min(b.duration())
 }
 
 /// A metrics-only flight of a scenario between two control steps, owning what it carries, so
@@ -120,11 +114,11 @@ impl<'a> Airborne<'a> {
 
     /// A copy of this flight, the flight of a `scenario` that agrees with its own until its
     /// control step now ([`shared_until`], [`sim::Rates::steps_before`]), flying on as that
-    /// scenario's: under its disturbances from now on, measured against its holds. `None`
+    /// scenario's: under its disturbances from now on, measured against its setbacks. `None`
     /// where the controller cannot be copied.
     pub(super) fn continue_as(&self, scenario: &'a Scenario) -> Option<Self> {
         let mut meter = self.meter.clone();
-        meter.rescheduled(&scenario.hold_windows());
+        meter.rescheduled(&scenario.setback_windows());
         Some(Airborne {
             scenario,
             controller: self.controller.fork()?,

@@ -72,8 +72,8 @@ impl ControllerKind {
 }
 
 /// What recovery-optimal's progress governor is built from: path, vehicle, gravity, schedule,
-/// `[topp]` and `[recovery_optimal]`.
-type ProgressKey = (PathSpec, VehicleSpec, f64, TimingSpec, ToppSpec, RecoveryOptimalSpec);
+/// `[topp]`, `[recovery_optimal]` and the steady wind.
+type ProgressKey = (PathSpec, VehicleSpec, f64, TimingSpec, ToppSpec, RecoveryOptimalSpec, [f64; 3]);
 
 /// Progress governors built last ([`Scenario::progress`]).
 static BUILT_PROGRESS: crate::recent::Recent<ProgressKey, Progress, 4> = crate::recent::Recent::new();
@@ -115,15 +115,17 @@ impl Scenario {
             return Ok(p.clone());
         }
         let sp = &self.spec;
-        let key = (sp.path.clone(), sp.vehicle.clone(), sp.gravity, sp.timing.clone(), sp.topp.clone(), sp.recovery_optimal.clone());
+        let key = (sp.path.clone(), sp.vehicle.clone(), sp.gravity, sp.timing.clone(), sp.topp.clone(), sp.recovery_optimal.clone(), self.steady_wind().into());
         let progress = BUILT_PROGRESS.get_or_build(&key, || {
             let o = &self.spec.recovery_optimal;
             let options = ProgressOptions { leash: o.leash, probe: o.probe, brake: o.brake, gain: o.gain, jerk: o.jerk, reserve: o.reserve };
             let end = self.reference.path().duration();
-            let reserved = self.topp(0.0, end, Some(self.topp_margin().reserve(o.reserve)))?;
             let [lo, hi] = o.rotor_range;
-            let physical = WrenchSet::new(&self.vehicle, RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?)?;
-            Progress::new(self.topp(0.0, end, None)?, &reserved, physical, *self.reference.time_law(), options)
+            let whole = RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?;
+            let topp = self.topp(0.0, end, None)?;
+            let reserved = topp.with_set(&WrenchSet::new(&self.vehicle, self.topp_margin().reserve(o.reserve))?);
+            let wide = topp.with_set(&WrenchSet::new(&self.vehicle, whole.reserve(o.reserve))?);
+            Progress::new(topp, &reserved, &wide, WrenchSet::new(&self.vehicle, whole)?, *self.reference.time_law(), options)
         })?;
         Ok(self.progress.get_or_init(|| progress).clone())
     }

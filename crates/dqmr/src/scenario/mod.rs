@@ -11,7 +11,7 @@
 //! assert_eq!(scenario.controllers().len(), 6);
 //! ```
 
-use crate::allocation::AllocationWeights;
+use crate::allocation::AllocationOptions;
 use crate::chart::Atlas;
 use crate::control::{Gains, Observer, PidGains, Progress, Recovery, RecoveryVariant, Regulation, RegulationOptions, Tail};
 use crate::disturbance::{Disturbance, Disturbances};
@@ -44,7 +44,7 @@ pub struct Scenario {
     reference: Reference,
     gains: Gains,
     rates: Rates,
-    weights: AllocationWeights,
+    weights: AllocationOptions,
     pid: PidGains,
     regulation: RegulationOptions,
     controllers: Vec<ControllerKind>,
@@ -144,8 +144,7 @@ impl Scenario {
             ));
         }
         let weights = spec.allocation;
-        positive("allocation.force", weights.force)?;
-        positive("allocation.torque", weights.torque)?;
+        weights.validate("allocation")?;
         let pid = spec.pid;
         pid.validate()?;
         Atlas::new(spec.charts.max_distance)?;
@@ -249,19 +248,26 @@ impl Scenario {
         self.spec.duration.expect("set in Scenario::new")
     }
 
-    /// The hold that ends last, `(start, end)` s: the one a flight is released from.
-    pub fn last_hold(&self) -> Option<(f64, f64)> {
-        metrics::last_hold(&self.hold_windows())
+    /// The windows `(start, end)` of the holds, pulses and gusts: what can set the vehicle back
+    /// ([`crate::disturbance::setback_windows`]).
+    pub fn setback_windows(&self) -> Vec<(f64, f64)> {
+        crate::disturbance::setback_windows(&self.spec.disturbances)
     }
 
-    /// The end of the last hold, s: the release, the state the catch-up bound starts from
-    /// ([`Scenario::bound_after`]). `None` without a hold.
+    /// The hold that ends last, `(start, end)` s.
+    pub fn last_hold(&self) -> Option<(f64, f64)> {
+        metrics::last_window(&self.hold_windows())
+    }
+
+    /// The end of the last hold, pulse or gust, s: the release, where the recovery is timed
+    /// from and the catch-up bound starts ([`Scenario::bound_after`]). `None` without one.
     pub fn release_time(&self) -> Option<f64> {
-        metrics::last_release(&self.hold_windows())
+        metrics::last_release(&self.setback_windows())
     }
 
     /// From when the metrics count "after the release" (`lambda_max_after_release_m`,
-    /// `delta_recovery_time_s`), s: the release, or the schedule's start where nothing is held.
+    /// `delta_recovery_time_s`), s: the release, or the schedule's start where nothing sets the
+    /// vehicle back.
     pub fn after_release(&self) -> f64 {
         metrics::counted_from(self.release_time(), self.reference.time_law().t0())
     }

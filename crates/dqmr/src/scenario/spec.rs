@@ -3,7 +3,7 @@
 //! [`super::Scenario::new`] checks what the types alone cannot.
 
 use super::ControllerKind;
-use crate::allocation::AllocationWeights;
+use crate::allocation::AllocationOptions;
 use crate::control::{PidGains, ProgressOptions, RegulationOptions};
 use crate::disturbance::{Disturbance, SensorNoise};
 use crate::path::PathSpec;
@@ -355,7 +355,7 @@ pub struct ScenarioSpec {
     pub pid: PidGains,
     /// `[allocation]`: how the rotors share a wrench they cannot all deliver.
     #[serde(default)]
-    pub allocation: AllocationWeights,
+    pub allocation: AllocationOptions,
     /// `[[disturbances]]`: what happens to the vehicle besides its controller, by `kind`.
     #[serde(default, deserialize_with = "indexed_disturbances")]
     pub disturbances: Vec<Disturbance>,

@@ -2,23 +2,36 @@
 //! path, vehicle and `[topp]` grid, and the catch-up bound from a flight's state at its release.
 
 use super::Scenario;
+use crate::disturbance::Disturbance;
 use crate::error::Result;
 use crate::metrics::Release;
 use crate::topp::{CatchUp, Options, RotorMargin, Topp};
+use nalgebra::Vector3;
 
 impl Scenario {
+    /// The steady wind of the scenario's `wind` disturbances together, world frame, m/s: what
+    /// the bound and the time-optimal governor plan in (gusts and turbulence come and go, and
+    /// are left to the feedback).
+    pub fn steady_wind(&self) -> Vector3<f64> {
+        self.spec.disturbances.iter().fold(Vector3::zeros(), |sum, d| match d {
+            Disturbance::Wind { velocity } => sum + Vector3::from(*velocity),
+            _ => sum,
+        })
+    }
+
     /// The rotor range of the TOPP bound, `[topp] margin`.
     pub fn topp_margin(&self) -> RotorMargin {
         RotorMargin { lo: self.spec.topp.margin[0], hi: self.spec.topp.margin[1] }
     }
 
-    /// TOPP on the scenario's path between `s0` and `s1` for its vehicle and gravity, on the
+    /// TOPP on the scenario's path between `s0` and `s1` for its vehicle, gravity and steady
+    /// wind ([`Scenario::steady_wind`]), on the
     /// `[topp]` grid density (intervals per path duration, at least 2), with `margin` or the
     /// scenario's.
     pub fn topp(&self, s0: f64, s1: f64, margin: Option<RotorMargin>) -> Result<Topp> {
         let path = self.reference.path();
         let n = ((self.spec.topp.intervals as f64 * (s1 - s0) / path.duration()).ceil() as usize).max(2);
-        let options = Options { margin: margin.unwrap_or(self.topp_margin()), intervals: n, discretization: self.spec.topp.discretization };
+        let options = Options { margin: margin.unwrap_or(self.topp_margin()), intervals: n, discretization: self.spec.topp.discretization, wind: self.steady_wind() };
         Topp::new(path, &self.vehicle, self.spec.gravity, s0, s1, &options)
     }
 

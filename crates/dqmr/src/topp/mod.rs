@@ -32,9 +32,11 @@ mod tests;
 pub use catch_up::CatchUp;
 pub use wrench_set::{RotorMargin, WrenchSet};
 
+use crate::allocation::{AllocationOptions, Allocator};
+use crate::dynamics::{Environment, Multirotor, State};
 use crate::error::{positive, Error, Result};
 use crate::path::Path;
-use crate::vehicle::Vehicle;
+use crate::vehicle::{Vehicle, Wrench};
 use lp::{project, Row, SLACK};
 use nalgebra::{UnitQuaternion, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -65,12 +67,15 @@ pub struct Options {
     pub intervals: usize,
     /// Collocation or interpolation.
     pub discretization: Discretization,
+    /// Steady wind, world frame, m/s: its rotor drag on the vehicle in the path's pose becomes
+    /// part of the wrench the rotors must make ([`air_wrench`]).
+    pub wind: Vector3<f64>,
 }
 
 impl Default for Options {
     /// The default margin, 1000 intervals, interpolation.
     fn default() -> Self {
-        Options { margin: RotorMargin::default(), intervals: 1000, discretization: Discretization::default() }
+        Options { margin: RotorMargin::default(), intervals: 1000, discretization: Discretization::default(), wind: Vector3::zeros() }
     }
 }
 
@@ -103,6 +108,31 @@ pub fn coefficients(path: &Path, vehicle: &Vehicle, gravity: f64, s: f64) -> Coe
         b: stack(r.inverse_transform_vector(&p.d2) * m, j * omega_d + omega.cross(&(j * omega))),
         c: stack(r.inverse_transform_vector(&Vector3::z()) * (m * gravity), Vector3::zeros()),
     }
+}
+
+/// The steady `wind`'s wrench `[f; τ]` (body frame) on `vehicle` hovering in the path's pose at
+/// `s`: the rotor drag of the model (docs/model.md) at the rotor speeds that hold that attitude
+/// against gravity, from the air crossing the discs at the wind's speed. The drag of the
+/// vehicle's own motion along the path (linear in `ṡ`, which `W = a s̈ + b ṡ² + c` has no room
+/// for) is left out, as it is without wind.
+///
+/// ```
+/// use dqmr::{path::Path, topp::air_wrench, Vehicle};
+/// use nalgebra::Vector3;
+/// let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 1]\nend = [4, 0, 1]\nspeed = 1.0").unwrap();
+/// let v = Vehicle::preset("neo11-tilted").unwrap();
+/// let push = air_wrench(&path, &v, 9.81, &Vector3::new(2.0, 0.0, 0.0), 1.0);
+/// // Level, a wind along +x pushes along +x; twice the wind, twice the push.
+/// assert!(push.x > 0.0 && push.y.abs() < 1e-9 * push.x);
+/// let twice = air_wrench(&path, &v, 9.81, &Vector3::new(4.0, 0.0, 0.0), 1.0);
+/// assert!((twice.x - 2.0 * push.x).abs() < 1e-12);
+/// ```
+pub fn air_wrench(path: &Path, vehicle: &Vehicle, gravity: f64, wind: &Vector3<f64>, s: f64) -> Vector6<f64> {
+    let pose = path.pose_jet(s).value;
+    let hover = Allocator::new(vehicle, AllocationOptions::default()).allocate(&Wrench::from_force_first(&coefficients(path, vehicle, gravity, s).c));
+    let x = State::from_pose(&path.position(s), &UnitQuaternion::new_unchecked(pose.real), Vector3::zeros(), Vector3::zeros());
+    let plant = Multirotor::new(vehicle.clone(), gravity);
+    plant.air_and_external(&x, &hover.speeds, &Environment { wind: *wind, ..Environment::default() }).force_first()
 }
 
 /// An interval of `ṡ²`.
@@ -143,7 +173,10 @@ pub struct Topp {
     feasible: Vec<Option<Interval>>,
     /// What the rows came from, for the limits between nodes and under an extra wrench.
     coefficients: Vec<Coefficients>,
+    /// The steady wind's wrench at each node, taken out of `c` (empty in calm air).
+    air: Vec<Vector6<f64>>,
     set: WrenchSet,
+    discretization: Discretization,
 }
 
 /// The `s̈` range cut by one facet, `e s̈ <= room`: an upper bound, a lower one, or, where `e = 0`
@@ -180,8 +213,11 @@ impl Topp {
         }
         let set = WrenchSet::new(vehicle, options.margin)?;
         let s: Vec<f64> = (0..=intervals).map(|i| s0 + (s1 - s0) * i as f64 / intervals as f64).collect();
-        let coefficients: Vec<Coefficients> = s.iter().map(|&si| coefficients(path, vehicle, gravity, si)).collect();
-        Self::from_coefficients(s, &coefficients, &set, options.discretization)
+        let calm: Vec<Coefficients> = s.iter().map(|&si| coefficients(path, vehicle, gravity, si)).collect();
+        let air: Vec<Vector6<f64>> =
+            if options.wind == Vector3::zeros() { Vec::new() } else { s.iter().map(|&si| air_wrench(path, vehicle, gravity, &options.wind, si)).collect() };
+        let coefficients: Vec<Coefficients> = calm.iter().zip(air.iter().chain(std::iter::repeat(&Vector6::zeros()))).map(|(k, w)| Coefficients { c: k.c - w, ..*k }).collect();
+        Ok(Topp { air, ..Self::from_coefficients(s, &coefficients, &set, options.discretization)? })
     }
 
     /// The constraints `W(s_i) = a_i u + b_i x + c_i ∈ set` on increasing nodes `s`, for
@@ -226,7 +262,14 @@ impl Topp {
                 project(&sys).map(|(lo, hi)| Interval { lo, hi })
             })
             .collect();
-        Ok(Topp { s, rows, own: set.len(), feasible, coefficients: coefficients.to_vec(), set: set.clone() })
+        Ok(Topp { s, rows, own: set.len(), feasible, coefficients: coefficients.to_vec(), air: Vec::new(), set: set.clone(), discretization })
+    }
+
+    /// The same grid and path (and wind) with the rotors' wrenches limited to `set` instead.
+    pub fn with_set(&self, set: &WrenchSet) -> Topp {
+        let coefficients = &self.coefficients;
+        let topp = Self::from_coefficients(self.s.clone(), coefficients, set, self.discretization).expect("a grid and coefficients that built a TOPP");
+        Topp { air: self.air.clone(), ..topp }
     }
 
     /// The grid nodes.
@@ -271,7 +314,18 @@ impl Topp {
     /// `set`'s facets against the coefficients at every node, for
     /// [`Topp::acceleration_ranges_in`].
     pub fn facet_table(&self, set: &WrenchSet) -> FacetTable {
-        let rows = self.coefficients.iter().flat_map(|k| set.facets().map(move |(n, _)| [n.dot(&k.a), n.dot(&k.b), n.dot(&k.c)])).collect();
+        self.table(set, false)
+    }
+
+    /// [`Topp::facet_table`] in calm air: for an extra wrench that estimates the wind's itself
+    /// (a disturbance observer's), which the steady wind's would count twice.
+    pub fn facet_table_in_calm_air(&self, set: &WrenchSet) -> FacetTable {
+        self.table(set, true)
+    }
+
+    fn table(&self, set: &WrenchSet, calm: bool) -> FacetTable {
+        let air = |i: usize| if calm { self.air.get(i).copied().unwrap_or_default() } else { Vector6::zeros() };
+        let rows = self.coefficients.iter().enumerate().flat_map(|(i, k)| set.facets().map(move |(n, _)| [n.dot(&k.a), n.dot(&k.b), n.dot(&(k.c + air(i)))])).collect();
         FacetTable { rows, normals: set.facets().map(|(n, h)| (*n, h)).collect::<Vec<_>>().into() }
     }
 

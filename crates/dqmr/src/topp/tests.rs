@@ -6,7 +6,7 @@ use nalgebra::{Matrix3, Matrix6};
 const G: f64 = 9.81;
 
 fn opts(margin: RotorMargin, intervals: usize) -> Options {
-    Options { margin, intervals, discretization: Discretization::Interpolation }
+    Options { margin, intervals, discretization: Discretization::Interpolation, ..Options::default() }
 }
 
 fn tilted() -> Vehicle {
@@ -57,7 +57,7 @@ fn straight_segment_is_bang_bang_in_closed_form() {
     let (dec, acc) = segment_accel_range(&v, &path, margin);
     assert!(acc > 0.5 && dec < -0.5, "u in [{dec}, {acc}]");
     for (discretization, (v0, v1)) in [Discretization::Collocation, Discretization::Interpolation].into_iter().flat_map(|d| [(d, (0.0, 0.0)), (d, (0.5, 0.2)), (d, (1.0, 1.5))]) {
-        let topp = Topp::new(&path, &v, G, 0.0, length, &Options { margin, intervals: 1000, discretization }).unwrap();
+        let topp = Topp::new(&path, &v, G, 0.0, length, &Options { margin, intervals: 1000, discretization, ..Options::default() }).unwrap();
         // Accelerate at `acc` from x0, brake at |dec| into x1: x0 + 2 acc s* = x1 + 2|dec|(L − s*).
         let d = -dec;
         let s_star = (v1 * v1 + 2.0 * d * length - v0 * v0) / (2.0 * (acc + d));

@@ -91,12 +91,12 @@ fn flights_that_share_their_start_in_a_batch_are_each_flight_alone() {
         assert_alone(&jobs, &alone, threads);
     }
     // Pairs (one family each, so that one is copied off the other) where the metrics' release
-    // matters: a second hold against a gust from its start (the last holds end apart, so the
-    // two are measured alike only until the first of them ends), and two durations (one flight
-    // until the shorter ends, long after the release).
+    // matters: a second hold against a gust from its start (each releases the flight when it
+    // ends, 6 s; they part when they start), and two durations (one flight until the shorter
+    // ends, long after the release).
     let shorter = Scenario::from_toml(&(TEXT.replace("seed = 3", "seed = 0").replace("duration = 8.0", "duration = 7.5") + &gust(5.0))).unwrap();
     let pairs = [(&scenarios[0], with(0, 1.5, "[[disturbances]]\nkind = \"hold\"\nstart = 5.0\nduration = 1.0\n")), (&scenarios[0], shorter)];
-    assert_eq!(flight::shared_until(pairs[0].0, &pairs[0].1), 3.5);
+    assert_eq!(flight::shared_until(pairs[0].0, &pairs[0].1), 5.0);
     assert_eq!(flight::shared_until(pairs[1].0, &pairs[1].1), 7.5);
     for (a, b) in &pairs {
         let jobs: Vec<Job> = kinds.iter().flat_map(|&controller| [Job { scenario: a, controller }, Job { scenario: b, controller }]).collect();

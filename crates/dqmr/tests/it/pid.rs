@@ -15,7 +15,7 @@
 //! (exact, noise-free) state it saw, so each step's integrals are read back by solving these two
 //! lines for `I_p`, `I_R` ([`position_integral`], [`attitude_integral`]).
 
-use dqmr::allocation::{AllocationWeights, Allocator};
+use dqmr::allocation::{AllocationOptions, Allocator};
 use dqmr::chart::Chart;
 use dqmr::control::{Command, Controller, Gains, Pid, PidGains, Tracking};
 use dqmr::disturbance::{Disturbance, Disturbances, SensorNoise};
@@ -39,12 +39,12 @@ fn hover() -> Reference {
 }
 
 fn pid(v: &Vehicle) -> Pid {
-    Pid::new(v, G, AllocationWeights::default(), PidGains::default(), hover()).unwrap()
+    Pid::new(v, G, AllocationOptions::default(), PidGains::default(), hover()).unwrap()
 }
 
 /// The PD tracking controller the other comparisons use, k_p = k_d = 4 on every channel.
 fn pd(v: &Vehicle) -> Tracking {
-    Tracking::new(v, G, AllocationWeights::default(), Gains::uniform(4.0, 4.0).unwrap(), hover()).unwrap()
+    Tracking::new(v, G, AllocationOptions::default(), Gains::uniform(4.0, 4.0).unwrap(), hover()).unwrap()
 }
 
 /// Flies `c` from rest at the origin for `duration` s (1 kHz physics, 500 Hz control) under one
@@ -157,7 +157,7 @@ fn the_integrals_stop_at_their_clamps_and_leave_the_clamped_loops_offset() {
         let gains = PidGains { position: [4.0, ki, 4.0], ..Default::default() };
         let (kp, lp) = (gains.position[0], gains.position_integral_limit);
         assert!(f / (m * ki) > lp, "the push must need more than the clamp");
-        let mut c = Pid::new(&v, G, AllocationWeights::default(), gains, hover()).unwrap();
+        let mut c = Pid::new(&v, G, AllocationOptions::default(), gains, hover()).unwrap();
         let flight = pushed(&mut c, &v, 30.0, (0.0, 30.0), [f, 0.0, 0.0], [0.0; 3]);
         let log = &flight.log;
         assert_eq!(saturated(log), 0, "the clamp, not the freeze, must be what stops the integral");
@@ -211,7 +211,7 @@ impl TranscribedPid {
         TranscribedPid {
             mass: v.mass(),
             inertia: *v.inertia(),
-            allocator: Allocator::new(v, AllocationWeights::default()),
+            allocator: Allocator::new(v, AllocationOptions::default()),
             gains: PidGains::default(),
             reference: hover(),
             integral_p: Vector3::zeros(),

@@ -4,7 +4,7 @@
 //! Lyapunov equation in the crate's unit tests); the search's Newton steps, window and fallback
 //! grid are what is under test.
 
-use dqmr::allocation::AllocationWeights;
+use dqmr::allocation::AllocationOptions;
 use dqmr::chart::Chart;
 use dqmr::control::{lyapunov_p, Gains, Regulation, RegulationOptions};
 use dqmr::dynamics::State;
@@ -26,7 +26,7 @@ fn paper_reference() -> Reference {
 
 fn regulation(gains: Gains) -> Regulation {
     let v = Vehicle::preset("neo11-tilted").unwrap();
-    Regulation::new(&v, 9.81, AllocationWeights::default(), gains, paper_reference(), RegulationOptions::default(), None).unwrap()
+    Regulation::new(&v, 9.81, AllocationOptions::default(), gains, paper_reference(), RegulationOptions::default(), None).unwrap()
 }
 
 /// argmin over `[lo, hi]` of φ(τ) = ‖z − z_d(τ)‖²_P, on a grid of 1e-5 s, and the minimum.
