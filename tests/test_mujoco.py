@@ -327,3 +327,44 @@ def test_side_by_side_panels_are_each_flight_alone():
     assert np.abs(panels[0].astype(int) - panels[1]).mean() > 0.5
     with pytest.raises(ValueError, match="layout = 'grid'"):
         next(render.frames(s, flights, t, (320, 120), "grid"))
+
+
+def _octorotor():
+    # Eight rotors of the Neo 11's constants on a 0.3 m circle, canted ±25° about their arms.
+    c, rotors = np.radians(25.0), []
+    for i in range(8):
+        th, sign = 2 * np.pi * i / 8, 1.0 if i % 2 == 0 else -1.0
+        axis = [sign * np.sin(c) * np.sin(th), -sign * np.sin(c) * np.cos(th), np.cos(c)]
+        rotors.append(
+            {"position": [0.3 * np.cos(th), 0.3 * np.sin(th), 0.0], "axis": axis, "spin": "ccw" if i % 2 == 0 else "cw"}
+        )
+    constants = {"k_f": 1.269e-5, "k_m": 0.016754, "w_max": 1047.2, "tau_up": 0.0182, "tau_down": 0.0182, "drag": 2.0673e-4}
+    return {"mass": 4.2, "inertia": [0.09, 0.09, 0.17], **constants, "rotors": rotors}
+
+
+@pytest.mark.parametrize("case", ["octorotor", "wind from 270°", "a push"])
+def test_recovery_holds_its_targets_on_mujoco(case):
+    # The native table of crates/dqmr/tests/it/recovery.rs on the other plant: back on schedule
+    # within 1.25× the bound from the flight's own state, λ after the release at most twice
+    # regulation's, under 0.5% of the steps after the release saturated, at the end on time.
+    spec = copy.deepcopy(dqmr.Scenario.paper().spec)
+    spec["observer"] = {"controllers": ["regulation", "recovery-optimal"]}
+    if case == "octorotor":
+        spec["vehicle"] = _octorotor()
+    elif case == "wind from 270°":
+        spec["disturbances"].append({"kind": "wind", "velocity": [0.0, -1.5, 0.0]})
+    else:
+        paper = dqmr.Scenario.paper()
+        s9 = float(paper.s_desired(9.0))
+        tangent = np.asarray(paper.path.position(s9 + 1e-4)) - np.asarray(paper.path.position(s9 - 1e-4))
+        push = -8.0 * tangent / np.linalg.norm(tangent)
+        spec["disturbances"] = [{"kind": "pulse", "start": 9.0, "duration": 1.0, "force": push.tolist()}]
+    scenario = dqmr.Scenario(spec)
+    regulation, optimal = (scenario.fly(c, backend="mujoco") for c in ("regulation", "recovery-optimal"))
+    m = optimal["metrics"]
+    assert optimal["error"] is None and regulation["error"] is None
+    assert m["catch_up_bound_s"] <= m["delta_recovery_time_s"] <= 1.25 * m["catch_up_bound_s"], m
+    assert m["lambda_max_after_release_m"] <= 2 * regulation["metrics"]["lambda_max_after_release_m"], m
+    after = optimal["t"] >= scenario.after_release
+    assert optimal["saturated"][after].mean() < 0.005
+    assert m["completion_time_s"] <= scenario.nominal_end_time + 0.05, m

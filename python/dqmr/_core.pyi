@@ -162,6 +162,7 @@ class FlightMetrics(TypedDict):
     delta_recovery_time_s: float | None
     catch_up_bound_s: float | None
     completion_time_s: float | None
+    stalled_s: float
     path_skipped_m: float
     saturated_fraction: float
     mean_total_thrust_n: float

@@ -96,6 +96,10 @@ def write_manifest(out: Path, written: list[Path], scenario=None) -> Path:
     return out / MANIFEST
 
 
+#: A flight that stood still behind its schedule for longer than this, s, says so under the table.
+STALL_WARNING_S = 1.0
+
+
 def table(flights: dict) -> str:
     """The main metrics as a fixed-width table."""
     head = (
@@ -116,6 +120,8 @@ def table(flights: dict) -> str:
         )
         if f["error"]:
             lines.append(f"  stopped: {f['error']}")
+        if m["stalled_s"] > STALL_WARNING_S:
+            lines.append(f"  stalled: {m['stalled_s']:.1f} s behind its schedule without moving along the path")
     return "\n".join(lines)
 
 

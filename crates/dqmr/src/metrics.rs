@@ -134,6 +134,10 @@ pub struct FlightMetrics {
     pub catch_up_bound_s: Option<f64>,
     /// When the foot point reaches the path's end with the vehicle on the path, s.
     pub completion_time_s: Option<f64>,
+    /// The longest time after the release that the vehicle, [`ON_SCHEDULE`] or more behind its
+    /// schedule and short of the path's end, moved less than [`ON_SCHEDULE`] along the path, s:
+    /// a flight that stopped making progress (0 for one that kept moving).
+    pub stalled_s: f64,
     /// Arc length the foot point jumped forward over, m: the part of the path a vehicle that
     /// cut across to a later branch did not fly (0 for one that followed the path).
     pub path_skipped_m: f64,
@@ -189,6 +193,10 @@ struct Summary {
     settled: Option<f64>,
     unsettled: bool,
     completion: Option<f64>,
+    /// Where and when the foot point was last [`ON_SCHEDULE`] along the path from the previous
+    /// such point (behind the schedule, after the release), and the longest time since one.
+    progress_mark: Option<(f64, f64)>,
+    stalled: f64,
     skipped: f64,
     /// `L(s⊥)` of the previous sample.
     previous_arc: Option<f64>,
@@ -218,6 +226,8 @@ impl Summary {
             settled: None,
             unsettled: true,
             completion: None,
+            progress_mark: None,
+            stalled: 0.0,
             skipped: 0.0,
             previous_arc: None,
             k_f,
@@ -255,6 +265,12 @@ impl Summary {
         if self.completion.is_none() && self.length - arc < END_TOLERANCE && lambda < ON_PATH {
             self.completion = Some(t);
         }
+        // A stall: behind the schedule, short of the end, not moving along the path.
+        match self.progress_mark {
+            _ if self.release.is_none() || self.completion.is_some() || delta < ON_SCHEDULE => self.progress_mark = None,
+            Some((t_mark, arc_mark)) if (arc - arc_mark).abs() < ON_SCHEDULE => self.stalled = self.stalled.max(t - t_mark),
+            _ => self.progress_mark = Some((t, arc)),
+        }
         if let Some(previous) = self.previous_arc.filter(|_| jump) {
             self.skipped += (arc - previous).max(0.0);
         }
@@ -280,6 +296,7 @@ impl Summary {
             delta_recovery_time_s: self.settled.zip(self.release).map(|(s, r)| s - r),
             catch_up_bound_s,
             completion_time_s: self.completion,
+            stalled_s: self.stalled,
             path_skipped_m: self.skipped,
             saturated_fraction: if rows == 0 { 0.0 } else { self.saturated as f64 / rows as f64 },
             mean_total_thrust_n: if self.thrust_rows == 0 { 0.0 } else { self.thrust / self.thrust_rows as f64 },

@@ -133,6 +133,7 @@ def table(result: dict) -> str:
         ("back on schedule", "never" if back is None else fmt(back, "s")),
         ("TOPP bound", fmt(bound, "s")),
         ("done at", "never" if m["completion_time_s"] is None else fmt(m["completion_time_s"], "s")),
+        ("stalled", fmt(m["stalled_s"], "s")),
         ("path skipped", fmt(m["path_skipped_m"], "m")),
         ("saturated", "-" if m["saturated_fraction"] is None else f"{m['saturated_fraction']:.1%}"),
     ]

@@ -132,8 +132,8 @@ impl Progress {
         // The backward pass stops at the last node it cannot get through: name that one.
         if let Some(i) = wide_sets.iter().rposition(Option::is_none) {
             return Err(Error::Infeasible(format!(
-                "recovery-optimal: at s = {:.4} no speed lets the vehicle go on to the path's end within the rotor range less the reserve ({}); \
-                 a gentler attitude profile, a wider [recovery_optimal] rotor_range or a smaller reserve",
+                "recovery-optimal: at s = {:.4} no speed lets the vehicle go on to the path's end within the rotor range of its speed cap (reserve {}); \
+                 a gentler attitude profile, less wind or a wider [recovery_optimal] rotor_range",
                 grid[i], options.reserve
             )));
         }

@@ -8,6 +8,7 @@ use crate::error::{Error, Result};
 use crate::path::PathSpec;
 use crate::topp::{RotorMargin, WrenchSet};
 use crate::vehicle::VehicleSpec;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// The controllers a scenario can fly, by name.
@@ -124,8 +125,20 @@ impl Scenario {
             let whole = RotorMargin::new("recovery_optimal.rotor_range", lo, hi)?;
             let topp = self.topp(0.0, end, None)?;
             let reserved = topp.with_set(&WrenchSet::new(&self.vehicle, self.topp_margin().reserve(o.reserve))?);
-            let wide = topp.with_set(&WrenchSet::new(&self.vehicle, whole.reserve(o.reserve))?);
-            Progress::new(topp, &reserved, &wide, WrenchSet::new(&self.vehicle, whole)?, *self.reference.time_law(), options)
+            // The floor under the cap: the rotor range less the reserve, or where some node of
+            // the path admits no speed in it (a strong wind), the range itself, or the rotors'
+            // physical one; refused where not even that lets the vehicle through.
+            let mut last = None;
+            for range in [whole.reserve(o.reserve), whole, RotorMargin { lo: 0.0, hi: 1.0 }] {
+                let wide = topp.with_set(&WrenchSet::new(&self.vehicle, range)?);
+                match Progress::new(topp.clone(), &reserved, &wide, WrenchSet::new(&self.vehicle, whole)?, *self.reference.time_law(), options) {
+                    Err(Error::Infeasible(why)) => last = Some(why),
+                    built => return built,
+                }
+            }
+            let wind = self.steady_wind();
+            let wind = if wind == Vector3::zeros() { String::new() } else { format!(" in the steady wind of {:?} m/s", wind.as_slice()) };
+            Err(Error::Infeasible(format!("{} (not even the rotors' whole range holds the path's pose there{wind})", last.expect("three ranges tried"))))
         })?;
         Ok(self.progress.get_or_init(|| progress).clone())
     }

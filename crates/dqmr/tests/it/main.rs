@@ -9,5 +9,6 @@ mod metrics_in_flight;
 mod metrics_synthetic;
 mod paper;
 mod pid;
+mod recovery;
 mod regulation;
 mod scenario_format;

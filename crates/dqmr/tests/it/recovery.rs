@@ -1,0 +1,136 @@
+//! Time-optimal recovery where real flights are: the paper's spiral and hold in steady wind from
+//! every heading of the compass, on eight and twelve rotors, after a push and after two holds
+//! (docs/control.md, "Recovery in wind, on many rotors, after a push", has the measured table).
+//!
+//! Each case is flown by `recovery-optimal` and by maneuver regulation with the same disturbance
+//! observer, and held to the targets: back on schedule no sooner than the catch-up bound from
+//! the flight's own state at its release (the bound in the scenario's wind) and within 1.25× of
+//! it; λ after the release at most twice regulation's; under 0.5% of the control steps after the
+//! release saturated; at the path's end when the schedule is.
+
+use dqmr::flight::{self, FlightResult};
+use dqmr::scenario::{ControllerKind, Scenario};
+use std::f64::consts::TAU;
+
+fn paper_text() -> String {
+    std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap()
+}
+
+/// The paper's scenario with the observer on both controllers, its hold replaced by
+/// `disturbances` (TOML) where given.
+fn scenario(disturbances: Option<&str>) -> Scenario {
+    let mut text = paper_text();
+    if let Some(d) = disturbances {
+        text.truncate(text.find("[[disturbances]]").unwrap());
+        text += d;
+    }
+    observed(text)
+}
+
+fn observed(text: String) -> Scenario {
+    Scenario::from_toml(&(text + "\n[observer]\ncontrollers = [\"regulation\", \"recovery-optimal\"]\n")).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The paper's scenario on `n` rotors of `mass` kg on a 0.3 m circle canted ±25° about their
+/// arms, spins alternating, with the Neo 11's rotor constants, the observer on both controllers.
+fn with_airframe(n: usize, mass: f64) -> Scenario {
+    let keys = format!("mass = {mass}\ninertia = [0.09, 0.09, 0.17]\nk_f = 1.269e-5\nk_m = 0.016754\nw_max = 1047.2\ntau_up = 0.0182\ntau_down = 0.0182\ndrag = 2.0673e-4\n");
+    let mut rotors = String::new();
+    let c = 25f64.to_radians();
+    for i in 0..n {
+        let (th, sign) = (TAU * i as f64 / n as f64, if i % 2 == 0 { 1.0 } else { -1.0 });
+        let spin = if i % 2 == 0 { "ccw" } else { "cw" };
+        rotors += &format!(
+            "[[vehicle.rotors]]\nposition = [{}, {}, 0.0]\naxis = [{}, {}, {}]\nspin = \"{spin}\"\n",
+            0.3 * th.cos(),
+            0.3 * th.sin(),
+            sign * c.sin() * th.sin(),
+            -sign * c.sin() * th.cos(),
+            c.cos()
+        );
+    }
+    // The rotors' tables follow every key of [vehicle]: they go where [path] starts.
+    observed(paper_text().replace("preset = \"neo11-tilted\"\ncant_deg = 20.0\n", &keys).replace("\n[path]\n", &format!("\n{rotors}\n[path]\n")))
+}
+
+const HOLD: &str = "[[disturbances]]\nkind = \"hold\"\nstart = 9.0\nduration = 7.0\n";
+
+/// Both controllers' flights of `s`.
+fn fly(s: &Scenario) -> (FlightResult, FlightResult) {
+    let [mr, ro] = [ControllerKind::Regulation, ControllerKind::RecoveryOptimal].map(|k| flight::fly(s, k).unwrap());
+    (mr, ro)
+}
+
+/// Fraction of the control steps from the release on whose allocation saturated.
+fn saturated_after_release(s: &Scenario, f: &FlightResult) -> f64 {
+    let release = s.after_release();
+    let after: Vec<bool> = f.flight.log.t.iter().zip(&f.flight.log.saturated).filter(|(t, _)| **t >= release).map(|(_, s)| *s).collect();
+    after.iter().filter(|s| **s).count() as f64 / after.len() as f64
+}
+
+/// The targets (module docs), naming the case where one is missed.
+fn assert_targets(case: &str, s: &Scenario, (mr, ro): &(FlightResult, FlightResult)) {
+    assert!(ro.flight.outcome.is_ok() && mr.flight.outcome.is_ok(), "{case}: {:?} {:?}", ro.flight.outcome, mr.flight.outcome);
+    let m = &ro.metrics;
+    let (back, bound) = (m.delta_recovery_time_s.unwrap(), m.catch_up_bound_s.unwrap());
+    assert!(back >= bound && back <= 1.25 * bound, "{case}: back on schedule {back:.2} s after the release, bound {bound:.2} s");
+    let (lambda, regulation) = (m.lambda_max_after_release_m, mr.metrics.lambda_max_after_release_m);
+    assert!(lambda <= 2.0 * regulation, "{case}: λ after the release {lambda:.4} m, regulation's {regulation:.4} m");
+    let saturated = saturated_after_release(s, ro);
+    assert!(saturated < 0.005, "{case}: {:.2}% of the steps after the release saturated", 100.0 * saturated);
+    let end = s.reference().time_law().end_time();
+    let done = m.completion_time_s.unwrap();
+    assert!(done <= end + 0.05, "{case}: at the end at {done:.2} s, the schedule at {end:.2} s");
+    assert!(m.stalled_s < 1.0, "{case}: stalled {:.2} s", m.stalled_s);
+}
+
+#[test]
+fn recovers_in_a_steady_wind_from_every_heading() {
+    for heading in (0..360).step_by(45) {
+        let a = (heading as f64).to_radians();
+        let wind = format!("[[disturbances]]\nkind = \"wind\"\nvelocity = [{}, {}, 0.0]\n", 1.5 * a.cos(), 1.5 * a.sin());
+        let s = scenario(Some(&(HOLD.to_string() + &wind)));
+        assert_targets(&format!("wind from {heading}°"), &s, &fly(&s));
+    }
+}
+
+#[test]
+fn recovers_on_eight_and_twelve_rotors() {
+    for (n, mass) in [(8, 4.2), (12, 4.8)] {
+        let s = with_airframe(n, mass);
+        assert_eq!(s.vehicle().n_rotors(), n);
+        assert_targets(&format!("{n} rotors"), &s, &fly(&s));
+    }
+}
+
+#[test]
+fn recovers_after_a_push_and_after_two_holds() {
+    // 8 N against the motion for 1 s at t = 9 s, no hold: the release is the pulse's end, or
+    // the first sample after it at which the vehicle no longer moves backwards.
+    let paper = scenario(None);
+    let (path, law) = (paper.reference().path(), paper.reference().time_law());
+    let tangent = path.position_jet(law.at(9.0).s).d1.normalize();
+    let push = format!("[[disturbances]]\nkind = \"pulse\"\nstart = 9.0\nduration = 1.0\nforce = [{}, {}, {}]\n", -8.0 * tangent.x, -8.0 * tangent.y, -8.0 * tangent.z);
+    let s = scenario(Some(&push));
+    let flights = fly(&s);
+    assert!(s.release_time() == Some(10.0));
+    let release = flights.1.flight.log.t.iter().position(|t| *t >= 10.0).unwrap();
+    // Pushed back: still moving backwards when the push ends, so the release comes later.
+    assert!(flights.1.flight.log.states[release].velocity_world().dot(&tangent) < 0.0);
+    assert_targets("a push", &s, &flights);
+    let two = "[[disturbances]]\nkind = \"hold\"\nstart = 9.0\nduration = 4.0\n[[disturbances]]\nkind = \"hold\"\nstart = 20.0\nduration = 3.0\n";
+    let s = scenario(Some(two));
+    assert_targets("two holds", &s, &fly(&s));
+}
+
+#[test]
+fn a_wind_no_rotor_range_can_fly_the_path_in_is_refused_naming_it() {
+    // 3 m/s toward +x −y: at s = 10 the spiral's pose needs a rotor below zero even at rest.
+    let d = 3.0 / 2f64.sqrt();
+    let wind = format!("[[disturbances]]\nkind = \"wind\"\nvelocity = [{d}, {}, 0.0]\n", -d);
+    let mut text = paper_text();
+    text += &wind;
+    let Err(e) = Scenario::from_toml(&text).map(|_| ()) else { panic!("flown") };
+    let e = e.to_string();
+    assert!(e.contains("recovery-optimal: at s = 10") && e.contains("not even the rotors' whole range") && e.contains("steady wind of [2.12"), "{e}");
+}
