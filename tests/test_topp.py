@@ -162,14 +162,30 @@ def test_catch_up_bound_is_on_the_schedule():
     prof = c["profile"]
     assert c["after"] == pytest.approx(c["time"] - 16.0)
     assert c["schedule_feasible"]
+    # The profile is the [topp] grid's, whose time is above the continuous optimum that "after"
+    # extrapolates to.
+    assert c["after"] < c["grid_after"] < 1.01 * c["after"]
     # The meeting is on the schedule with its speed (cruise: σ' = 1), and the profile gets there
     # no later than the bound.
     assert c["s_dot"] == pytest.approx(1.0)
     assert prof["s"][0] == 3.0 and prof["s"][-1] >= c["s"]
-    assert 16.0 + prof["duration"] <= c["time"] + 0.05
+    assert 16.0 + prof["duration"] <= 16.0 + c["grid_after"] + 0.05
     assert prof["s_dot"][-1] == pytest.approx(1.0)
     # More rotor range, earlier return.
     assert s.catch_up_bound(16.0, 3.0, 0.0, margin=(0.0, 1.0))["time"] < c["time"]
+
+
+@pytest.mark.parametrize("s, s_dot", [(3.0, 0.0), (3.0, 0.8), (8.0, 0.3)])
+def test_the_bound_is_within_half_a_percent_of_its_limit_in_the_grid(s, s_dot):
+    # The default grid's bound against the grid's own time on 16 times the intervals (its
+    # first-order error there 0.02-0.05%, docs/topp.md): within 0.5%, as docs/topp.md states;
+    # the default grid's own time is up to 1.6% above.
+    default = dqmr.Scenario.paper().catch_up_bound(16.0, s, s_dot)
+    spec = dqmr.Scenario.paper().spec
+    spec["topp"] = {"intervals": 16000}
+    fine = dqmr.Scenario(spec).catch_up_bound(16.0, s, s_dot)["grid_after"]
+    assert default["after"] == pytest.approx(fine, rel=5e-3)
+    assert abs(default["after"] / fine - 1) < abs(default["grid_after"] / fine - 1)
 
 
 def test_bad_arguments_raise_value_error():

@@ -332,6 +332,7 @@ class Profile(TypedDict):
 class CatchUpBound(TypedDict):
     time: float
     after: float
+    grid_after: float
     s: float
     s_dot: float
     schedule_feasible: bool

@@ -326,10 +326,11 @@ class Scenario:
     def catch_up_bound(self, t: float, s: float, s_dot: float, margin: tuple[float, float] | None = None) -> dict:
         """The earliest time a vehicle at path parameter ``s`` with speed ``s_dot`` at time ``t``
         (on or behind the schedule) can be on the schedule with the schedule's speed, if it
-        followed the path's pose exactly within the rotor ``margin``: ``time``, ``after``
-        (= time − t), the meeting's ``s`` and ``s_dot``, ``schedule_feasible``, and the
-        time-optimal ``profile`` (dict of arrays ``s``, ``s_dot``, ``s_ddot`` per interval,
-        ``t`` from ``t``, and ``duration``)."""
+        followed the path's pose exactly within the rotor ``margin`` (in the scenario's steady
+        wind): ``time``, ``after`` (= time − t, converged in the grid: docs/topp.md), the
+        ``[topp]`` grid's own ``grid_after``, the meeting's ``s`` and ``s_dot``,
+        ``schedule_feasible``, and the grid's time-optimal ``profile`` (dict of arrays ``s``,
+        ``s_dot``, ``s_ddot`` per interval, ``t`` from ``t``, and ``duration``)."""
         return _core.catch_up_bound(self._core, t, s, s_dot, margin)
 
     @property

@@ -30,16 +30,18 @@ fn sets<'py>(py: Python<'py>, sets: &[Option<Interval>]) -> Bound<'py, PyArray2<
 }
 
 /// The earliest time the vehicle, at `(s, s_dot)` at time `t`, can be on the schedule with the
-/// schedule's speed: `time`, `s`, `s_dot` of the meeting, `schedule_feasible`, and the
-/// time-optimal `profile` there (times from `t`).
+/// schedule's speed: `time` and `after` converged in the grid, the grid's own `grid_after`,
+/// `s`, `s_dot` of the meeting, `schedule_feasible`, and the grid's time-optimal `profile`
+/// there (times from `t`).
 #[pyfunction]
 #[pyo3(signature = (scenario, t, s, s_dot, margin = None))]
 pub(crate) fn catch_up_bound<'py>(py: Python<'py>, scenario: &PyScenario, t: f64, s: f64, s_dot: f64, margin: Option<(f64, f64)>) -> PyResult<Bound<'py, PyDict>> {
     let m = self::margin(margin)?;
-    let c = py.detach(|| scenario.inner.catch_up_bound(t, s, s_dot, m)).map_err(core_error)?;
+    let (c, after) = py.detach(|| scenario.inner.catch_up_bound(t, s, s_dot, m)).map_err(core_error)?;
     let d = PyDict::new(py);
-    d.set_item("time", c.time)?;
-    d.set_item("after", c.time - t)?;
+    d.set_item("time", t + after)?;
+    d.set_item("after", after)?;
+    d.set_item("grid_after", c.time - t)?;
     d.set_item("s", c.s)?;
     d.set_item("s_dot", c.s_dot)?;
     d.set_item("schedule_feasible", c.schedule_feasible)?;

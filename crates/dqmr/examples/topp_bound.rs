@@ -16,15 +16,16 @@ fn main() -> dqmr::Result<()> {
         let gap = scenario.reference().path().arc_length(law.at(release).s) - scenario.reference().path().arc_length(s);
         println!("cant {cant}°: held at s = {s}, Δ at release = {gap:.3} m, schedule ends at {:.3} s", law.end_time());
         for margin in [RotorMargin::new("margin", 0.0, 1.0)?, RotorMargin::default()] {
-            let c = scenario.catch_up_bound(release, s, 0.0, Some(margin))?;
+            let (c, converged) = scenario.catch_up_bound(release, s, 0.0, Some(margin))?;
             let mvc = scenario.topp(s, 40.0, Some(margin))?.max_velocity_curve()?;
             let min_mvc = mvc.iter().copied().fold(f64::INFINITY, f64::min);
             println!(
-                "  margin [{}, {}]: on schedule at t = {:.3} s ({:.3} s after release) at s = {:.3}, ṡ = {:.3}; profile peak ṡ = {:.3}; min MVC {:.3}; schedule feasible: {}",
+                "  margin [{}, {}]: on schedule at t = {:.3} s ({:.3} s after release; {:.3} s converged) at s = {:.3}, ṡ = {:.3}; profile peak ṡ = {:.3}; min MVC {:.3}; schedule feasible: {}",
                 margin.lo,
                 margin.hi,
                 c.time,
                 c.time - release,
+                converged,
                 c.s,
                 c.s_dot,
                 c.profile.s_dot.iter().copied().fold(0.0, f64::max),
@@ -38,10 +39,16 @@ fn main() -> dqmr::Result<()> {
     for (n, scheme) in ["interpolation", "collocation"].into_iter().flat_map(|d| [250, 500, 1000, 2000, 4000].map(|n| (n, d))) {
         let sc = Scenario::from_toml(&format!("{text}\n[topp]\nintervals = {n}\ndiscretization = \"{scheme}\"\n"))?;
         let start = Instant::now();
-        let c = sc.catch_up_bound(release, s, 0.0, None)?;
+        let (c, converged) = sc.catch_up_bound(release, s, 0.0, None)?;
         let elapsed = start.elapsed().as_secs_f64();
         let p = sc.topp(s, 40.0, None)?.profile(0.0, 0.0)?;
-        println!("{scheme}, intervals {n}: catch-up at {:.4} s, rest-to-rest {:.4} s, {:.2} ms per catch-up (grid included)", c.time, p.duration, elapsed * 1e3);
+        println!(
+            "{scheme}, intervals {n}: catch-up at {:.4} s (converged {:.4} s), rest-to-rest {:.4} s, {:.2} ms per converged catch-up (both grids included)",
+            c.time,
+            release + converged,
+            p.duration,
+            elapsed * 1e3
+        );
     }
     drag_effect(&scenario, release, s)?;
     Ok(())
@@ -61,7 +68,7 @@ fn drag_effect(scenario: &Scenario, release: f64, s: f64) -> dqmr::Result<()> {
     let set = WrenchSet::new(v, scenario.topp_margin())?;
     let grid = scenario.topp(s, path.duration(), None)?.grid().to_vec();
     let base: Vec<_> = grid.iter().map(|&si| coefficients(path, v, g, si)).collect();
-    let mut c = scenario.catch_up_bound(release, s, 0.0, None)?;
+    let (mut c, _) = scenario.catch_up_bound(release, s, 0.0, None)?;
     let no_drag = c.time;
     let mut coeffs = base.clone();
     for _ in 0..4 {
