@@ -35,7 +35,7 @@ def short():
 @pytest.fixture(scope="module")
 def figures(short):
     s, flights = short
-    bound = s.hold_bound()
+    bound = plots.own_bound(flights, s)
     figs = {
         "fig2_paths": plots.fig2_paths(flights, s),
         "fig3_metrics": plots.fig3_metrics(flights, s, bound=bound),
@@ -328,3 +328,15 @@ def test_render_says_how_long_it_will_take(hover, tmp_path, capsys):
     assert estimate, err
     assert err.index(estimate.group(0)) < err.index("6/6 frames")  # before the end, not after
     assert 0 < float(estimate.group(1)) < 5
+
+
+def test_the_figures_bound_is_the_flights_own(short):
+    # From the flight's foot point and foot-point speed at its release (Python's arrays) the
+    # same bound as its metrics' (the core's meter): the figures draw a state a flight was in.
+    s, flights = short
+    name, bound = plots.own_bound(flights, s)
+    assert name == "recovery-optimal"
+    assert bound["after"] == pytest.approx(flights[name]["metrics"]["catch_up_bound_s"], rel=1e-9)
+    other, theirs = plots.own_bound(flights, s, "regulation")
+    assert other == "regulation"
+    assert theirs["after"] == pytest.approx(flights["regulation"]["metrics"]["catch_up_bound_s"], rel=1e-9)

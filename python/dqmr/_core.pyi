@@ -159,6 +159,7 @@ class FlightMetrics(TypedDict):
     lambda_max_m: float
     delta_final_m: float
     delta_max_m: float
+    release_time_s: float | None
     delta_recovery_time_s: float | None
     catch_up_bound_s: float | None
     completion_time_s: float | None

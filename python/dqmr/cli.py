@@ -73,8 +73,8 @@ def cmd_paper(args) -> int:
 
 def cmd_bound(args) -> int:
     """Prints the TOPP bound from the state at the last release of the schedule's own vehicle
-    (held at the schedule's point where the hold began, at rest) and each flight's, and draws
-    the phase plane."""
+    (held at the schedule's point where the hold began, at rest) and each flight's from its own,
+    and draws the phase plane with one flight's own (recovery-optimal's where it flew)."""
     from . import plots, report
 
     scenario, out = _scenario(args.scenario), args.out
@@ -110,7 +110,7 @@ def cmd_bound(args) -> int:
         "controllers": rows,
     }
     (out / "bound.json").write_text(json.dumps(summary, indent=2) + "\n")
-    written = [out / "bound.json", *plots.save(plots.phase_plane(flights, scenario, bound=nominal), out, "phase_plane")]
+    written = [out / "bound.json", *plots.save(plots.phase_plane(flights, scenario), out, "phase_plane")]
     report.write_manifest(out, written, scenario)
     print(f"\nwrote {', '.join(p.name for p in written)} to {out}/ (listed in manifest.json)")
     return 0

@@ -227,10 +227,29 @@ def fig2_paths(flights: dict, scenario, fig=None):
     return fig
 
 
-def fig3_metrics(flights: dict, scenario, fig=None, bound: dict | None = None):
-    """Δ(t) (top) and λ(t) (bottom), the hold window shaded (the paper's Fig. 3); ``bound`` is
-    a :meth:`Scenario.hold_bound` dict (computed when None). The λ axis is symmetric-log, linear
-    below 1 mm, up to above the largest λ of every flight. Returns the Figure."""
+def own_bound(flights: dict, scenario, name: str | None = None) -> tuple[str, dict] | None:
+    """The catch-up bound (a :meth:`Scenario.catch_up_bound` dict) from the state of the flight
+    ``name`` at its release (``metrics["release_time_s"]``): its foot point and foot-point
+    speed, what its ``catch_up_bound_s`` starts from. ``name`` None: recovery-optimal's where it
+    flew, else the first flight's that has a bound. With the name, or None where no flight has
+    one."""
+    names = [name] if name is not None else sorted(flights, key=lambda n: n != "recovery-optimal")
+    for n in names:
+        f = flights[n]
+        m = f.get("metrics") or {}
+        if m.get("catch_up_bound_s") is None or m.get("release_time_s") is None:
+            continue
+        i = int(np.searchsorted(f["t"], m["release_time_s"]))
+        s_dot = max(float(foot_point_speed(f, scenario.path)[i]), 0.0)
+        return n, scenario.catch_up_bound(float(f["t"][i]), float(f["s_closest"][i]), s_dot)
+    return None
+
+
+def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | None = None):
+    """Δ(t) (top) and λ(t) (bottom), the hold windows shaded (the paper's Fig. 3), and the
+    catch-up bound of one flight, from its own state at its release: ``bound`` as
+    :func:`own_bound` gives it (computed when None). The λ axis is symmetric-log, linear below
+    1 mm, up to above the largest λ of every flight. Returns the Figure."""
     with style():
         fig = _figure(fig, (7, 5.6))
         top = fig.add_subplot(2, 1, 1)
@@ -241,10 +260,15 @@ def fig3_metrics(flights: dict, scenario, fig=None, bound: dict | None = None):
         for ax in (top, bottom):
             _shade_holds(ax, scenario.hold_windows)
             ax.axvline(scenario.t0, color="0.5", lw=0.6, ls=":", label="motion starts")
-        bound = scenario.hold_bound() if bound is None else bound
+        bound = own_bound(flights, scenario) if bound is None else bound
         if bound is not None:
+            name, b = bound
             top.axvline(
-                bound["time"], color="k", lw=0.9, ls="-.", label=f"TOPP bound: on schedule {bound['after']:.2f} s after release"
+                b["time"],
+                color=color(name),
+                lw=0.9,
+                ls="-.",
+                label=f"TOPP bound of {LABELS.get(name, name)}: on schedule {b['after']:.2f} s after its release",
             )
         top.set_ylabel("Δ, delay along the path [m]")
         top.tick_params(labelbottom=False)
@@ -265,30 +289,31 @@ def foot_point_speed(flight: dict, path) -> np.ndarray:
     return np.einsum("ij,ij->i", flight["velocity"], tangent) / np.einsum("ij,ij->i", tangent, tangent)
 
 
-def phase_plane(flights: dict, scenario, fig=None, bound: dict | None = None):
+def phase_plane(flights: dict, scenario, fig=None, bound: tuple[str, dict] | None = None):
     """The (s, ṡ) plane of the time-optimal bound (docs/topp.md): the maximum-velocity curve,
-    the schedule, the time-optimal catch-up (``bound``, a :meth:`Scenario.catch_up_bound` dict;
-    :meth:`Scenario.hold_bound` when None) and each flight's foot-point speed after the release.
-    Returns the Figure."""
+    the schedule, the time-optimal catch-up of one flight from its own state at its release
+    (``bound`` as :func:`own_bound` gives it; computed when None) and each flight's foot-point
+    speed after its release. Returns the Figure."""
     with style():
         fig = _figure(fig, (7, 4.8))
         ax = fig.add_subplot()
         mvc = scenario.max_velocity_curve()
         ax.plot(mvc["s"], np.minimum(mvc["s_dot_max"], 10.0), color="k", lw=1.0, label="maximum-velocity curve")
         first = next(iter(flights.values()), None)
-        release = scenario.after_release
         fastest = [1.0]
         if first is not None:
             ds = np.gradient(first["s_desired"], first["t"])
             ax.plot(first["s_desired"], ds, color="0.4", lw=1.0, ls="--", label="schedule")
             fastest.append(_finite_max(ds, 1.0))
-        bound = scenario.hold_bound() if bound is None else bound
+        bound = own_bound(flights, scenario) if bound is None else bound
         if bound is not None:
-            p = bound["profile"]
-            ax.plot(p["s"], p["s_dot"], color="k", lw=1.6, ls="-.", label=f"time-optimal catch-up ({bound['after']:.2f} s)")
-            fastest.append(_finite_max(p["s_dot"], 1.0))
+            name, b = bound
+            label = f"time-optimal catch-up of {LABELS.get(name, name)} ({b['after']:.2f} s)"
+            ax.plot(b["profile"]["s"], b["profile"]["s_dot"], color="k", lw=1.6, ls="-.", label=label)
+            fastest.append(_finite_max(b["profile"]["s_dot"], 1.0))
         for name, f in flights.items():
-            keep = f["t"] >= release
+            release = (f.get("metrics") or {}).get("release_time_s")
+            keep = f["t"] >= (scenario.after_release if release is None else release)
             ax.plot(
                 f["s_closest"][keep],
                 foot_point_speed(f, scenario.path)[keep],

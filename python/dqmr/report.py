@@ -157,7 +157,7 @@ def write(flights: dict, scenario, out: Path, format: str = "parquet") -> list[P
     (out / "scenario.toml").write_text(scenario.resolved_toml())
     written += logs.write(flights, scenario.path, out, format)
     written += plots.save(plots.fig2_paths(flights, scenario), out, "fig2_paths")
-    bound = scenario.hold_bound()  # one TOPP bound for both figures
+    bound = plots.own_bound(flights, scenario)  # one flight's own bound for both figures
     written += plots.save(plots.fig3_metrics(flights, scenario, bound=bound), out, "fig3_metrics")
     written += plots.save(plots.rotor_speeds(flights, scenario), out, "rotor_speeds")
     if bound is not None:

@@ -114,8 +114,7 @@ pub const ON_SCHEDULE: f64 = 0.1;
 /// they appear (metrics.json, the Python dicts, sweeps' tables), through its `Serialize`.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct FlightMetrics {
-    /// Largest λ after the last release (the end of the last hold, pulse or gust; after t0
-    /// where there is none), m.
+    /// Largest λ after the release ([`FlightMetrics::release_time_s`]), m.
     pub lambda_max_after_release_m: f64,
     /// RMS of λ from t0 on, m.
     pub lambda_rms_m: f64,
@@ -125,12 +124,17 @@ pub struct FlightMetrics {
     pub delta_final_m: f64,
     /// Largest delay Δ, m; 0 for a flight never behind its schedule.
     pub delta_max_m: f64,
-    /// From the last release until |Δ| stays below [`ON_SCHEDULE`], s.
+    /// The release, from which "after the release" counts: the first sample from the end of
+    /// the last hold, pulse or gust (from t0 without one) at which the vehicle does not move
+    /// backwards along the path, s; `None` for a log that ends before.
+    pub release_time_s: Option<f64>,
+    /// From the release until |Δ| stays below [`ON_SCHEDULE`], s.
     pub delta_recovery_time_s: Option<f64>,
-    /// The catch-up bound from the flight's state at the last release ([`crate::topp`]): the
-    /// earliest the rotors could have had the vehicle back on schedule, s after release;
-    /// `None` where nothing sets the vehicle back or it is not behind the schedule then
-    /// (`Scenario::bound_after`).
+    /// The catch-up bound from the flight's state at its release ([`crate::topp`]), in the
+    /// scenario's steady wind and converged in the grid: the earliest the rotors could have had
+    /// the vehicle back on schedule within the `[topp]` margin, s after the release; `None`
+    /// where nothing sets the vehicle back, it is not behind the schedule then, or no catch-up
+    /// within the margin exists (`Scenario::bound_after`).
     pub catch_up_bound_s: Option<f64>,
     /// When the foot point reaches the path's end with the vehicle on the path, s.
     pub completion_time_s: Option<f64>,
@@ -293,6 +297,7 @@ impl Summary {
             lambda_max_m: self.lambda_max,
             delta_final_m: self.delta_last,
             delta_max_m: self.delta_max,
+            release_time_s: self.release,
             delta_recovery_time_s: self.settled.zip(self.release).map(|(s, r)| s - r),
             catch_up_bound_s,
             completion_time_s: self.completion,
