@@ -83,7 +83,9 @@ def test_back_on_schedule_near_the_bound_and_on_time(flights, name):
     m = f["metrics"]
     assert f["error"] is None, f["error"]
     bound, back = m["catch_up_bound_s"], m["delta_recovery_time_s"]
-    release = max(end for _, end in s.hold_windows)
+    # From the end of the last hold, pulse or gust, where the vehicle no longer moves backwards.
+    release = m["release_time_s"]
+    assert release >= max(end for _, end in s.hold_windows)
     assert bound is not None and back is not None
     assert back <= 1.25 * bound, (back, bound)
     after = f["t"] >= release

@@ -1,7 +1,8 @@
 //! From a requested body wrench to rotor speeds within the rotors' limits.
 //!
 //! First the least-norm exact solution `w² = A⁺ [f; τ]`. If it respects every rotor's
-//! `[w_min², w_max²]`, that is the answer and nothing is saturated. Otherwise the bounded
+//! `[w_min², w_max²]` (and, with more than six rotors, the preferred range below), that is the
+//! answer and nothing is saturated. Otherwise the bounded
 //! least-squares problem
 //!
 //! ```text
@@ -10,8 +11,8 @@
 //!
 //! is solved by a primal active-set method on fixed-size matrices (no allocation), started from
 //! the clipped `A⁺` solution, and the allocation is saturated where its solution misses the
-//! wrench: no split within the limits delivers it. `W` weighs force rows by [`AllocationOptions::force`] (per N) and
-//! torque rows by [`AllocationOptions::torque`] (per N m). The default 1 : 10 means one N m of
+//! wrench: no split within the limits delivers it. `W` weighs force rows by
+//! [`AllocationOptions::force`] (per N) and torque rows by [`AllocationOptions::torque`] (per N m). The default 1 : 10 means one N m of
 //! torque error costs as much as ten N of force error: with the Neo 11's 0.29 m arms one N of
 //! rotor thrust makes about 0.3 N m, so torque is held about three times harder than force.
 //! Attitude is what keeps a saturated vehicle flyable, so it gets the priority. The tiny `ε`

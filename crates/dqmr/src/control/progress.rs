@@ -2,19 +2,23 @@
 //! by the time-optimal path parameterization (docs/control.md, "Time-optimal recovery").
 //!
 //! Each control step the governor picks `s̈_r` inside the range that the rotors allow at
-//! `(s_r, ṡ_r²)` ([`Topp::acceleration_range`]): the path's own wrench within the TOPP margin, and
-//! that wrench plus what the controller adds to it (the extra) within the rotor range given, so
-//! that the margin kept for feedback is spent knowingly. It steers `ṡ_r` toward the smallest of
-//! three speeds:
+//! `(s_r, ṡ_r²)` ([`Topp::acceleration_range`]): the path's own wrench (with the steady wind's
+//! drag the TOPP grid carries) within the TOPP margin, and that wrench in calm air plus what the
+//! controller adds to it (the extra, which estimates the wind itself) within the rotor range
+//! given, so that the margin kept for feedback is spent knowingly. It steers `ṡ_r` toward the
+//! smallest of three speeds:
 //!
 //! - **the schedule's**, plus the speed from which the reference can still brake onto it,
 //!   `σ'(t) + W(σ(t) − s_r)`;
-//! - **the vehicle's**, its own path point's speed plus `W(s_v + leash − s_r)`: s_r never leads
+//! - **the vehicle's**, its own path point's forward speed plus `W(s_v + leash − s_r)`: s_r never leads
 //!   the vehicle by much more than `leash` (from `probe` for a vehicle standing still to `leash`
 //!   at the nominal pace), so a held, pushed-back or saturated vehicle is waited for instead of
 //!   left behind;
 //! - **the path's**, `√ K_hi(s_r)`, the upper end of the controllable set to rest at the path's
-//!   end: under the maximum-velocity curve, and always able to stop at the end.
+//!   end: under the maximum-velocity curve, and always able to stop at the end. Where the margin
+//!   holds it below the schedule's pace σ', the whole rotor range's cap lifts it to that pace
+//!   and the rotors' range alone bounds `s̈_r`: a margin that cannot be kept at the schedule's
+//!   pace (a wind) is given up as far as the pace needs, and the reference keeps moving.
 //!
 //! `W(e) = sign(e) (√(2 b |e| + (b/c)²) − b/c)` is the braking curve of deceleration b (a fraction
 //! `brake` of what the rotors give at the speed it brakes to), made linear with slope `c = k/4`

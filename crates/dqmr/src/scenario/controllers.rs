@@ -137,7 +137,7 @@ impl Scenario {
                 }
             }
             let wind = self.steady_wind();
-            let wind = if wind == Vector3::zeros() { String::new() } else { format!(" in the steady wind of {:?} m/s", wind.as_slice()) };
+            let wind = if wind == Vector3::zeros() { String::new() } else { format!(" in the steady wind of [{:.2}, {:.2}, {:.2}] m/s", wind.x, wind.y, wind.z) };
             Err(Error::Infeasible(format!("{} (not even the rotors' whole range holds the path's pose there{wind})", last.expect("three ranges tried"))))
         })?;
         Ok(self.progress.get_or_init(|| progress).clone())
