@@ -198,3 +198,20 @@ def test_a_figure_eight_in_wind_is_measured_on_the_turn_flown():
         # and the 2.8 s that regulation's drift in the wind costs it; a jump to the other turn
         # would be 21 s early or never.
         assert s.nominal_end_time - 1.0 < m["completion_time_s"] < s.nominal_end_time + 4.0, m
+
+
+def test_a_figure_eight_that_ends_on_its_crossing_is_measured_on_its_end_in_wind():
+    # Two eights ending where they started, 2 m/s across, no hold, the PD controllers without
+    # the observer: at rest at the end about 8 cm off, nearer the branch through the crossing
+    # three quarters of the way along. Arrived on the path and on time, not 9 m behind.
+    spec = dqmr.Scenario.bundled("lemniscate-heading").spec
+    spec["path"] = {"shape": "lemniscate", "a": 3.0, "zeta": 0.35, "duration": 35.9, "attitude": {"yaw": "tangent"}}
+    spec["disturbances"] = [{"kind": "wind", "velocity": [0.0, 2.0, 0.0]}]
+    spec["observer"] = {"controllers": []}
+    s = dqmr.Scenario(spec)
+    for name in ("tracking", "regulation"):
+        f = s.fly(name)
+        m = f["metrics"]
+        assert f["lambda"][-1] > 0.05, "the case needs the vehicle off the path at the end"
+        assert abs(m["delta_final_m"]) < 0.1 and m["completion_time_s"] is not None, (name, m)
+        assert f["s_closest"][-1] == pytest.approx(s.path.duration)

@@ -17,6 +17,19 @@ fn flying_state() -> State {
     State::from_pose(&Vector3::new(0.4, -0.2, 1.0), &UnitQuaternion::from_euler_angles(0.08, -0.05, 0.6), Vector3::new(0.2, -0.1, 0.3), Vector3::new(0.5, 0.2, -0.1))
 }
 
+/// Eight rotors of the Neo 11's constants on a 0.3 m circle, canted ±25° about their arms.
+fn octorotor() -> Vehicle {
+    let mut text = String::from("mass = 4.2\ninertia = [0.09, 0.09, 0.17]\nk_f = 1.269e-5\nk_m = 0.016754\nw_max = 1047.2\n");
+    let c = 25f64.to_radians();
+    for i in 0..8 {
+        let (th, sign) = (std::f64::consts::TAU * i as f64 / 8.0, if i % 2 == 0 { 1.0 } else { -1.0 });
+        let spin = if i % 2 == 0 { "ccw" } else { "cw" };
+        let axis = [sign * c.sin() * th.sin(), -sign * c.sin() * th.cos(), c.cos()];
+        text += &format!("[[rotors]]\nposition = [{}, {}, 0.0]\naxis = {axis:?}\nspin = \"{spin}\"\n", 0.3 * th.cos(), 0.3 * th.sin());
+    }
+    dqmr::vehicle::VehicleSpec::from_toml(&text).unwrap().build().unwrap()
+}
+
 fn benches(c: &mut Criterion) {
     let vehicle = Vehicle::preset("neo11-tilted").unwrap();
     let body = RigidBody::of(&vehicle, 9.81);
@@ -37,6 +50,14 @@ fn benches(c: &mut Criterion) {
     g.bench_function("linearizing_input", |b| b.iter(|| linearize::linearizing_input(&body, black_box(&x), black_box(&mu))));
     g.bench_function("allocation_unsaturated", |b| b.iter(|| alloc.allocate(black_box(&wrench))));
     g.bench_function("allocation_saturated", |b| b.iter(|| alloc.allocate(black_box(&saturating))));
+    // Eight rotors at 25° cant: 10 N sideways at hover, where the least-norm split asks a rotor
+    // for less than nothing and another split keeps every rotor in [0.02, 0.97] ω_max².
+    let octo = octorotor();
+    let octo_alloc = Allocator::new(&octo, AllocationOptions::default());
+    let mut sideways = octo.wrench(&octo.hover_speeds().unwrap().map(|w| w * w));
+    sideways.force.x = 10.0;
+    assert!(!octo_alloc.allocate(&sideways).saturated && octo_alloc.allocate(&sideways).iterations > 0);
+    g.bench_function("allocation_8_rotors_kept_in_range", |b| b.iter(|| octo_alloc.allocate(black_box(&sideways))));
     g.finish();
 }
 

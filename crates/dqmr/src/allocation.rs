@@ -321,19 +321,23 @@ impl<const N: usize> BoxLsq<N> {
     fn allocate(&self, requested: &Wrench) -> Allocation {
         let target = requested.force_first();
         let exact = self.pinv * target;
-        let tolerance = attainable_tolerance(requested);
+        let made = self.a * exact;
         let within = |s: &SVector<f64, N>, (lo, hi): (&SVector<f64, N>, &SVector<f64, N>)| (0..self.n).all(|i| s[i] >= lo[i] && s[i] <= hi[i]);
+        let physical = (&self.lo, &self.hi);
         // A⁺t solves the weighted problem only where it reproduces t: with fewer than six
         // independent rotors (a quadrotor) it is the unweighted least squares instead (its
         // objective was 4.6 times the optimum on a 4-rotor vehicle).
-        let reproduces = (self.a * exact - target).norm() <= 1e-9 * (1.0 + target.norm());
-        let physical = (&self.lo, &self.hi);
+        let reproduces = (made - target).norm() <= 1e-9 * (1.0 + target.norm());
+        let preferred = self.keep.as_ref().map_or(physical, |(lo, hi)| (lo, hi));
+        if reproduces && within(&exact, preferred) {
+            return self.allocation(requested, &exact, made, false, 0);
+        }
         let g = -(self.a.transpose() * target.component_mul(&self.weights));
-        let (s, iterations) = match &self.keep {
-            Some((lo, hi)) if reproduces && !within(&exact, (lo, hi)) => {
+        let (s, iterations) = match self.keep {
+            Some(_) if reproduces => {
                 // Another split within the preferred range, where one delivers the wrench.
-                let (kept, k) = self.active_set(&g, &exact, (lo, hi));
-                if (self.a * kept - target).norm() <= tolerance {
+                let (kept, k) = self.active_set(&g, &exact, preferred);
+                if (self.a * kept - target).norm() <= attainable_tolerance(requested) {
                     (kept, k)
                 } else if within(&exact, physical) {
                     (exact, k)
@@ -346,11 +350,16 @@ impl<const N: usize> BoxLsq<N> {
             _ => self.active_set(&g, &exact, physical),
         };
         let delivered = self.a * s;
+        let saturated = iterations > 0 && (delivered - target).norm() > attainable_tolerance(requested);
+        self.allocation(requested, &s, delivered, saturated, iterations)
+    }
+
+    /// The allocation of the scaled split `s`, which delivers `delivered`.
+    fn allocation(&self, requested: &Wrench, s: &SVector<f64, N>, delivered: Vector6<f64>, saturated: bool, iterations: usize) -> Allocation {
         let mut speeds = RotorVector::zeros();
         for i in 0..self.n {
             speeds[i] = (s[i] * self.scale[i]).max(0.0).sqrt();
         }
-        let saturated = iterations > 0 && (delivered - target).norm() > tolerance;
         Allocation { speeds, delivered: Wrench::from_force_first(&delivered), requested: *requested, saturated, iterations }
     }
 

@@ -120,11 +120,10 @@ const EXTRA_TIME_CONSTANT: f64 = 0.05;
 impl Progress {
     /// The governor for schedule `law` on the TOPP grid `topp` (its rotor range bounds `s̈_r`),
     /// with the speed cap `K_hi` from `reserved`, the same grid on a rotor range narrower by
-    /// what the controller adds (module docs). Both must span the whole path `[0, s_end]`.
-    /// Refused if the path cannot be flown to rest at its end within the reserved range.
-    /// `wide`, the same grid on the whole rotor range `physical` less the reserve, caps the
-    /// speed where the margin's cap would hold the reference below the schedule's pace.
-    /// Refused if the path cannot be flown to rest at its end within the reserved whole range.
+    /// what the controller adds (module docs), and `wide`, the same grid on the whole rotor
+    /// range `physical` less the reserve, which caps the speed where the margin's would hold the
+    /// reference below the schedule's pace. All must span the whole path `[0, s_end]`. Refused
+    /// if the path cannot be flown to rest at its end within `wide`'s range.
     pub fn new(topp: Topp, reserved: &Topp, wide: &Topp, physical: WrenchSet, law: TimeLaw, options: ProgressOptions) -> Result<Self> {
         options.validate()?;
         let (grid, s_end) = (topp.grid(), law.at(law.end_time()).s);

@@ -12,7 +12,10 @@
 //! tracks of local minima of the distance, each followed by [`Path::closest_newton`] from its
 //! previous foot point (by [`Path::closest_following`] where that does not converge), cost
 //! `∫ λ dt` plus [`BACKWARD_COST`] per metre the foot point runs backward, and a jump from one
-//! track to another costs [`JUMP_COST`]. A branch is taken only when the distance it saves
+//! track to another costs [`JUMP_COST`], and [`BACKWARD_COST`] per metre it goes back along the
+//! path: a vehicle at rest where the path ends on its own crossing, 10 cm off in the wind, is as
+//! near the branch through it that the path flew three quarters of the way along, and would
+//! otherwise be taken back there for the price of one jump. A branch is taken only when the distance it saves
 //! over the time the vehicle stays near it exceeds that cost, twice over if the vehicle comes
 //! back.
 
@@ -209,8 +212,11 @@ impl<'a> FootSearch<'a> {
             self.tracks.push(Track { id: 0, foot, arc: path.arc_length(foot.s), cost: 0.0, step: 0.0 });
             self.next_id = 1;
         }
-        // The cheapest sequence so far, from which any track may be entered at JUMP_COST.
+        // The cheapest sequence so far, from which any track may be entered at JUMP_COST (and
+        // BACKWARD_COST per metre the jump goes back along the path).
         let (best_id, best_cost) = cheapest(&self.tracks);
+        let best_arc = self.tracks.iter().find(|tr| tr.id == best_id).map_or(0.0, |tr| tr.arc);
+        let entry = |arc: f64| best_cost + JUMP_COST + BACKWARD_COST * (best_arc - arc).max(0.0);
         for track in &mut self.tracks {
             if !first {
                 let hint = track.foot.s;
@@ -221,8 +227,8 @@ impl<'a> FootSearch<'a> {
                 track.cost += BACKWARD_COST * (track.arc - arc).max(0.0);
                 track.arc = arc;
             }
-            let from = if best_cost + JUMP_COST < track.cost {
-                track.cost = best_cost + JUMP_COST;
+            let from = if entry(track.arc) < track.cost {
+                track.cost = entry(track.arc);
                 best_id
             } else {
                 track.id
@@ -249,7 +255,7 @@ impl<'a> FootSearch<'a> {
                 // Starting elsewhere than the schedule's branch costs a jump too.
                 let id = self.next_id;
                 let arc = path.arc_length(g.s);
-                self.tracks.push(Track { id, foot: g, arc, cost: best_cost + JUMP_COST + g.distance * dt, step: 0.0 });
+                self.tracks.push(Track { id, foot: g, arc, cost: entry(arc) + g.distance * dt, step: 0.0 });
                 self.entries.push(Entry { id, from: best_id, foot: g, arc });
                 self.next_id += 1;
             }

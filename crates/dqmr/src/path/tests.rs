@@ -520,6 +520,23 @@ fn a_hold_beside_a_crossing_does_not_move_the_foot_point() {
 }
 
 #[test]
+fn a_figure_eight_ending_on_its_crossing_measures_a_vehicle_at_rest_there_on_the_end() {
+    // Two eights of a = 3 end where they started, on the crossing that the path also flew
+    // through three quarters of the way along. The vehicle flies the path, then rests 10 cm
+    // from its end toward that other branch for 20 s (a PD offset in wind): the other branch is
+    // the nearer, for long enough to pay a jump, but a jump 9 m back along the path is no
+    // vehicle's progress. Without the backward cost on jumps Δ ended 9 m behind.
+    let d = 4.0 * PI / 0.35;
+    let path = Path::from_toml(&format!("shape = \"lemniscate\"\na = 3.0\nzeta = 0.35\nduration = {d}")).unwrap();
+    let (own, other) = (path.position_jet(d).d1.normalize(), path.position_jet(0.75 * d).d1.normalize());
+    let side = (other - own * own.dot(&other)).normalize();
+    let flown = (d / 0.01) as usize;
+    let s: Vec<f64> = (0..flown + 2000).map(|k| (k as f64 * 0.01).min(d)).collect();
+    let positions: Vec<_> = s.iter().enumerate().map(|(k, &u)| path.position(u) + if k > flown { side * 0.1 } else { Vector3::zeros() }).collect();
+    assert!(feet_follow_the_branch(&path, &s, &positions, 1.5, 0.0..0.0) > 1000);
+}
+
+#[test]
 fn a_vehicle_that_cuts_across_to_the_end_is_measured_on_the_end() {
     // The spiral flown to s = 14, then straight across its loops to the end point in 3 s and
     // held there 10 s: the foot point jumps once, to the end, as the vehicle gets there.
