@@ -100,7 +100,7 @@ def test_own_scenario_prints_the_apis_metrics(tmp_path):
     f = s.fly("recovery")
     assert printed == pytest.approx(f["metrics"]["lambda_max_after_release_m"], rel=1e-11)
     # The same number from geometry alone: the distance at that instant to a dense path.
-    after = np.flatnonzero(f["t"] >= s.hold_windows[-1][1])
+    after = np.flatnonzero(f["t"] >= f["metrics"]["release_time_s"])  # the gust's end, after the hold
     i = after[np.argmax(f["lambda"][after])]
     dense = s.path.position(np.linspace(0.0, s.path.duration, 200_001))
     assert printed == pytest.approx(np.linalg.norm(dense - f["position"][i], axis=1).min(), abs=1e-8)

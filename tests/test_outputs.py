@@ -58,7 +58,7 @@ def test_columns_are_the_flight_in_named_frames_and_units(flown):
     np.testing.assert_array_equal(cols["force_requested_body_z_N"], f["wrench_requested"][:, 2])
     assert all(
         k.endswith(("_m", "_s", "_m_s", "_rad_s", "_N", "_N_m", "_1_s"))
-        or k in ("rho", "s_ref_dot", "saturated", "held")
+        or k in ("rho", "s_ref_dot", "saturated", "plan", "held")
         or k.startswith(("q_", "mu_"))
         for k in cols
     )

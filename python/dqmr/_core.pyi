@@ -164,6 +164,8 @@ class FlightMetrics(TypedDict):
     catch_up_bound_s: float | None
     completion_time_s: float | None
     stalled_s: float
+    beyond_margin_s: float
+    below_pace_s: float
     path_skipped_m: float
     saturated_fraction: float
     mean_total_thrust_n: float
@@ -197,6 +199,7 @@ Flight = TypedDict(
         "rotor_speeds": _Floats,
         "rotor_commands": _Floats,
         "saturated": NDArray[np.bool_],
+        "plan": NDArray[np.uint8],
         "held": NDArray[np.bool_],
         "s_desired": _Floats,
         "s_closest": _Floats,

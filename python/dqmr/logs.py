@@ -82,6 +82,7 @@ def columns(flight: dict, path) -> dict[str, np.ndarray]:
         **wrench("requested"),
         **wrench("delivered"),
         "saturated": flight["saturated"].astype(bool),
+        "plan": flight["plan"].astype(np.uint8),
         "held": flight["held"].astype(bool),
     }
     for i in range(flight["rotor_speeds"].shape[1]):

@@ -122,6 +122,15 @@ def table(flights: dict) -> str:
             lines.append(f"  stopped: {f['error']}")
         if m["stalled_s"] > STALL_WARNING_S:
             lines.append(f"  stalled: {m['stalled_s']:.1f} s behind its schedule without moving along the path")
+        if m["beyond_margin_s"] > 0:
+            lines.append(
+                f"  planned beyond the rotor margin for {m['beyond_margin_s']:.1f} s, where the margin (less its reserve) "
+                "could not keep the schedule's pace"
+            )
+        if m["below_pace_s"] > 0:
+            lines.append(
+                f"  below the schedule's pace for {m['below_pace_s']:.1f} s, where not even the whole rotor range could keep it"
+            )
     return "\n".join(lines)
 
 

@@ -62,6 +62,11 @@ METRICS_SCHEMA = {
         "mu": {"type": "array", "items": {"type": ["number", "null"]}, "description": "μ, the linearizing input (6)"},
         "saturated": {"type": "boolean", "description": "a rotor at its limit"},
         "held": {"type": "boolean", "description": "the vehicle held by a hold disturbance"},
+        "plan": {
+            "type": "integer",
+            "description": "where the time-optimal governor planned the step: 0 within the rotor margin, "
+            "1 beyond it at the schedule's pace, 2 below the pace (dqmr::control::Plan)",
+        },
     },
 }
 
@@ -214,7 +219,7 @@ def _flight(channels: _Channels, name: str, c: dict[str, np.ndarray]) -> list[_M
         _json(
             channels(f"/{name}/metrics", METRICS_SCHEMA),
             t,
-            {**metrics, "mu": mu, "saturated": c["saturated"], "held": c["held"]},
+            {**metrics, "mu": mu, "saturated": c["saturated"], "held": c["held"], "plan": c["plan"]},
         ),
     ]
 

@@ -7,7 +7,7 @@ use crate::metrics::metrics_dict;
 use crate::mujoco;
 use crate::path::{PyPath, PyTimeLaw};
 use crate::vehicle::PyVehicle;
-use dqmr::control::Controller;
+use dqmr::control::{Controller, Plan};
 use dqmr::dq;
 use dqmr::flight::{self, FlightResult};
 use dqmr::scenario::{ControllerKind, Scenario};
@@ -31,6 +31,16 @@ pub(crate) fn toml_key_positions(text: &str) -> PyResult<Vec<(String, usize, usi
 #[pyclass(name = "Scenario", module = "dqmr", frozen)]
 pub(crate) struct PyScenario {
     pub(crate) inner: Scenario,
+}
+
+/// A step's [`Plan`] as the flight dicts' `plan` column: 0 within the margin, 1 beyond it at the
+/// schedule's pace, 2 below the pace.
+fn plan_code(plan: Plan) -> u8 {
+    match plan {
+        Plan::Margin => 0,
+        Plan::BeyondMargin => 1,
+        Plan::BelowPace => 2,
+    }
 }
 
 pub(crate) fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult<Bound<'py, PyDict>> {
@@ -66,6 +76,7 @@ pub(crate) fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) 
     d.set_item("rotor_speeds", matrix(py, rows, n, |i, k| log.speeds[i][k]))?;
     d.set_item("rotor_commands", matrix(py, rows, n, |i, k| log.commands[i][k]))?;
     d.set_item("saturated", PyArray1::from_vec(py, log.saturated.clone()))?;
+    d.set_item("plan", PyArray1::from_vec(py, log.plan.iter().map(|p| plan_code(*p)).collect()))?;
     d.set_item("held", PyArray1::from_vec(py, log.held.clone()))?;
     d.set_item("s_desired", PyArray1::from_slice(py, &r.s_desired))?;
     d.set_item("s_closest", PyArray1::from_slice(py, &r.errors.s_closest))?;

@@ -15,7 +15,7 @@
 //! assert!((e.lambda[0] - 0.5).abs() < 1e-12 && (e.delta[0] - 1.0).abs() < 1e-12);
 //! ```
 
-use crate::control::Command;
+use crate::control::{Command, Plan};
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::path::{foot_points, Decided, FootPoints, FootSearch, Path, MAX_COORDINATE};
@@ -142,6 +142,13 @@ pub struct FlightMetrics {
     /// schedule and short of the path's end, moved less than [`ON_SCHEDULE`] along the path, s:
     /// a flight that stopped making progress (0 for one that kept moving).
     pub stalled_s: f64,
+    /// Time the time-optimal governor planned beyond the `[topp]` margin because the margin,
+    /// less the governor's reserve, could not keep the schedule's pace there, s
+    /// ([`Plan::BeyondMargin`]; 0 for the other controllers and for logs without the plan).
+    pub beyond_margin_s: f64,
+    /// Time it planned below the schedule's pace because not even the whole rotor range could
+    /// keep it, s ([`Plan::BelowPace`]).
+    pub below_pace_s: f64,
     /// Arc length the foot point jumped forward over, m: the part of the path a vehicle that
     /// cut across to a later branch did not fly (0 for one that followed the path).
     pub path_skipped_m: f64,
@@ -170,6 +177,7 @@ impl FlightMetrics {
             summary.path_sample(*t, errors.lambda[k], errors.delta[k], path.arc_length(errors.s_closest[k]), jump, forward);
         }
         log.speeds.iter().for_each(|w| summary.rotors(w));
+        log.t.iter().zip(&log.plan).for_each(|(t, plan)| summary.plan(*t, *plan));
         summary.saturated += log.saturated.iter().filter(|s| **s).count();
         summary.finish(log.len(), catch_up_bound_s)
     }
@@ -201,6 +209,11 @@ struct Summary {
     /// such point (behind the schedule, after the release), and the longest time since one.
     progress_mark: Option<(f64, f64)>,
     stalled: f64,
+    /// The time of the previous row's plan, and the time planned beyond the margin and below
+    /// the pace.
+    plan_t: Option<f64>,
+    beyond_margin: f64,
+    below_pace: f64,
     skipped: f64,
     /// `L(s⊥)` of the previous sample.
     previous_arc: Option<f64>,
@@ -232,6 +245,9 @@ impl Summary {
             completion: None,
             progress_mark: None,
             stalled: 0.0,
+            plan_t: None,
+            beyond_margin: 0.0,
+            below_pace: 0.0,
             skipped: 0.0,
             previous_arc: None,
             k_f,
@@ -281,6 +297,17 @@ impl Summary {
         self.previous_arc = Some(arc);
     }
 
+    /// One row's plan at time `t`, counted over the step since the previous row.
+    fn plan(&mut self, t: f64, plan: Plan) {
+        let dt = self.plan_t.map_or(0.0, |last| t - last);
+        self.plan_t = Some(t);
+        match plan {
+            Plan::Margin => {}
+            Plan::BeyondMargin => self.beyond_margin += dt,
+            Plan::BelowPace => self.below_pace += dt,
+        }
+    }
+
     /// One row of rotor speeds.
     fn rotors(&mut self, w: &RotorVector) {
         self.thrust += (0..self.n_rotors).map(|i| self.k_f[i] * w[i] * w[i]).sum::<f64>();
@@ -302,6 +329,8 @@ impl Summary {
             catch_up_bound_s,
             completion_time_s: self.completion,
             stalled_s: self.stalled,
+            beyond_margin_s: self.beyond_margin,
+            below_pace_s: self.below_pace,
             path_skipped_m: self.skipped,
             saturated_fraction: if rows == 0 { 0.0 } else { self.saturated as f64 / rows as f64 },
             mean_total_thrust_n: if self.thrust_rows == 0 { 0.0 } else { self.thrust / self.thrust_rows as f64 },
@@ -318,7 +347,7 @@ impl Summary {
 ///
 /// ```
 /// use dqmr::{metrics::{self, FlightMetrics, Meter}, path::Path, reference::TimeLaw, Vehicle};
-/// use dqmr::{dynamics::State, sim::Log, vehicle::RotorVector};
+/// use dqmr::{control::Plan, dynamics::State, sim::Log, vehicle::RotorVector};
 /// use nalgebra::Vector3;
 /// let path = Path::from_toml("shape = \"segment\"\nstart = [0, 0, 0]\nend = [10, 0, 0]\nspeed = 1").unwrap();
 /// let (law, vehicle) = (TimeLaw::new(1.0, 1.0, 1.0, 10.0).unwrap(), Vehicle::preset("neo11").unwrap());
@@ -328,7 +357,7 @@ impl Summary {
 ///     let (t, w) = (k as f64 * 0.01, RotorVector::from_element(500.0));
 ///     // Half a metre beside the segment, a metre behind the schedule once it moves.
 ///     let x = State::at_rest(Vector3::new((law.at(t).s - 1.0).max(0.0), 0.5, 0.0));
-///     meter.record(t, &x, &w, false);
+///     meter.record(t, &x, &w, false, Plan::Margin);
 ///     (log.t.push(t), log.states.push(x), log.speeds.push(w), log.saturated.push(false));
 /// }
 /// let streamed = meter.finish().unwrap().with_bound(None);
@@ -405,9 +434,9 @@ impl<'a> Meter<'a> {
     }
 
     /// One control step: its time (not before the previous one's), the true state, the rotor
-    /// speeds and whether the allocation saturated. A bad sample is kept as the error
-    /// [`Meter::finish`] returns, naming it as [`path_errors`] would.
-    pub fn record(&mut self, t: f64, x: &State, speeds: &RotorVector, saturated: bool) {
+    /// speeds, whether the allocation saturated and where the step was planned. A bad sample
+    /// is kept as the error [`Meter::finish`] returns, naming it as [`path_errors`] would.
+    pub fn record(&mut self, t: f64, x: &State, speeds: &RotorVector, saturated: bool, plan: Plan) {
         if self.failed.is_some() {
             return;
         }
@@ -424,6 +453,7 @@ impl<'a> Meter<'a> {
         (self.rows, self.last_t) = (k + 1, Some(t));
         self.summary.rotors(speeds);
         self.summary.saturated += usize::from(saturated);
+        self.summary.plan(t, plan);
         let (path, window) = (self.path, self.window);
         let s_d = self.law.at(t).s;
         self.pending.push_back((t, path.arc_length(s_d), x.velocity_world()));
@@ -468,7 +498,7 @@ impl Measured {
 
 impl Recorder for Meter<'_> {
     fn record(&mut self, t: f64, loop_: &Stepper, cmd: &Command) {
-        Meter::record(self, t, &loop_.state(), &loop_.plant().speeds(), cmd.allocation.saturated);
+        Meter::record(self, t, &loop_.state(), &loop_.plant().speeds(), cmd.allocation.saturated, cmd.plan);
     }
 }
 
@@ -562,7 +592,7 @@ mod tests {
             let mut meter = Meter::new(&path, &law, &[], &vehicle, 1.0);
             for k in 0..5 {
                 let (t, x) = if k == bad { (t_bad, x_bad) } else { (k as f64, State::at_rest(path.position(0.0))) };
-                meter.record(t, &x, &RotorVector::zeros(), false);
+                meter.record(t, &x, &RotorVector::zeros(), false, Plan::Margin);
             }
             meter.finish().map(|m| m.with_bound(None)).map_err(|e| e.to_string())
         };

@@ -8,7 +8,7 @@
 //! where it was held.
 
 use crate::chart::Chart;
-use crate::control::{Command, Controller};
+use crate::control::{Command, Controller, Plan};
 use crate::disturbance::Disturbances;
 use crate::dq::DualQuaternion;
 use crate::dynamics::{Environment, Multirotor, State};
@@ -105,6 +105,9 @@ pub struct Log {
     pub commands: Vec<RotorVector>,
     /// Whether the allocation hit a rotor limit.
     pub saturated: Vec<bool>,
+    /// Where the time-optimal governor planned the step ([`crate::control::Plan`]; empty for a
+    /// log flown elsewhere).
+    pub plan: Vec<Plan>,
     /// μ applied (NaN for the PID).
     pub mu: Vec<Vector6<f64>>,
     /// Reference time used (t, τ* or τ_ref).
@@ -134,6 +137,7 @@ impl Log {
             speeds: Vec::with_capacity(rows),
             commands: Vec::with_capacity(rows),
             saturated: Vec::with_capacity(rows),
+            plan: Vec::with_capacity(rows),
             mu: Vec::with_capacity(rows),
             tau: Vec::with_capacity(rows),
             progress: Vec::with_capacity(rows),
@@ -162,6 +166,7 @@ impl Log {
         keep_every(&mut self.speeds, every);
         keep_every(&mut self.commands, every);
         keep_every(&mut self.saturated, every);
+        keep_every(&mut self.plan, every);
         keep_every(&mut self.mu, every);
         keep_every(&mut self.tau, every);
         keep_every(&mut self.progress, every);
@@ -428,6 +433,7 @@ impl Recorder for Log {
         self.states.push(loop_.state());
         self.speeds.push(loop_.plant().speeds());
         self.saturated.push(cmd.allocation.saturated);
+        self.plan.push(cmd.plan);
         self.commands.push(cmd.speeds);
         self.mu.push(cmd.mu);
         self.tau.push(cmd.tau);

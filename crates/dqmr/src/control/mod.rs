@@ -101,6 +101,24 @@ pub struct Command {
     /// The chart μ is read in (the world frame: the paper's outputs; see [`crate::chart`]).
     /// The PID, which has no outputs, reports the world frame.
     pub chart: Chart,
+    /// Where the time-optimal governor planned the reference's progress ([`Plan`]).
+    pub plan: Plan,
+}
+
+/// Where [`RecoveryOptimal`]'s governor planned a step's progress ([`Progress`]): within the
+/// `[topp]` margin, beyond it because the margin less the reserve could not keep the schedule's
+/// pace there (the whole rotor range less the reserve could), or below the schedule's pace
+/// because not even that range could (docs/control.md, "Recovery in wind"). Controllers without
+/// a governor plan within.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Plan {
+    /// Within the margin.
+    #[default]
+    Margin,
+    /// Beyond the margin, at the schedule's pace.
+    BeyondMargin,
+    /// Below the schedule's pace, within the whole rotor range.
+    BelowPace,
 }
 
 impl Command {
@@ -108,7 +126,7 @@ impl Command {
     /// `progress`, read in `chart`: no τ* and no ρ (the controllers without maneuver
     /// regulation's search and recovery).
     pub fn of(allocation: Allocation, mu: Vector6<f64>, tau: f64, progress: Timing, chart: Chart) -> Self {
-        Command { speeds: allocation.speeds, mu, allocation, tau, progress, tau_star: f64::NAN, rho: f64::NAN, chart }
+        Command { speeds: allocation.speeds, mu, allocation, tau, progress, tau_star: f64::NAN, rho: f64::NAN, chart, plan: Plan::Margin }
     }
 }
 

@@ -104,6 +104,7 @@ impl Controller for RecoveryOptimal {
         let following = v_v.abs() > STALLED || timing.s - s_v < 0.5 * self.progress.options().leash;
         let (mut cmd, mu_d) = self.pd.command(t, x, &jet, law.time_of(timing.s), following)?;
         cmd.tau_star = law.time_of(s_v);
+        cmd.plan = self.progress.plan();
         let own = self.pd.tail.wrench(&cmd.chart, x, &mu_d)?;
         self.extra = Some(cmd.allocation.requested.force_first() - own.force_first());
         Ok(cmd)

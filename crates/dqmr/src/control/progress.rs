@@ -28,6 +28,7 @@
 //! `s̈_r = clamp(a_ff + k (v_target − ṡ_r), u_lo, u_hi)`, `a_ff` the target's own rate of change.
 //! On the schedule (`e = 0`, `ṡ_r = σ'`) this is `s̈_r = σ''`: the schedule itself.
 
+use super::Plan;
 use crate::error::{Error, Result};
 use crate::reference::{TimeLaw, Timing};
 use crate::topp::{FacetTable, Interval, Topp, WrenchSet};
@@ -106,6 +107,8 @@ pub struct Progress {
     extra: Vector6<f64>,
     /// `s̈_r − σ''` at the last step.
     departure: f64,
+    /// Where the last step was planned.
+    plan: Plan,
     /// The margin's facets and those of the rotors' whole range (for the path's wrench plus the
     /// extra) against the grid.
     margin: FacetTable,
@@ -155,6 +158,7 @@ impl Progress {
             last_t: None,
             extra: Vector6::zeros(),
             departure: 0.0,
+            plan: Plan::Margin,
             margin,
             physical,
         })
@@ -168,6 +172,12 @@ impl Progress {
     /// The schedule.
     pub fn time_law(&self) -> &TimeLaw {
         &self.law
+    }
+
+    /// Where the last step's `s̈_r` was planned: within the margin, beyond it at the schedule's
+    /// pace, or below the pace (module docs).
+    pub fn plan(&self) -> Plan {
+        self.plan
     }
 
     /// `K_hi(s)`, linear between the nodes, and its slope, linear between the intervals'
@@ -215,7 +225,8 @@ impl Progress {
             }
         }
         self.last_t = Some(t);
-        let (a, (lo, hi), schedule, capped) = self.acceleration(t, dt, s_v, v_v);
+        let (a, (lo, hi), schedule, capped, plan) = self.acceleration(t, dt, s_v, v_v);
+        self.plan = plan;
         // Jerk-limited where the rotors leave the choice, so that a switch of target (at a cusp
         // of the controllable set, at the start of braking) is a ramp and not a step of μ_d; the
         // limit is on the departure from the schedule's σ'', so that on the schedule its own
@@ -245,8 +256,8 @@ impl Progress {
 
     /// `s̈_r` toward the smallest of the three target speeds (module docs), for a step as long
     /// as the last one, `dt`; the range the rotors allow; the schedule's mean σ'' over the step;
-    /// whether the speed cap is the target.
-    fn acceleration(&self, t: f64, dt: Option<f64>, s_v: f64, v_v: f64) -> (f64, (f64, f64), f64, bool) {
+    /// whether the speed cap is the target; where the step is planned.
+    fn acceleration(&self, t: f64, dt: Option<f64>, s_v: f64, v_v: f64) -> (f64, (f64, f64), f64, bool, Plan) {
         let ProgressOptions { leash, brake, gain, .. } = self.options;
         let (s, v) = (self.state.s, self.state.ds);
         let mut sched = self.law.at(t);
@@ -268,12 +279,15 @@ impl Progress {
         // and the rotors' range alone bounds s̈.
         let (k, dk) = self.speed_cap(&self.k_hi, s);
         let pace = sched.ds.max(0.0);
-        let (path, within) = if k >= pace * pace {
-            ((k.max(0.0).sqrt(), 0.5 * dk), true)
+        let (path, plan) = if k >= pace * pace {
+            ((k.max(0.0).sqrt(), 0.5 * dk), Plan::Margin)
         } else {
-            let (k, dk) = self.speed_cap(&self.k_wide, s);
-            (if k > pace * pace { (pace, sched.dds) } else { (k.max(0.0).sqrt(), 0.5 * dk) }, false)
+            match self.speed_cap(&self.k_wide, s) {
+                (k, _) if k > pace * pace => ((pace, sched.dds), Plan::BeyondMargin),
+                (k, dk) => ((k.max(0.0).sqrt(), 0.5 * dk), Plan::BelowPace),
+            }
         };
+        let within = plan == Plan::Margin;
         let [(lo, hi), (lo_s, hi_s), (lo_v, _)] = [0, 1, 2].map(|i| if within { (margin[i].0.max(rotors[i].0), margin[i].1.min(rotors[i].1)) } else { rotors[i] });
         let c = 0.25 * gain;
         // A braking curve plans with the deceleration the rotors give at the speed it brakes
@@ -295,7 +309,7 @@ impl Progress {
         let (w, dw) = approach(s_v + leash - s, planned(-lo_v), c);
         let vehicle = (forward + w, dw * (forward - v));
         let (target, ff) = [schedule, vehicle, path].into_iter().fold((f64::INFINITY, 0.0), |a, b| if b.0 < a.0 { b } else { a });
-        (ff + gain * (target - v), (lo, hi), sched.dds, target == path.0)
+        (ff + gain * (target - v), (lo, hi), sched.dds, target == path.0, plan)
     }
 }
 

@@ -52,6 +52,7 @@ impl Synthetic {
             speeds: vec![speeds; ROWS],
             commands: vec![speeds; ROWS],
             saturated: vec![false; ROWS],
+            plan: Vec::new(),
             mu: vec![Vector6::zeros(); ROWS],
             tau: (0..ROWS).map(time).collect(),
             progress: vec![timing; ROWS],

@@ -256,6 +256,7 @@ impl Controller for TranscribedPid {
             tau_star: f64::NAN,
             rho: f64::NAN,
             chart: Chart::world(),
+            plan: Default::default(),
         })
     }
 }

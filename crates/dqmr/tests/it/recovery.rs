@@ -8,8 +8,10 @@
 //! it; λ after the release at most twice regulation's; under 0.5% of the control steps after the
 //! release saturated; at the path's end when the schedule is.
 
+use dqmr::control::Plan;
 use dqmr::flight::{self, FlightResult};
 use dqmr::scenario::{ControllerKind, Scenario};
+use dqmr::topp::{Interval, RotorMargin};
 use std::f64::consts::TAU;
 
 fn paper_text() -> String {
@@ -133,4 +135,57 @@ fn a_wind_no_rotor_range_can_fly_the_path_in_is_refused_naming_it() {
     let Err(e) = Scenario::from_toml(&text).map(|_| ()) else { panic!("flown") };
     let e = e.to_string();
     assert!(e.contains("recovery-optimal: at s = 10") && e.contains("not even the rotors' whole range") && e.contains("steady wind of [2.12"), "{e}");
+}
+
+#[test]
+fn where_the_margin_cannot_keep_the_pace_the_flight_says_so() {
+    // Wind from 315°: the governor plans beyond the margin, and below the schedule's pace, on
+    // stretches of the path. Recomputed from the scenario's own TOPP sets (the margin less the
+    // reserve, and the whole rotor range less the reserve, to rest at the end), each step's plan
+    // is where the reference was: beyond the margin exactly where the margin's cap is under the
+    // schedule's pace σ'², below the pace where the whole range's is too. The metrics are the
+    // log's time on each.
+    let a = 315f64.to_radians();
+    let wind = format!("[[disturbances]]\nkind = \"wind\"\nvelocity = [{}, {}, 0.0]\n", 1.5 * a.cos(), 1.5 * a.sin());
+    let s = scenario(Some(&(HOLD.to_string() + &wind)));
+    let f = flight::fly(&s, ControllerKind::RecoveryOptimal).unwrap();
+    let (log, law, end) = (&f.flight.log, s.reference().time_law(), s.reference().path().duration());
+    let reserve = s.spec().recovery_optimal.reserve;
+    let [lo, hi] = s.spec().recovery_optimal.rotor_range;
+    let cap = |margin: RotorMargin| {
+        let topp = s.topp(0.0, end, Some(margin)).unwrap();
+        let k: Vec<f64> = topp.controllable_sets(Interval { lo: 0.0, hi: 0.0 }).iter().map(|k| k.map_or(0.0, |k| k.hi)).collect();
+        (topp.grid().to_vec(), k)
+    };
+    let (margin, whole) = (cap(s.topp_margin().reserve(reserve)), cap(RotorMargin { lo, hi }.reserve(reserve)));
+    let at = |(grid, k): &(Vec<f64>, Vec<f64>), s: f64| {
+        let i = grid.partition_point(|g| *g <= s).clamp(1, grid.len() - 1) - 1;
+        k[i] + (k[i + 1] - k[i]) * (s - grid[i]) / (grid[i + 1] - grid[i])
+    };
+    let (mut beyond, mut below, mut checked) = (0.0, 0.0, 0);
+    for i in 1..log.len() {
+        let dt = log.t[i] - log.t[i - 1];
+        match log.plan[i] {
+            Plan::Margin => {}
+            Plan::BeyondMargin => beyond += dt,
+            Plan::BelowPace => below += dt,
+        }
+        // The plan is decided from the state before the step's advance; away from the edges
+        // of a stretch (where the cap crosses σ'² within a step) it must agree.
+        let (s_r, pace) = (log.progress[i].s, law.at(log.t[i]).ds.max(0.0));
+        let (k_margin, k_whole) = (at(&margin, s_r) - pace * pace, at(&whole, s_r) - pace * pace);
+        let expected = match (k_margin, k_whole) {
+            (m, _) if m > 0.02 => Some(Plan::Margin),
+            (m, w) if m < -0.02 && w > 0.02 => Some(Plan::BeyondMargin),
+            (m, w) if m < -0.02 && w < -0.02 => Some(Plan::BelowPace),
+            _ => None,
+        };
+        if let Some(expected) = expected {
+            assert_eq!(log.plan[i], expected, "t = {}: s_r = {s_r}, K_margin − σ'² = {k_margin}, K_whole − σ'² = {k_whole}", log.t[i]);
+            checked += 1;
+        }
+    }
+    assert!(beyond > 0.5 && below > 1.0, "beyond {beyond} s, below {below} s");
+    assert!(checked > 20_000, "{checked} steps of 30 000 checked");
+    assert!((f.metrics.beyond_margin_s - beyond).abs() < 1e-9 && (f.metrics.below_pace_s - below).abs() < 1e-9);
 }
