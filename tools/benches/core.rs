@@ -123,6 +123,10 @@ fn spiral(duration: f64) -> Path {
 /// one 100 times longer: neither cost may depend on the length.
 fn path_benches(c: &mut Criterion) {
     let mut g = c.benchmark_group("path");
+    // A spline through 20,000 waypoints (a 200 s log at 100 Hz): linear in the waypoints.
+    let times: Vec<f64> = (0..20_000).map(|k| k as f64 * 0.01).collect();
+    let points: Vec<[f64; 3]> = times.iter().map(|t| [t.cos(), t.sin(), 0.1 * t]).collect();
+    g.bench_function("spline_20000_waypoints", |b| b.iter(|| dqmr::path::Spline::new(black_box(&times), &points, None).unwrap()));
     for (name, duration) in [("40s", 40.0), ("4000s", 4000.0)] {
         let path = spiral(duration);
         let reference = Reference::new(path.clone(), TimeLaw::new(5.0, 2.0, 1.0, duration).unwrap());

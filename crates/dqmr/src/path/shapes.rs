@@ -7,7 +7,6 @@
 
 use super::Scalar;
 use crate::error::{finite, positive, Error, Result};
-use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 
 /// Eq. (33): the outward spiral `r (1 + κ s) [cos(ζ s + θ_in), sin(ζ s + θ_in)] + p0`, z = z0.
@@ -119,22 +118,24 @@ impl Spline {
     }
 }
 
-/// Natural cubic spline coefficients per interval (dense solve of the second derivatives by
-/// nalgebra's LU: waypoint counts are small and this runs once).
+/// Natural cubic spline coefficients per interval. The second derivatives `m` at the knots
+/// (`m_0 = m_{n−1} = 0`) solve a tridiagonal system, strictly diagonally dominant, so the
+/// Thomas algorithm (elimination without pivoting) is stable, and linear in the knots: a dense
+/// LU took over 20 s for 4,000 waypoints and would need 3.2 GB for 20,000.
 fn natural_cubic(t: &[f64], y: &[f64]) -> Vec<[f64; 4]> {
     let n = t.len();
     let h: Vec<f64> = (0..n - 1).map(|i| t[i + 1] - t[i]).collect();
-    let mut a = DMatrix::<f64>::zeros(n, n);
-    let mut b = DVector::<f64>::zeros(n);
-    a[(0, 0)] = 1.0;
-    a[(n - 1, n - 1)] = 1.0;
+    // Row i of the interior: h_{i−1} m_{i−1} + 2 (h_{i−1} + h_i) m_i + h_i m_{i+1} = r_i.
+    let (mut upper, mut rhs, mut m) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
     for i in 1..n - 1 {
-        a[(i, i - 1)] = h[i - 1];
-        a[(i, i)] = 2.0 * (h[i - 1] + h[i]);
-        a[(i, i + 1)] = h[i];
-        b[i] = 6.0 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1]);
+        let r = 6.0 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1]);
+        let pivot = 2.0 * (h[i - 1] + h[i]) - h[i - 1] * upper[i - 1];
+        upper[i] = h[i] / pivot;
+        rhs[i] = (r - h[i - 1] * rhs[i - 1]) / pivot;
     }
-    let m = a.lu().solve(&b).expect("the natural-spline system is diagonally dominant");
+    for i in (1..n - 1).rev() {
+        m[i] = rhs[i] - upper[i] * m[i + 1];
+    }
     (0..n - 1)
         .map(|i| {
             let c1 = (y[i + 1] - y[i]) / h[i] - h[i] * (2.0 * m[i] + m[i + 1]) / 6.0;
@@ -261,5 +262,42 @@ fn nonzero(field: &str, x: f64) -> Result<()> {
         Ok(())
     } else {
         Err(Error::field(field, x, "a finite, non-zero rate in rad/s"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::natural_cubic;
+    use nalgebra::{DMatrix, DVector};
+    use proptest::prelude::*;
+
+    /// The second derivatives by a dense LU of the whole system (the first implementation).
+    fn dense(t: &[f64], y: &[f64]) -> Vec<f64> {
+        let n = t.len();
+        let h: Vec<f64> = (0..n - 1).map(|i| t[i + 1] - t[i]).collect();
+        let (mut a, mut b) = (DMatrix::<f64>::zeros(n, n), DVector::<f64>::zeros(n));
+        (a[(0, 0)], a[(n - 1, n - 1)]) = (1.0, 1.0);
+        for i in 1..n - 1 {
+            (a[(i, i - 1)], a[(i, i)], a[(i, i + 1)]) = (h[i - 1], 2.0 * (h[i - 1] + h[i]), h[i]);
+            b[i] = 6.0 * ((y[i + 1] - y[i]) / h[i] - (y[i] - y[i - 1]) / h[i - 1]);
+        }
+        a.lu().solve(&b).unwrap().as_slice().to_vec()
+    }
+
+    proptest! {
+        #[test]
+        fn the_linear_solve_is_the_dense_one(steps in prop::collection::vec(0.01..3.0f64, 1..60), values in prop::collection::vec(-50.0..50.0f64, 61)) {
+            let t: Vec<f64> = std::iter::once(0.0).chain(steps.iter().scan(0.0, |acc, h| { *acc += h; Some(*acc) })).collect();
+            let y = &values[..t.len()];
+            let m = dense(&t, y);
+            let scale = 1.0 + m.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+            for (i, c) in natural_cubic(&t, y).iter().enumerate() {
+                // c2 = m_i / 2, and the cubic ends at the next knot with the next second derivative.
+                prop_assert!((2.0 * c[2] - m[i]).abs() <= 1e-9 * scale, "knot {i}: {} against {}", 2.0 * c[2], m[i]);
+                let h = t[i + 1] - t[i];
+                prop_assert!((2.0 * c[2] + 6.0 * c[3] * h - m[i + 1]).abs() <= 1e-9 * scale);
+                prop_assert!((((c[3] * h + c[2]) * h + c[1]) * h + c[0] - y[i + 1]).abs() <= 1e-9 * (1.0 + y[i + 1].abs()));
+            }
+        }
     }
 }
