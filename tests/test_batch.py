@@ -70,6 +70,9 @@ def test_a_diverging_flight_keeps_its_reason_and_the_others_fly():
     assert tracking["error"] is None
     alone = wild.fly("tracking")
     assert diverged["error"] == alone["error"] and "crashed" in diverged["error"]
+    assert diverged["status"] == alone["status"] == "crashed" and tracking["status"] == "ok"
+    lean = dqmr.fly_many([calm, wild], "tracking")
+    assert [f["status"] for f in lean] == ["ok", "crashed"]
     assert diverged["metrics"] == alone["metrics"]
     np.testing.assert_array_equal(diverged["t"], alone["t"])
 

@@ -124,7 +124,8 @@ def test_a_diverging_flight_reports_it_and_a_diverged_step_raises():
     # A push no vehicle survives: the flight stops with the reason, and raises nothing.
     kick = [{"kind": "pulse", "start": 0.02, "duration": 0.01, "force": [1e15, 0.0, 0.0]}]
     f = dqmr.Scenario(spec(disturbances=kick)).fly("tracking")
-    assert f["error"] is not None and f["error"].startswith("flight diverged at t = 0.0220 s: crashed"), f["error"]
+    assert f["error"] is not None and f["error"].startswith("flight crashed at t = 0.0220 s: flew out of the region"), f["error"]
+    assert f["status"] == "crashed"
     # A plant of one's own whose state left the floats: the controller's step diverges.
     s = dqmr.Scenario(SPEC)
     c = s.controller("tracking")

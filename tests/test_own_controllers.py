@@ -92,7 +92,7 @@ def test_speeds_are_clamped_to_the_rotor_limits_and_reported_saturated(scenario)
 
     f = scenario.fly(Full())
     np.testing.assert_array_equal(f["rotor_commands"], np.broadcast_to(w_max, f["rotor_commands"].shape))
-    assert f["saturated"].all() and f["error"].startswith("flight diverged") and "crashed" in f["error"]
+    assert f["saturated"].all() and f["error"].startswith("flight crashed") and f["status"] == "crashed"
     # The wrench asked for is that of the speeds given; the one delivered, of the clamped ones.
     np.testing.assert_allclose(f["wrench_requested"][0], scenario.vehicle.wrench(np.full(6, 2 * w_max.max())), rtol=1e-12)
     np.testing.assert_allclose(f["wrench_delivered"][0], scenario.vehicle.wrench(w_max), rtol=1e-12)

@@ -110,13 +110,13 @@ def test_diverging_flight_stops_with_its_reason_and_keeps_the_log(paper):
     # no limits the state leaves the floats a step later.
     kick = paper.spec["disturbances"] + [{"kind": "pulse", "start": 6.0, "duration": 0.3, "force": [1e15, 0, 0]}]
     f = variant(paper, disturbances=kick, controllers=["tracking"]).fly("tracking")
-    assert "diverged at t = 6.0020 s" in f["error"] and "crashed" in f["error"], f["error"]
+    assert "crashed at t = 6.0020 s" in f["error"] and f["status"] == "crashed", f["error"]
     assert len(f["t"]) == 3001 and f["t"][-1] == pytest.approx(6.0)
     assert f["metrics"]["error"] == f["error"]
     g = variant(
         paper, disturbances=kick, controllers=["tracking"], limits={"ground": False, "max_distance": 1e300, "max_tilt_deg": 180.0}
     ).fly("tracking")
-    assert "diverged at t = 6.0040 s" in g["error"] and "not finite" in g["error"]
+    assert "diverged at t = 6.0040 s" in g["error"] and "not finite" in g["error"] and g["status"] == "diverged"
     assert len(g["t"]) == 3002 and g["t"][-1] == pytest.approx(6.002)
 
 

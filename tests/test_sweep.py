@@ -431,3 +431,22 @@ def test_a_controller_of_ones_own_that_does_not_load_refuses_the_sweep(tmp_path)
         ValueError, match=r"sweep.controllers\[1\] = 'own.py:Nope': expected FILE.py:NAME or module:NAME.*AttributeError"
     ):
         sweep.Sweep.from_toml(f)
+
+
+def test_failed_runs_have_the_flights_status_and_the_command_counts_them(tmp_path):
+    # The PID crashes after a long hold, the paper's controllers fly on: the database has the
+    # flights' own word (crashed, not "diverged" with a message that says crashed), and the
+    # command counts every failure, not the first ten only.
+    f = write_sweep(
+        tmp_path,
+        'controllers = ["pid", "tracking"]\n[[parameters]]\npath = "gravity"\nvalues = [9.81, 98.1]\n',
+    )
+    cli = subprocess.run(
+        [sys.executable, "-m", "dqmr.cli", "sweep", str(f), "--out", str(tmp_path / "o"), "--workers", "1"],
+        capture_output=True,
+        text=True,
+    )
+    assert cli.returncode == 0, cli.stderr
+    statuses = sorted(r["status"] for r in sweep.Results(tmp_path / "o" / "sweep.sqlite").rows())
+    assert statuses == ["crashed", "crashed", "ok", "ok"], statuses
+    assert "2 failed: 2 crashed" in cli.stdout and cli.stdout.count("  crashed: ") == 2, cli.stdout

@@ -179,6 +179,7 @@ Flight = TypedDict(
     {
         "controller": str,
         "error": str | None,
+        "status": str,
         "t": _Floats,
         "position": _Floats,
         "attitude": _Floats,
@@ -316,6 +317,7 @@ def from_px4(positions_ned: ArrayLike, attitudes_ned_frd: ArrayLike, velocities_
 class FlightSummary(TypedDict):
     controller: str
     error: str | None
+    status: str
     metrics: FlightMetrics | None
     seconds: float
 

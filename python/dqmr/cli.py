@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import sys
 from pathlib import Path
@@ -124,14 +125,18 @@ def cmd_sweep(args) -> int:
     results = sweep.run(sw, args.out, args.workers, ray_address=args.ray)
     rows = results.rows()
     failed = [r for r in rows if r["status"] != "ok"]
+    kinds = collections.Counter(r["status"] for r in failed)
     sweep.summary_figures(sw, results, args.out)
     tables = "sweep.csv" + (" and sweep.parquet" if (args.out / "sweep.parquet").exists() else "")
     print(
         f"{len(rows)} runs in {args.out}/sweep.sqlite ({results.flown} flown now, {len(rows) - results.flown} "
-        f"already there; {len(failed)} failed), tables in {args.out}/: {tables}"
+        f"already there; {len(failed)} failed{': ' + ', '.join(f'{n} {k}' for k, n in sorted(kinds.items())) if failed else ''}), "
+        f"tables in {args.out}/: {tables}"
     )
     for r in failed[:10]:
-        print(f"  {r['controller']} {r['params']}: {r['error']}")
+        print(f"  {r['status']}: {r['controller']} {r['params']}: {r['error']}")
+    if len(failed) > 10:
+        print(f"  ... and {len(failed) - 10} more failed runs: their status and error are in {args.out}/sweep.csv")
     return 0
 
 

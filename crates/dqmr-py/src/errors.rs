@@ -45,7 +45,7 @@ pub(crate) fn core_error(e: dqmr::Error) -> PyErr {
         Error::NotFullyActuated { .. } | Error::Infeasible(_) | Error::Singular { .. } => InfeasibleError::new_err(message),
         // Numbers that stopped being finite. The bindings refuse non-finite arguments before the
         // core sees them, so NotFinite is a computed value: a step that diverged.
-        Error::Diverged { .. } | Error::NotFinite(_) => DivergedError::new_err(message),
+        Error::Diverged { .. } | Error::Crashed { .. } | Error::NotFinite(_) => DivergedError::new_err(message),
     }
 }
 

@@ -57,12 +57,31 @@ pub enum Error {
         /// What happened.
         reason: String,
     },
+    /// The vehicle left the scenario's `[limits]`: the ground, the region around the path, the
+    /// largest tilt.
+    #[error("flight crashed at t = {t:.4} s: {reason}")]
+    Crashed {
+        /// Simulation time of the crash, s.
+        t: f64,
+        /// Which limit, and where.
+        reason: String,
+    },
     /// A file could not be read or parsed.
     #[error("{0}")]
     Parse(String),
 }
 
 impl Error {
+    /// How a flight that stopped with this error ended, as the flight dicts and sweeps name it:
+    /// `"crashed"` out of its limits, `"diverged"` for every other stop (numbers that left the
+    /// finite ones, a controller that failed).
+    pub fn flight_status(&self) -> &'static str {
+        match self {
+            Error::Crashed { .. } => "crashed",
+            _ => "diverged",
+        }
+    }
+
     /// Shorthand for [`Error::InvalidField`].
     pub fn field(field: impl Into<String>, value: impl std::fmt::Display, expected: impl Into<String>) -> Self {
         Error::InvalidField { field: field.into(), value: value.to_string(), expected: expected.into() }

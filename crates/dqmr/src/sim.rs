@@ -319,10 +319,10 @@ impl Limits {
     pub fn violation(&self, x: &State) -> Option<String> {
         let p = x.position();
         if let Some(z) = self.ground_z.filter(|z| p.z < *z) {
-            return Some(format!("crashed: hit the ground at z = {z} m (position {:.3?})", p.as_slice()));
+            return Some(format!("hit the ground at z = {z} m (position {:.3?})", p.as_slice()));
         }
         if let Some((lo, hi)) = self.region.filter(|(lo, hi)| (0..3).any(|i| p[i] < lo[i] || p[i] > hi[i])) {
-            return Some(format!("crashed: flew out of the region {:.2?}..{:.2?} m around the path (position {:.3?})", lo.as_slice(), hi.as_slice(), p.as_slice()));
+            return Some(format!("flew out of the region {:.2?}..{:.2?} m around the path (position {:.3?})", lo.as_slice(), hi.as_slice(), p.as_slice()));
         }
         let up = (x.attitude() * Vector3::z()).z;
         // Upright within any limit of 90° or more: no acos at every control step.
@@ -330,7 +330,7 @@ impl Limits {
             return None;
         }
         let tilt = up.clamp(-1.0, 1.0).acos();
-        (tilt > self.max_tilt).then(|| format!("crashed: tilted {:.1}° from upright, beyond {:.1}°", tilt.to_degrees(), self.max_tilt.to_degrees()))
+        (tilt > self.max_tilt).then(|| format!("tilted {:.1}° from upright, beyond {:.1}°", tilt.to_degrees(), self.max_tilt.to_degrees()))
     }
 }
 
@@ -379,11 +379,11 @@ impl<'a> Stepper<'a> {
     }
 
     /// The state estimate the controller gets now (sensor noise drawn), or why the flight ends
-    /// here: the true state out of the limits ([`Error::Diverged`]).
+    /// here: the true state out of the limits ([`Error::Crashed`]).
     pub fn observe(&mut self) -> Result<State> {
         let (t, x) = (self.time(), self.plant.state());
         if let Some(reason) = self.limits.violation(&x) {
-            return Err(Error::Diverged { t, reason });
+            return Err(Error::Crashed { t, reason });
         }
         Ok(self.disturbances.measure(&x))
     }

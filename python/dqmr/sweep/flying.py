@@ -27,7 +27,8 @@ def fly_run(spec: dict, run: Run, plant: dict | None = None) -> dict:
 
 
 def _result(flight: dict, seconds: float) -> dict:
-    status = "error" if flight["metrics"] is None else "ok" if flight["error"] is None else "diverged"
+    # The core's word for how it ended: ok, crashed (out of its [limits]) or diverged.
+    status = "error" if flight["metrics"] is None else flight["status"]
     return {"status": status, "metrics": flight["metrics"], "error": flight["error"], "seconds": seconds}
 
 
