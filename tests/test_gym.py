@@ -113,7 +113,7 @@ def test_the_vector_environment_is_single_environments_stepped_alike():
     for a in actions:
         obs, reward, terminated, truncated, info = venv.step(a)
         for i, e in enumerate(singles):
-            single = e.step(venv._setup.physical(a[i : i + 1]))[0][0]
+            single = e.step(venv._setup.physical(a[i], (6,)))[0][0]
             np.testing.assert_array_equal(obs[i], single)
     assert venv.observation_space.shape == (4, OBSERVED + 6) and venv.action_space.shape == (4, 6)
 
@@ -198,3 +198,25 @@ def test_a_nan_action_ends_the_episode_naming_the_entry(action):
     obs, reward, terminated, truncated, info = env.step(a)
     assert terminated and not truncated and np.isfinite(reward)
     assert "diverged" in info["reason"] and "NaN" in info["reason"], info["reason"]
+
+
+def test_bad_actions_seeds_and_scenarios_are_refused_naming_them():
+    env = PathFollowEnv(dqmr.Scenario(SPEC))
+    env.reset(seed=0)
+    for action, message in [
+        (np.full(6, 0.1j), "action: expected real numbers, got complex ones"),
+        (np.zeros(3), r"action of shape \(3,\): expected \(6,\) \(wrench"),
+        ([[0.0] * 6], r"action of shape \(1, 6\): expected \(6,\)"),
+        ("a", "action = 'a': expected numbers"),
+    ]:
+        with pytest.raises(dqmr.ScenarioError, match=message):
+            env.step(action)
+    venv = PathFollowVectorEnv(2, dqmr.Scenario(SPEC), threads=1)
+    for seed in ("a", -1, 1.5, True):
+        with pytest.raises(dqmr.ScenarioError, match=r"seed = .*: expected a whole number >= 0, or None"):
+            venv.reset(seed=seed)
+    venv.reset(seed=3)
+    with pytest.raises(dqmr.ScenarioError, match=r"action of shape \(6,\): expected \(2, 6\)"):
+        venv.step(np.zeros(6))
+    with pytest.raises(dqmr.ScenarioError, match="scenario = 5: expected a dqmr.Scenario"):
+        PathFollowEnv(5)

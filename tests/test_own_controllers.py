@@ -112,7 +112,8 @@ def test_an_exception_or_a_wrong_output_stops_the_flight_with_why_and_keeps_the_
     assert len(f["t"]) == round(1.0 / scenario.control_dt)
     for output, expected in [
         ({"wrench": [0.0, 0.0]}, "command\\(t, x\\)\\['wrench'\\]: expected 6 numbers, got 2"),
-        ({"speed": hover}, "expected one of 'speeds', 'wrench' or 'mu'"),
+        ({"speed": hover}, "expected one key, 'speeds', 'wrench' or 'mu'"),
+        ({1: hover}, r"dict with keys \[1\]: expected one key, 'speeds', 'wrench' or 'mu'"),
         ("fast", "command\\(t, x\\)\\['speeds'\\]: expected a 1-D array of numbers"),
         ({"speeds": [np.nan] * 6}, "speeds\\[0\\] = NaN: expected a finite rotor speed"),
     ]:
@@ -124,6 +125,36 @@ def test_an_exception_or_a_wrong_output_stops_the_flight_with_why_and_keeps_the_
         f = scenario.fly(Wrong())
         assert f["error"] is not None and len(f["t"]) == 0
         assert __import__("re").search(expected, f["error"]), f["error"]
+
+
+def test_an_array_of_any_layout_is_read_and_a_name_must_be_a_str(scenario):
+    # A column of a 2-D array (a strided view) is the same command as the contiguous copy.
+    hover = scenario.vehicle.hover_speeds()
+    block = np.zeros((hover.size, 3))
+    block[:, 1] = hover
+
+    class Column:
+        def command(self, t, x):
+            return block[:, 1]
+
+    class Copy:
+        def command(self, t, x):
+            return np.ascontiguousarray(block[:, 1])
+
+    strided, contiguous = scenario.fly(Column()), scenario.fly(Copy())
+    assert strided["error"] is None and not block[:, 1].flags["C_CONTIGUOUS"]
+    np.testing.assert_array_equal(strided["position"], contiguous["position"])
+
+    class Named:
+        name = 5
+
+        def command(self, t, x):
+            return hover
+
+    with pytest.raises(dqmr.ScenarioError, match=r"name = 5: expected a str"):
+        scenario.run([Named()])
+    with pytest.raises(dqmr.ScenarioError, match=r"name = 5: expected a str"):
+        scenario.fly(Named())
 
 
 def test_own_controllers_fly_beside_the_builtins_in_one_table(scenario):

@@ -35,6 +35,7 @@ vector environment, each vehicle its own).
 from __future__ import annotations
 
 import copy
+import os
 
 import gymnasium
 import numpy as np
@@ -62,7 +63,11 @@ class _Setup:
 
     def __init__(self, scenario, action: str, reward_weights, crash_penalty: float, randomize: bool):
         if action not in ACTIONS:
-            raise ValueError(f"action = {action!r}: expected one of {', '.join(ACTIONS)}")
+            raise ScenarioError(f"action = {action!r}: expected one of {', '.join(ACTIONS)}")
+        if not isinstance(scenario, (Scenario, str, os.PathLike)):
+            raise ScenarioError(
+                f"scenario = {scenario!r}: expected a dqmr.Scenario, a bundled scenario's name or a scenario file"
+            )
         self.scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
         # Only a cheap controller is built with it (the scenario's list may hold the TOPP ones).
         self.spec = {**copy.deepcopy(self.scenario.spec), "controllers": ["tracking"]}
@@ -102,10 +107,14 @@ class _Setup:
         ]
         return _core.Scenario.from_dict(spec)
 
-    def physical(self, actions: np.ndarray) -> np.ndarray:
-        """Normalized actions (N, width) in physical units (in place on one copy: at 1024 vehicles
-        the temporaries of a plain expression were a tenth of a step)."""
-        a = np.array(actions, dtype=float)
+    def physical(self, actions, shape: tuple[int, ...]) -> np.ndarray:
+        """Normalized actions of ``shape`` ((width,) for one vehicle, (N, width) for N) in
+        physical units, (N, width) (in place on one copy: at 1024 vehicles the temporaries of a
+        plain expression were a tenth of a step); anything else is refused naming the action."""
+        a = np.array(floats("action", actions))
+        if a.shape != shape:
+            raise ScenarioError(f"action of shape {a.shape}: expected {shape} ({self.action}, normalized to [-1, 1])")
+        a = np.atleast_2d(a)
         np.clip(a, -1.0, 1.0, out=a)
         if self.action == "speeds":
             a += 1.0
@@ -170,7 +179,7 @@ class PathFollowEnv(gymnasium.Env):
         return obs[0], _info(obs, 0, None, 0.0)
 
     def step(self, action):
-        obs, terminated, truncated, reasons = self._episodes.step(self._setup.physical(np.atleast_2d(action)))
+        obs, terminated, truncated, reasons = self._episodes.step(self._setup.physical(action, self.action_space.shape))
         reward = self._setup.reward(obs, terminated, lambda: _steps_left(self._episodes))
         return (
             obs[0],
@@ -202,8 +211,6 @@ class PathFollowVectorEnv(VectorEnv):
         randomize: bool = False,
         threads: int | None = None,
     ):
-        import os
-
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ScenarioError(f"num_envs = {num_envs!r}: expected a whole number of at least 1")
         self._setup = _Setup(scenario, action, reward_weights, crash_penalty, randomize)
@@ -222,6 +229,8 @@ class PathFollowVectorEnv(VectorEnv):
         return self._setup.scenario
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+            raise ScenarioError(f"seed = {seed!r}: expected a whole number >= 0, or None")
         self._rng = np.random.default_rng(seed)
         seeds = [int(s) for s in self._rng.integers(2**63, size=self.num_envs)]
         self._episodes = _core.Episodes(self._core, seeds, self._setup.action, self._threads)
@@ -242,7 +251,7 @@ class PathFollowVectorEnv(VectorEnv):
         # A vehicle done last step is not stepped (its episode is over): it starts again and
         # reports its first observation, reward 0, neither terminated nor truncated.
         was_done = self._done.copy()
-        obs, terminated, truncated, reasons = self._episodes.step(self._setup.physical(actions))
+        obs, terminated, truncated, reasons = self._episodes.step(self._setup.physical(actions, self.action_space.shape))
         reward = self._setup.reward(obs, terminated, lambda: _steps_left(self._episodes))
         if was_done.any():
             for i in np.flatnonzero(was_done):

@@ -404,6 +404,8 @@ class Scenario:
                 self.controller(name)
             elif not callable(getattr(name, "command", None)):
                 raise ScenarioError(f"controllers: {name!r}: expected a controller name or an object with command(t, x)")
+            elif not isinstance(getattr(name, "name", ""), str):
+                raise ScenarioError(f"controllers: {name!r}: name = {name.name!r}: expected a str")
         if backend == "mujoco":
             from . import mujoco_backend
 

@@ -44,10 +44,16 @@ impl External {
         self.interrupt.take()
     }
 
-    /// The object's `name`, or its class's.
+    /// The object's `name`, or its class's; a `name` that is not a str is refused.
     pub(crate) fn name_of(object: &Bound<'_, PyAny>) -> PyResult<String> {
         match object.getattr("name") {
-            Ok(name) => name.extract(),
+            Ok(name) => name.extract().map_err(|_| {
+                ScenarioError::new_err(format!(
+                    "controller {}: name = {}: expected a str",
+                    object.repr().map_or_else(|_| "?".into(), |r| r.to_string()),
+                    name.repr().map_or_else(|_| "?".into(), |r| r.to_string())
+                ))
+            }),
             Err(_) => object.get_type().name()?.extract(),
         }
     }
@@ -55,7 +61,8 @@ impl External {
     fn output(&self, result: &Bound<'_, PyAny>) -> PyResult<Output> {
         let vector = |field: &str, v: &Bound<'_, PyAny>, len: usize| -> PyResult<Vec<f64>> {
             let a: Floats<'_, numpy::Ix1> = v.extract().map_err(|e: PyErr| ScenarioError::new_err(format!("command(t, x)['{field}']: {}", e.value(v.py()))))?;
-            let a = a.as_slice()?.to_vec();
+            // Any layout (a column of a 2-D array is a strided view): read element by element.
+            let a: Vec<f64> = a.as_array().iter().copied().collect();
             if a.len() != len {
                 return Err(ScenarioError::new_err(format!("command(t, x)['{field}']: expected {len} numbers, got {}", a.len())));
             }
@@ -63,12 +70,18 @@ impl External {
         };
         let (key, value) = match result.cast::<PyDict>() {
             Err(_) => ("speeds".to_string(), result.clone()),
-            Ok(d) => match d.keys().extract::<Vec<String>>()?.as_slice() {
-                [k] if episode::Action::NAMES.contains(&k.as_str()) => (k.clone(), d.get_item(k)?.expect("a key of d")),
-                keys => {
-                    return Err(ScenarioError::new_err(format!("command(t, x) = dict with keys {keys:?}: expected one of 'speeds', 'wrench' or 'mu', or an array of rotor speeds")))
+            Ok(d) => {
+                let keys: Vec<String> = d.keys().iter().map(|k| k.repr().map_or_else(|_| "?".into(), |r| r.to_string())).collect();
+                match d.keys().extract::<Vec<String>>().ok().as_deref() {
+                    Some([k]) if episode::Action::NAMES.contains(&k.as_str()) => (k.clone(), d.get_item(k)?.expect("a key of d")),
+                    _ => {
+                        return Err(ScenarioError::new_err(format!(
+                            "command(t, x) = dict with keys [{}]: expected one key, 'speeds', 'wrench' or 'mu', or an array of rotor speeds",
+                            keys.join(", ")
+                        )))
+                    }
                 }
-            },
+            }
         };
         let action = episode::Action::of(&key)?;
         Ok(action.output(&vector(&key, &value, action.width(self.n))?))
