@@ -172,6 +172,13 @@ def test_replace_without_a_base_and_a_bad_replace_are_refused(tmp_path):
     f.write_text('base = "paper"\nreplace = "vehicle"\n')
     with pytest.raises(ValueError, match="replace = 'vehicle': expected a list"):
         load_spec(f)
+    # A misspelt table replaces nothing, and would merge the base's table in: refused, naming
+    # the tables the file does set.
+    f.write_text('base = "paper"\nreplace = ["path.atitude"]\n[path.attitude]\nyaw_deg = 30.0\n')
+    with pytest.raises(
+        dqmr.ScenarioError, match=r"replace = 'path.atitude': expected a table this file sets.*\(it sets path, path.attitude\)"
+    ):
+        load_spec(f)
 
 
 def test_a_vehicle_and_a_path_in_their_own_files(tmp_path):

@@ -130,9 +130,27 @@ def _load(file: Path, chain: tuple[Path, ...]) -> tuple[dict, list[Source]]:
         return spec, sources
     if not isinstance(base, str):
         raise ScenarioError(f"{file}: base = {base!r}: expected a bundled scenario ({', '.join(BUNDLED)}) or a file name")
+    # An entry that names no table of this file replaces nothing: a misspelt one would merge
+    # the base's table in, the opposite of what it asks.
+    tables = sorted(_table_names(spec))
+    for name in replace:
+        if name not in tables:
+            raise ScenarioError(
+                f"{file}: replace = {name!r}: expected a table this file sets, to replace the base's with "
+                f"(it sets {', '.join(tables) or 'none'})"
+            )
     base_file = _base_file(base, file.parent)
     merged, files = _load(base_file, chain)
     return _merged(merged, spec, frozenset(replace)), [*sources, *files]
+
+
+def _table_names(spec: dict, prefix: str = "") -> set[str]:
+    """The dotted names of the tables in ``spec``, nested ones included."""
+    names = set()
+    for key, value in spec.items():
+        if isinstance(value, dict):
+            names |= {f"{prefix}{key}", *_table_names(value, f"{prefix}{key}.")}
+    return names
 
 
 def _base_file(name: str, folder: Path) -> Path:
