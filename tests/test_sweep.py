@@ -276,6 +276,24 @@ def test_a_damaged_database_is_named_and_left_alone(tmp_path):
 
 
 @pytest.mark.parametrize(
+    "column, value, message",
+    [("metrics", "{not json", "metrics = '{not json' is not what a sweep stores"), ("params", "5", "int, where a JSON object")],
+)
+def test_a_damaged_row_is_named_with_its_run_and_left_alone(tmp_path, column, value, message):
+    f = write_sweep(tmp_path, 'controllers = ["tracking"]\n[[parameters]]\npath = "gravity"\nvalues = [9.81, 9.7]\n')
+    sw = sweep.Sweep.from_toml(f)
+    sweep.run(sw, tmp_path / "out", workers=1, progress=False)
+    db = tmp_path / "out" / "sweep.sqlite"
+    with sqlite3.connect(db) as c:
+        c.execute(f"UPDATE runs SET {column} = ? WHERE rowid = 1", (value,))
+        key = c.execute("SELECT key FROM runs WHERE rowid = 1").fetchone()[0]
+    before = db.read_bytes()
+    with pytest.raises(dqmr.ScenarioError, match=rf"sweep.sqlite: run {key} \(tracking\): .*{message}"):
+        sweep.run(sw, tmp_path / "out", workers=1, progress=False)
+    assert db.read_bytes() == before
+
+
+@pytest.mark.parametrize(
     "body, message",
     [
         ('[[parameters]]\npath = "vehicle.wings.span"\nvalues = [1.0]\n', "no 'wings'"),

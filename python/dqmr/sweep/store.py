@@ -6,6 +6,7 @@ import json
 import sqlite3
 from pathlib import Path
 
+from ..errors import ScenarioError
 from .spec import Run
 
 
@@ -21,6 +22,7 @@ class Results:
     sweep's own)."""
 
     def __init__(self, file: Path, keys: list[str] | None = None):
+        self.file = file
         self.keys = None if keys is None else {k: i for i, k in enumerate(keys)}
         #: Runs flown by the last :func:`run` (the others were in the database already).
         self.flown = 0
@@ -40,8 +42,17 @@ class Results:
                 f"{file}: not a readable sweep database ({err}); it was left as it is: move it away, or give another --out"
             ) from None
 
+    def _read(self, query: str) -> list[tuple]:
+        """The rows of ``query``; a database damaged past the check at opening is named."""
+        try:
+            return self.db.execute(query).fetchall()
+        except sqlite3.DatabaseError as err:
+            raise ScenarioError(
+                f"{self.file}: the sweep database is damaged ({err}); move it away, or give another --out"
+            ) from None
+
     def done(self) -> set[str]:
-        return {k for (k,) in self.db.execute("SELECT key FROM runs")}
+        return {k for (k,) in self._read("SELECT key FROM runs")}
 
     def add(self, run: Run, result: dict, origin: dict, commit: bool = True) -> None:
         """Stores a finished run with its provenance (dqmr's version and build, the whole
@@ -66,21 +77,22 @@ class Results:
     def rows(self) -> list[dict]:
         """The runs stored: of this sweep only, when the database was opened with its keys."""
         out = []
-        for key, controller, params, status, error, metrics, seconds in self.db.execute(
+        for key, controller, params, status, error, metrics, seconds in self._read(
             "SELECT key, controller, params, status, error, metrics, seconds FROM runs ORDER BY key"
         ):
             if self.keys is None or key in self.keys:
-                out.append(
-                    {
-                        "key": key,
-                        "controller": controller,
-                        "params": json.loads(params),
-                        "status": status,
-                        "error": error,
-                        "metrics": json.loads(metrics),
-                        "seconds": seconds,
-                    }
-                )
+                row = {"key": key, "controller": controller, "status": status, "error": error, "seconds": seconds}
+                for column, text, kinds in (("params", params, dict), ("metrics", metrics, (dict, type(None)))):
+                    try:
+                        row[column] = json.loads(text)
+                        if not isinstance(row[column], kinds):
+                            raise ValueError(f"{type(row[column]).__name__}, where a JSON object was expected")
+                    except (TypeError, ValueError) as err:
+                        raise ScenarioError(
+                            f"{self.file}: run {key} ({controller}): {column} = {str(text)[:40]!r} is not what a sweep "
+                            f"stores ({err}); delete that row, or move the database away, to fly the run again"
+                        ) from None
+                out.append(row)
         return out if self.keys is None else sorted(out, key=lambda r: self.keys[r["key"]])
 
     def table(self) -> tuple[list[str], list[list]]:
