@@ -375,3 +375,24 @@ def test_python_m_dqmr_is_the_command_and_says_its_version():
     run = subprocess.run([sys.executable, "-m", "dqmr", "--version"], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     assert run.stdout.strip() == f"dqmr {dqmr.provenance.version()} (build {dqmr.provenance.build()})"
+
+
+def test_observer_all_is_every_controller_but_the_pid_and_the_table_says_which():
+    from dqmr import report
+    from dqmr.scenario import _merged
+
+    spec = _merged(dqmr.Scenario.paper().spec, {"duration": 8.0, "disturbances": []}, frozenset({"disturbances"}))
+    every = dqmr.Scenario(_merged(spec, {"observer": {"controllers": "all"}}))
+    names = ["tracking", "regulation", "regulation-30", "recovery", "recovery-paper", "recovery-optimal"]
+    listed = dqmr.Scenario(_merged(spec, {"observer": {"controllers": names}}))
+    plain = dqmr.Scenario(spec)
+    flights = every.run(["pid", "tracking", "regulation"])
+    for name in ("tracking", "regulation"):
+        np.testing.assert_array_equal(flights[name]["position"], listed.fly(name)["position"])
+        assert not np.array_equal(flights[name]["position"], plain.fly(name)["position"])
+    observer = {line.split()[0]: line.split()[-1] for line in report.table(flights).splitlines()[2:]}
+    assert observer == {"pid": "no", "tracking": "yes", "regulation": "yes"}
+    with pytest.raises(
+        dqmr.ScenarioError, match=r'invalid value: string "tracking", expected a list of controller names, or "all"'
+    ):
+        dqmr.Scenario(_merged(spec, {"observer": {"controllers": "tracking"}}))

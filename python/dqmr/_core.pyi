@@ -19,6 +19,7 @@ GRAVITY: float
 PRESETS: list[str]
 OBSERVED: int
 PARTING_FIELDS: list[str]
+CONTROLLERS: list[str]
 
 # The exceptions (crates/dqmr-py/src/errors.rs); every one is a ValueError.
 class DqmrError(ValueError):

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import logs, plots, provenance
+from . import _core, logs, plots, provenance
 
 #: The list of what an out folder holds, written last.
 MANIFEST = "manifest.json"
@@ -96,6 +96,17 @@ def write_manifest(out: Path, written: list[Path], scenario=None) -> Path:
     return out / MANIFEST
 
 
+def observed(flight: dict, name: str) -> str:
+    """Whether the flight's controller flew with the disturbance observer (``[observer]
+    controllers``, from its provenance): "yes", "no", or "-" for a controller of one's own or a
+    flight without its scenario."""
+    spec = (flight.get("provenance") or {}).get("scenario")
+    if spec is None or name not in _core.CONTROLLERS:
+        return "-"
+    names = (spec.get("observer") or {}).get("controllers", ["recovery-optimal"])
+    return "yes" if name != "pid" and ("all" in names or name in names) else "no"
+
+
 #: A flight that stood still behind its schedule for longer than this, s, says so under the table.
 STALL_WARNING_S = 1.0
 
@@ -104,7 +115,7 @@ def table(flights: dict) -> str:
     """The main metrics as a fixed-width table."""
     head = (
         f"{'controller':16} {'λ max after release':>19} {'λ rms':>8} {'Δ max':>8} {'Δ final':>9} {'back on schedule':>17} "
-        f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'skipped':>8} {'saturated':>9}"
+        f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'skipped':>8} {'saturated':>9} {'observer':>8}"
     )
     lines = [head, "-" * len(head)]
     fmt = lambda v, unit="": "never" if v is None else f"{round(v, 3) + 0.0:.3f}{unit}"  # noqa: E731 (no "-0.000")
@@ -116,7 +127,7 @@ def table(flights: dict) -> str:
             f"{name:16} {fmt(m['lambda_max_after_release_m'], ' m'):>19} {fmt(m['lambda_rms_m']):>8} "
             f"{fmt(m['delta_max_m']):>8} {fmt(m['delta_final_m']):>9} {fmt(back, ' s'):>17} "
             f"{'-' if bound is None else f'{bound:.2f} s':>10} {ratio:>6} {fmt(m['completion_time_s']):>8} "
-            f"{fmt(m['path_skipped_m'], ' m'):>8} {m['saturated_fraction']:>9.1%}"
+            f"{fmt(m['path_skipped_m'], ' m'):>8} {m['saturated_fraction']:>9.1%} {observed(f, name):>8}"
         )
         if f["error"]:
             lines.append(f"  stopped: {f['error']}")

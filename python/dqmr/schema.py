@@ -67,8 +67,9 @@ def _type(schema: dict, node: dict) -> str:
         return json.dumps(node["const"])
     if "enum" in node:
         return " or ".join(json.dumps(v) for v in node["enum"])
-    if "oneOf" in node:
-        return " or ".join(dict.fromkeys(_type(schema, n) for n in node["oneOf"]))
+    for alternatives in ("oneOf", "anyOf"):
+        if alternatives in node:
+            return " or ".join(dict.fromkeys(_type(schema, n) for n in node[alternatives]))
     kind = node.get("type", "")
     if kind == "array":
         items = _type(schema, node.get("items", {}))

@@ -63,5 +63,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PRESETS", dqmr::vehicle::PRESETS)?;
     m.add("OBSERVED", dqmr::flight::OBSERVED)?;
     m.add("PARTING_FIELDS", dqmr::flight::PARTING_FIELDS)?;
+    m.add("CONTROLLERS", dqmr::scenario::ControllerKind::ALL.map(|k| k.name()))?;
     Ok(())
 }

@@ -173,16 +173,24 @@ impl Scenario {
             ));
         }
         let observer = Observer::new(spec.observer.bandwidth, spec.observer.limit)?;
-        let observed = spec
-            .observer
-            .controllers
-            .iter()
-            .map(|n| {
-                ControllerKind::from_name(n).map_err(|_| {
-                    Error::field("observer.controllers", n, "controllers with outputs to observe: tracking, regulation, regulation-30, recovery, recovery-paper, recovery-optimal")
+        // "all": every controller with outputs to observe (all but the PID).
+        let observed = if spec.observer.controllers.iter().any(|n| n == ObserverSpec::ALL) {
+            ControllerKind::ALL.into_iter().filter(|k| *k != ControllerKind::Pid).collect()
+        } else {
+            spec.observer
+                .controllers
+                .iter()
+                .map(|n| {
+                    ControllerKind::from_name(n).map_err(|_| {
+                        Error::field(
+                            "observer.controllers",
+                            n,
+                            "controllers with outputs to observe: tracking, regulation, regulation-30, recovery, recovery-paper, recovery-optimal, or \"all\"",
+                        )
+                    })
                 })
-            })
-            .collect::<Result<Vec<_>>>()?;
+                .collect::<Result<Vec<_>>>()?
+        };
         if observed.contains(&ControllerKind::Pid) {
             return Err(Error::field("observer.controllers", "pid", "controllers with outputs to observe (the PID has its integral)"));
         }

@@ -254,9 +254,58 @@ pub struct ObserverSpec {
     /// Bound on each channel of the estimate.
     #[schemars(extend("unit" = "units of μ (m/s², rad/s²)", "minimum" = 0.0))]
     pub limit: f64,
-    /// Which controllers use it: any but pid.
-    #[schemars(with = "Vec<ControllerKind>")]
+    /// Which controllers use it: any but pid, or "all" (every one but pid).
+    #[serde(deserialize_with = "names_or_all")]
+    #[schemars(with = "ObservedControllers")]
     pub controllers: Vec<String>,
+}
+
+impl ObserverSpec {
+    /// The word for every controller with outputs to observe.
+    pub const ALL: &'static str = "all";
+}
+
+/// What `[observer] controllers` reads, for the schema: controller names, or "all".
+#[derive(schemars::JsonSchema)]
+#[serde(untagged)]
+#[allow(dead_code)] // described to schemars, never built: the field deserializes as names
+enum ObservedControllers {
+    All(AllControllers),
+    Names(Vec<ControllerKind>),
+}
+
+/// The string "all".
+#[derive(schemars::JsonSchema)]
+#[serde(rename_all = "lowercase")]
+#[allow(dead_code)]
+enum AllControllers {
+    All,
+}
+
+/// `[observer] controllers`: a list of names, or the string "all" (as `["all"]`).
+fn names_or_all<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Vec<String>, D::Error> {
+    struct Names;
+    impl<'de> serde::de::Visitor<'de> for Names {
+        type Value = Vec<String>;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str("a list of controller names, or \"all\"")
+        }
+        fn visit_str<E: serde::de::Error>(self, s: &str) -> std::result::Result<Vec<String>, E> {
+            if s == ObserverSpec::ALL {
+                Ok(vec![s.to_string()])
+            } else {
+                Err(E::invalid_value(serde::de::Unexpected::Str(s), &self))
+            }
+        }
+        fn visit_seq<A: serde::de::SeqAccess<'de>>(self, mut seq: A) -> std::result::Result<Vec<String>, A::Error> {
+            let mut names = Vec::new();
+            while let Some(name) = seq.next_element()? {
+                names.push(name);
+            }
+            Ok(names)
+        }
+    }
+    d.deserialize_any(Names)
 }
 
 impl Default for ObserverSpec {
