@@ -179,3 +179,24 @@ def test_an_unreadable_file_is_a_permission_error(tmp_path):
     with pytest.raises(PermissionError) as err:
         dqmr.Vehicle.from_toml(f)
     assert err.value.filename == str(f)
+
+
+def test_huge_finite_inputs_give_an_error_or_a_right_answer_not_inf():
+    # Finite inputs whose squares leave the floats: refused naming them, never inf or NaN out.
+    v = dqmr.Vehicle.preset("neo11-tilted")
+    with pytest.raises(dqmr.DivergedError, match=r"wrench is not finite for speeds = \[1e200"):
+        v.wrench(np.full(6, 1e200))
+    spinning = dqmr.state_from_pose([0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1e300])
+    with pytest.raises(dqmr.DivergedError, match=r"linearize: \(E, D\) is not finite for ω = \[0.0, 0.0, 1e300\]"):
+        dqmr.linearize(v, spinning)
+    tumbling = dqmr.state_from_pose([0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0], [1e300, 1e300, 0.0])
+    with pytest.raises(dqmr.DivergedError, match=r"state_derivative: ẋ is not finite"):
+        dqmr.state_derivative(v, tumbling, np.zeros(6))
+    assert np.isfinite(dqmr.state_derivative(v, spinning, np.zeros(6))).all()  # about a principal axis: finite
+    # A wrench far beyond the rotors is not attainable, however large (its miss was lost in
+    # the rounding of its own size, and overflowed at 1e200 N), and its allocation saturates.
+    hover = v.allocation_matrix() @ v.hover_speeds() ** 2
+    for scale in (3.0, 1e10, 1e200, 1e300):
+        assert not v.is_attainable(hover * scale), scale
+        assert v.allocate(hover * scale)["saturated"], scale
+    assert v.is_attainable(hover) and not v.allocate(hover)["saturated"]

@@ -73,6 +73,17 @@ pub(crate) fn attitude(field: &str, q: &Arr) -> PyResult<UnitQuaternion<f64>> {
     Ok(UnitQuaternion::from_quaternion(q))
 }
 
+/// `values`, computed by `what` from finite inputs, or a DivergedError saying which of them took
+/// it out of the floats (`inputs`: the arguments, named): a huge finite input (ω = 1e300, rotor
+/// speeds of 1e200) squares past them.
+pub(crate) fn finite_result<'a>(what: &str, values: &'a [f64], inputs: impl FnOnce() -> String) -> PyResult<&'a [f64]> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(values)
+    } else {
+        Err(crate::errors::DivergedError::new_err(format!("{what} is not finite for {}: expected inputs whose squares are finite numbers", inputs())))
+    }
+}
+
 pub(crate) fn matrix<'py>(py: Python<'py>, rows: usize, cols: usize, f: impl Fn(usize, usize) -> f64) -> Bound<'py, PyArray2<f64>> {
     Array2::from_shape_fn((rows, cols), |(i, j)| f(i, j)).into_pyarray(py)
 }

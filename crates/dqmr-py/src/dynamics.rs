@@ -1,7 +1,7 @@
 //! The model and its feedback linearization at a state: `linearize`, `linearizing_input`,
 //! `state_derivative`, `z_coordinates`, `state_from_pose`.
 
-use crate::convert::{attitude, matrix, state, vector, Arr, MatrixAndVector};
+use crate::convert::{attitude, finite_result, matrix, state, vector, Arr, MatrixAndVector};
 use crate::errors::{core_error, ScenarioError};
 use crate::vehicle::PyVehicle;
 use dqmr::dynamics::{RigidBody, State};
@@ -10,6 +10,11 @@ use dqmr::Wrench;
 use nalgebra::{Vector3, Vector6};
 use numpy::PyArray1;
 use pyo3::prelude::*;
+
+/// The rates and gravity of a state, for an error about what they made.
+fn described(x: &State, g: f64) -> String {
+    format!("ω = {:?}, v = {:?}, g = {g}", x.omega.as_slice(), x.v.as_slice())
+}
 
 fn body(vehicle: &PyVehicle, g: f64) -> PyResult<RigidBody> {
     if !g.is_finite() || g < 0.0 {
@@ -23,7 +28,9 @@ fn body(vehicle: &PyVehicle, g: f64) -> PyResult<RigidBody> {
 #[pyfunction]
 #[pyo3(signature = (vehicle, x, g = dqmr::vehicle::GRAVITY))]
 pub(crate) fn linearize<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Arr<'py>, g: f64) -> PyResult<MatrixAndVector<'py>> {
-    let l = lin::linearize(&body(vehicle, g)?, &state(&x)?).map_err(core_error)?;
+    let x = state(&x)?;
+    let l = lin::linearize(&body(vehicle, g)?, &x).map_err(core_error)?;
+    finite_result("linearize: (E, D)", l.e.as_slice().iter().chain(l.d.as_slice()).copied().collect::<Vec<_>>().as_slice(), || described(&x, g))?;
     Ok((matrix(py, 6, 6, |i, k| l.e[(i, k)]), PyArray1::from_slice(py, l.d.as_slice())))
 }
 
@@ -32,8 +39,10 @@ pub(crate) fn linearize<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Arr<'py>, 
 #[pyo3(signature = (vehicle, x, mu, g = dqmr::vehicle::GRAVITY))]
 pub(crate) fn linearizing_input<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Arr<'py>, mu: Arr<'py>, g: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let mu = Vector6::from(vector::<6>("mu", &mu)?);
-    let u = lin::linearizing_input(&body(vehicle, g)?, &state(&x)?, &mu).map_err(core_error)?;
-    Ok(PyArray1::from_slice(py, u.torque_first().as_slice()))
+    let x = state(&x)?;
+    let u = lin::linearizing_input(&body(vehicle, g)?, &x, &mu).map_err(core_error)?;
+    let u = u.torque_first();
+    Ok(PyArray1::from_slice(py, finite_result("linearizing_input: u", u.as_slice(), || format!("{}, mu = {:?}", described(&x, g), mu.as_slice()))?))
 }
 
 /// The model (11)–(13): ẋ for state x under the body wrench u = [τ; f] (gravity added).
@@ -41,7 +50,9 @@ pub(crate) fn linearizing_input<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Ar
 #[pyo3(signature = (vehicle, x, u, g = dqmr::vehicle::GRAVITY))]
 pub(crate) fn state_derivative<'py>(py: Python<'py>, vehicle: &PyVehicle, x: Arr<'py>, u: Arr<'py>, g: f64) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let u = Wrench::from_torque_first(&Vector6::from(vector::<6>("u", &u)?));
-    Ok(PyArray1::from_slice(py, body(vehicle, g)?.derivative(&state(&x)?, &u).as_slice()))
+    let x = state(&x)?;
+    let dx = body(vehicle, g)?.derivative(&x, &u);
+    Ok(PyArray1::from_slice(py, finite_result("state_derivative: ẋ", dx.as_slice(), || format!("{}, u = {:?}", described(&x, g), u.torque_first().as_slice()))?))
 }
 
 /// z = [y; ẏ] (12) of a state.

@@ -171,7 +171,9 @@ impl PyVehicle {
     /// Body wrench [f; τ] of rotor speeds (rad/s): A @ speeds**2.
     fn wrench<'py>(&self, py: Python<'py>, speeds: Arr<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
         let w = self.rotor_vector("speeds", &speeds)?;
-        Ok(PyArray1::from_slice(py, self.inner.wrench(&w.component_mul(&w)).force_first().as_slice()))
+        let wrench = self.inner.wrench(&w.component_mul(&w)).force_first();
+        let n = self.inner.n_rotors();
+        Ok(PyArray1::from_slice(py, crate::convert::finite_result("wrench", wrench.as_slice(), || format!("speeds = {:?}", &w.as_slice()[..n]))?))
     }
 
     /// Rotor speeds for the body wrench [f; τ] within the rotor limits, the weights of its force

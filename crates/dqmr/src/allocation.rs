@@ -144,7 +144,20 @@ impl Allocator {
             Kernel::R8(k) => k.attainable(wrench),
             Kernel::R12(k) => k.attainable(wrench),
         };
-        decided.unwrap_or_else(|| self.allocate(wrench).error_norm() <= attainable_tolerance(wrench))
+        decided.unwrap_or_else(|| self.allocate(wrench).error_norm() <= self.tolerance(wrench))
+    }
+
+    /// How far the delivered wrench may miss `wrench` for it to count as attainable: 1e-9 of its
+    /// size, or of the largest wrench the rotors make where it is larger (the miss of a wrench
+    /// far beyond them is then not lost in its own rounding, nor an overflow of 1e200 N).
+    fn tolerance(&self, wrench: &Wrench) -> f64 {
+        let capacity = match &self.kernel {
+            Kernel::R4(k) => k.capacity,
+            Kernel::R6(k) => k.capacity,
+            Kernel::R8(k) => k.capacity,
+            Kernel::R12(k) => k.capacity,
+        };
+        attainable_tolerance(wrench, capacity)
     }
 
     /// How far along the segment from `from` to `to` (wrenches as `[f; τ]`) the rotors reach:
@@ -211,9 +224,10 @@ impl Allocator {
     }
 }
 
-/// How far the delivered wrench may miss the requested one for it to count as attainable.
-fn attainable_tolerance(wrench: &Wrench) -> f64 {
-    1e-9 * (1.0 + wrench.force_first().norm())
+/// How far the delivered wrench may miss the requested one for it to count as attainable, for
+/// rotors that make wrenches up to `capacity` ([`Allocator::tolerance`]).
+fn attainable_tolerance(wrench: &Wrench, capacity: f64) -> f64 {
+    1e-9 * (1.0 + wrench.force_first().norm().min(capacity))
 }
 
 /// The bounded least-squares problem in scaled unknowns `s = w² / w_max²` (each of order one
@@ -230,6 +244,8 @@ struct BoxLsq<const N: usize> {
     keep: Option<(SVector<f64, N>, SVector<f64, N>)>,
     weights: Vector6<f64>,
     hessian: SMatrix<f64, N, N>,
+    /// `Σ ‖a_i‖`: no split in the box makes a wrench larger than this.
+    capacity: f64,
     /// Half the smallest singular value of `a` where it is square and invertible (six
     /// independent rotors), else 0: then `‖a s − t‖ ≥ σ_min ‖s − a⁻¹t‖` bounds what any `s` in
     /// the box misses by.
@@ -274,7 +290,8 @@ impl<const N: usize> BoxLsq<N> {
         for i in 0..n {
             hessian[(i, i)] += eps;
         }
-        BoxLsq { n, a, pinv, scale, lo, hi, keep, weights: w.component_mul(&w), hessian, half_sigma_min }
+        let capacity = (0..n).map(|i| a.column(i).norm()).sum();
+        BoxLsq { n, a, pinv, scale, lo, hi, keep, weights: w.component_mul(&w), hessian, capacity, half_sigma_min }
     }
 
     /// Whether `requested` is attainable, where that is decided without the active set (as
@@ -284,7 +301,7 @@ impl<const N: usize> BoxLsq<N> {
     fn attainable(&self, requested: &Wrench) -> Option<bool> {
         let target = requested.force_first();
         let exact = self.pinv * target;
-        let tolerance = attainable_tolerance(requested);
+        let tolerance = attainable_tolerance(requested, self.capacity);
         let miss = (self.a * exact - target).norm();
         let mut outside = 0.0;
         for i in 0..self.n {
@@ -327,7 +344,7 @@ impl<const N: usize> BoxLsq<N> {
         // A⁺t solves the weighted problem only where it reproduces t: with fewer than six
         // independent rotors (a quadrotor) it is the unweighted least squares instead (its
         // objective was 4.6 times the optimum on a 4-rotor vehicle).
-        let reproduces = (made - target).norm() <= 1e-9 * (1.0 + target.norm());
+        let reproduces = (made - target).norm() <= attainable_tolerance(requested, self.capacity);
         let preferred = self.keep.as_ref().map_or(physical, |(lo, hi)| (lo, hi));
         if reproduces && within(&exact, preferred) {
             return self.allocation(requested, &exact, made, false, 0);
@@ -337,7 +354,7 @@ impl<const N: usize> BoxLsq<N> {
             Some(_) if reproduces => {
                 // Another split within the preferred range, where one delivers the wrench.
                 let (kept, k) = self.active_set(&g, &exact, preferred);
-                if (self.a * kept - target).norm() <= attainable_tolerance(requested) {
+                if (self.a * kept - target).norm() <= attainable_tolerance(requested, self.capacity) {
                     (kept, k)
                 } else if within(&exact, physical) {
                     (exact, k)
@@ -350,7 +367,7 @@ impl<const N: usize> BoxLsq<N> {
             _ => self.active_set(&g, &exact, physical),
         };
         let delivered = self.a * s;
-        let saturated = iterations > 0 && (delivered - target).norm() > attainable_tolerance(requested);
+        let saturated = iterations > 0 && (delivered - target).norm() > attainable_tolerance(requested, self.capacity);
         self.allocation(requested, &s, delivered, saturated, iterations)
     }
 
@@ -526,7 +543,7 @@ pub(crate) mod tests {
             let hover = v.hover_wrench(GRAVITY);
             let far = Wrench { force: hover.force + Vector3::from(f), torque: Vector3::from(t) };
             let wrench = Wrench { force: hover.force + (far.force - hover.force) * alpha, torque: far.torque * alpha };
-            let full = alloc.allocate(&wrench).error_norm() <= attainable_tolerance(&wrench);
+            let full = alloc.allocate(&wrench).error_norm() <= alloc.tolerance(&wrench);
             prop_assert_eq!(alloc.is_attainable(&wrench), full);
             let early = match &alloc.kernel {
                 Kernel::R6(k) => k.attainable(&wrench),
