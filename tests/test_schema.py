@@ -5,6 +5,7 @@ loader's composition (base, replace, files) against the merged result written ou
 from __future__ import annotations
 
 import copy
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -14,7 +15,7 @@ import numpy as np
 import pytest
 
 import dqmr
-from dqmr import schema
+from dqmr import _core, schema
 from dqmr.scenario import BUNDLED, load_spec
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -238,3 +239,75 @@ def test_paper_rotors_flies_rotors_inertia_and_the_presets_a_rigid_body(tmp_path
     spec = copy.deepcopy(paper.spec)
     spec["vehicle"]["inertia"] = [0.0609, 0.0688, 0.0609 + 0.0688]
     np.testing.assert_array_equal(dqmr.Scenario(spec).vehicle.inertia, paper.vehicle.inertia)
+
+
+def _bounded_fields(schema: dict) -> list[tuple[list[str], str, dict]]:
+    """Every number or integer field of the schema with a bound: its path, type and bounds."""
+    defs = schema["$defs"]
+
+    def resolve(node):
+        while "$ref" in node:
+            node = defs[node["$ref"].split("/")[-1]]
+        return node
+
+    out = []
+
+    def walk(node, path):
+        for key, prop in resolve(node).get("properties", {}).items():
+            p = resolve(prop)
+            keys = ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum")
+            bounds = {k: prop.get(k, p.get(k)) for k in keys if k in prop or k in p}
+            if bounds and p.get("type") in ("number", "integer"):
+                out.append(([*path, key], p["type"], bounds))
+            if "properties" in p:
+                walk(p, [*path, key])
+
+    walk(schema, [])
+    return out
+
+
+#: Fields whose bound in the schema is the absolute one, with a tighter one that depends on
+#: another field (the message says which): a flight of at least one control period, a control
+#: rate that divides the physics rate.
+CONTEXTUAL = {"duration": "at least one control period", "rates.control_hz": "a divisor of physics_hz"}
+
+
+def test_every_bound_of_the_schema_is_the_loaders_from_both_sides():
+    # At an inclusive bound, or just inside an exclusive one, the scenario loads; just outside,
+    # it is refused naming the field. Every controller that reads a table is listed, so that
+    # each table is validated.
+    from dqmr.scenario import _merged
+
+    fields = _bounded_fields(json.loads(_core.scenario_schema()))
+    assert len(fields) > 40
+    base = _merged(
+        dqmr.Scenario.paper().spec,
+        {"duration": 12.0, "controllers": ["tracking", "regulation", "recovery-optimal"], "disturbances": []},
+        frozenset({"disturbances"}),
+    )
+
+    def outcome(path, value):
+        over = value
+        for key in reversed(path):
+            over = {key: over}
+        try:
+            dqmr.Scenario(_merged(base, over))
+            return "ok"
+        except ValueError as err:
+            return str(err)
+
+    for path, kind, bounds in fields:
+        name = ".".join(path)
+        for bound, v in bounds.items():
+            step = 1 if kind == "integer" else max(abs(v) * 1e-6, 1e-9)
+            inside = {"minimum": v, "exclusiveMinimum": v + step, "maximum": v, "exclusiveMaximum": v - step}[bound]
+            outside = {"minimum": v - step, "exclusiveMinimum": v, "maximum": v + step, "exclusiveMaximum": v}[bound]
+            accepted, refused = outcome(path, inside), outcome(path, outside)
+            if name in CONTEXTUAL and accepted != "ok":
+                assert CONTEXTUAL[name] in accepted, (name, accepted)
+            else:
+                assert accepted == "ok" or name not in accepted, (name, bound, inside, accepted)
+            # The loader's words (a vehicle's constant is named on the rotor it applies to,
+            # vehicle.rotors[0].k_f), or serde's for a value outside the type (a negative seed).
+            named = (f"{name} = ", f"in `{name}`", f"{path[0]}.rotors[0].{path[-1]} = ")
+            assert refused != "ok" and any(n in refused for n in named), (name, bound, outside, refused)

@@ -109,8 +109,9 @@ pub struct TimingSpec {
     /// Start of motion (the paper's 5 s).
     #[schemars(extend("unit" = "s", "minimum" = 0.0))]
     pub t0: f64,
-    /// Length of the constant-acceleration start, from rest to `speed` (0: a step in speed).
-    #[schemars(extend("unit" = "s", "minimum" = 0.0))]
+    /// Length of the constant-acceleration start, from rest to `speed` (> 0: a step in speed
+    /// would make μ_d an impulse).
+    #[schemars(extend("unit" = "s", "exclusiveMinimum" = 0.0))]
     pub ramp: f64,
     /// Path seconds per second once the ramp is over (1: the path's own pace).
     #[schemars(extend("exclusiveMinimum" = 0.0))]
