@@ -240,7 +240,8 @@ def own_bound(flights: dict, scenario, name: str | None = None) -> tuple[str, di
         if m.get("catch_up_bound_s") is None or m.get("release_time_s") is None:
             continue
         i = int(np.searchsorted(f["t"], m["release_time_s"]))
-        s_dot = max(float(foot_point_speed(f, scenario.path)[i]), 0.0)
+        at = {"s_closest": f["s_closest"][i : i + 1], "velocity": f["velocity"][i : i + 1]}
+        s_dot = max(float(foot_point_speed(at, scenario.path)[0]), 0.0)
         return n, scenario.catch_up_bound(float(f["t"][i]), float(f["s_closest"][i]), s_dot)
     return None
 

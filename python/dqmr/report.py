@@ -98,12 +98,12 @@ def write_manifest(out: Path, written: list[Path], scenario=None) -> Path:
 
 def observed(flight: dict, name: str) -> str:
     """Whether the flight's controller flew with the disturbance observer (``[observer]
-    controllers``, from its provenance): "yes", "no", or "-" for a controller of one's own or a
-    flight without its scenario."""
-    spec = (flight.get("provenance") or {}).get("scenario")
-    if spec is None or name not in _core.CONTROLLERS:
+    controllers`` of the resolved scenario in its provenance): "yes", "no", or "-" for a
+    controller of one's own or a flight without its scenario."""
+    observer = ((flight.get("provenance") or {}).get("scenario") or {}).get("observer")
+    if observer is None or name not in _core.CONTROLLERS:
         return "-"
-    names = (spec.get("observer") or {}).get("controllers", ["recovery-optimal"])
+    names = observer["controllers"]
     return "yes" if name != "pid" and ("all" in names or name in names) else "no"
 
 

@@ -85,7 +85,7 @@ pub struct Allocation {
     /// The wrench asked for.
     pub requested: Wrench,
     /// Whether no split within the rotor limits delivers the wrench (the delivered one misses
-    /// it by more than 1e-9 of its size).
+    /// it by more than [`Allocator::is_attainable`]'s tolerance).
     pub saturated: bool,
     /// Active-set iterations (0 when the least-norm split was kept).
     pub iterations: usize,
@@ -126,12 +126,12 @@ enum Kernel {
 impl Allocator {
     /// Precomputes `A⁺` and the weighted normal matrix of `vehicle`; `options` must be valid
     /// ([`AllocationOptions::validate`]: a preferred range outside [0, 1] is clamped into it).
-    pub fn new(vehicle: &Vehicle, weights: AllocationOptions) -> Self {
+    pub fn new(vehicle: &Vehicle, options: AllocationOptions) -> Self {
         let kernel = match vehicle.n_rotors() {
-            0..=4 => Kernel::R4(BoxLsq::new(vehicle, weights)),
-            5..=6 => Kernel::R6(BoxLsq::new(vehicle, weights)),
-            7..=8 => Kernel::R8(BoxLsq::new(vehicle, weights)),
-            _ => Kernel::R12(BoxLsq::new(vehicle, weights)),
+            0..=4 => Kernel::R4(BoxLsq::new(vehicle, options)),
+            5..=6 => Kernel::R6(BoxLsq::new(vehicle, options)),
+            7..=8 => Kernel::R8(BoxLsq::new(vehicle, options)),
+            _ => Kernel::R12(BoxLsq::new(vehicle, options)),
         };
         Allocator { kernel }
     }

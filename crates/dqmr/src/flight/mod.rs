@@ -152,7 +152,8 @@ pub fn measure(scenario: &Scenario, log: &sim::Log) -> Result<(Vec<f64>, PathErr
     // The release as the metrics find it: the first sample from the end of the last setback on
     // at which the vehicle does not move backwards along the path.
     let moving_on = |i: usize| metrics::moving_on(reference.path(), errors.s_closest[i], &log.states[i].velocity_world());
-    let i = scenario.release_time().and_then(|_| (0..log.len()).find(|&i| log.t[i] >= scenario.after_release() && moving_on(i)));
+    let from = scenario.after_release();
+    let i = scenario.release_time().and_then(|_| (0..log.len()).find(|&i| log.t[i] >= from && moving_on(i)));
     let release = i.map(|i| Release { index: i, t: log.t[i], s: errors.s_closest[i], velocity: log.states[i].velocity_world() });
     let bound = release.and_then(|r| scenario.bound_after(&r));
     let metrics = FlightMetrics::compute(log, &errors, reference.path(), law, &setbacks, scenario.vehicle(), bound);

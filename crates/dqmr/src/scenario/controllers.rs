@@ -128,10 +128,10 @@ impl Scenario {
             // The floor under the cap: the rotor range less the reserve, or where some node of
             // the path admits no speed in it (a strong wind), the range itself, or the rotors'
             // physical one; refused where not even that lets the vehicle through.
-            let mut last = None;
+            let (physical, mut last) = (WrenchSet::new(&self.vehicle, whole)?, None);
             for range in [whole.reserve(o.reserve), whole, RotorMargin { lo: 0.0, hi: 1.0 }] {
                 let wide = topp.with_set(&WrenchSet::new(&self.vehicle, range)?);
-                match Progress::new(topp.clone(), &reserved, &wide, WrenchSet::new(&self.vehicle, whole)?, *self.reference.time_law(), options) {
+                match Progress::new(topp.clone(), &reserved, &wide, physical.clone(), *self.reference.time_law(), options) {
                     Err(Error::Infeasible(why)) => last = Some(why),
                     built => return built,
                 }

@@ -46,7 +46,7 @@ impl Scenario {
     pub fn catch_up_bound(&self, t: f64, s: f64, s_dot: f64, margin: Option<RotorMargin>) -> Result<(CatchUp, f64)> {
         let end = self.reference.path().duration();
         let grid = self.topp(s, end, margin)?.catch_up(self.reference.time_law(), t, s_dot)?;
-        let half = self.topp_on(s, end, margin, self.spec.topp.intervals / 2)?.catch_up(self.reference.time_law(), t, s_dot);
+        let half = self.topp_on(s, end, margin, self.spec.topp.intervals / 2).and_then(|topp| topp.catch_up(self.reference.time_law(), t, s_dot));
         let after = converged(grid.time - t, half.ok().map(|c| c.time - t));
         Ok((grid, after))
     }
@@ -61,8 +61,10 @@ impl Scenario {
     fn catch_up_times(&self, s: f64, s_dot: f64, times: &[f64]) -> Result<Vec<Result<f64>>> {
         let (law, end) = (self.reference.time_law(), self.reference.path().duration());
         let grid = self.topp(s, end, None)?.catch_ups(law, times, s_dot)?;
-        let half = self.topp_on(s, end, None, self.spec.topp.intervals / 2)?.catch_ups(law, times, s_dot)?;
-        Ok(grid.into_iter().zip(half).zip(times).map(|((g, h), t)| g.map(|g| converged(g.time - t, h.ok().map(|h| h.time - t)))).collect())
+        // The half grid only refines: where it has no answer, the grid's own time stands.
+        let half = self.topp_on(s, end, None, self.spec.topp.intervals / 2).and_then(|topp| topp.catch_ups(law, times, s_dot)).ok();
+        let half_at = |i: usize, t: f64| half.as_ref().and_then(|h| h[i].as_ref().ok()).map(|h| h.time - t);
+        Ok(grid.into_iter().zip(times).enumerate().map(|(i, (g, t))| g.map(|g| converged(g.time - t, half_at(i, *t)))).collect())
     }
 
     /// The catch-up bound from a flight's state at its release, s from the release: TOPP from

@@ -128,11 +128,34 @@ pub fn coefficients(path: &Path, vehicle: &Vehicle, gravity: f64, s: f64) -> Coe
 /// assert!((twice.x - 2.0 * push.x).abs() < 1e-12);
 /// ```
 pub fn air_wrench(path: &Path, vehicle: &Vehicle, gravity: f64, wind: &Vector3<f64>, s: f64) -> Vector6<f64> {
-    let pose = path.pose_jet(s).value;
-    let hover = Allocator::new(vehicle, AllocationOptions::default()).allocate(&Wrench::from_force_first(&coefficients(path, vehicle, gravity, s).c));
-    let x = State::from_pose(&path.position(s), &UnitQuaternion::new_unchecked(pose.real), Vector3::zeros(), Vector3::zeros());
-    let plant = Multirotor::new(vehicle.clone(), gravity);
-    plant.air_and_external(&x, &hover.speeds, &Environment { wind: *wind, ..Environment::default() }).force_first()
+    let air = Air::new(vehicle, gravity, wind);
+    air.at(path, s, &coefficients(path, vehicle, gravity, s))
+}
+
+/// What [`air_wrench`] needs of a vehicle, built once for every node of a grid (an allocator's
+/// SVD and a copy of the vehicle each node cost more than the drag itself).
+struct Air {
+    plant: Multirotor,
+    allocator: Allocator,
+    env: Environment,
+}
+
+impl Air {
+    fn new(vehicle: &Vehicle, gravity: f64, wind: &Vector3<f64>) -> Self {
+        Air {
+            plant: Multirotor::new(vehicle.clone(), gravity),
+            allocator: Allocator::new(vehicle, AllocationOptions::default()),
+            env: Environment { wind: *wind, ..Environment::default() },
+        }
+    }
+
+    /// [`air_wrench`] at `s`, whose calm coefficients are `calm`.
+    fn at(&self, path: &Path, s: f64, calm: &Coefficients) -> Vector6<f64> {
+        let hover = self.allocator.allocate(&Wrench::from_force_first(&calm.c));
+        let attitude = UnitQuaternion::new_unchecked(path.pose_jet(s).value.real);
+        let x = State::from_pose(&path.position(s), &attitude, Vector3::zeros(), Vector3::zeros());
+        self.plant.air_and_external(&x, &hover.speeds, &self.env).force_first()
+    }
 }
 
 /// An interval of `ṡ²`.
@@ -214,8 +237,12 @@ impl Topp {
         let set = WrenchSet::new(vehicle, options.margin)?;
         let s: Vec<f64> = (0..=intervals).map(|i| s0 + (s1 - s0) * i as f64 / intervals as f64).collect();
         let calm: Vec<Coefficients> = s.iter().map(|&si| coefficients(path, vehicle, gravity, si)).collect();
-        let air: Vec<Vector6<f64>> =
-            if options.wind == Vector3::zeros() { Vec::new() } else { s.iter().map(|&si| air_wrench(path, vehicle, gravity, &options.wind, si)).collect() };
+        let air: Vec<Vector6<f64>> = if options.wind == Vector3::zeros() {
+            Vec::new()
+        } else {
+            let air = Air::new(vehicle, gravity, &options.wind);
+            s.iter().zip(&calm).map(|(&si, k)| air.at(path, si, k)).collect()
+        };
         let coefficients: Vec<Coefficients> = calm.iter().zip(air.iter().chain(std::iter::repeat(&Vector6::zeros()))).map(|(k, w)| Coefficients { c: k.c - w, ..*k }).collect();
         Ok(Topp { air, ..Self::from_coefficients(s, &coefficients, &set, options.discretization)? })
     }
