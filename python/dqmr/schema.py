@@ -185,9 +185,8 @@ def reference() -> str:
         out += ["", f"## `[{name}]`", "", _cell(target.get("description", "")), ""]
         if "oneOf" in target:
             for alt in target["oneOf"]:
-                out += [f'### `shape = "{alt["title"]}"`', ""]
-                out += _rows(schema, alt, set(alt.get("required", [])) - {"shape"})[:2]
-                out += [r for r in _rows(schema, alt, set(alt.get("required", [])))[2:] if not r.startswith("| `shape`")]
+                out += [f'### `shape = "{alt["title"]}"`', "", _cell(alt.get("description", "")), ""]
+                out += [r for r in _rows(schema, alt, set(alt.get("required", []))) if not r.startswith("| `shape`")]
                 out.append("")
             inner = schema["$defs"]["AttitudeSpec"]
             out += ["### `[path.attitude]`", "", _cell(inner["description"]), ""] + _rows(schema, inner, set())

@@ -28,7 +28,7 @@ pub use closest::{Clearance, Closest, ClosestTracker, REACQUIRE_ABOVE, REACQUIRE
 pub use foot::{foot_points, Decided, FootPoints, FootSearch, BACKWARD_COST, JUMP_COST};
 pub use memo::{JetMemo, CARRY_REACH};
 pub use shapes::{Circle, Lemniscate, Segment, Shape, Spiral, Spline};
-pub use spec::{PathSpec, SHAPES};
+pub use spec::{CircleSpec, HelixSpec, LemniscateSpec, PathSpec, SegmentSpec, ShapeSpec, SpiralSpec, SplineSpec};
 
 use crate::error::{Error, Result};
 use crate::jet::Jet;
@@ -173,8 +173,8 @@ impl Path {
 
     /// Parses and builds a path from TOML (see [`PathSpec`]).
     pub fn from_toml(text: &str) -> Result<Self> {
-        let spec: PathSpec = toml::from_str(text).map_err(|e| Error::Parse(format!("path TOML: {e}")))?;
-        spec.build()
+        let table: toml::Table = toml::from_str(text).map_err(|e| Error::Parse(format!("path TOML: {e}")))?;
+        PathSpec::from_table(table)?.build()
     }
 
     /// The geometry.

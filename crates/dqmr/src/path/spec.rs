@@ -3,10 +3,12 @@
 use super::{shapes, AttitudeSpec, Circle, Lemniscate, Path, Segment, Shape, Spiral, Spline};
 use crate::error::{Error, Result};
 use nalgebra::Vector3;
-use serde::{Deserialize, Serialize};
+use serde::{Deserialize, Deserializer, Serialize};
+use std::sync::OnceLock;
 
-/// A path as written in TOML (the `[path]` table of a scenario). Each shape takes its own keys;
-/// a key that the shape does not use is an error.
+/// A path as written in TOML (the `[path]` table of a scenario): a geometry, one of several
+/// shapes each with its own keys (a key the shape does not take is an error), and the attitude
+/// along it.
 ///
 /// ```toml
 /// shape = "spiral"       # spiral | circle | helix | lemniscate | segment | spline
@@ -24,94 +26,268 @@ use serde::{Deserialize, Serialize};
 ///
 /// circle and helix: radius, zeta, phase_deg, center, climb (helix); lemniscate: a, zeta,
 /// center; segment: start, end, speed; spline: waypoints = [[t, x, y, z(, yaw_deg)], ...].
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
-#[serde(deny_unknown_fields)]
-#[schemars(transform = per_shape)]
+///
+/// ```
+/// use dqmr::path::{CircleSpec, PathSpec, ShapeSpec};
+/// let spec: PathSpec = toml::from_str("shape = \"circle\"\nradius = 2\nzeta = 0.5\nduration = 10").unwrap();
+/// assert!(matches!(spec.shape, ShapeSpec::Circle(CircleSpec { radius: 2.0, phase_deg: 0.0, .. })));
+/// let err = toml::from_str::<PathSpec>("shape = \"circle\"\nradius = 2\nzeta = 0.5").unwrap_err();
+/// assert!(err.to_string().contains("path.duration = missing: expected a value for shape 'circle'"));
+/// ```
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct PathSpec {
-    /// The geometry; each takes the keys listed under it.
-    pub shape: String,
-    /// Nominal flight time along the path (segment and spline: implied by speed or waypoints).
-    #[schemars(extend("unit" = "s", "exclusiveMinimum" = 0.0))]
-    pub duration: Option<f64>,
-    /// Spiral (33): initial radius r.
-    #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
-    pub r: Option<f64>,
-    /// Spiral (33): growth rate κ of the radius, r (1 + κ s).
-    #[schemars(extend("unit" = "1/s"))]
-    pub kappa: Option<f64>,
-    /// Angular rate ζ (negative: clockwise seen from above).
-    #[schemars(extend("unit" = "rad/s"))]
-    pub zeta: Option<f64>,
-    /// Spiral (33): angle θ_in at s = 0.
-    #[schemars(extend("unit" = "deg"))]
-    pub theta_in_deg: Option<f64>,
-    /// Centre of the spiral, circle, helix or lemniscate (default: the origin); each coordinate
-    /// within ±1e6 m, as every point of the path.
-    #[schemars(extend("unit" = "m"))]
-    pub center: Option<[f64; 3]>,
-    /// Circle and helix radius.
-    #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
-    pub radius: Option<f64>,
-    /// Circle and helix: angle at s = 0.
-    #[schemars(extend("unit" = "deg"))]
-    pub phase_deg: Option<f64>,
-    /// Helix: vertical speed.
-    #[schemars(extend("unit" = "m/s"))]
-    pub climb: Option<f64>,
-    /// Lemniscate of Gerono a [sin ζs, sin ζs cos ζs]: half width along x.
-    #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
-    pub a: Option<f64>,
-    /// Segment: first point (each coordinate within ±1e6 m).
-    #[schemars(extend("unit" = "m"))]
-    pub start: Option<[f64; 3]>,
-    /// Segment: last point (each coordinate within ±1e6 m).
-    #[schemars(extend("unit" = "m"))]
-    pub end: Option<[f64; 3]>,
-    /// Segment: constant speed.
-    #[schemars(extend("unit" = "m/s", "exclusiveMinimum" = 0.0))]
-    pub speed: Option<f64>,
-    /// Spline: rows [t, x, y, z] or [t, x, y, z, yaw_deg], times increasing (a C² cubic
-    /// through them, natural ends). In a scenario file, `waypoints = "file.csv"` reads them
-    /// from a CSV file next to it.
-    #[schemars(extend("unit" = "[s, m, m, m, deg]"))]
-    pub waypoints: Option<Vec<Vec<f64>>>,
+    /// The geometry.
+    #[serde(flatten)]
+    pub shape: ShapeSpec,
     /// `[path.attitude]`: roll, pitch and yaw along the path.
-    #[serde(default)]
     pub attitude: AttitudeSpec,
 }
 
-/// Each shape with the keys it takes (all but `center`, `theta_in_deg` and `phase_deg`
-/// required), in the order the reference page lists them.
-pub const SHAPES: [(&str, &[&str]); 6] = [
-    ("spiral", &["r", "kappa", "zeta", "theta_in_deg", "center", "duration"]),
-    ("circle", &["radius", "zeta", "phase_deg", "center", "duration"]),
-    ("helix", &["radius", "zeta", "phase_deg", "center", "climb", "duration"]),
-    ("lemniscate", &["a", "zeta", "center", "duration"]),
-    ("segment", &["start", "end", "speed"]),
-    ("spline", &["waypoints"]),
-];
+/// The geometry of a [`PathSpec`], tagged by its `shape` key.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(tag = "shape", rename_all = "lowercase")]
+pub enum ShapeSpec {
+    /// The paper's outward spiral, eq. (33).
+    Spiral(SpiralSpec),
+    /// A horizontal circle.
+    Circle(CircleSpec),
+    /// A circle climbing at a constant vertical speed.
+    Helix(HelixSpec),
+    /// The lemniscate of Gerono a [sin ζs, sin ζs cos ζs], a figure eight.
+    Lemniscate(LemniscateSpec),
+    /// A straight segment at constant speed (its duration is its length over the speed).
+    Segment(SegmentSpec),
+    /// A C² cubic through timed waypoints, natural ends (its duration is the last time).
+    Spline(SplineSpec),
+}
 
-const OPTIONAL_SHAPE_KEYS: [&str; 3] = ["center", "theta_in_deg", "phase_deg"];
+/// `shape = "spiral"`: the paper's outward spiral, eq. (33).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SpiralSpec {
+    /// Initial radius r.
+    #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
+    pub r: f64,
+    /// Growth rate κ of the radius, r (1 + κ s).
+    #[schemars(extend("unit" = "1/s"))]
+    pub kappa: f64,
+    /// Angular rate ζ (negative: clockwise seen from above).
+    #[schemars(extend("unit" = "rad/s"))]
+    pub zeta: f64,
+    /// Angle θ_in at s = 0.
+    #[serde(default)]
+    #[schemars(extend("unit" = "deg"))]
+    pub theta_in_deg: f64,
+    /// Centre; each coordinate within ±1e6 m, as every point of the path.
+    #[serde(default)]
+    #[schemars(extend("unit" = "m"))]
+    pub center: [f64; 3],
+    /// Nominal flight time along the path.
+    #[schemars(extend("unit" = "s", "exclusiveMinimum" = 0.0))]
+    pub duration: f64,
+}
+
+/// `shape = "circle"`: a horizontal circle.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CircleSpec {
+    /// Radius.
+    #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
+    pub radius: f64,
+    /// Angular rate ζ (negative: clockwise seen from above).
+    #[schemars(extend("unit" = "rad/s"))]
+    pub zeta: f64,
+    /// Angle at s = 0.
+    #[serde(default)]
+    #[schemars(extend("unit" = "deg"))]
+    pub phase_deg: f64,
+    /// Centre; each coordinate within ±1e6 m, as every point of the path.
+    #[serde(default)]
+    #[schemars(extend("unit" = "m"))]
+    pub center: [f64; 3],
+    /// Nominal flight time along the path.
+    #[schemars(extend("unit" = "s", "exclusiveMinimum" = 0.0))]
+    pub duration: f64,
+}
+
+/// `shape = "helix"`: a circle climbing at a constant vertical speed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct HelixSpec {
+    /// Radius.
+    #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
+    pub radius: f64,
+    /// Angular rate ζ (negative: clockwise seen from above).
+    #[schemars(extend("unit" = "rad/s"))]
+    pub zeta: f64,
+    /// Angle at s = 0.
+    #[serde(default)]
+    #[schemars(extend("unit" = "deg"))]
+    pub phase_deg: f64,
+    /// Centre of the first turn; each coordinate within ±1e6 m, as every point of the path.
+    #[serde(default)]
+    #[schemars(extend("unit" = "m"))]
+    pub center: [f64; 3],
+    /// Vertical speed.
+    #[schemars(extend("unit" = "m/s"))]
+    pub climb: f64,
+    /// Nominal flight time along the path.
+    #[schemars(extend("unit" = "s", "exclusiveMinimum" = 0.0))]
+    pub duration: f64,
+}
+
+/// `shape = "lemniscate"`: the lemniscate of Gerono a [sin ζs, sin ζs cos ζs], a figure eight.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct LemniscateSpec {
+    /// Half width along x.
+    #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
+    pub a: f64,
+    /// Angular rate ζ.
+    #[schemars(extend("unit" = "rad/s"))]
+    pub zeta: f64,
+    /// Centre (the crossing); each coordinate within ±1e6 m, as every point of the path.
+    #[serde(default)]
+    #[schemars(extend("unit" = "m"))]
+    pub center: [f64; 3],
+    /// Nominal flight time along the path.
+    #[schemars(extend("unit" = "s", "exclusiveMinimum" = 0.0))]
+    pub duration: f64,
+}
+
+/// `shape = "segment"`: a straight segment at constant speed (its duration is its length over the speed).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentSpec {
+    /// First point (each coordinate within ±1e6 m).
+    #[schemars(extend("unit" = "m"))]
+    pub start: [f64; 3],
+    /// Last point (each coordinate within ±1e6 m).
+    #[schemars(extend("unit" = "m"))]
+    pub end: [f64; 3],
+    /// Constant speed.
+    #[schemars(extend("unit" = "m/s", "exclusiveMinimum" = 0.0))]
+    pub speed: f64,
+}
+
+/// `shape = "spline"`: a C² cubic through timed waypoints, natural ends (its duration is the last time).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct SplineSpec {
+    /// Rows [t, x, y, z] or [t, x, y, z, yaw_deg], times increasing. In a scenario file,
+    /// `waypoints = "file.csv"` reads them from a CSV file next to it.
+    #[schemars(extend("unit" = "[s, m, m, m, deg]"))]
+    pub waypoints: Vec<Vec<f64>>,
+}
+
+/// Each shape's keys in the order the schema lists them, and which of them must be given: read
+/// from [`ShapeSpec`]'s schema, so that the messages below name what serde reads.
+fn shape_keys() -> &'static [(String, Vec<String>, Vec<String>)] {
+    static KEYS: OnceLock<Vec<(String, Vec<String>, Vec<String>)>> = OnceLock::new();
+    KEYS.get_or_init(|| {
+        let schema = serde_json::to_value(schemars::schema_for!(ShapeSpec)).expect("a schema is JSON");
+        let names = |v: &serde_json::Value| -> Vec<String> {
+            match v {
+                serde_json::Value::Object(m) => m.keys().filter(|k| *k != "shape").cloned().collect(),
+                serde_json::Value::Array(a) => a.iter().filter_map(|k| k.as_str()).filter(|k| *k != "shape").map(String::from).collect(),
+                _ => Vec::new(),
+            }
+        };
+        schema["oneOf"]
+            .as_array()
+            .expect("ShapeSpec is one of several shapes")
+            .iter()
+            .map(|alt| (alt["properties"]["shape"]["const"].as_str().expect("tagged by shape").to_string(), names(&alt["properties"]), names(&alt["required"])))
+            .collect()
+    })
+}
+
+impl ShapeSpec {
+    /// The shape from its TOML table, naming a missing or unknown shape, a key the shape does
+    /// not take and a key it needs.
+    fn from_table(table: toml::Table) -> Result<Self> {
+        let known = shape_keys();
+        let one_of = || format!("one of {}", known.iter().map(|(n, ..)| n.as_str()).collect::<Vec<_>>().join(", "));
+        let shape = match table.get("shape") {
+            None => return Err(Error::field("path.shape", "missing", one_of())),
+            Some(toml::Value::String(s)) => s.clone(),
+            Some(v) => return Err(Error::field("path.shape", v, one_of())),
+        };
+        let Some((_, keys, required)) = known.iter().find(|(n, ..)| *n == shape) else {
+            return Err(Error::field("path.shape", &shape, one_of()));
+        };
+        if let Some(key) = table.keys().find(|k| *k != "shape" && !keys.contains(k)) {
+            return Err(Error::field(format!("path.{key}"), "given", format!("no `{key}` for shape '{shape}' (it takes {})", keys.join(", "))));
+        }
+        if let Some(key) = required.iter().find(|k| !table.contains_key(*k)) {
+            let what = match key.as_str() {
+                "start" | "end" => "a point [x, y, z] in m",
+                "waypoints" => "rows [t, x, y, z] or [t, x, y, z, yaw_deg]",
+                _ => "a value",
+            };
+            return Err(Error::field(format!("path.{key}"), "missing", format!("{what} for shape '{shape}'")));
+        }
+        let mut rest = table;
+        rest.remove("shape");
+        Ok(match shape.as_str() {
+            "spiral" => ShapeSpec::Spiral(body(rest, "path")?),
+            "circle" => ShapeSpec::Circle(body(rest, "path")?),
+            "helix" => ShapeSpec::Helix(body(rest, "path")?),
+            "lemniscate" => ShapeSpec::Lemniscate(body(rest, "path")?),
+            "segment" => ShapeSpec::Segment(body(rest, "path")?),
+            _ => ShapeSpec::Spline(body(rest, "path")?),
+        })
+    }
+}
+
+/// The table `field` read as `T`, a type error naming its key (`path.kappa: invalid type ...`):
+/// each shape is read as its own struct, since through the tagged enum toml would not name it.
+fn body<T: serde::de::DeserializeOwned>(keys: toml::Table, field: &str) -> Result<T> {
+    toml::Value::Table(keys).try_into().map_err(|e: toml::de::Error| {
+        let text = e.to_string();
+        let key = text.trim_end().rsplit_once("\nin `").map(|(_, k)| k.trim_end_matches('`'));
+        Error::Parse(match key {
+            Some(k) => format!("{field}.{k}: {}", e.message()),
+            None => format!("{field}: {}", e.message()),
+        })
+    })
+}
+
+impl PathSpec {
+    /// The spec from its TOML table, with the errors of [`ShapeSpec`]'s checks as they are
+    /// (through serde they would come back as text).
+    pub fn from_table(mut table: toml::Table) -> Result<Self> {
+        let attitude = match table.remove("attitude") {
+            None => AttitudeSpec::default(),
+            Some(toml::Value::Table(t)) => body::<AttitudeSpec>(t, "path.attitude")?,
+            Some(v) => return Err(Error::field("path.attitude", v, "a table [path.attitude]")),
+        };
+        Ok(PathSpec { shape: ShapeSpec::from_table(table)?, attitude })
+    }
+}
+
+impl<'de> Deserialize<'de> for PathSpec {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> std::result::Result<Self, D::Error> {
+        PathSpec::from_table(toml::Table::deserialize(deserializer)?).map_err(serde::de::Error::custom)
+    }
+}
 
 /// The schema of a path: one alternative per shape, each with its own keys and `attitude`.
-fn per_shape(schema: &mut schemars::Schema) {
-    let properties = schema.get("properties").cloned().unwrap_or_default();
-    let one_of: Vec<serde_json::Value> = SHAPES
-        .iter()
-        .map(|(shape, keys)| {
-            let mut props = serde_json::Map::new();
-            props.insert("shape".into(), serde_json::json!({"const": shape}));
-            for k in keys.iter().chain(&["attitude"]) {
-                props.insert(k.to_string(), properties[k].clone());
-            }
-            let required: Vec<&str> = std::iter::once("shape").chain(keys.iter().copied().filter(|k| !OPTIONAL_SHAPE_KEYS.contains(k))).collect();
-            serde_json::json!({"title": shape, "type": "object", "properties": props, "required": required, "additionalProperties": false})
-        })
-        .collect();
-    let description = schema.get("description").cloned();
-    *schema = schemars::json_schema!({"oneOf": one_of});
-    if let Some(d) = description {
-        schema.insert("description".into(), d);
+impl schemars::JsonSchema for PathSpec {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "PathSpec".into()
+    }
+
+    fn json_schema(generator: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        let mut attitude = serde_json::to_value(generator.subschema_for::<AttitudeSpec>()).expect("a schema is JSON");
+        attitude["description"] = "`[path.attitude]`: roll, pitch and yaw along the path.".into();
+        let mut schema = serde_json::to_value(ShapeSpec::json_schema(generator)).expect("a schema is JSON");
+        for alt in schema["oneOf"].as_array_mut().expect("ShapeSpec is one of several shapes") {
+            alt["title"] = alt["properties"]["shape"]["const"].clone();
+            alt["properties"]["attitude"] = attitude.clone();
+        }
+        schema["description"] = "A path: its `shape`, the keys that shape takes (one alternative each below), and `[path.attitude]`.".into();
+        schema.try_into().expect("an object is a schema")
     }
 }
 
@@ -121,70 +297,30 @@ fn per_shape(schema: &mut schemars::Schema) {
 static BUILT: crate::recent::Recent<PathSpec, Path, 4> = crate::recent::Recent::new();
 
 impl PathSpec {
-    /// Builds the path, naming any missing, extra or invalid field (a spec built before gives
-    /// the path built then).
+    /// Builds the path, naming any invalid field (a spec built before gives the path built then).
     pub fn build(&self) -> Result<Path> {
         BUILT.get_or_build(self, || self.build_anew())
     }
 
     fn build_anew(&self) -> Result<Path> {
-        let names = SHAPES.map(|(n, _)| n);
-        let Some((_, allowed)) = SHAPES.iter().find(|(n, _)| *n == self.shape) else {
-            return Err(Error::field("path.shape", &self.shape, format!("one of {}", names.join(", "))));
-        };
-        let given = [
-            ("duration", self.duration.is_some()),
-            ("r", self.r.is_some()),
-            ("kappa", self.kappa.is_some()),
-            ("zeta", self.zeta.is_some()),
-            ("theta_in_deg", self.theta_in_deg.is_some()),
-            ("center", self.center.is_some()),
-            ("radius", self.radius.is_some()),
-            ("phase_deg", self.phase_deg.is_some()),
-            ("climb", self.climb.is_some()),
-            ("a", self.a.is_some()),
-            ("start", self.start.is_some()),
-            ("end", self.end.is_some()),
-            ("speed", self.speed.is_some()),
-            ("waypoints", self.waypoints.is_some()),
-        ];
-        if let Some((key, _)) = given.iter().find(|(k, g)| *g && !allowed.contains(k)) {
-            return Err(Error::field(format!("path.{key}"), "given", format!("no `{key}` for shape '{}' (it takes {})", self.shape, allowed.join(", "))));
-        }
-        let need = |v: Option<f64>, key: &str| v.ok_or_else(|| Error::field(format!("path.{key}"), "missing", format!("a value for shape '{}'", self.shape)));
-        let center = self.center.unwrap_or([0.0; 3]);
-        let (shape, duration) = match self.shape.as_str() {
-            "spiral" => (
-                Shape::Spiral(Spiral {
-                    r: need(self.r, "r")?,
-                    kappa: need(self.kappa, "kappa")?,
-                    zeta: need(self.zeta, "zeta")?,
-                    theta_in: self.theta_in_deg.unwrap_or(0.0).to_radians(),
-                    center,
-                }),
-                need(self.duration, "duration")?,
-            ),
-            "circle" | "helix" => (
-                Shape::Circle(Circle {
-                    radius: need(self.radius, "radius")?,
-                    zeta: need(self.zeta, "zeta")?,
-                    phase: self.phase_deg.unwrap_or(0.0).to_radians(),
-                    center,
-                    climb: if self.shape == "helix" { need(self.climb, "climb")? } else { 0.0 },
-                }),
-                need(self.duration, "duration")?,
-            ),
-            "lemniscate" => (Shape::Lemniscate(Lemniscate { a: need(self.a, "a")?, zeta: need(self.zeta, "zeta")?, center }), need(self.duration, "duration")?),
-            "segment" => {
-                let missing = |key: &str| Error::field(format!("path.{key}"), "missing", "a point [x, y, z] in m");
-                let g = Segment { start: self.start.ok_or_else(|| missing("start"))?, end: self.end.ok_or_else(|| missing("end"))?, speed: need(self.speed, "speed")? };
+        let (shape, duration) = match &self.shape {
+            &ShapeSpec::Spiral(SpiralSpec { r, kappa, zeta, theta_in_deg, center, duration }) => {
+                (Shape::Spiral(Spiral { r, kappa, zeta, theta_in: theta_in_deg.to_radians(), center }), duration)
+            }
+            &ShapeSpec::Circle(CircleSpec { radius, zeta, phase_deg, center, duration }) => {
+                (Shape::Circle(Circle { radius, zeta, phase: phase_deg.to_radians(), center, climb: 0.0 }), duration)
+            }
+            &ShapeSpec::Helix(HelixSpec { radius, zeta, phase_deg, center, climb, duration }) => {
+                (Shape::Circle(Circle { radius, zeta, phase: phase_deg.to_radians(), center, climb }), duration)
+            }
+            &ShapeSpec::Lemniscate(LemniscateSpec { a, zeta, center, duration }) => (Shape::Lemniscate(Lemniscate { a, zeta, center }), duration),
+            &ShapeSpec::Segment(SegmentSpec { start, end, speed }) => {
+                let g = Segment { start, end, speed };
                 shapes::validate(&Shape::Segment(g.clone()))?;
-                let len = (Vector3::from(g.end) - Vector3::from(g.start)).norm();
-                let duration = len / g.speed;
+                let duration = (Vector3::from(end) - Vector3::from(start)).norm() / speed;
                 (Shape::Segment(g), duration)
             }
-            _ => {
-                let rows = self.waypoints.as_ref().ok_or_else(|| Error::field("path.waypoints", "missing", "rows [t, x, y, z] or [t, x, y, z, yaw_deg]"))?;
+            ShapeSpec::Spline(SplineSpec { waypoints: rows }) => {
                 let width = rows.first().map_or(4, Vec::len);
                 if let Some(i) = rows.iter().position(|r| r.len() != width || !(width == 4 || width == 5)) {
                     return Err(Error::field(format!("path.waypoints[{i}]"), format!("{:?}", rows[i]), "all rows [t, x, y, z] or all [t, x, y, z, yaw_deg]"));
@@ -197,7 +333,7 @@ impl PathSpec {
                 (Shape::Spline(sp), duration)
             }
         };
-        let has_yaw = matches!(&self.waypoints, Some(r) if r.first().is_some_and(|w| w.len() == 5));
+        let has_yaw = matches!(&self.shape, ShapeSpec::Spline(SplineSpec { waypoints }) if waypoints.first().is_some_and(|w| w.len() == 5));
         Path::new(shape, self.attitude.build(has_yaw)?, duration)
     }
 }

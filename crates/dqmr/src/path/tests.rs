@@ -344,6 +344,27 @@ fn tracker_stays_on_its_loop_and_follows_jumps() {
 }
 
 #[test]
+fn every_shape_written_out_reads_back_as_itself() {
+    let texts = [
+        "shape = \"spiral\"\nr = 1\nkappa = 0.05\nzeta = 0.5\nduration = 40\n[attitude]\nroll_amp_deg = 5\nroll_freq = 0.8",
+        "shape = \"circle\"\nradius = 2\nzeta = -0.5\nphase_deg = 30\nduration = 10",
+        "shape = \"helix\"\nradius = 2\nzeta = 0.5\ncenter = [1, 2, 3]\nclimb = 0.2\nduration = 10",
+        "shape = \"lemniscate\"\na = 3\nzeta = 0.35\nduration = 35.9",
+        "shape = \"segment\"\nstart = [0, 0, 1]\nend = [4, 0, 1]\nspeed = 0.5",
+        "shape = \"spline\"\nwaypoints = [[0, 0, 0, 1, 0], [2, 1, 0, 1, 45], [4, 1, 1, 1, 90]]",
+    ];
+    for text in texts {
+        let spec: PathSpec = toml::from_str(text).unwrap();
+        let again: PathSpec = toml::from_str(&toml::to_string(&spec).unwrap()).unwrap();
+        assert_eq!(again, spec, "{text}");
+        // Every key given is written back (with the defaults the others take).
+        let written: toml::Table = toml::from_str(&toml::to_string(&spec).unwrap()).unwrap();
+        let given: toml::Table = toml::from_str(text).unwrap();
+        assert!(given.keys().all(|k| written.contains_key(k)), "{text}");
+    }
+}
+
+#[test]
 fn bad_paths_are_refused_with_the_field_named() {
     let err = |t: &str| Path::from_toml(t).unwrap_err().to_string();
     assert!(err("shape = \"segment\"\nstart = [1, 2, 3]\nend = [1, 2, 3]\nspeed = 1").contains("zero-length path"));
@@ -353,6 +374,9 @@ fn bad_paths_are_refused_with_the_field_named() {
     assert!(err("shape = \"spiral\"\nr = 1\nkappa = 0.1\nzeta = 0.5").contains("path.duration = missing"));
     assert!(err("shape = \"circle\"\nradius = 1\nzeta = 0.5\nkappa = 0.1\nduration = 3").contains("no `kappa` for shape 'circle'"));
     assert!(err("shape = \"square\"").contains("path.shape = square"));
+    assert!(err("radius = 1").contains("path.shape = missing: expected one of spiral, circle, helix, lemniscate, segment, spline"));
+    assert!(err("shape = \"circle\"\nradius = \"1\"\nzeta = 0.5\nduration = 3").contains("path.radius: invalid type: string \"1\", expected f64"));
+    assert!(err("shape = \"segment\"\nstart = [0, 0, 0]\nspeed = 1").contains("path.end = missing: expected a point [x, y, z] in m for shape 'segment'"));
     assert!(err("shape = \"circle\"\nradius = 1\nzeta = 0\nduration = 3").contains("path.zeta = 0"));
     assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = -3").contains("path.duration = -3"));
     assert!(err("shape = \"circle\"\nradius = 1\nzeta = 1\nduration = 3\n[attitude]\nyaw = \"waypoints\"").contains("path.attitude.yaw"));

@@ -18,6 +18,7 @@ use crate::disturbance::{Disturbance, Disturbances};
 use crate::dynamics::State;
 use crate::error::{finite, positive, Error, Result};
 use crate::metrics;
+use crate::path::PathSpec;
 use crate::reference::{Reference, TimeLaw};
 use crate::sim::{Limits, NativePlant, Rates};
 use crate::topp::RotorMargin;
@@ -101,6 +102,10 @@ impl Scenario {
                     return Err(Error::field(format!("{name}.{sub}"), v, format!("a table [{name}.{sub}]")));
                 }
             }
+        }
+        // The path's errors as the path gives them, not as text through serde.
+        if let Some(toml::Value::Table(path)) = table.get("path") {
+            PathSpec::from_table(path.clone())?;
         }
         let spec: ScenarioSpec = toml::Value::Table(table).try_into().map_err(|e| Error::Parse(format!("scenario TOML: {}", e.to_string().trim_end())))?;
         Self::new(spec)
