@@ -180,10 +180,13 @@ pub struct SplineSpec {
     pub waypoints: Vec<Vec<f64>>,
 }
 
+/// A shape's name, its keys and those of them it needs.
+type ShapeKeys = (String, Vec<String>, Vec<String>);
+
 /// Each shape's keys in the order the schema lists them, and which of them must be given: read
 /// from [`ShapeSpec`]'s schema, so that the messages below name what serde reads.
-fn shape_keys() -> &'static [(String, Vec<String>, Vec<String>)] {
-    static KEYS: OnceLock<Vec<(String, Vec<String>, Vec<String>)>> = OnceLock::new();
+fn shape_keys() -> &'static [ShapeKeys] {
+    static KEYS: OnceLock<Vec<ShapeKeys>> = OnceLock::new();
     KEYS.get_or_init(|| {
         let schema = serde_json::to_value(schemars::schema_for!(ShapeSpec)).expect("a schema is JSON");
         let names = |v: &serde_json::Value| -> Vec<String> {
