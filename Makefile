@@ -19,7 +19,7 @@ ifeq ($(CI),true)
 export CARGO_INCREMENTAL := 0
 endif
 
-.PHONY: demo test check test-rust test-c test-python test-quick bench install clean
+.PHONY: demo test check header test-rust test-c test-python test-quick bench install clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -31,12 +31,13 @@ $(TOOLS): $(PY)
 	touch $@
 
 # The Python packages the package and its extras need (pyproject.toml), without the package:
-# `make test` installs them while cargo builds.
+# `make test` installs them while cargo builds. Without bytecode: Python compiles what it imports
+# when it first does, and compiling all of them (ray, scipy, mypy) took 18 s of CPU from the build.
 $(DEPS): $(TOOLS) pyproject.toml
 	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
 		print("\n".join(p["dependencies"] + [d for e in "$(EXTRAS)".split(",") for d in p["optional-dependencies"][e]]))' \
 		> $(VENV)/requirements.txt
-	$(PY) -m pip install --quiet -r $(VENV)/requirements.txt
+	$(PY) -m pip install --quiet --no-compile -r $(VENV)/requirements.txt
 	touch $@
 
 # Rebuilt whenever the Rust or Python sources or the packaging change.
@@ -55,13 +56,18 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-# Every test: lint first (it builds nothing), then the Rust, C and Python tests on one build; the
-# Python packages install meanwhile (their log in .venv/deps.log, shown if they fail).
+# Every test: lint first (it builds nothing), then the Rust, C and Python tests on one build. The
+# Python packages install meanwhile, and the header check builds in its own target directory
+# (cbindgen shares nothing with the core's build) in the gaps of the others; their logs are in
+# .venv/deps.log and target/header.log, shown if they fail.
 test: $(TOOLS)
-	@$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & \
+	@mkdir -p target; \
+	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
+	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
 	$(MAKE) --no-print-directory check test-rust test-c; rust=$$?; \
-	wait $$!; deps=$$?; \
-	if [ $$deps -ne 0 ]; then cat $(VENV)/deps.log; exit $$deps; fi; \
+	wait $$deps; d=$$?; wait $$header; h=$$?; \
+	if [ $$d -ne 0 ]; then cat $(VENV)/deps.log; exit $$d; fi; \
+	if [ $$h -ne 0 ]; then cat target/header.log; exit $$h; fi; \
 	if [ $$rust -ne 0 ]; then exit $$rust; fi; \
 	$(MAKE) --no-print-directory test-python
 
@@ -73,11 +79,15 @@ check: $(TOOLS)
 	$(VENV)/bin/ruff format --check python tests benches tools
 
 # The tests' build, in the dev profile the extension is built in too (one build of the core for
-# both); dqmr-tools (benches, measuring tools) and dqmr-header (test-c runs it) hold no tests.
+# both); dqmr-tools (benches, measuring tools) and dqmr-header (`make header` runs it) hold no tests.
 CARGO_TEST := cargo test --profile dev --workspace --exclude dqmr-tools --exclude dqmr-header
 
 test-rust:
 	$(CARGO_TEST)
+
+# crates/dqmr-ffi/include/dqmr.h is what cbindgen makes of the C ABI (tools/header).
+header:
+	CARGO_TARGET_DIR=target/header cargo run --quiet -p dqmr-header
 
 # The C ABI (crates/dqmr-ffi, docs/embedded.md): the paper's experiment flown from C through
 # include/dqmr.h, each controller's commands checked against the Rust flight's step for step.
@@ -89,7 +99,6 @@ C_FLIGHT := target/c/paper_flight
 # The library is the tests' build of dqmr-ffi's staticlib, found in cargo's report of that build:
 # `cargo build -p dqmr-ffi` would resolve other features and compile the core again.
 test-c:
-	cargo run --quiet -p dqmr-header
 	mkdir -p target/c
 	lib=$$($(CARGO_TEST) --quiet --no-run --message-format=json | $(PY) -c 'import json, sys; \
 		print(next(f for m in map(json.loads, sys.stdin) if m.get("reason") == "compiler-artifact" \

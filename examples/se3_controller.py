@@ -115,7 +115,7 @@ class SE3:
         return {"wrench": np.concatenate([R.T @ f_w, tau])}
 
 
-def main(out: Path) -> None:
+def main(out: Path) -> dict:
     plots.headless()  # files only: no window
     scenario = dqmr.Scenario.paper()
     release = scenario.hold_windows[-1][1]
@@ -138,6 +138,7 @@ def main(out: Path) -> None:
         print(f"us_per_step {name} = {1e6 * seconds / steps:.1f}  ({steps} steps in {seconds:.2f} s)")
     for p in plots.save(plots.fig3_metrics(flights, scenario), out, "fig3_metrics"):
         print(f"wrote {p}")
+    return flights
 
 
 if __name__ == "__main__":

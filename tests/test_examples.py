@@ -149,25 +149,27 @@ def test_mujoco_example_without_mujoco_exits_0(tmp_path):
 
 
 @pytest.mark.slow
-def test_se3_controller_prints_its_flights_metrics_and_flies_like_pd_tracking(tmp_path):
+def test_se3_controller_prints_its_flights_metrics_and_flies_like_pd_tracking(tmp_path, capsys):
     """``se3_controller``: the printed λ max after release of the numpy SE(3) law against the
-    metrics recomputed by ``dqmr.flight_metrics`` from the arrays of the same controller flown
-    here (deterministic: equal to the 17 digits printed); then two physical checks. Before t0 the
+    metrics recomputed by ``dqmr.flight_metrics`` from the arrays of the flight it printed
+    (deterministic: equal to the 17 digits printed); then two physical checks. Before t0 the
     schedule stands at the path's start, where the vehicle starts at hover: the law's first wrench
     is exactly the weight, and it must hover on the path (measured λ 3e-15 m; bound 1e-6 m). After
     the release its position law is PD tracking's (the same k_p = k_d = 4 on the same schedule, the
     same acceleration feedforward; the two differ in the attitude loop and the allocation of a
     wrench instead of a μ), so its λ max after release must be tracking's to 5% (measured 0.401 m
-    against 0.394 m, 1.9%), far from what regulation or recovery fly (0.018 m, 0.009 m)."""
-    out_dir = tmp_path / "out"
-    out = run("se3_controller", out_dir, tmp_path)
-    printed = number("lambda_max_after_release_m se3-geometric", out)
-    assert number("us_per_step se3-geometric", out) > 0
+    against 0.394 m, 1.9%), far from what regulation or recovery fly (0.018 m, 0.009 m). Its
+    ``main`` runs here, in the test's process, so that the flight it prints is the one checked
+    (a Python law flies 30 000 steps in about 6 s: once, not twice)."""
     spec = importlib.util.spec_from_file_location("se3_controller", EXAMPLES / "se3_controller.py")
     se3 = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(se3)  # for its controller only: the script's flights ran above
+    spec.loader.exec_module(se3)
+    flights = se3.main(tmp_path / "out")
+    out = capsys.readouterr().out
+    printed = number("lambda_max_after_release_m se3-geometric", out)
+    assert number("us_per_step se3-geometric", out) > 0
     s = dqmr.Scenario.paper()
-    f = s.fly(se3.SE3(s))
+    f = flights["se3-geometric"]
     assert f["error"] is None and f["controller"] == "se3-geometric" and len(f["t"]) == 30_000
     m = dqmr.flight_metrics(s, f["t"], f["position"], f["velocity"], f["rotor_speeds"], f["saturated"])
     assert printed == pytest.approx(m["metrics"]["lambda_max_after_release_m"], abs=1e-12)
@@ -176,7 +178,7 @@ def test_se3_controller_prints_its_flights_metrics_and_flies_like_pd_tracking(tm
     np.testing.assert_allclose(se3.SE3(s).command(0.0, f["x"][0])["wrench"], weight, rtol=0, atol=1e-12)
     assert f["lambda"][f["t"] < s.t0].max() < 1e-6
     # After release: PD tracking's position law, so PD tracking's λ, to 5%.
-    tracking = s.fly("tracking")["metrics"]["lambda_max_after_release_m"]
+    tracking = flights["tracking"]["metrics"]["lambda_max_after_release_m"]
     assert printed == pytest.approx(tracking, rel=0.05)
     for ext in ("png", "pdf"):
-        assert (out_dir / f"fig3_metrics.{ext}").stat().st_size > 1000
+        assert (tmp_path / "out" / f"fig3_metrics.{ext}").stat().st_size > 1000

@@ -1,6 +1,6 @@
 //! crates/dqmr-ffi/include/dqmr.h is what cbindgen makes of crates/dqmr-ffi/src/lib.rs: a C
 //! program compiled against it calls the functions that crate exports, with these layouts.
-//! `make check` runs this and fails where the committed header is not current;
+//! `make header` (part of `make test`) runs this and fails where the committed header is not current;
 //! `cargo run -p dqmr-header -- --bless` rewrites it.
 
 use std::path::Path;
