@@ -31,13 +31,12 @@ $(TOOLS): $(PY)
 	touch $@
 
 # The Python packages the package and its extras need (pyproject.toml), without the package:
-# `make test` installs them while cargo builds. Without bytecode: Python compiles what it imports
-# when it first does, and compiling all of them (ray, scipy, mypy) took 18 s of CPU from the build.
+# `make test` installs them while cargo builds.
 $(DEPS): $(TOOLS) pyproject.toml
 	$(PY) -c 'import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["project"]; \
 		print("\n".join(p["dependencies"] + [d for e in "$(EXTRAS)".split(",") for d in p["optional-dependencies"][e]]))' \
 		> $(VENV)/requirements.txt
-	$(PY) -m pip install --quiet --no-compile -r $(VENV)/requirements.txt
+	$(PY) -m pip install --quiet -r $(VENV)/requirements.txt
 	touch $@
 
 # Rebuilt whenever the Rust or Python sources or the packaging change.
