@@ -19,7 +19,7 @@ ifeq ($(CI),true)
 export CARGO_INCREMENTAL := 0
 endif
 
-.PHONY: demo test check header test-rust test-c test-python test-quick bench install clean
+.PHONY: demo test check format clippy header test-rust test-c test-python test-quick bench install clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -55,27 +55,32 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-# Every test: lint first (it builds nothing), then the Rust, C and Python tests on one build. The
-# Python packages install meanwhile, and the header check builds in its own target directory
-# (cbindgen shares nothing with the core's build) in the gaps of the others; their logs are in
-# .venv/deps.log and target/header.log, shown if they fail.
+# Every test. The lint, the header check and the install of the Python packages run beside the
+# Rust and C tests, each in its own target directory (cargo locks one per build, and none of them
+# shares a compiled unit with the tests: clippy checks, cbindgen is apart): on two cores they fill
+# the gaps of the tests' build. Their logs (target/*.log, .venv/deps.log) are shown if they fail;
+# the Python tests run when all of it passed.
 test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
 	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
-	$(MAKE) --no-print-directory check test-rust test-c; rust=$$?; \
-	wait $$deps; d=$$?; wait $$header; h=$$?; \
-	if [ $$d -ne 0 ]; then cat $(VENV)/deps.log; exit $$d; fi; \
-	if [ $$h -ne 0 ]; then cat target/header.log; exit $$h; fi; \
-	if [ $$rust -ne 0 ]; then exit $$rust; fi; \
-	$(MAKE) --no-print-directory test-python
+	$(MAKE) --no-print-directory clippy > target/clippy.log 2>&1 & clippy=$$!; \
+	$(MAKE) --no-print-directory format test-rust test-c; failed=$$?; \
+	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log" "$$clippy target/clippy.log"; do \
+		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
+	done; \
+	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
-check: $(TOOLS)
+check: format clippy
+
+format: $(TOOLS)
 	cargo fmt --all -- --check
-	cargo clippy --workspace --all-targets -- -D warnings
 	$(VENV)/bin/ruff check python tests benches tools
 	$(VENV)/bin/ruff format --check python tests benches tools
+
+clippy:
+	CARGO_TARGET_DIR=target/clippy cargo clippy --workspace --all-targets -- -D warnings
 
 # The tests' build, in the dev profile the extension is built in too (one build of the core for
 # both); dqmr-tools (benches, measuring tools) and dqmr-header (`make header` runs it) hold no tests.
@@ -84,9 +89,10 @@ CARGO_TEST := cargo test --profile dev --workspace --exclude dqmr-tools --exclud
 test-rust:
 	$(CARGO_TEST)
 
-# crates/dqmr-ffi/include/dqmr.h is what cbindgen makes of the C ABI (tools/header).
+# crates/dqmr-ffi/include/dqmr.h is what cbindgen makes of the C ABI (tools/header). It parses one
+# file: unoptimised, cbindgen and what it needs build in 26 s of CPU instead of 55.
 header:
-	CARGO_TARGET_DIR=target/header cargo run --quiet -p dqmr-header
+	CARGO_TARGET_DIR=target/header CARGO_PROFILE_DEV_OPT_LEVEL=0 cargo run --quiet -p dqmr-header
 
 # The C ABI (crates/dqmr-ffi, docs/embedded.md): the paper's experiment flown from C through
 # include/dqmr.h, each controller's commands checked against the Rust flight's step for step.

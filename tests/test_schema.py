@@ -228,6 +228,11 @@ def test_waypoints_from_a_csv_file(tmp_path):
     (tmp_path / "wp.csv").write_text("t,x,y,z\n0,0,0,1\n1,1,x,1\n")
     with pytest.raises(ValueError, match="wp.csv:3: '1,1,x,1': expected numbers in the columns t, x, y, z"):
         dqmr.Scenario.from_toml(f)
+    (tmp_path / "wp.csv").write_bytes("t,x,y,z\n0,0,0,1\n1,1,0,1 # près\n".encode("latin-1"))
+    with pytest.raises(
+        dqmr.ScenarioError, match=r"wp.csv: not UTF-8 text \(.*byte 0xe8 in position 28.*\): expected a CSV file of waypoints"
+    ):
+        dqmr.Scenario.from_toml(f)
 
 
 def test_paper_rotors_flies_rotors_inertia_and_the_presets_a_rigid_body(tmp_path):

@@ -208,22 +208,25 @@ def read_waypoints(file: str | FilePath) -> list[list[float]]:
     """The rows ``[t, x, y, z(, yaw_deg)]`` of a CSV file whose header names the columns t, x, y,
     z and optionally yaw_deg (s, m, deg); an error names the file and line (ScenarioError, or
     FileNotFoundError)."""
-    with open(file, newline="", encoding="utf-8") as f:
-        reader = csv.DictReader(f)
-        names = reader.fieldnames or []
-        missing = {"t", "x", "y", "z"} - set(names)
-        if missing:
-            raise ScenarioError(f"{file}: waypoint CSV needs columns t, x, y, z (missing {sorted(missing)})")
-        keys = ["t", "x", "y", "z", *(["yaw_deg"] if "yaw_deg" in names else [])]
-        rows = []
-        for r in reader:
-            try:
-                rows.append([float(r[k]) for k in keys])
-            except (TypeError, ValueError):
-                values = ",".join(str(r[k]) for k in keys)
-                raise ScenarioError(
-                    f"{file}:{reader.line_num}: {values!r}: expected numbers in the columns {', '.join(keys)}"
-                ) from None
+    try:
+        with open(file, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            names = reader.fieldnames or []
+            missing = {"t", "x", "y", "z"} - set(names)
+            if missing:
+                raise ScenarioError(f"{file}: waypoint CSV needs columns t, x, y, z (missing {sorted(missing)})")
+            keys = ["t", "x", "y", "z", *(["yaw_deg"] if "yaw_deg" in names else [])]
+            rows = []
+            for r in reader:
+                try:
+                    rows.append([float(r[k]) for k in keys])
+                except (TypeError, ValueError):
+                    values = ",".join(str(r[k]) for k in keys)
+                    raise ScenarioError(
+                        f"{file}:{reader.line_num}: {values!r}: expected numbers in the columns {', '.join(keys)}"
+                    ) from None
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f"{file}: not UTF-8 text ({err}): expected a CSV file of waypoints") from None
     if not rows:
         raise ScenarioError(f"{file}: no waypoints (expected rows under the header t, x, y, z)")
     return rows
