@@ -55,18 +55,17 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-# Every test. The lint, the header check and the install of the Python packages run beside the
-# Rust and C tests, each in its own target directory (cargo locks one per build, and none of them
-# shares a compiled unit with the tests: clippy checks, cbindgen is apart): on two cores they fill
-# the gaps of the tests' build. Their logs (target/*.log, .venv/deps.log) are shown if they fail;
-# the Python tests run when all of it passed.
+# Every test: lint first (it builds nothing of the tests'), then the Rust, C and Python tests on
+# one build. The Python packages install meanwhile, and the header check builds in its own target
+# directory (cbindgen shares nothing with the core); their logs (.venv/deps.log, target/header.log)
+# are shown if they fail. Clippy beside the tests' build instead, in a target directory of its
+# own, made the whole slower on two cores (267 s to the end of the Rust build, against 233).
 test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
 	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
-	$(MAKE) --no-print-directory clippy > target/clippy.log 2>&1 & clippy=$$!; \
-	$(MAKE) --no-print-directory format test-rust test-c; failed=$$?; \
-	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log" "$$clippy target/clippy.log"; do \
+	$(MAKE) --no-print-directory check test-rust test-c; failed=$$?; \
+	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
 	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory test-python
@@ -80,7 +79,7 @@ format: $(TOOLS)
 	$(VENV)/bin/ruff format --check python tests benches tools
 
 clippy:
-	CARGO_TARGET_DIR=target/clippy cargo clippy --workspace --all-targets -- -D warnings
+	cargo clippy --workspace --all-targets -- -D warnings
 
 # The tests' build, in the dev profile the extension is built in too (one build of the core for
 # both); dqmr-tools (benches, measuring tools) and dqmr-header (`make header` runs it) hold no tests.

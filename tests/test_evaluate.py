@@ -328,3 +328,18 @@ def test_a_start_that_is_no_finite_time_is_refused_naming_it(flown, start):
     s, _, folder = flown
     with pytest.raises(dqmr.ScenarioError, match=r"start = .*: expected (a finite number|numbers)"):
         evaluate.evaluate(folder / "flight.ulg", s, start=start)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"log_path": 5}, r"log_path = 5: expected the path of a flight log \(a str or a pathlib.Path\)"),
+        ({"scenario": 5}, r"scenario = 5: expected the path of a scenario file, or a bundled name"),
+        ({"origin": [1.0, 2.0]}, r"origin = \[1.0, 2.0\]: expected 3 numbers"),
+        ({"frame": "enu"}, r"flight.ulg: a ULog is PX4's, in NED/FRD: frame = 'enu' does not apply"),
+    ],
+)
+def test_an_argument_that_is_not_what_evaluate_takes_is_named(flown, kwargs, message):
+    s, _, folder = flown
+    with pytest.raises(ValueError, match=message):
+        evaluate.evaluate(**{"log_path": folder / "flight.ulg", "scenario": s, **kwargs})

@@ -24,14 +24,23 @@ vehicle.mass = -1: expected a finite number > 0
 from __future__ import annotations
 
 import errno
+import os
 from pathlib import Path
 
 from ._core import DivergedError, DqmrError, InfeasibleError, ScenarioError
 
-__all__ = ["DivergedError", "DqmrError", "InfeasibleError", "ScenarioError", "no_such_file"]
+__all__ = ["DivergedError", "DqmrError", "InfeasibleError", "ScenarioError", "file_argument", "no_such_file"]
 
 
 def no_such_file(file: str | Path, message: str) -> FileNotFoundError:
     """The ``FileNotFoundError`` of ``file`` (its ``filename``, errno ENOENT), as ``open`` raises
     it but with ``message`` saying what the file was for: ``[Errno 2] message: 'file'``."""
     return FileNotFoundError(errno.ENOENT, message, str(file))
+
+
+def file_argument(name: str, value, what: str) -> Path:
+    """``value`` as a :class:`~pathlib.Path`, or the :class:`ScenarioError` naming the argument
+    ``name`` where it is not a path (a str or an ``os.PathLike``): ``what`` says what file."""
+    if not isinstance(value, (str, os.PathLike)):
+        raise ScenarioError(f"{name} = {value!r}: expected the path of {what} (a str or a pathlib.Path)")
+    return Path(value)

@@ -20,7 +20,7 @@ import tomllib
 
 from . import _core, provenance
 from ._arrays import floats
-from .errors import DqmrError, ScenarioError, no_such_file
+from .errors import DqmrError, ScenarioError, file_argument, no_such_file
 from .trajectories import Path as TrajectoryPath
 from .trajectories import TimeLaw, read_waypoints
 from .vehicles import Vehicle
@@ -216,9 +216,7 @@ class Scenario:
         """A scenario from a TOML file (see :func:`load_spec` for ``base``). An error about a
         field starts with ``file:line:column`` where the field is set, its class kept
         (:class:`~dqmr.ScenarioError`, :class:`~dqmr.InfeasibleError`)."""
-        if not isinstance(file, (str, Path)):
-            raise ScenarioError(f"file = {file!r}: expected the path of a scenario file (a str or a pathlib.Path)")
-        spec, files = _load(Path(file), ())
+        spec, files = _load(file_argument("file", file, "a scenario file"), ())
         try:
             return cls(spec)
         except ValueError as err:
@@ -229,6 +227,7 @@ class Scenario:
         """A bundled scenario by name, or a scenario file."""
         if str(source) in BUNDLED:
             return cls.bundled(str(source))
+        file_argument("scenario", source, "a scenario file, or a bundled name")
         if not Path(source).is_file():
             raise no_such_file(source, f"scenario: no such file, nor a bundled scenario (one of {', '.join(BUNDLED)})")
         return cls.from_toml(source)

@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import _core, logs
 from .._arrays import floats
-from ..errors import no_such_file
+from ..errors import file_argument, no_such_file
 
 #: The PX4 topics :func:`read_ulog` reads, and their fields.
 ULOG_TOPICS = {
@@ -227,7 +227,7 @@ def read_table(path: str | Path, frame: str = "enu", controller: str | None = No
 def read(path: str | Path, frame: str | None = None, controller: str | None = None) -> dict:
     """A log by its suffix: ``.ulg`` (:func:`read_ulog`, PX4's NED/FRD) or ``.csv``,
     ``.parquet`` (:func:`read_table`, ``frame`` "enu" unless given)."""
-    file = Path(path)
+    file = file_argument("log_path", path, "a flight log")
     suffix = file.suffix.lower()
     if suffix == ".ulg":
         if frame not in (None, "ned"):
