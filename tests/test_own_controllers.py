@@ -220,3 +220,24 @@ def test_ctrl_c_in_a_controller_of_ones_own_stops_the_flight_and_the_run():
         s.run([Interrupted(s), "tracking"], progress=lambda name, i, n, seconds: flown.append((name, seconds)))
     # The run stops at the interrupted flight: tracking never starts.
     assert [name for name, _ in flown] == ["interrupted"]
+
+
+def test_a_flight_that_stands_still_behind_its_schedule_is_stalled(scenario):
+    # μ = 0 keeps the vehicle at rest where it starts (no wind here, no noise): from the release
+    # of the hold to the end it stands behind a schedule that moves on, and never arrives. No
+    # error says so; its status does.
+    spec = {k: v for k, v in SPEC.items() if k != "sensor_noise"}
+    s = dqmr.Scenario({**spec, "disturbances": SPEC["disturbances"][:1]})
+
+    class Still:
+        def command(self, t, x):
+            return {"mu": np.zeros(6)}
+
+    f = s.fly(Still())
+    m = f["metrics"]
+    assert f["error"] is None and m["completion_time_s"] is None
+    np.testing.assert_allclose(f["position"], np.broadcast_to(f["position"][0], f["position"].shape), atol=1e-9)
+    assert m["stalled_s"] == pytest.approx(s.duration - m["release_time_s"], abs=2 * s.control_dt)
+    assert m["stalled_s"] > dqmr.STALL_S and f["status"] == "stalled"
+    tracking = s.fly("tracking")
+    assert tracking["metrics"]["completion_time_s"] is not None and tracking["status"] == "ok"

@@ -1,6 +1,7 @@
 """Sweeps: results equal single runs, survive a kill, never serve a stale result, refuse bad files."""
 
 import concurrent.futures
+import copy
 import os
 import shutil
 import signal
@@ -468,3 +469,19 @@ def test_failed_runs_have_the_flights_status_and_the_command_counts_them(tmp_pat
     statuses = sorted(r["status"] for r in sweep.Results(tmp_path / "o" / "sweep.sqlite").rows())
     assert statuses == ["crashed", "crashed", "ok", "ok"], statuses
     assert "2 failed: 2 crashed" in cli.stdout and cli.stdout.count("  crashed: ") == 2, cli.stdout
+
+
+def test_a_run_the_vehicle_cannot_serve_is_infeasible_alone_and_in_a_batch():
+    # 3 m/s from (+1, -1) on the paper's hold: no rotor split holds the path's pose at s = 10 s,
+    # so recovery-optimal is refused before it flies. A run flown alone and the same run in a
+    # batch of the core's, beside one that flies, give the one word.
+    from dqmr.sweep.flying import fly_run
+    from dqmr.sweep.spec import Run
+
+    spec = copy.deepcopy(dqmr.Scenario.paper().spec)
+    spec["disturbances"] = [*spec.get("disturbances", []), {"kind": "wind", "velocity": [2.1213, -2.1213, 0.0]}]
+    alone = fly_run(spec, Run("k", {}, "recovery-optimal"))
+    assert alone["status"] == "infeasible" and alone["error"].startswith("InfeasibleError: recovery-optimal: at s = ")
+    s = dqmr.Scenario({**spec, "controllers": ["tracking"]})  # one that lists recovery-optimal is refused whole
+    batch = dqmr.fly_many([s, dqmr.Scenario.paper()], ["recovery-optimal", "tracking"], keep="metrics")
+    assert [f["status"] for f in batch] == ["infeasible", "ok"], [f["error"] for f in batch]

@@ -14,6 +14,7 @@ Errors are ``ValueError``: ``DqmrError`` and its ``ScenarioError``, ``Infeasible
 from . import logs, provenance, schema
 from ._core import (
     GRAVITY,
+    STALL_S,
     Vehicle,
     linearize,
     linearizing_input,
@@ -33,6 +34,7 @@ __all__ = [
     "schema",
     "GRAVITY",
     "PRESETS",
+    "STALL_S",
     "DivergedError",
     "DqmrError",
     "InfeasibleError",

@@ -18,6 +18,7 @@ _Margin: TypeAlias = tuple[float, float] | None
 GRAVITY: float
 PRESETS: list[str]
 OBSERVED: int
+STALL_S: float
 PARTING_FIELDS: list[str]
 CONTROLLERS: list[str]
 

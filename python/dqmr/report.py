@@ -107,8 +107,9 @@ def observed(flight: dict, name: str) -> str:
     return "yes" if name != "pid" and ("all" in names or name in names) else "no"
 
 
-#: A flight that stood still behind its schedule for longer than this, s, says so under the table.
-STALL_WARNING_S = 1.0
+#: A flight that stood still behind its schedule for longer than this, s, says so under the table
+#: (and never arriving, is "stalled").
+STALL_S = _core.STALL_S
 
 
 def table(flights: dict) -> str:
@@ -130,8 +131,8 @@ def table(flights: dict) -> str:
             f"{fmt(m['path_skipped_m'], ' m'):>8} {m['saturated_fraction']:>9.1%} {observed(f, name):>8}"
         )
         if f["error"]:
-            lines.append(f"  stopped: {f['error']}")
-        if m["stalled_s"] > STALL_WARNING_S:
+            lines.append(f"  stopped ({f['status']}): {f['error']}")
+        if m["stalled_s"] > STALL_S:
             lines.append(f"  stalled: {m['stalled_s']:.1f} s behind its schedule without moving along the path")
         if m["beyond_margin_s"] > 0:
             lines.append(
@@ -167,6 +168,7 @@ def write(flights: dict, scenario, out: Path, format: str = "parquet") -> list[P
         "mu_max": scenario.mu_max,
         "nominal_end_time_s": scenario.nominal_end_time,
         "hold_windows_s": scenario.hold_windows,
+        "status": {name: f["status"] for name, f in flights.items()},
     }
     # Every flight of one call shares the scenario; the plant is each flight's own.
     first = next(iter(flights.values()), {})

@@ -2,7 +2,7 @@
 
 use crate::errors::{core_error, ScenarioError};
 use crate::metrics::metrics_dict;
-use crate::scenario::{flight_dict, status, PyScenario};
+use crate::scenario::{flight_dict, PyScenario};
 use dqmr::flight::{self, Job, Keep};
 use dqmr::scenario::ControllerKind;
 use pyo3::prelude::*;
@@ -64,7 +64,7 @@ pub(crate) fn fly_many<'py>(
                 let error = r.flight.outcome.as_ref().err().map(|e| e.to_string());
                 d.set_item("controller", &r.controller)?;
                 d.set_item("error", error.clone())?;
-                d.set_item("status", status(r))?;
+                d.set_item("status", r.status().name())?;
                 d.set_item("metrics", metrics_dict(py, &r.metrics, error)?)?;
                 d.set_item("seconds", r.seconds)?;
                 Ok(d)
@@ -73,7 +73,8 @@ pub(crate) fn fly_many<'py>(
                 let d = PyDict::new(py);
                 d.set_item("controller", job.controller.name())?;
                 d.set_item("error", e.to_string())?;
-                d.set_item("status", "error")?;
+                // Not flown: a request the vehicle cannot serve, or another refusal.
+                d.set_item("status", if matches!(e, dqmr::Error::Infeasible(_)) { "infeasible" } else { "error" })?;
                 d.set_item("metrics", py.None())?;
                 d.set_item("seconds", 0.0)?;
                 Ok(d)

@@ -62,6 +62,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GRAVITY", dqmr::vehicle::GRAVITY)?;
     m.add("PRESETS", dqmr::vehicle::PRESETS)?;
     m.add("OBSERVED", dqmr::flight::OBSERVED)?;
+    m.add("STALL_S", dqmr::flight::STALL_S)?;
     m.add("PARTING_FIELDS", dqmr::flight::PARTING_FIELDS)?;
     m.add("CONTROLLERS", dqmr::scenario::ControllerKind::ALL.map(|k| k.name()))?;
     Ok(())

@@ -43,11 +43,6 @@ fn plan_code(plan: Plan) -> u8 {
     }
 }
 
-/// How the flight ended: `"ok"`, or [`dqmr::Error::flight_status`] of its stop.
-pub(crate) fn status(r: &FlightResult) -> &'static str {
-    r.flight.outcome.as_ref().map_or_else(|e| e.flight_status(), |_| "ok")
-}
-
 pub(crate) fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult<Bound<'py, PyDict>> {
     let log = &r.flight.log;
     let n = s.vehicle().n_rotors();
@@ -55,7 +50,7 @@ pub(crate) fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) 
     let d = PyDict::new(py);
     d.set_item("controller", &r.controller)?;
     d.set_item("error", r.flight.outcome.as_ref().err().map(|e| e.to_string()))?;
-    d.set_item("status", status(r))?;
+    d.set_item("status", r.status().name())?;
     d.set_item("t", PyArray1::from_slice(py, &log.t))?;
     d.set_item("position", matrix(py, rows, 3, |i, k| log.states[i].position()[k]))?;
     d.set_item(

@@ -72,16 +72,6 @@ pub enum Error {
 }
 
 impl Error {
-    /// How a flight that stopped with this error ended, as the flight dicts and sweeps name it:
-    /// `"crashed"` out of its limits, `"diverged"` for every other stop (numbers that left the
-    /// finite ones, a controller that failed).
-    pub fn flight_status(&self) -> &'static str {
-        match self {
-            Error::Crashed { .. } => "crashed",
-            _ => "diverged",
-        }
-    }
-
     /// Shorthand for [`Error::InvalidField`].
     pub fn field(field: impl Into<String>, value: impl std::fmt::Display, expected: impl Into<String>) -> Self {
         Error::InvalidField { field: field.into(), value: value.to_string(), expected: expected.into() }

@@ -112,7 +112,7 @@ pub const ON_SCHEDULE: f64 = 0.1;
 
 /// The numbers a report gives for one flight. Its field names are the metrics' names wherever
 /// they appear (metrics.json, the Python dicts, sweeps' tables), through its `Serialize`.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct FlightMetrics {
     /// Largest λ after the release ([`FlightMetrics::release_time_s`]), m.
     pub lambda_max_after_release_m: f64,

@@ -8,6 +8,7 @@ import sys
 import time
 
 from .. import _core
+from ..errors import InfeasibleError
 from ..scenario import Scenario
 from .spec import Run, _load, own_controller
 
@@ -27,13 +28,15 @@ def fly_run(spec: dict, run: Run, plant: dict | None = None) -> dict:
 
 
 def _result(flight: dict, seconds: float) -> dict:
-    # The core's word for how it ended: ok, crashed (out of its [limits]) or diverged.
+    # The core's word for how it ended: ok, stalled, crashed, diverged or infeasible.
     status = "error" if flight["metrics"] is None else flight["status"]
     return {"status": status, "metrics": flight["metrics"], "error": flight["error"], "seconds": seconds}
 
 
 def _failed(err: Exception, seconds: float = 0.0) -> dict:
-    return {"status": "error", "metrics": None, "error": f"{type(err).__name__}: {err}", "seconds": seconds}
+    """A run that did not fly: "infeasible" where the vehicle cannot serve the request, else "error"."""
+    status = "infeasible" if isinstance(err, InfeasibleError) else "error"
+    return {"status": status, "metrics": None, "error": f"{type(err).__name__}: {err}", "seconds": seconds}
 
 
 def _scenarios(specs: list[dict]) -> list[Scenario | dict]:

@@ -25,10 +25,12 @@
 
 pub mod batch;
 mod episode;
+mod status;
 mod trunk;
 
 pub use batch::{fly_many, Job};
 pub use episode::{Episode, Episodes, Standing, StepErrors, OBSERVED};
+pub use status::{Status, STALL_S};
 pub use trunk::{shared_until, PARTING_FIELDS};
 
 use crate::control::Controller;
@@ -69,6 +71,11 @@ pub struct FlightResult {
 }
 
 impl FlightResult {
+    /// How it ended ([`Status::of`] its outcome and metrics).
+    pub fn status(&self) -> Status {
+        Status::of(&self.flight.outcome, &self.metrics)
+    }
+
     /// Keeps rows 0, `n`, 2`n`, ... of the log and of the per-row errors; a jump of the foot
     /// point is kept at the first kept row at or after it.
     pub fn decimate(&mut self, n: usize) {
