@@ -340,3 +340,54 @@ def test_the_figures_bound_is_the_flights_own(short):
     other, theirs = plots.own_bound(flights, s, "regulation")
     assert other == "regulation"
     assert theirs["after"] == pytest.approx(flights["regulation"]["metrics"]["catch_up_bound_s"], rel=1e-9)
+
+
+def test_pdfs_embed_truetype_fonts_and_svgs_keep_text(short, tmp_path):
+    # IEEE's PDF checks refuse Type 3 fonts: every font of a figure's PDF is TrueType (Type 42:
+    # a Type0 font over a CIDFontType2, with its FontFile2 stream), and an SVG's text stays
+    # <text>, not glyph paths.
+    s, flights = short
+    (pdf,) = [p for p in plots.save(plots.fig3_metrics(flights, s), tmp_path, "f") if p.suffix == ".pdf"]
+    data = pdf.read_bytes()
+    fonts = re.findall(rb"/Subtype\s*/(\w+)", data)
+    assert fonts and set(fonts) <= {b"Type0", b"CIDFontType2", b"TrueType"} and b"/FontFile2" in data, fonts
+    with plots.style():
+        plots.phase_plane(flights, s).savefig(tmp_path / "f.svg")
+    svg = (tmp_path / "f.svg").read_text()
+    assert "<text" in svg and "progress along the path" in svg
+
+
+def test_every_legend_entry_looks_unlike_the_others(figures):
+    # Distinct in colour or dash: the desired path (black dashed) and the scheduled attitude
+    # (grey dotted), PD tracking (red, solid) and PID (orange, dashed).
+    for name in ("fig2_paths", "fig3_metrics", "phase_plane"):
+        (legend,) = figures[name].legends
+        lines = [h for h in legend.legend_handles if isinstance(h, matplotlib.lines.Line2D)]
+        looks = [(matplotlib.colors.to_hex(h.get_color()), str(h.get_linestyle())) for h in lines]
+        assert len(set(looks)) == len(looks), (name, looks)
+
+
+def test_yaw_is_unwrapped_and_foot_point_jumps_are_breaks(short):
+    # The yaw-ramp scenario turns twice round: its yaw line climbs through 720° without a step
+    # (a wrapped one jumps by 360° twice).
+    spec = copy.deepcopy(dqmr.Scenario.bundled("yaw-ramp").spec)
+    s = dqmr.Scenario(spec)
+    flights = s.run(["regulation"])
+    fig = plots.fig2_paths(flights, s)
+    yaw_axis = next(ax for ax in fig.axes if ax.get_ylabel() == "yaw [deg]")
+    (line,) = [ln for ln in yaw_axis.lines if ln.get_label() == plots.LABELS["regulation"]]
+    yaw = np.asarray(line.get_ydata())
+    assert np.abs(np.diff(yaw)).max() < 5 and yaw.max() - yaw.min() > 700
+    # On the paper's spiral, tracking cuts across a loop after the hold: in the phase plane each
+    # flight's line breaks where its foot point jumps, instead of joining the two ends.
+    s, flights = short
+    ax = plots.phase_plane(flights, s).axes[0]
+    jump = 0.01 * s.path.duration
+    tracking = next(ln for ln in ax.lines if ln.get_label() == plots.LABELS["tracking"])
+    x = np.asarray(tracking.get_xdata())
+    assert np.isnan(x).any()  # it does jump
+    for ln in ax.lines:
+        if ln.get_label() in [plots.LABELS[c] for c in CONTROLLERS]:
+            x = np.asarray(ln.get_xdata())
+            steps = np.abs(np.diff(x))
+            assert (steps[np.isfinite(steps)] <= jump).all(), ln.get_label()

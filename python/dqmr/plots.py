@@ -64,7 +64,15 @@ STYLE = {
     "legend.fontsize": 7,
     "axes.grid": True,
     "grid.alpha": 0.3,
+    # Fonts embedded as TrueType (Type 42), not Type 3, which IEEE's PDF checks refuse; SVG text
+    # stays text.
+    "pdf.fonttype": 42,
+    "ps.fonttype": 42,
+    "svg.fonttype": "none",
 }
+#: Dashes of controllers whose colours sit close (PD and PID tracking: red and orange), so that
+#: they stay apart where they overlap and in grey print.
+DASHES = {"pid": (0, (5, 1.5))}
 #: Colours of the rotors in :func:`rotor_speeds` (Okabe and Ito's, told apart with colour-vision
 #: deficiencies), ordered so that the opposite rotors of a hexarotor, which often turn at the same
 #: speed, differ most.
@@ -143,11 +151,21 @@ def _legend(fig, axes, loc: str = "outside lower center", ncols: int | None = No
 
 
 def _euler_deg(q):
+    """Roll, pitch and yaw in degrees, yaw unwrapped (a heading that turns on past ±180° keeps
+    turning on the plot instead of jumping across it)."""
     w, x, y, z = q.T
     roll = np.arctan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
     pitch = np.arcsin(np.clip(2 * (w * y - z * x), -1, 1))
-    yaw = np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    yaw = np.unwrap(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
     return np.degrees(np.stack([roll, pitch, yaw], axis=1))
+
+
+def broken(s: np.ndarray, *ys: np.ndarray, jump: float) -> tuple[np.ndarray, ...]:
+    """``s`` and ``ys`` with a NaN between two samples whose ``s`` differs by more than ``jump``:
+    the line breaks there (a foot point that jumps to another loop of the path is no motion along
+    it, and drawn as one it would be a line through values never taken)."""
+    cut = np.flatnonzero(np.abs(np.diff(s)) > jump) + 1
+    return tuple(np.insert(np.asarray(a, dtype=float), cut, np.nan) for a in (s, *ys))
 
 
 def _finite_max(values, default: float = 0.0) -> float:
@@ -187,7 +205,7 @@ def fig2_paths(flights: dict, scenario, fig=None):
         points = [p]
         for name, f in flights.items():
             q = f["position"]
-            style_ = {"color": color(name), "lw": 1.1, "label": LABELS.get(name, name)}
+            style_ = {"color": color(name), "lw": 1.1, "ls": DASHES.get(name, "-"), "label": LABELS.get(name, name)}
             ax.plot(q[:, 0], q[:, 1], q[:, 2], **style_)
             top.plot(q[:, 0], q[:, 1], **style_)
             points.append(q)
@@ -211,12 +229,12 @@ def fig2_paths(flights: dict, scenario, fig=None):
         for name, f in flights.items():
             e = _euler_deg(f["attitude"])
             for i in range(3):
-                axes[i].plot(f["t"], e[:, i], color=color(name), lw=0.9, label=LABELS.get(name, name))
+                axes[i].plot(f["t"], e[:, i], color=color(name), lw=0.9, ls=DASHES.get(name, "-"), label=LABELS.get(name, name))
         first = next(iter(flights.values()), None)
         for i, label in enumerate(["roll", "pitch", "yaw"]):
             if first is not None:
                 ref = _euler_deg(path.attitude(first["s_desired"]))
-                axes[i].plot(first["t"], ref[:, i], color="k", lw=0.8, ls="--", label="scheduled attitude")
+                axes[i].plot(first["t"], ref[:, i], color="0.35", lw=0.8, ls=":", label="scheduled attitude")
             _shade_holds(axes[i], scenario.hold_windows)
             axes[i].set_ylabel(f"{label} [deg]")
             if i < 2:
@@ -256,8 +274,9 @@ def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | No
         top = fig.add_subplot(2, 1, 1)
         bottom = fig.add_subplot(2, 1, 2, sharex=top)
         for name, f in flights.items():
-            top.plot(f["t"], f["delta"], color=color(name), lw=1.1, label=LABELS.get(name, name))
-            bottom.plot(f["t"], f["lambda"], color=color(name), lw=1.1, label=LABELS.get(name, name))
+            style_ = {"color": color(name), "lw": 1.1, "ls": DASHES.get(name, "-"), "label": LABELS.get(name, name)}
+            top.plot(f["t"], f["delta"], **style_)
+            bottom.plot(f["t"], f["lambda"], **style_)
         for ax in (top, bottom):
             _shade_holds(ax, scenario.hold_windows)
             ax.axvline(scenario.t0, color="0.5", lw=0.6, ls=":", label="motion starts")
@@ -315,10 +334,14 @@ def phase_plane(flights: dict, scenario, fig=None, bound: tuple[str, dict] | Non
         for name, f in flights.items():
             release = (f.get("metrics") or {}).get("release_time_s")
             keep = f["t"] >= (scenario.after_release if release is None else release)
+            # A jump of the foot point is a break: 1% of the path in one control step is far more
+            # than any flight moves along it (0.01 s of path at 500 Hz and 5 times the schedule).
+            s, s_dot = broken(f["s_closest"][keep], foot_point_speed(f, scenario.path)[keep], jump=0.01 * scenario.path.duration)
             ax.plot(
-                f["s_closest"][keep],
-                foot_point_speed(f, scenario.path)[keep],
+                s,
+                s_dot,
                 color=color(name),
+                ls=DASHES.get(name, "-"),
                 lw=0.9,
                 alpha=0.9,
                 label=LABELS.get(name, name),
