@@ -19,7 +19,7 @@ ifeq ($(CI),true)
 export CARGO_INCREMENTAL := 0
 endif
 
-.PHONY: demo test check format clippy header test-rust test-c test-python test-quick bench install clean
+.PHONY: demo test check format clippy header test-rust test-c c-install c-package test-python test-quick bench install clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -56,7 +56,7 @@ demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
 # Every test: lint first (it builds nothing of the tests'), then the Rust, C and Python tests on
-# one build. The Python packages install meanwhile, and the header check builds in its own target
+# one build (the C test once the packages are in: it builds with CMake too). The Python packages install meanwhile, and the header check builds in its own target
 # directory (cbindgen shares nothing with the core); their logs (.venv/deps.log, target/header.log)
 # are shown if they fail. Clippy beside the tests' build instead, in a target directory of its
 # own, made the whole slower on two cores (267 s to the end of the Rust build, against 233).
@@ -64,11 +64,11 @@ test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
 	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
-	$(MAKE) --no-print-directory check test-rust test-c; failed=$$?; \
+	$(MAKE) --no-print-directory check test-rust; failed=$$?; \
 	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
-	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory test-python
+	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory test-c test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
 check: format clippy
@@ -93,23 +93,54 @@ test-rust:
 header:
 	CARGO_TARGET_DIR=target/header CARGO_PROFILE_DEV_OPT_LEVEL=0 cargo run --quiet -p dqmr-header
 
+# The C library as users install it (docs/embedded.md), under PREFIX: include/dqmr.h,
+# lib/libdqmr_ffi.a without its debug info, lib/pkgconfig/dqmr.pc and lib/cmake/dqmr (the
+# imported target dqmr::dqmr). `make c-install PREFIX=...` builds the release library first;
+# `c-package` installs the library found in C_LIB_DIR.
+PREFIX    ?= /usr/local
+C_LIB_DIR ?= target/release
+STRIP     ?= strip
+VERSION   := $(shell sed -n 's/^version = "\(.*\)"/\1/p' Cargo.toml | head -1)
+
+c-install:
+	cargo build --release -p dqmr-ffi
+	$(MAKE) --no-print-directory c-package
+
+c-package:
+	install -d $(PREFIX)/include $(PREFIX)/lib/pkgconfig $(PREFIX)/lib/cmake/dqmr
+	install -m 644 crates/dqmr-ffi/include/dqmr.h $(PREFIX)/include/
+	install -m 644 $(C_LIB_DIR)/libdqmr_ffi.a $(PREFIX)/lib/
+	$(STRIP) --strip-debug $(PREFIX)/lib/libdqmr_ffi.a
+	sed -e 's|@PREFIX@|$(abspath $(PREFIX))|' -e 's|@VERSION@|$(VERSION)|' crates/dqmr-ffi/pkg/dqmr.pc.in > $(PREFIX)/lib/pkgconfig/dqmr.pc
+	for f in dqmrConfig dqmrConfigVersion; do \
+		sed 's|@VERSION@|$(VERSION)|' crates/dqmr-ffi/pkg/$$f.cmake.in > $(PREFIX)/lib/cmake/dqmr/$$f.cmake; \
+	done
+
 # The C ABI (crates/dqmr-ffi, docs/embedded.md): the paper's experiment flown from C through
-# include/dqmr.h, each controller's commands checked against the Rust flight's step for step.
+# include/dqmr.h, each controller's commands checked against the Rust flight's step for step,
+# built against the tests' library packaged as users install it: with pkg-config, then again
+# with CMake's find_package (a shorter flight).
 # The paper's recovery term chatters at the rotor limits after the hold, where the rounding of
 # the C API's state grows to a millimetre before it settles: its closed loop gets a centimetre.
 CC ?= cc
 C_FLIGHT := target/c/paper_flight
+C_PREFIX := target/c/prefix
 
 # The library is the tests' build of dqmr-ffi's staticlib, found in cargo's report of that build:
 # `cargo build -p dqmr-ffi` would resolve other features and compile the core again.
-test-c:
+test-c: $(DEPS)
 	mkdir -p target/c
 	lib=$$($(CARGO_TEST) --quiet --no-run --message-format=json | $(PY) -c 'import json, sys; \
 		print(next(f for m in map(json.loads, sys.stdin) if m.get("reason") == "compiler-artifact" \
 		and m["target"]["name"] == "dqmr_ffi" for f in m["filenames"] if f.endswith(".a")))') && \
-	$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Icrates/dqmr-ffi/include \
-		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c $$lib -lm -lpthread -ldl
+	$(MAKE) --no-print-directory c-package PREFIX=$(C_PREFIX) C_LIB_DIR=$$(dirname $$lib)
+	export PKG_CONFIG_PATH=$(abspath $(C_PREFIX))/lib/pkgconfig; \
+	$(CC) -std=c11 -O2 -Wall -Wextra -Werror $$(pkg-config --cflags dqmr) \
+		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c $$(pkg-config --static --libs dqmr)
 	$(C_FLIGHT) scenarios/paper.toml tracking pid regulation regulation-30 recovery recovery-optimal recovery-paper=1e-2
+	$(VENV)/bin/cmake -S crates/dqmr-ffi/c -B target/c/cmake -DCMAKE_PREFIX_PATH=$(abspath $(C_PREFIX)) -DCMAKE_C_FLAGS="-Wall -Wextra -Werror" > target/c/cmake.log
+	$(VENV)/bin/cmake --build target/c/cmake >> target/c/cmake.log
+	target/c/cmake/paper_flight scenarios/paper.toml regulation > target/c/cmake_flight.log && tail -1 target/c/cmake_flight.log
 
 # On every core (pytest-xdist); the slowest tests carry the `slow` mark.
 test-python: $(TEST_STAMP)

@@ -77,6 +77,9 @@ fn limits(spec: &LimitsSpec, path: &crate::path::Path) -> Result<Limits> {
     Ok(Limits { ground_z, region: Some((lo - margin, hi + margin)), max_tilt: spec.max_tilt_deg.to_radians() })
 }
 
+/// How a scenario that names other files becomes one the core reads.
+const RESOLVE: &str = "resolve it first with the Python package (dqmr.Scenario.load(FILE).resolved_toml(), or the scenario.toml that dqmr run writes)";
+
 impl Scenario {
     /// Parses and validates a scenario.
     pub fn from_toml(text: &str) -> Result<Self> {
@@ -87,7 +90,7 @@ impl Scenario {
             return Err(Error::field(
                 "base",
                 base,
-                "a self-contained scenario: resolve it first with the Python package (dqmr.Scenario.load(FILE).resolved_toml(), or the scenario.toml that dqmr run writes)",
+                format!("a self-contained scenario: {RESOLVE}"),
             ));
         }
         // Serde takes a struct from an array too, field by field in order, dropping extras:
@@ -95,7 +98,9 @@ impl Scenario {
         for (name, inner) in TABLES {
             let Some(value) = table.get(*name) else { continue };
             let toml::Value::Table(t) = value else {
-                return Err(Error::field(*name, value, format!("a table [{name}]")));
+                // A file name is the Python package's to read, as `base` is.
+                let file = if value.is_str() { format!(" (a file name is read by the Python package: {RESOLVE})") } else { String::new() };
+                return Err(Error::field(*name, value, format!("a table [{name}]{file}")));
             };
             for sub in *inner {
                 if let Some(v) = t.get(*sub).filter(|v| !v.is_table()) {

@@ -107,3 +107,16 @@ fn a_path_beyond_a_thousand_kilometres_is_refused_naming_why() {
     let near = Scenario::from_toml(&circle("[9.9e5, 0.0, 1.0]", "1.0")).unwrap();
     assert!(dqmr::flight::fly(&near, ControllerKind::Tracking).unwrap().flight.outcome.is_ok());
 }
+
+#[test]
+fn a_table_given_as_a_file_name_is_refused_saying_how_to_resolve_it() {
+    // `vehicle = "my.toml"` is the Python loader's to read; the core (and the C ABI, which reads
+    // scenarios through it) says so, with the call that resolves it.
+    let text = "vehicle = \"my.toml\"\n[path]\nshape = \"circle\"\nradius = 1\nzeta = 0.5\nduration = 5\n";
+    let err = Scenario::from_toml(text).unwrap_err().to_string();
+    assert!(err.starts_with("vehicle = \"my.toml\": expected a table [vehicle] (a file name is read by the Python package: resolve it first with"), "{err}");
+    assert!(err.contains("dqmr.Scenario.load(FILE).resolved_toml()"), "{err}");
+    // Not a file name: just the table expected.
+    let err = Scenario::from_toml(&text.replace("\"my.toml\"", "3")).unwrap_err().to_string();
+    assert_eq!(err, "vehicle = 3: expected a table [vehicle]");
+}
