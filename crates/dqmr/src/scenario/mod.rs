@@ -87,11 +87,7 @@ impl Scenario {
         // Inheritance is the Python package's (it reads the files a scenario names); the core
         // reads one whole scenario.
         if let Some(base) = table.get("base") {
-            return Err(Error::field(
-                "base",
-                base,
-                format!("a self-contained scenario: {RESOLVE}"),
-            ));
+            return Err(Error::field("base", base, format!("a self-contained scenario: {RESOLVE}")));
         }
         // Serde takes a struct from an array too, field by field in order, dropping extras:
         // `rates = [1000.0, 500.0, 7]` would pass as a table. Refuse it where a table is meant.
