@@ -56,10 +56,12 @@ demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
 # Every test: lint first (it builds nothing of the tests'), then the Rust, C and Python tests on
-# one build (the C test once the packages are in: it builds with CMake too). The Python packages install meanwhile, and the header check builds in its own target
-# directory (cbindgen shares nothing with the core); their logs (.venv/deps.log, target/header.log)
-# are shown if they fail. Clippy beside the tests' build instead, in a target directory of its
-# own, made the whole slower on two cores (267 s to the end of the Rust build, against 233).
+# one build. The Python packages install meanwhile, and the header check builds in its own
+# target directory (cbindgen shares nothing with the core); their logs (.venv/deps.log,
+# target/header.log) are shown if they fail. The C test (it builds with CMake, a test package)
+# runs once they are in, beside the extension's build for the Python tests. Clippy beside the
+# tests' build instead, in a target directory of its own, made the whole slower on two cores
+# (267 s to the end of the Rust build, against 233).
 test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
@@ -68,7 +70,8 @@ test: $(TOOLS)
 	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
-	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory test-c test-python
+	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) && \
+	$(MAKE) --no-print-directory test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
 check: format clippy
