@@ -168,7 +168,10 @@ def test_own_controllers_fly_beside_the_builtins_in_one_table(scenario):
 
     flights = scenario.run(["tracking", Still()])
     assert list(flights) == ["tracking", "still"]
-    assert "still" in report.table(flights).splitlines()[3]
+    assert [line.split()[0] for line in report.table(flights).splitlines() if line.startswith(("tracking", "still"))] == [
+        "tracking",
+        "still",
+    ]
     with pytest.raises(ValueError, match="'still' twice"):
         scenario.run([Still(), Still()])
     with pytest.raises(ValueError, match="expected a controller name or an object with command"):

@@ -5,11 +5,13 @@ import importlib.util
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import dqmr
+from dqmr import report
 
 
 @pytest.fixture(scope="module")
@@ -396,3 +398,24 @@ def test_observer_all_is_every_controller_but_the_pid_and_the_table_says_which()
         dqmr.ScenarioError, match=r'invalid value: string "tracking", expected a list of controller names, or "all"'
     ):
         dqmr.Scenario(_merged(spec, {"observer": {"controllers": "tracking"}}))
+
+
+def test_every_metric_and_every_column_of_the_table_is_defined_in_the_metrics_page():
+    # docs/metrics.md defines each number the core reports (the names of a flight's metrics,
+    # FlightMetrics' fields) and each column the table prints.
+    page = (Path(__file__).resolve().parents[1] / "docs" / "metrics.md").read_text(encoding="utf-8")
+    f = dqmr.Scenario.paper().fly("recovery-optimal")
+    missing = [k for k in f["metrics"] if k != "error" and f"| `{k}` |" not in page]
+    assert not missing, missing
+    head = report.table({"recovery-optimal": f}).splitlines()[0]
+    section = page.split("## The table", 1)[1].split("\n## ", 1)[0]
+    columns = [
+        row.split("|")[1].strip()
+        for row in section.splitlines()
+        if row.startswith("| ") and row.split("|")[1].strip() not in ("column", "---")
+    ]
+    rest = head
+    for column in columns:
+        assert column in rest, (column, head)
+        rest = rest.replace(column, "", 1)
+    assert rest.split() == ["controller"], rest  # every column printed is on the page

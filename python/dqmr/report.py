@@ -115,21 +115,28 @@ STALL_S = _core.STALL_S
 def table(flights: dict) -> str:
     """The main metrics as a fixed-width table."""
     head = (
-        f"{'controller':16} {'λ max after release':>19} {'λ rms':>8} {'Δ max':>8} {'Δ final':>9} {'back on schedule':>17} "
-        f"{'TOPP bound':>10} {'ratio':>6} {'done at':>8} {'skipped':>8} {'saturated':>9} {'observer':>8}"
+        f"{'controller':16} {'λ max after release [m]':>23} {'λ rms [m]':>9} {'Δ max [m]':>9} {'Δ final [m]':>11} "
+        f"{'back on schedule [s]':>20} {'TOPP bound [s]':>14} {'ratio':>6} {'done at [s]':>11} {'skipped [m]':>11} "
+        f"{'saturated':>9} {'observer':>8}"
     )
     lines = [head, "-" * len(head)]
-    fmt = lambda v, unit="": "never" if v is None else f"{round(v, 3) + 0.0:.3f}{unit}"  # noqa: E731 (no "-0.000")
+    fmt = lambda v: "never" if v is None else f"{round(v, 3) + 0.0:.3f}"  # noqa: E731 (no "-0.000")
     for name, f in flights.items():
         m = f["metrics"]
         back, bound = m["delta_recovery_time_s"], m.get("catch_up_bound_s")
-        ratio = f"{back / bound:.2f}" if back is not None and bound else "-"
+        # Sooner than the bound is not possible along the path: such a flight cut across it.
+        ratio = "-" if back is None or not bound else f"{back / bound:.2f}" + ("*" if back < bound else "")
         lines.append(
-            f"{name:16} {fmt(m['lambda_max_after_release_m'], ' m'):>19} {fmt(m['lambda_rms_m']):>8} "
-            f"{fmt(m['delta_max_m']):>8} {fmt(m['delta_final_m']):>9} {fmt(back, ' s'):>17} "
-            f"{'-' if bound is None else f'{bound:.2f} s':>10} {ratio:>6} {fmt(m['completion_time_s']):>8} "
-            f"{fmt(m['path_skipped_m'], ' m'):>8} {m['saturated_fraction']:>9.1%} {observed(f, name):>8}"
+            f"{name:16} {fmt(m['lambda_max_after_release_m']):>23} {fmt(m['lambda_rms_m']):>9} "
+            f"{fmt(m['delta_max_m']):>9} {fmt(m['delta_final_m']):>11} {fmt(back):>20} "
+            f"{'-' if bound is None else f'{bound:.2f}':>14} {ratio:>6} {fmt(m['completion_time_s']):>11} "
+            f"{fmt(m['path_skipped_m']):>11} {m['saturated_fraction']:>9.1%} {observed(f, name):>8}"
         )
+        if ratio.endswith("*"):
+            lines.append(
+                f"  * back on schedule sooner than the time-optimal bound allows along the path: it left the path "
+                f"(skipped {m['path_skipped_m']:.2f} m, λ max after release {m['lambda_max_after_release_m']:.2f} m)"
+            )
         if f["error"]:
             lines.append(f"  stopped ({f['status']}): {f['error']}")
         if m["stalled_s"] > STALL_S:
