@@ -27,6 +27,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 import dqmr
+from dqmr import evaluate, gym
 from dqmr.scenario import BUNDLED, base_spec
 
 EXAMPLES = int(os.environ.get("DQMR_FUZZ_EXAMPLES", "2000"))
@@ -218,6 +219,13 @@ def _retyped(a: np.ndarray) -> list:
 VEHICLE = dqmr.Vehicle.preset("neo11-tilted")
 PATH = dqmr.Spiral()
 PAPER = dqmr.Scenario.paper()
+ENV = gym.PathFollowEnv("paper")
+
+
+def _gym_step(action):
+    ENV.reset(seed=0)
+    return ENV.step(action)[:4]  # observation, reward, terminated, truncated
+
 
 #: Every public call that takes arrays, with two generated arguments a and b.
 CALLS = {
@@ -241,6 +249,11 @@ CALLS = {
     "spiral": lambda a, b: dqmr.Spiral(r=a, kappa=b).length,
     "segment": lambda a, b: dqmr.Segment(a, b, speed=1.0).length,
     "preset": lambda a, b: dqmr.Vehicle.preset("neo11-tilted", cant_deg=a, mass=b).hover_speeds(),
+    "flight_metrics": lambda a, b: dqmr.flight_metrics(PAPER, a, b, b, None, None),
+    "fly_many": lambda a, b: dqmr.fly_many(a, "tracking"),
+    "from_px4": lambda a, b: evaluate.from_px4(a, b, a),
+    "resample_attitude": lambda a, b: evaluate.resample_attitude(a, b, a),
+    "gym_step": lambda a, b: _gym_step(a),
 }
 
 

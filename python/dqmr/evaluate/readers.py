@@ -8,7 +8,7 @@ import numpy as np
 
 from .. import _core, logs
 from .._arrays import floats
-from ..errors import file_argument, no_such_file
+from ..errors import ScenarioError, file_argument, no_such_file
 
 #: The PX4 topics :func:`read_ulog` reads, and their fields.
 ULOG_TOPICS = {
@@ -75,7 +75,16 @@ def resample_attitude(t_from, q_from, t_to) -> np.ndarray:
     interpolated linearly and normalized (nlerp), the ends held outside ``t_from``. Between
     samples 20 ms apart (PX4 logs vehicle_attitude at 50 Hz or more) nlerp departs from slerp by
     under 1e-4 rad at 2 rad/s."""
-    q = np.array(q_from, dtype=float)
+    t_from, q, t_to = floats("t_from", t_from), floats("q_from", q_from).copy(), floats("t_to", t_to)
+    if t_from.ndim != 1 or len(t_from) == 0 or q.shape != (len(t_from), 4) or t_to.ndim != 1:
+        raise ScenarioError(
+            f"t_from {t_from.shape}, q_from {q.shape}, t_to {t_to.shape}: expected N >= 1 times, (N, 4) quaternions and M times"
+        )
+    for name, a in (("t_from", t_from), ("q_from", q), ("t_to", t_to)):
+        if not np.isfinite(a).all():
+            raise ScenarioError(f"{name}: expected finite numbers, got NaN or inf")
+    if (np.diff(t_from) <= 0).any() or (np.linalg.norm(q, axis=1) == 0).any():
+        raise ScenarioError("t_from, q_from: expected increasing times and non-zero quaternions")
     flips = np.einsum("ij,ij->i", q[1:], q[:-1]) < 0
     q[1:][np.cumsum(flips) % 2 == 1] *= -1  # a flip carries to every later sample
     out = np.stack([np.interp(t_to, t_from, q[:, k]) for k in range(4)], axis=1)
