@@ -141,8 +141,9 @@ test-c: $(DEPS)
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror $$(pkg-config --cflags dqmr) \
 		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c $$(pkg-config --static --libs dqmr)
 	$(C_FLIGHT) scenarios/paper.toml tracking pid regulation regulation-30 recovery recovery-optimal recovery-paper=1e-2
-	$(VENV)/bin/cmake -S crates/dqmr-ffi/c -B target/c/cmake -DCMAKE_PREFIX_PATH=$(abspath $(C_PREFIX)) -DCMAKE_C_FLAGS="-Wall -Wextra -Werror" > target/c/cmake.log
-	$(VENV)/bin/cmake --build target/c/cmake >> target/c/cmake.log
+	{ $(VENV)/bin/cmake -S crates/dqmr-ffi/c -B target/c/cmake -DCMAKE_PREFIX_PATH=$(abspath $(C_PREFIX)) \
+		-DCMAKE_C_FLAGS="-Wall -Wextra -Werror" && $(VENV)/bin/cmake --build target/c/cmake; } > target/c/cmake.log 2>&1 \
+		|| { cat target/c/cmake.log; exit 1; }
 	target/c/cmake/paper_flight scenarios/paper.toml regulation > target/c/cmake_flight.log && tail -1 target/c/cmake_flight.log
 
 # On every core (pytest-xdist); the slowest tests carry the `slow` mark.

@@ -370,8 +370,7 @@ def test_every_legend_entry_looks_unlike_the_others(figures):
 def test_yaw_is_unwrapped_and_foot_point_jumps_are_breaks(short):
     # The yaw-ramp scenario turns twice round: its yaw line climbs through 720° without a step
     # (a wrapped one jumps by 360° twice).
-    spec = copy.deepcopy(dqmr.Scenario.bundled("yaw-ramp").spec)
-    s = dqmr.Scenario(spec)
+    s = dqmr.Scenario.bundled("yaw-ramp")
     flights = s.run(["regulation"])
     fig = plots.fig2_paths(flights, s)
     yaw_axis = next(ax for ax in fig.axes if ax.get_ylabel() == "yaw [deg]")
