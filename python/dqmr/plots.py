@@ -160,6 +160,12 @@ def _euler_deg(q):
     return np.degrees(np.stack([roll, pitch, yaw], axis=1))
 
 
+def line_style(name: str, lw: float) -> dict:
+    """The line of controller ``name`` in every figure: its colour (:func:`color`), its dash
+    (:data:`DASHES`, solid otherwise), width ``lw`` and its label."""
+    return {"color": color(name), "ls": DASHES.get(name, "-"), "lw": lw, "label": LABELS.get(name, name)}
+
+
 def broken(s: np.ndarray, *ys: np.ndarray, jump: float) -> tuple[np.ndarray, ...]:
     """``s`` and ``ys`` with a NaN between two samples whose ``s`` differs by more than ``jump``:
     the line breaks there (a foot point that jumps to another loop of the path is no motion along
@@ -205,7 +211,7 @@ def fig2_paths(flights: dict, scenario, fig=None):
         points = [p]
         for name, f in flights.items():
             q = f["position"]
-            style_ = {"color": color(name), "lw": 1.1, "ls": DASHES.get(name, "-"), "label": LABELS.get(name, name)}
+            style_ = line_style(name, 1.1)
             ax.plot(q[:, 0], q[:, 1], q[:, 2], **style_)
             top.plot(q[:, 0], q[:, 1], **style_)
             points.append(q)
@@ -229,7 +235,7 @@ def fig2_paths(flights: dict, scenario, fig=None):
         for name, f in flights.items():
             e = _euler_deg(f["attitude"])
             for i in range(3):
-                axes[i].plot(f["t"], e[:, i], color=color(name), lw=0.9, ls=DASHES.get(name, "-"), label=LABELS.get(name, name))
+                axes[i].plot(f["t"], e[:, i], **line_style(name, 0.9))
         first = next(iter(flights.values()), None)
         for i, label in enumerate(["roll", "pitch", "yaw"]):
             if first is not None:
@@ -274,7 +280,7 @@ def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | No
         top = fig.add_subplot(2, 1, 1)
         bottom = fig.add_subplot(2, 1, 2, sharex=top)
         for name, f in flights.items():
-            style_ = {"color": color(name), "lw": 1.1, "ls": DASHES.get(name, "-"), "label": LABELS.get(name, name)}
+            style_ = line_style(name, 1.1)
             top.plot(f["t"], f["delta"], **style_)
             bottom.plot(f["t"], f["lambda"], **style_)
         for ax in (top, bottom):
@@ -337,15 +343,7 @@ def phase_plane(flights: dict, scenario, fig=None, bound: tuple[str, dict] | Non
             # A jump of the foot point is a break: 1% of the path in one control step is far more
             # than any flight moves along it (0.01 s of path at 500 Hz and 5 times the schedule).
             s, s_dot = broken(f["s_closest"][keep], foot_point_speed(f, scenario.path)[keep], jump=0.01 * scenario.path.duration)
-            ax.plot(
-                s,
-                s_dot,
-                color=color(name),
-                ls=DASHES.get(name, "-"),
-                lw=0.9,
-                alpha=0.9,
-                label=LABELS.get(name, name),
-            )
+            ax.plot(s, s_dot, alpha=0.9, **line_style(name, 0.9))
         # Up to the fastest of the bound and the schedule: a flight that cuts across the path can
         # move its foot point far faster, and would flatten the rest.
         ax.set_ylim(0, 1.5 * max(fastest))
