@@ -19,7 +19,7 @@ ifeq ($(CI),true)
 export CARGO_INCREMENTAL := 0
 endif
 
-.PHONY: demo test check format clippy header test-rust test-c c-install c-package test-python test-quick bench install clean
+.PHONY: demo test check format clippy header test-rust lint-tools test-c c-install c-package test-python test-quick bench install clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -45,8 +45,9 @@ $(STAMP): $(DEPS) $(SOURCES)
 	rm -f $(TEST_STAMP)
 	touch $@
 
+# Built with the tests' compiler (LINT below), or the core would compile a second time.
 $(TEST_STAMP): $(DEPS) $(SOURCES)
-	VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --profile dev --extras $(EXTRAS)
+	$(LINT) VIRTUAL_ENV=$(abspath $(VENV)) $(VENV)/bin/maturin develop --quiet --profile dev --extras $(EXTRAS)
 	rm -f $(STAMP)
 	touch $@
 
@@ -55,25 +56,25 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-# Every test: lint first (it builds nothing of the tests'), then the Rust, C and Python tests on
-# one build. The Python packages install meanwhile, and the header check builds in its own
-# target directory (cbindgen shares nothing with the core); their logs (.venv/deps.log,
-# target/header.log) are shown if they fail. The C test (it builds with CMake, a test package)
-# runs once they are in, beside the extension's build for the Python tests. Clippy beside the
-# tests' build instead, in a target directory of its own, made the whole slower on two cores
-# (267 s to the end of the Rust build, against 233).
+# Every test on one build: the format check, then the Rust tests, built by clippy's compiler (LINT
+# below), which lints as it compiles. The Python packages install meanwhile, and the header check
+# builds in its own target directory (cbindgen shares nothing with the core); their logs
+# (.venv/deps.log, target/header.log) are shown if they fail. Once they are in, the C test (it
+# builds with CMake, a test package), the extension for the Python tests and the measuring tools'
+# lint build side by side, then pytest runs.
 test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
 	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
-	$(MAKE) --no-print-directory check test-rust; failed=$$?; \
+	$(MAKE) --no-print-directory format test-rust; failed=$$?; \
 	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
-	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) && \
+	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) lint-tools && \
 	$(MAKE) --no-print-directory test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
+# `make check` lints without building: clippy in check mode, its own build of every dependency.
 check: format clippy
 
 format: $(TOOLS)
@@ -84,17 +85,30 @@ format: $(TOOLS)
 clippy:
 	cargo clippy --workspace --all-targets -- -D warnings
 
+# `make test` lints the workspace's crates inside its builds: clippy-driver is rustc with clippy's
+# lints (what `cargo clippy` runs as the workspace's compiler; CLIPPY_ARGS carries `-D warnings`),
+# so the dependencies compile once, not a second time in check mode for `cargo clippy` alone
+# (BENCHMARKS.md, "The test loop").
+LINT := RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS=-Dwarnings
+
 # The tests' build, in the dev profile the extension is built in too (one build of the core for
 # both); dqmr-tools (benches, measuring tools) and dqmr-header (`make header` runs it) hold no tests.
-CARGO_TEST := cargo test --profile dev --workspace --exclude dqmr-tools --exclude dqmr-header
+CARGO_TEST := $(LINT) cargo test --profile dev --workspace --exclude dqmr-tools --exclude dqmr-header
 
 test-rust:
 	$(CARGO_TEST)
 
+# The measuring tools' build is their lint. Their criterion turns on a feature of zerocopy, which
+# rand_chacha and so the core depend on: with them in the tests' build, the extension's build
+# (dqmr-py alone) would resolve other features and compile the core again, so they build after,
+# with their own (the core once more, 30 s of CPU, less than clippy's check build of everything).
+lint-tools:
+	$(LINT) cargo test --quiet --profile dev --workspace --exclude dqmr-header --benches --bins --no-run
+
 # crates/dqmr-ffi/include/dqmr.h is what cbindgen makes of the C ABI (tools/header). It parses one
 # file: unoptimised, cbindgen and what it needs build in 26 s of CPU instead of 55.
 header:
-	CARGO_TARGET_DIR=target/header CARGO_PROFILE_DEV_OPT_LEVEL=0 cargo run --quiet -p dqmr-header
+	$(LINT) CARGO_TARGET_DIR=target/header CARGO_PROFILE_DEV_OPT_LEVEL=0 cargo run --quiet -p dqmr-header
 
 # The C library as users install it (docs/embedded.md), under PREFIX: include/dqmr.h,
 # lib/libdqmr_ffi.a without its debug info, lib/pkgconfig/dqmr.pc and lib/cmake/dqmr (the
