@@ -19,7 +19,7 @@ ifeq ($(CI),true)
 export CARGO_INCREMENTAL := 0
 endif
 
-.PHONY: demo test check format clippy header test-rust lint-tools test-c c-install c-package test-python test-quick bench install clean
+.PHONY: demo test check format clippy header test-rust test-c c-install c-package test-python test-quick bench install clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -60,8 +60,7 @@ demo: $(STAMP)
 # below), which lints as it compiles. The Python packages install meanwhile, and the header check
 # builds in its own target directory (cbindgen shares nothing with the core); their logs
 # (.venv/deps.log, target/header.log) are shown if they fail. Once they are in, the C test (it
-# builds with CMake, a test package), the extension for the Python tests and the measuring tools'
-# lint build side by side, then pytest runs.
+# builds with CMake, a test package) runs beside the extension's build for the Python tests.
 test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
@@ -70,7 +69,7 @@ test: $(TOOLS)
 	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
-	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) lint-tools && \
+	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) && \
 	$(MAKE) --no-print-directory test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
@@ -92,18 +91,12 @@ clippy:
 LINT := RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS=-Dwarnings
 
 # The tests' build, in the dev profile the extension is built in too (one build of the core for
-# both); dqmr-tools (benches, measuring tools) and dqmr-header (`make header` runs it) hold no tests.
-CARGO_TEST := $(LINT) cargo test --profile dev --workspace --exclude dqmr-tools --exclude dqmr-header
+# both), with the measuring tools (dqmr-tools: their benches run once each); dqmr-header (`make
+# header` runs it) holds no tests.
+CARGO_TEST := $(LINT) cargo test --profile dev --workspace --exclude dqmr-header
 
 test-rust:
 	$(CARGO_TEST)
-
-# The measuring tools' build is their lint. Their criterion turns on a feature of zerocopy, which
-# rand_chacha and so the core depend on: with them in the tests' build, the extension's build
-# (dqmr-py alone) would resolve other features and compile the core again, so they build after,
-# with their own (the core once more, 30 s of CPU, less than clippy's check build of everything).
-lint-tools:
-	$(LINT) cargo test --quiet --profile dev --workspace --exclude dqmr-header --benches --bins --no-run
 
 # crates/dqmr-ffi/include/dqmr.h is what cbindgen makes of the C ABI (tools/header). It parses one
 # file: unoptimised, cbindgen and what it needs build in 26 s of CPU instead of 55.

@@ -6,8 +6,8 @@ use crate::dq;
 use crate::dynamics::{Environment, State};
 use crate::error::{finite, non_negative, positive, Error, Result};
 use nalgebra::{Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
-use rand_chacha::rand_core::SeedableRng;
-use rand_chacha::ChaCha8Rng;
+use rand::rngs::ChaCha8Rng;
+use rand::SeedableRng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
@@ -255,12 +255,24 @@ pub fn hold_windows(list: &[Disturbance]) -> Vec<(f64, f64)> {
 }
 
 /// Runtime state of a scenario's disturbances, stepped once per physics step of `dt`.
-#[derive(Clone, Debug)]
+#[derive(Debug)]
 pub struct Disturbances {
     list: Vec<Disturbance>,
     noise: SensorNoise,
     rng: ChaCha8Rng,
     turbulence: Vec<[ShapingFilter; 3]>,
+}
+
+impl Clone for Disturbances {
+    fn clone(&self) -> Self {
+        Disturbances { list: self.list.clone(), noise: self.noise, rng: fork(&self.rng), turbulence: self.turbulence.clone() }
+    }
+}
+
+/// The random stream from where `rng` is. ChaCha8Rng is not `Clone` (a copied key stream is a
+/// hazard in cryptography); a batch's flights fork their disturbances where they part.
+fn fork(rng: &ChaCha8Rng) -> ChaCha8Rng {
+    ChaCha8Rng::deserialize_state(&rng.serialize_state())
 }
 
 impl Disturbances {
@@ -293,7 +305,7 @@ impl Disturbances {
     /// stream and turbulence filters, for a flight continued as another that they act the same
     /// on so far ([`shared_until`]).
     pub(crate) fn continued_as(&self, other: Disturbances) -> Disturbances {
-        Disturbances { rng: self.rng.clone(), turbulence: self.turbulence.clone(), ..other }
+        Disturbances { rng: fork(&self.rng), turbulence: self.turbulence.clone(), ..other }
     }
 
     /// Whether the vehicle is held at time `t`.

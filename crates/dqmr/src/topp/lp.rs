@@ -101,9 +101,9 @@ mod tests {
 
     #[test]
     fn matches_vertex_enumeration_on_random_polygons() {
-        use rand_chacha::rand_core::SeedableRng;
+        use rand::SeedableRng;
         use rand_distr::{Distribution, StandardNormal};
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(7);
         let mut uniform = || -> f64 { StandardNormal.sample(&mut rng) };
         let (mut feasible, mut empty, mut many) = (0, 0, 0);
         // 8 cuts, and 80 (more rows than the stack holds) in every tenth polygon.

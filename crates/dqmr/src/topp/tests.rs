@@ -125,9 +125,9 @@ fn six_rotor_facets_are_the_rows_of_the_inverse() {
     assert_eq!(set.len(), 12);
     let ainv = inverse_allocation(&v);
     // Random wrenches around hover: inside the set exactly when A⁻¹W is within the bounds.
-    use rand_chacha::rand_core::SeedableRng;
+    use rand::SeedableRng;
     use rand_distr::{Distribution, StandardNormal};
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut rng = rand::rngs::ChaCha8Rng::seed_from_u64(3);
     let mut inside = 0;
     for _ in 0..400 {
         let mut w = Vector6::new(0.0, 0.0, v.mass() * G, 0.0, 0.0, 0.0);
