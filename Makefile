@@ -153,14 +153,15 @@ test-c: $(DEPS)
 		|| { cat target/c/cmake.log; exit 1; }
 	target/c/cmake/paper_flight scenarios/paper.toml regulation > target/c/cmake_flight.log && tail -1 target/c/cmake_flight.log
 
-# On every core (pytest-xdist); the slowest tests carry the `slow` mark.
+# On every core (pytest-xdist); the slowest tests carry the `slow` mark. The wheel's test
+# (tests/test_install.py) packages the tests' build: with their compiler, or the core compiles again.
 test-python: $(TEST_STAMP)
-	$(PY) -m pytest -q -n auto --dist worksteal
+	$(LINT) $(PY) -m pytest -q -n auto --dist worksteal
 
 # The edit loop: the Rust tests and the Python tests but the slow ones.
 test-quick: $(TEST_STAMP)
 	$(CARGO_TEST)
-	$(PY) -m pytest -q -n auto -m "not slow"
+	$(LINT) $(PY) -m pytest -q -n auto -m "not slow"
 
 bench: $(STAMP)
 	cargo bench -p dqmr-tools --bench core

@@ -27,7 +27,8 @@ def wheel(tmp_path_factory):
         pytest.skip("maturin is not installed next to this Python (make install puts it in .venv)")
     out = tmp_path_factory.mktemp("wheels")
     # The dev profile the tests' extension is built in (make test): the wheel is packaged as a
-    # release one, on the build the session already has instead of another of the whole workspace.
+    # release one, on the build the session already has instead of another of the whole workspace
+    # (`make test-python` runs pytest with the compiler of that build, clippy's: Makefile, LINT).
     subprocess.run([maturin, "build", "--profile", "dev", "--quiet", "--out", str(out)], cwd=ROOT, check=True, timeout=1200)
     (file,) = out.glob("*.whl")
     return file
