@@ -135,15 +135,15 @@ def _shade_holds(ax, holds):
         ax.axvspan(a, b, color="0.85", zorder=0, label="vehicle held" if i == 0 else None)
 
 
-def _legend(fig, axes, loc: str = "outside lower center", ncols: int | None = None, **kw):
+def _legend(fig, axes, loc: str = "outside lower center", ncols: int | None = None, extra=(), **kw):
     """One legend for the figure, outside the axes (so it hides no data), of every labelled
-    artist of ``axes``, each label once."""
+    artist of ``axes`` and the artists ``extra`` (drawn nowhere else), each label once."""
     handles, labels = {}, []
-    for ax in axes:
-        for h, lab in zip(*ax.get_legend_handles_labels()):
-            if lab not in handles:
-                handles[lab] = h
-                labels.append(lab)
+    drawn = [pair for ax in axes for pair in zip(*ax.get_legend_handles_labels())]
+    for h, lab in drawn + [(h, h.get_label()) for h in extra]:
+        if lab not in handles:
+            handles[lab] = h
+            labels.append(lab)
     if not labels:
         return None
     ncols = ncols or min(len(labels), 4)

@@ -116,6 +116,39 @@ def tables() -> dict:
     return inner(schema)
 
 
+def _alternatives(schema: dict, node: dict) -> list[dict]:
+    """``node`` resolved, or each of its alternatives (``oneOf``, ``anyOf``) resolved."""
+    node = _resolve(schema, node)
+    subs = node.get("oneOf") or node.get("anyOf")
+    return [a for n in subs for a in _alternatives(schema, n)] if subs else [node]
+
+
+def unit(parts: list[str | int]) -> str:
+    """The unit of the scenario field at ``parts``, a field path split at its dots and indices
+    (``["disturbances", 0, "duration"]``): ``"s"``; ``""`` where the field has none, is no field, or
+    its alternatives (the kinds of a disturbance) give it different ones.
+
+    >>> unit(["disturbances", 0, "duration"]), unit(["disturbances", 0, "velocity", 1]), unit(["seed"])
+    ('s', 'm/s', '')
+    """
+    schema = scenario_schema()
+    nodes = [(schema, "")]
+    for part in parts:
+        step = []
+        for node, _ in nodes:
+            for n in _alternatives(schema, node):
+                if isinstance(part, int) and "items" in n:
+                    child, inherited = n["items"], n.get("unit", "")  # an entry of a vector has its unit
+                elif isinstance(part, str) and part in n.get("properties", {}):
+                    child, inherited = n["properties"][part], ""
+                else:
+                    continue
+                step.append((child, child.get("unit") or _resolve(schema, child).get("unit") or inherited))
+        nodes = step
+    units = {u for _, u in nodes}
+    return units.pop() if len(units) == 1 else ""
+
+
 def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
