@@ -3,6 +3,7 @@
 import concurrent.futures
 import copy
 import os
+import re
 import shutil
 import signal
 import sqlite3
@@ -11,6 +12,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import dqmr
@@ -485,3 +487,91 @@ def test_a_run_the_vehicle_cannot_serve_is_infeasible_alone_and_in_a_batch():
     s = dqmr.Scenario({**spec, "controllers": ["tracking"]})  # one that lists recovery-optimal is refused whole
     batch = dqmr.fly_many([s, dqmr.Scenario.paper()], ["recovery-optimal", "tracking"], keep="metrics")
     assert [f["status"] for f in batch] == ["infeasible", "ok"], [f["error"] for f in batch]
+
+
+BROKEN = """
+class Broken:
+    '''A controller of one's own that does not build: a run that never flies.'''
+
+    name = "broken"
+
+    def __init__(self, scenario):
+        raise RuntimeError("this controller does not build")
+"""
+
+
+def _fate(row: dict, key: str) -> str:
+    if row["metrics"] is None:
+        return "failed"
+    return "never" if row["metrics"][key] is None else "ok" if row["status"] == "ok" else "ended"
+
+
+def test_sweep_figures_draw_every_run_as_what_became_of_it(tmp_path):
+    # Two numeric parameters. At 98.1 m/s² PID and PD tracking crash, the controller of one's own
+    # never builds, and the short base's 20 s flights are never done: each run is in every panel
+    # at its value, drawn as what became of it, and the parameters' axes carry the schema's units.
+    from matplotlib.colors import to_hex
+
+    from dqmr.sweep import figures
+
+    (tmp_path / "own.py").write_text(BROKEN)
+    base = short_base(tmp_path)
+    base.write_text(re.sub(r"(?m)^controllers = .*$", 'controllers = ["tracking"]', base.read_text()))
+    f = tmp_path / "sweep.toml"
+    f.write_text(
+        'base = "base.toml"\ncontrollers = ["pid", "tracking", "own.py:Broken"]\n'
+        '[[parameters]]\npath = "gravity"\nvalues = [9.81, 98.1]\n'
+        '[[parameters]]\npath = "disturbances[0].duration"\nvalues = [3.0, 5.0]\n'
+    )
+    sw = sweep.Sweep.from_toml(f)
+    results = sweep.run(sw, tmp_path / "out", workers=2, progress=False)
+    rows = results.rows()
+    assert {r["status"] for r in rows} == {"ok", "crashed", "error"}
+
+    # Small multiples: a column per hold, a row per metric.
+    (fig,) = figures.metrics_figures(sw, results)
+    axes = np.array(fig.axes).reshape(len(figures.METRICS), 2)
+    for j, hold in enumerate([3.0, 5.0]):
+        assert axes[0, j].get_title() == f"disturbances[0].duration = {hold} s"
+        assert axes[-1, j].get_xlabel() == "gravity [m/s²]"
+        column = [r for r in rows if r["params"]["disturbances[0].duration"] == hold]
+        for (key, _, _), ax in zip(figures.METRICS, axes[:, j]):
+            drawn = []
+            for line in ax.lines:
+                marker, hollow = line.get_marker(), line.get_markerfacecolor() == "none"
+                kind = {"x": "failed", "^": "never"}.get(marker, "ended" if hollow else "ok")
+                edge = kind in ("failed", "never")  # on the axes' edge, not at a value
+                drawn += [(kind, x, None if edge else y) for x, y in line.get_xydata()]
+            expected = [(_fate(r, key), r["params"]["gravity"], r["metrics"] and r["metrics"][key]) for r in column]
+            expected = [(k, x, None if k in ("failed", "never") else y) for k, x, y in expected]
+            assert sorted(drawn, key=str) == sorted(expected, key=str), key
+
+    # The heat map: a panel per controller and metric, each cell a value or what became of the run.
+    fig = figures.heatmap(sw, results)
+    panels = np.array([ax for ax in fig.axes if ax.get_label() != "<colorbar>"]).reshape(len(figures.METRICS), 3)
+    for (key, _, _), row_axes in zip(figures.METRICS, panels):
+        for c, ax in zip(sw.controllers, row_axes):
+            (mesh,) = ax.collections
+            values = np.ma.filled(mesh.get_array(), np.nan).reshape(2, 2)
+            texts = {(round(t.get_position()[0] - 0.5), round(t.get_position()[1] - 0.5)): t.get_text() for t in ax.texts}
+            for r in (r for r in rows if r["controller"] == c):
+                x, y = [9.81, 98.1].index(r["params"]["gravity"]), [3.0, 5.0].index(r["params"]["disturbances[0].duration"])
+                fate = _fate(r, key)
+                word = {"failed": "✕", "never": "never", "ended": r["status"]}.get(fate)
+                if word is None:
+                    assert values[y, x] == r["metrics"][key] and texts[x, y] == f"{r['metrics'][key]:.3g}"
+                else:
+                    assert np.isnan(values[y, x]) and texts[x, y] == word, (c, key, r["params"])
+    assert "gravity [m/s²]" in [ax.get_xlabel() for ax in panels[-1]]
+
+    # The trade-off: no run is done, so every flown one is on the right edge at its λ.
+    fig = figures.pareto(sw, results)
+    (ax,) = fig.axes
+    edge = sorted(y for line in ax.lines if line.get_marker() == "^" for _, y in line.get_xydata())
+    flown = [r["metrics"]["lambda_max_after_release_m"] for r in rows if r["metrics"] is not None]
+    assert edge == sorted(flown) and len(flown) == 8
+    (legend,) = fig.legends
+    handles = legend.legend_handles
+    looks = [(to_hex(h.get_color()), h.get_marker(), h.get_markerfacecolor() == "none") for h in handles]
+    assert len(set(looks)) == len(looks)
+    assert {t.get_text() for t in legend.get_texts()} >= {figures.FAILED["label"], "no value (never done)"}

@@ -205,7 +205,7 @@ def heatmap(sweep: Sweep, results: Results):
                 cell = ys.index(r["params"][py]), xs.index(r["params"][px])
                 m = r["metrics"]
                 state[cell] = "✕" if m is None else "never" if m[key] is None else "" if r["status"] == "ok" else r["status"]
-                if m is not None and m[key] is not None:
+                if not state[cell]:  # a flight that ended early is named, not coloured among the others
                     grid[cell] = m[key]
             grids[c] = grid, state
         finite = np.concatenate([g[np.isfinite(g)] for g, _ in grids.values()])
@@ -219,7 +219,7 @@ def heatmap(sweep: Sweep, results: Results):
             for (y, x), v in np.ndenumerate(grid):
                 # A value where the grid is small enough to print each; a run's fate where it has none.
                 text = state[y, x] or (f"{v:.3g}" if np.isfinite(v) and grid.size <= 48 else "")
-                dark = not state[y, x] and mesh.norm(v) < 0.6
+                dark = np.isfinite(v) and mesh.norm(v) < 0.6
                 ax.text(x + 0.5, y + 0.5, text, ha="center", va="center", fontsize=6, color="w" if dark else "k")
             ax.set_xticks(np.arange(len(xs)) + 0.5, [f"{v:g}" for v in xs], fontsize=7)
             ax.set_yticks(np.arange(len(ys)) + 0.5, [f"{v:g}" for v in ys], fontsize=7)
