@@ -21,6 +21,7 @@ import os
 import re
 from pathlib import Path
 
+import jsonschema
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
@@ -28,8 +29,9 @@ from hypothesis import strategies as st
 
 import dqmr
 from dqmr import evaluate, gym
-from dqmr.scenario import BUNDLED, base_spec
+from dqmr.scenario import BUNDLED, base_spec, read_toml
 
+ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = int(os.environ.get("DQMR_FUZZ_EXAMPLES", "2000"))
 BUDGET = settings(max_examples=EXAMPLES, derandomize=True, deadline=None, database=None, suppress_health_check=list(HealthCheck))
 
@@ -160,6 +162,77 @@ def _clear(err: BaseException) -> None:
     assert type(err).__name__ != "PanicException", said
     assert isinstance(err, (ValueError, TypeError)), f"{type(err).__name__}: {said}"
     assert said.strip() and CLEAR.search(said), f"unclear: {said[:300]}"
+
+
+#: The bundled sweeps and one with every kind of key, as the mutations' starting points.
+SWEEP_FILES = {f.name: read_toml(f) for f in sorted((ROOT / "scenarios").glob("sweep_*.toml"))}
+SWEEP_FILES["every-key"] = {
+    "base": "paper",
+    "controllers": ["tracking", "recovery-optimal"],
+    "seed": 3,
+    "backend": "native",
+    "integrator": "RK4",
+    "parameters": [
+        {"path": "disturbances[0].duration", "grid": {"start": 1.0, "stop": 4.0, "num": 3}},
+        {"path": "gains.kp", "random": {"low": 2.0, "high": 6.0, "count": 2}},
+        {"path": "vehicle.cant_deg", "values": [15.0, 20.0]},
+    ],
+}
+
+
+@st.composite
+def mutated_sweeps(draw):
+    """A sweep file with one mutation (so that whatever is wrong with it is in one place)."""
+    doc = copy.deepcopy(SWEEP_FILES[draw(st.sampled_from(sorted(SWEEP_FILES)))])
+    path = draw(st.sampled_from(list(_paths(doc))))
+    parent, key = _parent(doc, path), path[-1]
+    kind = draw(st.sampled_from(["scale", "replace", "replace", "delete", "unknown", "as_array"]))
+    value = parent[key]
+    if kind == "scale" and isinstance(value, (int, float)) and not isinstance(value, bool):
+        parent[key] = value * draw(st.sampled_from([0.0, -1.0, 0.5, 1.1, 1e9]))
+    elif kind in ("scale", "replace"):
+        parent[key] = draw(SCALARS | st.sampled_from(["controllers", "a..b", "[0]", "mujoco", "values"]))
+    elif kind == "delete":
+        del parent[key]
+    elif kind == "unknown" and isinstance(parent, dict):
+        parent[draw(st.text(min_size=1, max_size=12))] = draw(SCALARS)
+    elif kind == "as_array" and isinstance(value, dict):
+        parent[key] = list(value.values())
+    return doc
+
+
+def _field(path) -> str:
+    """A schema error's place as dqmr's errors name it: ``sweep.seed``, ``parameters[0].grid.num``."""
+    parts = list(path)
+    text = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in parts).lstrip(".")
+    return text if parts[:1] == ["parameters"] and len(parts) > 1 else f"sweep.{text}".rstrip(".")
+
+
+@pytest.mark.slow
+@settings(BUDGET, max_examples=max(EXAMPLES // 4, 1))
+@given(mutated_sweeps())
+def test_the_sweep_parser_and_the_sweep_schema_agree(doc):
+    # `dqmr schema --sweep` is what editors check a sweep file with: a file it refuses, the parser
+    # refuses, naming the field (or the table holding it); a file the parser takes, it takes too.
+    from dqmr import sweep
+    from dqmr.sweep.spec import schema
+
+    errors = list(jsonschema.Draft202012Validator(schema()).iter_errors(doc))
+    try:
+        sweep.Sweep.from_dict(doc, ROOT / "scenarios")
+    except FileNotFoundError as err:  # a base that is neither a file nor a bundled name
+        assert "base = " in str(err) and not errors, str(err)
+        event("no such base")
+        return
+    except Exception as err:  # noqa: BLE001 - the oracle judges every exception
+        _clear(err)
+        if errors:
+            named = {_field(e.absolute_path) for e in errors} | {_field(list(e.absolute_path)[:-1]) for e in errors}
+            assert any(f in str(err) for f in named), (str(err)[:300], sorted(named))
+        event("refused by both" if errors else "refused by the parser alone")
+        return
+    assert not errors, [e.message[:120] for e in errors]
+    event("taken by both")
 
 
 #: Log columns that must be finite in every row the flight kept (μ, τ*, ρ are NaN where a

@@ -316,3 +316,33 @@ def test_every_bound_of_the_schema_is_the_loaders_from_both_sides():
             # vehicle.rotors[0].k_f), or serde's for a value outside the type (a negative seed).
             named = (f"{name} = ", f"in `{name}`", f"{path[0]}.rotors[0].{path[-1]} = ")
             assert refused != "ok" and any(n in refused for n in named), (name, bound, outside, refused)
+
+
+SWEEPS = sorted((ROOT / "scenarios").glob("sweep_*.toml"))
+
+
+def test_the_sweep_reference_page_is_the_sweep_schema_and_the_cli_prints_both():
+    from dqmr.sweep.spec import schema as sweep_schema
+
+    page = (ROOT / "docs" / "sweep-reference.md").read_text(encoding="utf-8")
+    assert page == schema.sweep_reference(), (
+        "docs/sweep-reference.md is stale: run `dqmr schema --sweep --markdown > docs/sweep-reference.md`"
+    )
+    jsonschema.Draft202012Validator.check_schema(sweep_schema())
+    run = [sys.executable, "-m", "dqmr", "schema", "--sweep"]
+    assert json.loads(subprocess.run(run, capture_output=True, text=True, check=True).stdout) == sweep_schema()
+    assert subprocess.run([*run, "--markdown"], capture_output=True, text=True, check=True).stdout == page
+
+
+@pytest.mark.parametrize("file", SWEEPS, ids=lambda f: f.name)
+def test_every_bundled_sweep_follows_the_schema_and_its_comment_counts_its_flights(file):
+    # Each bundled sweep says in its comment how many flights it is: its runs are that many.
+    import re
+
+    from dqmr import sweep
+    from dqmr.scenario import read_toml
+    from dqmr.sweep.spec import schema as sweep_schema
+
+    jsonschema.Draft202012Validator(sweep_schema()).validate(read_toml(file))
+    (said,) = re.findall(r"= ([\d,]+) flights", file.read_text())
+    assert len(sweep.Sweep.from_toml(file).runs()) == int(said.replace(",", ""))

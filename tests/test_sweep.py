@@ -300,7 +300,10 @@ def test_a_damaged_row_is_named_with_its_run_and_left_alone(tmp_path, column, va
     "body, message",
     [
         ('[[parameters]]\npath = "vehicle.wings.span"\nvalues = [1.0]\n', "no 'wings'"),
-        ('[[parameters]]\npath = "gains.kp"\nvalues = []\n', "empty list"),
+        (
+            '[[parameters]]\npath = "gains.kp"\nvalues = []\n',
+            r"parameters\[0\].values = \[\]: expected at least one value of gains.kp",
+        ),
         ('[[parameters]]\npath = "gains..kp"\nvalues = [1.0]\n', "field path"),
         ('[[parameters]]\npath = "disturbances[3].start"\nvalues = [1.0]\n', "no 3"),
         ('[[parameters]]\npath = "gains.kp"\nvalues = [1.0]\ngrid = { start = 1, stop = 2, num = 2 }\n', "exactly one"),

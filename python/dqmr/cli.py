@@ -236,12 +236,16 @@ def cmd_evaluate(args) -> int:
 
 
 def cmd_schema(args) -> int:
-    """Prints the scenario format's JSON Schema, or its reference page."""
+    """Prints the scenario format's JSON Schema, or its reference page; with --sweep, the sweep file's."""
     from . import schema
+    from .sweep.spec import schema as sweep_schema
 
-    sys.stdout.write(
-        schema.reference() if args.markdown else json.dumps(schema.scenario_schema(), indent=2, ensure_ascii=False) + "\n"
-    )
+    if args.markdown:
+        sys.stdout.write(schema.sweep_reference() if args.sweep else schema.reference())
+    else:
+        sys.stdout.write(
+            json.dumps(sweep_schema() if args.sweep else schema.scenario_schema(), indent=2, ensure_ascii=False) + "\n"
+        )
     return 0
 
 
@@ -301,7 +305,7 @@ def main(argv: list[str] | None = None) -> int:
     bd.add_argument("--out", type=Path, required=True, help="output folder (bound.json, phase_plane.png/pdf)")
     bd.add_argument("--controllers", nargs="+", help="fly these (default: the scenario's list)")
     sw = sub.add_parser("sweep", help="fly every combination of a sweep file, resumable, results in SQLite")
-    sw.add_argument("sweep", type=Path, help="sweep TOML file (see python/dqmr/sweep/__init__.py)")
+    sw.add_argument("sweep", type=Path, help="sweep TOML file (every key: docs/sweep-reference.md, or dqmr schema --sweep)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")
     sw.add_argument("--workers", type=int, default=None, help="threads, or processes for MuJoCo runs (default: one per core)")
     sw.add_argument(
@@ -357,8 +361,11 @@ def main(argv: list[str] | None = None) -> int:
     veh = sub.add_parser("vehicle", help="print a vehicle's actuation summary as JSON")
     veh.add_argument("spec", help=f"a preset ({', '.join(PRESETS)}) or a vehicle TOML file")
     veh.add_argument("--cant-deg", type=float, default=None, help="cant angle for neo11-tilted")
-    sc = sub.add_parser("schema", help="print the scenario file's JSON Schema (for editors), or its reference page")
+    sc = sub.add_parser(
+        "schema", help="print the scenario file's JSON Schema (for editors), or its reference page; --sweep: the sweep file's"
+    )
     sc.add_argument("--markdown", action="store_true", help="the reference page (docs/scenario-reference.md) instead")
+    sc.add_argument("--sweep", action="store_true", help="the sweep file's (docs/sweep-reference.md) instead")
     ev = sub.add_parser(
         "evaluate",
         help="score a flight log (PX4 .ulg, .csv, .parquet) against a scenario: λ, Δ and the rest (docs/flight-logs.md)",

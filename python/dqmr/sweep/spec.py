@@ -6,6 +6,7 @@ import hashlib
 import importlib.util
 import itertools
 import json
+import math
 import pickle
 import re
 from dataclasses import dataclass, field, replace
@@ -14,15 +15,16 @@ from pathlib import Path
 import numpy as np
 
 from .. import provenance
+from ..mujoco_backend import INTEGRATORS
 from ..scenario import Scenario, base_spec, read_toml
 
 _TOKEN = re.compile(r"([^.\[\]]+)|\[(\d+)\]")
 
 
-def _parse_path(path: str) -> list[str | int]:
+def _parse_path(path: str, field: str = "parameters.path") -> list[str | int]:
     parts = [m.group(1) if m.group(1) is not None else int(m.group(2)) for m in _TOKEN.finditer(path)]
     if not parts or "".join(f".{p}" if isinstance(p, str) else f"[{p}]" for p in parts).lstrip(".") != path:
-        raise ValueError(f"parameters.path = {path!r}: expected a field path like 'vehicle.cant_deg' or 'disturbances[0].start'")
+        raise ValueError(f"{field} = {path!r}: expected a field path like 'vehicle.cant_deg' or 'disturbances[0].start'")
     return parts
 
 
@@ -66,7 +68,11 @@ def _table(p: dict, kind: str, field: str, keys: tuple[str, ...]) -> dict:
 
 def _number(t: dict, key: str, field: str) -> float:
     v = t[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+    try:  # an integer past float's range overflows: not a finite number either
+        finite = not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+    except OverflowError:
+        finite = False
+    if not finite:
         raise ValueError(f"{field}.{key} = {v!r}: expected a finite number")
     return float(v)
 
@@ -86,6 +92,104 @@ def _count(t: dict, key: str, field: str) -> int:
 #: Fields of a sweep file that choose the plant rather than the scenario, with their defaults;
 #: each can also be a parameter's path, to fly the same runs on both plants.
 PLANT = {"backend": "native", "integrator": "RK4"}
+
+
+def schema() -> dict:
+    """The sweep file's JSON Schema (draft 2020-12, ``dqmr schema --sweep``): the shape that
+    :meth:`Sweep.from_dict` checks (tests/test_fuzz.py holds the two to each other: a file the
+    schema refuses, the parser refuses, naming the field). The parser checks more than a schema
+    can: that the base and each path's containers exist, that a controller of one's own loads,
+    that no value or path is given twice, and the number of runs."""
+
+    def number(meaning: str) -> dict:
+        return {"type": "number", "description": meaning}
+
+    def count(meaning: str) -> dict:
+        return {"type": "integer", "minimum": 1, "maximum": MAX_VALUES, "description": meaning}
+
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": "dqmr sweep",
+        "type": "object",
+        "additionalProperties": False,
+        "required": ["base"],
+        "properties": {
+            "base": {
+                "type": "string",
+                "description": "The scenario every run starts from: a bundled name or a scenario file next to the sweep file.",
+            },
+            "controllers": {
+                "type": "array",
+                "items": {"type": "string"},
+                "minItems": 1,
+                "uniqueItems": True,
+                "description": "Each combination is flown with each: dqmr's names, or FILE.py:NAME or module:NAME for one's own "
+                "(default: the base's list).",
+            },
+            "seed": {
+                "type": "integer",
+                "minimum": 0,
+                "maximum": 2**64 - 1,
+                "default": 0,
+                "description": "Seed of the `random` parameters' draws (a scenario's own `seed` can be a parameter).",
+            },
+            "backend": {
+                "enum": ["native", "mujoco"],
+                "default": PLANT["backend"],
+                "description": "The plant every run flies on, unless a parameter's path is `backend`.",
+            },
+            "integrator": {
+                "enum": list(INTEGRATORS),
+                "default": PLANT["integrator"],
+                "description": "MuJoCo's integrator, for runs on MuJoCo.",
+            },
+            "parameters": {
+                "type": "array",
+                "items": {"$ref": "#/$defs/Parameter"},
+                "description": "The fields varied: every combination of their values is flown.",
+            },
+        },
+        "$defs": {
+            "Parameter": {
+                "type": "object",
+                "additionalProperties": False,
+                "required": ["path"],
+                "allOf": [{"oneOf": [{"required": [k]} for k in ("values", "grid", "random")]}],
+                "description": "`[[parameters]]`: one scenario field and its values, given by one of `values`, `grid`, `random`.",
+                "properties": {
+                    "path": {
+                        "type": "string",
+                        "pattern": r"^[^.\[\]]+(\.[^.\[\]]+|\[\d+\])*$",
+                        "not": {"const": "controllers"},
+                        "description": "The scenario field: `vehicle.cant_deg`, `disturbances[0].duration`, `backend`, `integrator`.",
+                    },
+                    "values": {"type": "array", "minItems": 1, "description": "The values, each once."},
+                    "grid": {
+                        "type": "object",
+                        "additionalProperties": False,
+                        "required": ["start", "stop", "num"],
+                        "properties": {
+                            "start": number("The first value."),
+                            "stop": number("The last value."),
+                            "num": count("How many."),
+                        },
+                        "description": "`num` evenly spaced values from `start` to `stop`, both included.",
+                    },
+                    "random": {
+                        "type": "object",
+                        "additionalProperties": False,
+                        "required": ["low", "high", "count"],
+                        "properties": {
+                            "low": number("The lowest value."),
+                            "high": number("The highest value."),
+                            "count": count("How many draws."),
+                        },
+                        "description": "`count` uniform draws from [`low`, `high`] (`high` ≥ `low`), from the sweep's `seed`.",
+                    },
+                },
+            }
+        },
+    }
 
 
 @dataclass(frozen=True)
@@ -173,7 +277,7 @@ class Sweep:
                     raise ValueError(f"{field}.random.high = {high!r}: expected at least low = {low!r}")
                 values = rng.uniform(low, high, _count(r, "count", f"{field}.random")).tolist()
             if not values:
-                raise ValueError(f"{field} ({p['path']}): empty list of values")
+                raise ValueError(f"{field}.values = []: expected at least one value of {p['path']}")
             seen = set()
             for v in values:
                 key = json.dumps(v, sort_keys=True)
@@ -182,7 +286,7 @@ class Sweep:
                         f"{field} ({p['path']}): the value {v!r} is given twice; each run is flown once, so give each value once"
                     )
                 seen.add(key)
-            _parse_path(p["path"])
+            _parse_path(p["path"], f"{field}.path")
             parameters.append((p["path"], values))
         controllers = spec.get("controllers", base.controllers)
         if not isinstance(controllers, list) or not all(isinstance(c, str) for c in controllers) or not controllers:
@@ -196,6 +300,8 @@ class Sweep:
         plant = {k: spec.get(k, default) for k, default in PLANT.items()}
         if plant["backend"] not in ("native", "mujoco"):
             raise ValueError(f"sweep.backend = {plant['backend']!r}: expected 'native' or 'mujoco'")
+        if plant["integrator"] not in INTEGRATORS:
+            raise ValueError(f"sweep.integrator = {plant['integrator']!r}: expected one of {', '.join(INTEGRATORS)}")
         total = len(controllers) * int(np.prod([len(v) for _, v in parameters]))
         if total > MAX_RUNS:
             raise ValueError(
