@@ -80,9 +80,10 @@ def _where(values: list):
     return (lambda v: v) if _numeric(values) else values.index
 
 
-def _categories(ax, values: list, axis: str = "x") -> None:
+def _categories(ax, values: list) -> None:
+    """Ticks named by the values of a parameter that is not a number."""
     if not _numeric(values):
-        getattr(ax, f"set_{axis}ticks")(range(len(values)), [str(_cell(v)) for v in values], rotation=20, fontsize=7)
+        ax.set_xticks(range(len(values)), [str(_cell(v)) for v in values], rotation=20, fontsize=7)
 
 
 def _edge(ax, xs, y_axes: float, **style) -> None:
@@ -219,8 +220,9 @@ def heatmap(sweep: Sweep, results: Results):
             for (y, x), v in np.ndenumerate(grid):
                 # A value where the grid is small enough to print each; a run's fate where it has none.
                 text = state[y, x] or (f"{v:.3g}" if np.isfinite(v) and grid.size <= 48 else "")
-                dark = np.isfinite(v) and mesh.norm(v) < 0.6
-                ax.text(x + 0.5, y + 0.5, text, ha="center", va="center", fontsize=6, color="w" if dark else "k")
+                if text:
+                    dark = np.isfinite(v) and mesh.norm(v) < 0.6
+                    ax.text(x + 0.5, y + 0.5, text, ha="center", va="center", fontsize=6, color="w" if dark else "k")
             ax.set_xticks(np.arange(len(xs)) + 0.5, [f"{v:g}" for v in xs], fontsize=7)
             ax.set_yticks(np.arange(len(ys)) + 0.5, [f"{v:g}" for v in ys], fontsize=7)
             if i == 0:
