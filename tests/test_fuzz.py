@@ -16,6 +16,7 @@ are caught by the bounds the scenario states (docs/scenarios.md), not by timing 
 from __future__ import annotations
 
 import copy
+import json
 import math
 import os
 import re
@@ -233,6 +234,64 @@ def test_the_sweep_parser_and_the_sweep_schema_agree(doc):
         return
     assert not errors, [e.message[:120] for e in errors]
     event("taken by both")
+
+
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats() | st.text(max_size=12),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=12,
+)
+#: File names as a damaged or hostile manifest may give them: outside the folder, in a subfolder,
+#: absolute, empty, with a NUL, the manifest itself, or a file the folder holds.
+NAMES = st.sampled_from(
+    ["../victim.txt", "sub/inner.png", "sub", "/tmp", "", ".", "..", "a\x00b", "manifest.json", "kept.png", "link.png"]
+) | st.text(max_size=12)
+
+
+@pytest.mark.slow
+@settings(BUDGET, max_examples=max(EXAMPLES // 4, 1))
+@given(
+    st.one_of(
+        JSON,
+        st.text(max_size=30),
+        st.fixed_dictionaries({"files": st.dictionaries(NAMES, JSON, max_size=4)}),
+        # Every file the folder holds listed, and more: the folder may be prepared.
+        st.dictionaries(NAMES, JSON, max_size=4).map(lambda d: {"files": {"kept.png": {}, "link.png": {}, "sub": {}, **d}}),
+    )
+)
+def test_a_manifest_of_any_content_touches_nothing_outside_its_folder(doc):
+    # An output folder holding a plain file, a subfolder, and a link to a file outside; beside it a
+    # file of the user's. Whatever its manifest says, preparing the folder deletes only plain files
+    # the manifest lists by name in the folder itself, or refuses, naming the manifest or --out.
+    import tempfile
+
+    from dqmr import report
+
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        victim, out = root / "victim.txt", root / "out"
+        (out / "sub").mkdir(parents=True)
+        victim.write_text("keep")
+        (out / "sub" / "inner.png").write_text("keep")
+        (out / "kept.png").write_text("x")
+        (out / "link.png").symlink_to(victim)
+        text = doc if isinstance(doc, str) else json.dumps(doc)
+        (out / "manifest.json").write_text(text)
+        before = {p.relative_to(root) for p in root.rglob("*")}
+        try:
+            report.prepare(out)
+        except Exception as err:  # noqa: BLE001 - the oracle judges every exception
+            _clear(err)
+            assert "manifest.json" in str(err) or "--out" in str(err), str(err)
+            assert {p.relative_to(root) for p in root.rglob("*")} == before  # refused before deleting anything
+            event("refused")
+        else:
+            listed = set(doc["files"])
+            gone = {p for p in before if not (root / p).exists() and not (root / p).is_symlink()}
+            assert gone <= {Path("out") / n for n in listed} | {Path("out/manifest.json")}, gone
+            assert (out / "link.png").is_symlink() or "link.png" in listed
+            event("prepared")
+        assert victim.read_text() == "keep" and (out / "sub" / "inner.png").read_text() == "keep"
 
 
 #: Log columns that must be finite in every row the flight kept (μ, τ*, ρ are NaN where a
