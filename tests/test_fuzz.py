@@ -16,6 +16,7 @@ are caught by the bounds the scenario states (docs/scenarios.md), not by timing 
 from __future__ import annotations
 
 import copy
+import functools
 import json
 import math
 import os
@@ -292,6 +293,78 @@ def test_a_manifest_of_any_content_touches_nothing_outside_its_folder(doc):
             assert (out / "link.png").is_symlink() or "link.png" in listed
             event("prepared")
         assert victim.read_text() == "keep" and (out / "sub" / "inner.png").read_text() == "keep"
+
+
+@functools.cache
+def _log() -> tuple[object, list[str], np.ndarray]:
+    """A short flight of PD tracking as a CSV table of t, x, y, z, qw..qz, vx..vz at 50 Hz."""
+    scenario = dqmr.Scenario(BASES["paper"])
+    f = scenario.fly("tracking")
+    rows = slice(None, None, 10)
+    table = np.column_stack([f["t"][rows], f["position"][rows], f["attitude"][rows], f["velocity"][rows]])
+    return scenario, ["t", "x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz"], table
+
+
+CELLS = st.sampled_from(["nan", "inf", "-inf", "1e308", "-1e308", "abc", "", "0", "1e-320", "ü", '"', "1,2"])
+
+
+@st.composite
+def damaged_logs(draw) -> bytes:
+    """The CSV log with one or two kinds of damage: columns dropped, renamed or added, cells
+    replaced, rows cut, reordered or repeated, or bytes that are not a table at all."""
+    _, header, table = _log()
+    header, cells = list(header), [[repr(float(v)) for v in row] for row in table]
+    for _ in range(draw(st.integers(1, 2))):
+        kind = draw(st.sampled_from(["drop", "rename", "add", "cell", "cell", "cut", "reverse", "repeat", "bytes"]))
+        if kind == "bytes":
+            return draw(st.binary(max_size=200) | st.sampled_from([b"", b"t,x,y,z\n", b"\xff\xfe\x00t,x\n1,2\n"]))
+        if kind in ("drop", "rename") and header:
+            i = draw(st.integers(0, len(header) - 1))
+            if kind == "drop":
+                del header[i]
+                cells = [row[:i] + row[i + 1 :] for row in cells]
+            else:
+                header[i] = draw(st.sampled_from(["T", "t", "x", " x", "controller", "t_s", ""]))
+        elif kind == "add":
+            header.append(draw(st.sampled_from(["controller", "p_world_x_m", "extra", "t"])))
+            value = draw(CELLS)
+            cells = [[*row, value] for row in cells]
+        elif kind == "cell" and cells and header:
+            r, c = draw(st.integers(0, len(cells) - 1)), draw(st.integers(0, len(header) - 1))
+            cells[r][c] = draw(CELLS)
+        elif kind == "cut":
+            cells = cells[: draw(st.sampled_from([0, 1, 2, 5]))]
+        elif kind == "reverse":
+            cells = cells[::-1]
+        elif kind == "repeat" and cells:
+            r = draw(st.integers(0, len(cells) - 1))
+            cells.insert(r, list(cells[r]))
+    return ("\n".join(",".join(row) for row in [header, *cells]) + "\n").encode()
+
+
+@pytest.mark.slow
+@settings(BUDGET, max_examples=max(EXAMPLES // 8, 1))
+@given(damaged_logs())
+def test_a_damaged_flight_log_scores_finite_numbers_or_names_the_file(data):
+    # dqmr evaluate on a log as it may come from elsewhere: finite metrics (or None where the log
+    # cannot tell), or one ValueError that names the file and says what was expected.
+    import tempfile
+
+    scenario, _, _ = _log()
+    with tempfile.TemporaryDirectory() as tmp:
+        file = Path(tmp) / "flight.csv"
+        file.write_bytes(data)
+        try:
+            result = evaluate.evaluate(file, scenario)
+        except Exception as err:  # noqa: BLE001 - the oracle judges every exception
+            _clear(err)
+            assert str(file) in str(err), str(err)[:300]
+            event(f"refused: {str(err)[len(str(file)) + 2 :][:30]}")
+            return
+    _finite({k: v for k, v in result["metrics"].items() if k != "error"}, "metrics")
+    for key in ("lambda", "delta"):
+        _finite(result[key], key)
+    event("scored")
 
 
 #: Log columns that must be finite in every row the flight kept (μ, τ*, ρ are NaN where a

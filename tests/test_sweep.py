@@ -309,7 +309,7 @@ def test_a_damaged_row_is_named_with_its_run_and_left_alone(tmp_path, column, va
         ('[[parameters]]\npath = "gains.kp"\nvalues = [1.0]\ngrid = { start = 1, stop = 2, num = 2 }\n', "exactly one"),
         ('colour = "red"\n', "unknown field"),
         ('backend = "gazebo"\n', "sweep.backend = 'gazebo'"),
-        ('[[parameters]]\npath = "gains.kp"\nvalues = [4.0, 4.0]\n', "the value 4.0 is given twice"),
+        ('[[parameters]]\npath = "gains.kp"\nvalues = [4.0, 4.0]\n', "the value 4.0 is given twice: expected each value once"),
         ('[[parameters]]\npath = "gains.kp"\nrandom = { low = 1.0, count = 2 }\n', r"random.high = missing"),
         ('[[parameters]]\npath = "gains.kp"\nrandom = { low = 3.0, high = 1.0, count = 2 }\n', r"random.high = 1.0"),
         ('[[parameters]]\npath = "gains.kp"\ngrid = { start = 1, stop = 2, num = 1e12 }\n', r"grid.num = 1000000000000"),

@@ -20,6 +20,7 @@ PRESETS: list[str]
 OBSERVED: int
 STALL_S: float
 PARTING_FIELDS: list[str]
+MAX_COORDINATE: float
 CONTROLLERS: list[str]
 
 # The exceptions (crates/dqmr-py/src/errors.rs); every one is a ValueError.

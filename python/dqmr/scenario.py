@@ -156,7 +156,12 @@ def _table_names(spec: dict, prefix: str = "") -> set[str]:
 def _base_file(name: str, folder: Path) -> Path:
     if name in BUNDLED:
         return Path(str(resources.files("dqmr") / "scenarios" / f"{name}.toml"))
-    if not (folder / name).is_file():
+    try:
+        found = (folder / name).is_file()
+    except OSError as err:  # a name no file system takes (too long)
+        shown = repr(name[:40]) + ("..." if len(name) > 40 else "")
+        raise ValueError(f"base = {shown}: expected a bundled scenario or a file name ({err.strerror})") from None
+    if not found:
         raise no_such_file(folder / name, f"base = {name!r}: no such file, nor a bundled scenario ({', '.join(BUNDLED)})")
     return folder / name
 

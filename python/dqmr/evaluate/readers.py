@@ -56,6 +56,13 @@ def _track(file: Path, format: str, frame: str, time: str, t, position, attitude
             keep &= np.isfinite(a).all(axis=1)
     if not keep.any():
         raise ValueError(f"{file}: no row with a finite time and position ({len(t)} rows)")
+    for name, a, unit in (("position", position, "m"), ("velocity", velocity, "m/s")):
+        far = np.flatnonzero(keep & (np.abs(a) > _core.MAX_COORDINATE).any(axis=1)) if a is not None else []
+        if len(far):
+            i = int(far[0])
+            raise ValueError(
+                f"{file}: row {i}: {name} = {a[i].tolist()}: expected values within ±{_core.MAX_COORDINATE:g} {unit}"
+            )
     cut = lambda a: None if a is None else np.ascontiguousarray(np.asarray(a)[keep])  # noqa: E731
     source = {"file": str(file), "format": format, "frame": frame, "rows": len(t), "dropped_rows": int((~keep).sum())}
     tail = {k: cut(v) if isinstance(v, np.ndarray) else v for k, v in extra.items()}
@@ -149,9 +156,14 @@ def _read_arrow(file: Path):
     if not file.is_file():
         raise no_such_file(file, "flight log: no such file")
     try:
-        return pacsv.read_csv(file) if file.suffix.lower() == ".csv" else pq.read_table(file)
+        table = pacsv.read_csv(file) if file.suffix.lower() == ".csv" else pq.read_table(file)
+        names = table.column_names  # decoded here: a name that is not UTF-8 fails
     except Exception as err:  # pyarrow's ArrowInvalid and the like: the file, not the code
         raise ValueError(f"{file}: not a table pyarrow can read ({err})") from None
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"{file}: column {twice[0]} is given {names.count(twice[0])} times: expected each column once")
+    return table
 
 
 def read_table(path: str | Path, frame: str = "enu", controller: str | None = None) -> dict:
@@ -169,6 +181,10 @@ def read_table(path: str | Path, frame: str = "enu", controller: str | None = No
     names = table.column_names
     if "controller" in names:
         flown = list(dict.fromkeys(table.column("controller").to_pylist()))
+        if not flown:
+            raise ValueError(f"{file}: no rows: expected a flight's log")
+        if not all(isinstance(c, str) for c in flown):
+            raise ValueError(f"{file}: column controller = {flown[:3]!r}: expected the names of the controllers flown")
         if controller is None and len(flown) > 1:
             raise ValueError(
                 f"{file}: flights of {', '.join(map(str, flown))} (column controller): expected one picked (--controller)"

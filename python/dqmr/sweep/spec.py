@@ -28,11 +28,11 @@ def _parse_path(path: str, field: str = "parameters.path") -> list[str | int]:
     return parts
 
 
-def set_field(spec: dict, path: str, value) -> None:
+def set_field(spec: dict, path: str, value, field: str = "parameters.path") -> None:
     """Sets ``spec[path] = value``. A table the base leaves to its defaults (``[gains]`` for
     ``gains.kp``) is added; list entries must exist. The scenario itself checks the result, and
-    refuses an unknown table or field."""
-    parts = _parse_path(path)
+    refuses an unknown table or field. ``field``: where the path is given, for the errors."""
+    parts = _parse_path(path, field)
     from ..schema import tables as known
 
     node, tables = spec, known()
@@ -43,13 +43,13 @@ def set_field(spec: dict, path: str, value) -> None:
         try:
             node = node[key]
         except (KeyError, IndexError, TypeError):
-            raise ValueError(f"parameters.path = {path!r}: the scenario has no {key!r} there") from None
+            raise ValueError(f"{field} = {path!r}: the scenario has no {key!r} there") from None
     leaf = parts[-1]
     if isinstance(leaf, int):
         if not isinstance(node, list) or leaf >= len(node):
-            raise ValueError(f"parameters.path = {path!r}: index {leaf} is out of range")
+            raise ValueError(f"{field} = {path!r}: index {leaf} is out of range")
     elif not isinstance(node, dict):
-        raise ValueError(f"parameters.path = {path!r}: {leaf!r} is not inside a table")
+        raise ValueError(f"{field} = {path!r}: {leaf!r} is not inside a table")
     node[leaf] = value
 
 
@@ -84,7 +84,8 @@ MAX_RUNS = 1_000_000
 
 def _count(t: dict, key: str, field: str) -> int:
     v = t[key]
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or v != int(v) or not 1 <= v <= MAX_VALUES:
+    whole = (isinstance(v, int) and not isinstance(v, bool)) or (isinstance(v, float) and v.is_integer())
+    if not whole or not 1 <= v <= MAX_VALUES:
         raise ValueError(f"{field}.{key} = {v!r}: expected a whole number from 1 to {MAX_VALUES}")
     return int(v)
 
@@ -283,7 +284,7 @@ class Sweep:
                 key = json.dumps(v, sort_keys=True)
                 if key in seen:
                     raise ValueError(
-                        f"{field} ({p['path']}): the value {v!r} is given twice; each run is flown once, so give each value once"
+                        f"{field} ({p['path']}): the value {v!r} is given twice: expected each value once (each run is flown once)"
                     )
                 seen.add(key)
             _parse_path(p["path"], f"{field}.path")
@@ -365,9 +366,9 @@ class Sweep:
         spec = pickle.loads(pickle.dumps(self.base))
         if own_controller(run.controller) is None:
             spec["controllers"] = [run.controller]
-        for path, value in run.params.items():
+        for i, (path, value) in enumerate(run.params.items()):  # in the order of the sweep's [[parameters]]
             if path not in PLANT:
-                set_field(spec, path, value)
+                set_field(spec, path, value, f"parameters[{i}].path")
         return spec
 
     def plant_of(self, run: Run) -> dict:
