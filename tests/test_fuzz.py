@@ -484,3 +484,61 @@ def test_the_oracle_rejects_what_it_should():
     with pytest.raises(AssertionError):
         _clear(KeyError("duration"))
     _clear(ValueError("duration = -1: expected a finite number > 0"))
+
+
+#: What a controller of one's own may return, well or badly: speeds of any length, dtype and
+#: layout, non-finite or huge numbers, dicts with wrong keys or values, anything else.
+OUTPUTS = st.one_of(
+    SCALARS,
+    st.builds(
+        np.full,
+        st.integers(0, 9),
+        st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([0.0, 400.0, 1e200, -5.0]),
+    ),
+    st.builds(
+        lambda dtype: (np.ones(6) * 400).astype(dtype), st.sampled_from([np.int64, np.float32, np.complex128, object, bool])
+    ),
+    st.just(np.full((6, 2), 400.0)[:, 0]),  # a strided view, not contiguous
+    st.dictionaries(
+        st.sampled_from(["speeds", "wrench", "mu", "thrust", 1]),
+        SCALARS | st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=8),
+        max_size=3,
+    ),
+    st.just("raise"),
+)
+
+
+@pytest.mark.slow
+@settings(BUDGET, max_examples=max(EXAMPLES // 8, 1))
+@given(OUTPUTS, st.sampled_from([0, 1, 50]), st.one_of(st.none(), st.none(), st.none(), st.text(max_size=8), SCALARS))
+def test_a_controller_of_ones_own_that_misbehaves_stops_its_flight_with_the_reason(output, good_steps, name):
+    # PD tracking, called from Python for the first steps, then whatever the draw returns: the
+    # flight goes on, or stops with the reason and keeps its log; every number kept is finite.
+    scenario = dqmr.Scenario(BASES["paper"])
+    rust = scenario.controller("tracking")
+
+    class Own:
+        calls = 0
+
+        def command(self, t, x):
+            self.calls += 1
+            if self.calls <= good_steps:
+                return rust.command(t, x)["speeds"]
+            if isinstance(output, str) and output == "raise":
+                raise RuntimeError("the controller gave up")
+            return output
+
+    own = Own()
+    if name is not None:
+        own.name = name
+    try:
+        flight = scenario.fly(own)
+    except Exception as err:  # noqa: BLE001 - the oracle judges every exception
+        _clear(err)
+        event(f"refused: {str(err)[:40]}")
+        return
+    event("flew" if flight["error"] is None else f"stopped: {flight['error'][:40]}")
+    assert flight["error"] is None or flight["error"].strip()
+    for key in STATE_COLUMNS:
+        _finite(flight[key], key)
+    _finite({k: v for k, v in flight["metrics"].items() if k != "error"}, "metrics")
