@@ -1,7 +1,9 @@
 """Generated hostile input, as a careless or hostile user would give it: mutations of the bundled
 scenarios (deleted fields, wrong types, NaN, ±inf, −0, huge and tiny values, unknown keys, deep
-nesting, long and non-ASCII strings, tables as arrays, base chains) and wrong arguments for the
-public functions (shapes, dtypes, strings, non-finite values).
+nesting, long and non-ASCII strings, tables as arrays, base chains), wrong arguments for the
+public functions (shapes, dtypes, strings, non-finite values), mutated sweep files (held to the
+sweep schema), output manifests of any content, damaged flight logs for ``evaluate``, and
+controllers of one's own that return anything.
 
 Oracle, for every case: a finished flight (or call) whose numbers are all finite, a flight that
 stopped with its reason in ``error``, or one ``ValueError`` that names a field or says what was
