@@ -385,24 +385,30 @@ STATE_COLUMNS = (
 )
 
 
-@pytest.mark.slow
-@BUDGET
-@given(mutated_scenarios())
-def test_a_mutated_scenario_flies_finite_numbers_or_names_the_field(case):
-    spec, name = case
+def _judged(fly) -> dict | None:
+    """``fly()`` under the oracle: refused with a clear error (None), or a flight, stopped (if it
+    stopped) with its reason, whose every kept number is finite."""
     try:
-        scenario = dqmr.Scenario(spec)
-        flight = scenario.fly(name)
+        flight = fly()
     except Exception as err:  # noqa: BLE001 - the oracle judges every exception
         _clear(err)
         event(f"refused: {str(err)[:40]}")
-        return
+        return None
     event("flew" if flight["error"] is None else f"stopped: {flight['error'].split(':')[0][:30]}")
     for key in STATE_COLUMNS:
         _finite(flight[key], key)
     _finite({k: v for k, v in flight["metrics"].items() if k != "error"}, "metrics")
     assert flight["error"] is None or flight["error"].strip()
-    assert flight["metrics"]["error"] == flight["error"]
+    return flight
+
+
+@pytest.mark.slow
+@BUDGET
+@given(mutated_scenarios())
+def test_a_mutated_scenario_flies_finite_numbers_or_names_the_field(case):
+    spec, name = case
+    flight = _judged(lambda: dqmr.Scenario(spec).fly(name))
+    assert flight is None or flight["metrics"]["error"] == flight["error"]
 
 
 def _arrays():
@@ -533,14 +539,4 @@ def test_a_controller_of_ones_own_that_misbehaves_stops_its_flight_with_the_reas
     own = Own()
     if name is not None:
         own.name = name
-    try:
-        flight = scenario.fly(own)
-    except Exception as err:  # noqa: BLE001 - the oracle judges every exception
-        _clear(err)
-        event(f"refused: {str(err)[:40]}")
-        return
-    event("flew" if flight["error"] is None else f"stopped: {flight['error'][:40]}")
-    assert flight["error"] is None or flight["error"].strip()
-    for key in STATE_COLUMNS:
-        _finite(flight[key], key)
-    _finite({k: v for k, v in flight["metrics"].items() if k != "error"}, "metrics")
+    _judged(lambda: scenario.fly(own))
