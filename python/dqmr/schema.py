@@ -131,6 +131,11 @@ def unit(parts: list[str | int]) -> str:
     >>> unit(["disturbances", 0, "duration"]), unit(["disturbances", 0, "velocity", 1]), unit(["seed"])
     ('s', 'm/s', '')
     """
+    return _unit(tuple(parts))
+
+
+@functools.cache  # a figure asks for each axis; the schema is parsed once
+def _unit(parts: tuple[str | int, ...]) -> str:
     schema = scenario_schema()
     nodes = [(schema, "")]
     for part in parts:

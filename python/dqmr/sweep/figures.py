@@ -96,9 +96,10 @@ def _panel(ax, sweep: Sweep, rows: list[dict], key: str, first: str, where) -> N
     """One metric against the first parameter for ``rows`` (the runs of one column)."""
     from .. import plots
 
-    backends = sorted({sweep.plant_of(Run("", r["params"], r["controller"]))["backend"] for r in rows})
+    on = [sweep.plant_of(Run("", r["params"], r["controller"]))["backend"] for r in rows]
+    backends = sorted(set(on))
     for c, b in itertools.product(sweep.controllers, backends):
-        mine = [r for r in rows if r["controller"] == c and sweep.plant_of(Run("", r["params"], c))["backend"] == b]
+        mine = [r for r, where_flown in zip(rows, on) if r["controller"] == c and where_flown == b]
         style = plots.line_style(c, 1.0)
         if len(backends) > 1:
             style["label"] += f" ({b})"

@@ -28,7 +28,7 @@ def _parse_path(path: str, field: str = "parameters.path") -> list[str | int]:
     return parts
 
 
-def set_field(spec: dict, path: str, value, field: str = "parameters.path") -> None:
+def set_field(spec: dict, path: str, value, field: str) -> None:
     """Sets ``spec[path] = value``. A table the base leaves to its defaults (``[gains]`` for
     ``gains.kp``) is added; list entries must exist. The scenario itself checks the result, and
     refuses an unknown table or field. ``field``: where the path is given, for the errors."""
