@@ -31,6 +31,7 @@ mod spec;
 mod topp;
 
 pub use controllers::ControllerKind;
+pub use topp::TOPP_SPAN;
 use spec::TABLES;
 pub use spec::{
     ChartsSpec, GainSpec, GainsSpec, LimitsSpec, ObserverSpec, RatesSpec, RecoveryOptimalSpec, RecoverySpec, RegulationSpec, ScenarioSpec, TimingSpec, ToppSpec, SETTLE_S,

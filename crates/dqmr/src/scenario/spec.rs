@@ -435,7 +435,8 @@ pub const SETTLE_S: f64 = 10.0;
 pub struct ToppSpec {
     /// `[lo, hi]`, fractions of ω_max²: the rotor range the bound may use.
     pub margin: [f64; 2],
-    /// Grid intervals over the whole path (a sub-range gets its share, at least 2).
+    /// Grid intervals over the whole path, or over each 100 s of path parameter of a longer
+    /// one (a sub-range gets its share: at least 2, at most `MAX_INTERVALS` on one grid).
     #[schemars(extend("minimum" = 2, "maximum" = ToppSpec::MAX_INTERVALS))]
     pub intervals: usize,
     /// Where the limits hold on each grid interval.

@@ -5,8 +5,13 @@ use super::Scenario;
 use crate::disturbance::Disturbance;
 use crate::error::Result;
 use crate::metrics::Release;
+use super::spec::ToppSpec;
 use crate::topp::{CatchUp, Options, RotorMargin, Topp};
 use nalgebra::Vector3;
+
+/// The longest stretch of path, in units of s, that `[topp] intervals` grid
+/// ([`Scenario::topp_span`]).
+pub const TOPP_SPAN: f64 = 100.0;
 
 impl Scenario {
     /// The steady wind of the scenario's `wind` disturbances together, world frame, m/s: what
@@ -25,29 +30,59 @@ impl Scenario {
     }
 
     /// TOPP on the scenario's path between `s0` and `s1` for its vehicle, gravity and steady
-    /// wind ([`Scenario::steady_wind`]), on the
-    /// `[topp]` grid density (intervals per path duration, at least 2), with `margin` or the
-    /// scenario's.
+    /// wind ([`Scenario::steady_wind`]), with `[topp] intervals` per [`Scenario::topp_span`] (at
+    /// least 2 intervals, at most [`ToppSpec::MAX_INTERVALS`]), with `margin` or the scenario's.
     pub fn topp(&self, s0: f64, s1: f64, margin: Option<RotorMargin>) -> Result<Topp> {
         self.topp_on(s0, s1, margin, self.spec.topp.intervals)
     }
 
-    /// [`Scenario::topp`] on `intervals` per path duration instead of `[topp]`'s.
+    /// The stretch of path parameter that `[topp] intervals` grid: the whole path, or each
+    /// [`TOPP_SPAN`] of a longer one, so that a catch-up is gridded alike on a path of any
+    /// length.
+    pub fn topp_span(&self) -> f64 {
+        self.reference.path().duration().min(TOPP_SPAN)
+    }
+
+    /// [`Scenario::topp`] on `intervals` per [`Scenario::topp_span`].
     fn topp_on(&self, s0: f64, s1: f64, margin: Option<RotorMargin>, intervals: usize) -> Result<Topp> {
-        let path = self.reference.path();
-        let n = ((intervals as f64 * (s1 - s0) / path.duration()).ceil() as usize).max(2);
+        let n = ((intervals as f64 * (s1 - s0) / self.topp_span()).ceil() as usize).clamp(2, ToppSpec::MAX_INTERVALS);
         let options = Options { margin: margin.unwrap_or(self.topp_margin()), intervals: n, discretization: self.spec.topp.discretization, wind: self.steady_wind() };
-        Topp::new(path, &self.vehicle, self.spec.gravity, s0, s1, &options)
+        Topp::new(self.reference.path(), &self.vehicle, self.spec.gravity, s0, s1, &options)
+    }
+
+    /// The catch-ups from `ṡ = s_dot` at `s` at each of `times` ([`Topp::catch_ups`]) with
+    /// `intervals` per [`Scenario::topp_span`], on a grid over a window ahead of `s`: [`TOPP_SPAN`] long, doubled for the
+    /// times not met within it until it reaches the path's end. A catch-up within the first
+    /// window (as on every path up to [`TOPP_SPAN`], whose window is the whole path) costs what
+    /// its stretch costs, however long the path.
+    fn catch_ups(&self, s: f64, s_dot: f64, times: &[f64], margin: Option<RotorMargin>, intervals: usize) -> Result<Vec<Result<CatchUp>>> {
+        let (law, end) = (self.reference.time_law(), self.reference.path().duration());
+        let mut met: Vec<Option<Result<CatchUp>>> = vec![None; times.len()];
+        let mut span = TOPP_SPAN;
+        loop {
+            let s1 = if s + span >= end { end } else { s + span };
+            let open: Vec<usize> = (0..times.len()).filter(|&i| met[i].is_none()).collect();
+            let at: Vec<f64> = open.iter().map(|&i| times[i]).collect();
+            let within = self.topp_on(s, s1, margin, intervals)?.catch_ups_within(law, &at, s_dot)?;
+            for (&i, c) in open.iter().zip(within) {
+                met[i] = c.transpose();
+            }
+            if s1 == end || met.iter().all(Option::is_some) {
+                // Past the path's end every time is met or has its error.
+                return Ok(met.into_iter().map(|c| c.expect("met or refused at the path's end")).collect());
+            }
+            span *= 2.0;
+        }
     }
 
     /// The catch-up bound from `(s, ṡ)` at time `t` on the scenario's schedule
     /// ([`Topp::catch_up`]) on the `[topp]` grid, and the bound's time after `t` converged in
     /// the grid ([`Scenario::catch_up_times`]).
     pub fn catch_up_bound(&self, t: f64, s: f64, s_dot: f64, margin: Option<RotorMargin>) -> Result<(CatchUp, f64)> {
-        let end = self.reference.path().duration();
-        let grid = self.topp(s, end, margin)?.catch_up(self.reference.time_law(), t, s_dot)?;
-        let half = self.topp_on(s, end, margin, self.spec.topp.intervals / 2).and_then(|topp| topp.catch_up(self.reference.time_law(), t, s_dot));
-        let after = converged(grid.time - t, half.ok().map(|c| c.time - t));
+        let intervals = self.spec.topp.intervals;
+        let grid = self.catch_ups(s, s_dot, &[t], margin, intervals)?.pop().expect("one time, one bound")?;
+        let half = self.catch_ups(s, s_dot, &[t], margin, intervals / 2).ok().and_then(|mut h| h.pop()).and_then(|h| h.ok());
+        let after = converged(grid.time - t, half.map(|c| c.time - t));
         Ok((grid, after))
     }
 
@@ -59,10 +94,10 @@ impl Scenario {
     /// the two differ by more than 5%, or the coarser is the lower (the grid too coarse to be
     /// in that regime), the grid's own time.
     fn catch_up_times(&self, s: f64, s_dot: f64, times: &[f64]) -> Result<Vec<Result<f64>>> {
-        let (law, end) = (self.reference.time_law(), self.reference.path().duration());
-        let grid = self.topp(s, end, None)?.catch_ups(law, times, s_dot)?;
+        let intervals = self.spec.topp.intervals;
+        let grid = self.catch_ups(s, s_dot, times, None, intervals)?;
         // The half grid only refines: where it has no answer, the grid's own time stands.
-        let half = self.topp_on(s, end, None, self.spec.topp.intervals / 2).and_then(|topp| topp.catch_ups(law, times, s_dot)).ok();
+        let half = self.catch_ups(s, s_dot, times, None, intervals / 2).ok();
         let half_at = |i: usize, t: f64| half.as_ref().and_then(|h| h[i].as_ref().ok()).map(|h| h.time - t);
         Ok(grid.into_iter().zip(times).enumerate().map(|(i, (g, t))| g.map(|g| converged(g.time - t, half_at(i, *t)))).collect())
     }

@@ -12,6 +12,11 @@
 //! Between it and the node before, the crossing of the slack is interpolated. At the path's
 //! end the schedule holds still, so arriving there at rest is meeting it, at
 //! `max(t + T, end of schedule)`.
+//!
+//! A grid may also end short of the schedule's end (a window ahead of the state, so that a long
+//! path costs no more than the stretch the catch-up needs): its last node is then an ordinary
+//! meeting, and a time whose meeting there is late, or out of reach, is not met within the grid
+//! ([`Topp::catch_ups_within`]); a wider window answers it.
 
 use super::{Profile, Topp};
 use crate::error::{non_negative, Error, Result};
@@ -48,11 +53,27 @@ impl Topp {
     /// with the schedule; each time's own error (a state ahead of the schedule, no way to the
     /// end) in its place.
     pub fn catch_ups(&self, law: &TimeLaw, times: &[f64], s_dot: f64) -> Result<Vec<Result<CatchUp>>> {
+        let (s0, last) = (self.s[0], self.s[self.s.len() - 1]);
+        let s_end = law.at(law.end_time()).s;
+        if !ends_with(last, s_end) {
+            return Err(Error::field("topp.range", format!("[{s0}, {last}]"), format!("a grid that ends where the schedule does, s = {s_end}")));
+        }
+        // On such a grid every time is met or has its own error.
+        let within = self.catch_ups_within(law, times, s_dot)?;
+        Ok(within.into_iter().map(|c| c.map(|c| c.expect("the schedule's end is always met"))).collect())
+    }
+
+    /// [`Topp::catch_ups`] on a grid that may end before the schedule does: `Ok(None)` for a
+    /// time not met by the grid's last node (late there, or unable to reach it), which a grid
+    /// reaching further answers. On a grid that ends with the schedule, never `None`. `Err` for a
+    /// grid that ends past the schedule's end.
+    pub fn catch_ups_within(&self, law: &TimeLaw, times: &[f64], s_dot: f64) -> Result<Vec<Result<Option<CatchUp>>>> {
         non_negative("s_dot", s_dot)?;
         let (s0, last) = (self.s[0], self.s.len() - 1);
         let s_end = law.at(law.end_time()).s;
-        if (self.s[last] - s_end).abs() > 1e-9 * (1.0 + s_end) {
-            return Err(Error::field("topp.range", format!("[{s0}, {}]", self.s[last]), format!("a grid that ends where the schedule does, s = {s_end}")));
+        let window = !ends_with(self.s[last], s_end);
+        if window && self.s[last] > s_end {
+            return Err(Error::field("topp.range", format!("[{s0}, {}]", self.s[last]), format!("a grid that ends on the schedule, at most s = {s_end}")));
         }
         let x0 = s_dot * s_dot;
         let tau: Vec<f64> = self.s.iter().map(|&s| law.time_of(s)).collect();
@@ -65,26 +86,33 @@ impl Topp {
         let mut profile = |m: usize| -> Option<Profile> {
             profiles[m]
                 .get_or_insert_with(|| {
-                    let ds = if m == last { 0.0 } else { law.at(tau[m]).ds };
+                    let ds = if m == last && !window { 0.0 } else { law.at(tau[m]).ds };
                     self.profile_to(m, x0, ds * ds)
                 })
                 .clone()
         };
-        let at = |t: f64, profile: &mut dyn FnMut(usize) -> Option<Profile>| -> Result<CatchUp> {
+        let at = |t: f64, profile: &mut dyn FnMut(usize) -> Option<Profile>| -> Result<Option<CatchUp>> {
             crate::error::finite("t", &[t])?;
             if law.at(t).s < s0 - 1e-9 {
                 return Err(Error::field("s", s0, format!("a state on or behind the schedule, s <= σ(t) = {}", law.at(t).s)));
             }
-            let end = profile(last)
-                .ok_or_else(|| Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin")))?;
+            let end = match profile(last) {
+                Some(end) => end,
+                None if window => return Ok(None),
+                None => return Err(Error::Infeasible(format!("TOPP: from ṡ = {s_dot} at s = {s0:.4} the vehicle cannot reach the path's end at rest within the rotor margin"))),
+            };
+            let slack_end = tau[last] - t - end.duration;
+            if window && slack_end < 0.0 {
+                return Ok(None);
+            }
             // (slack τ_m − t − T_m, profile) of meeting at node m.
             let mut meet = |m: usize| profile(m).map(|p| (tau[m] - t - p.duration, p));
             // The first node met in time: false position on the slack where the predicate is
             // monotone (a feasible schedule), bisection elsewhere; the meetings at its two ends
-            // are kept. Node 0 (slack τ_0 − t) and the end (taken as met) are never asked.
+            // are kept. Node 0 (slack τ_0 − t) and the last (met) are never asked.
             let (mut lo, mut hi) = (0, last);
-            let (mut at_lo, mut at_hi) = (None, None);
-            let (mut slack_lo, mut slack_hi) = (Some(tau[0] - t), Some(tau[last] - t - end.duration));
+            let (mut at_lo, mut at_hi) = (None, window.then(|| (slack_end, end.clone())));
+            let (mut slack_lo, mut slack_hi) = (Some(tau[0] - t), Some(slack_end));
             // Bracket widths before the last two steps: where two steps did not halve it, the
             // next one bisects, so that it halves at least every three steps.
             let mut widths = [usize::MAX; 2];
@@ -107,15 +135,20 @@ impl Topp {
             }
             let Some((slack_hi, profile)) = at_hi else {
                 let time = (t + end.duration).max(law.end_time());
-                return Ok(CatchUp { time, s: s_end, s_dot: 0.0, profile: end, schedule_feasible });
+                return Ok(Some(CatchUp { time, s: s_end, s_dot: 0.0, profile: end, schedule_feasible }));
             };
             let s_meet = match at_lo {
                 Some((slack_lo, _)) => self.s[lo] + (self.s[hi] - self.s[lo]) * slack_lo / (slack_lo - slack_hi),
                 None => self.s[hi],
             };
             let time = law.time_of(s_meet);
-            Ok(CatchUp { time, s: s_meet, s_dot: law.at(time).ds, profile, schedule_feasible })
+            Ok(Some(CatchUp { time, s: s_meet, s_dot: law.at(time).ds, profile, schedule_feasible }))
         };
         Ok(times.iter().map(|&t| at(t, &mut profile)).collect())
     }
+}
+
+/// Whether a grid ending at `s` ends where the schedule does, at `s_end`.
+fn ends_with(s: f64, s_end: f64) -> bool {
+    (s - s_end).abs() <= 1e-9 * (1.0 + s_end)
 }

@@ -315,6 +315,31 @@ fn catch_up_is_the_first_node_met_in_time() {
 }
 
 #[test]
+fn a_window_ahead_meets_as_the_whole_grid_or_says_it_does_not() {
+    // A grid over the first k intervals of the whole one has the same nodes, so a meeting the
+    // window holds is the whole grid's to the bit; one past it is `None`; a window past the
+    // schedule's end is refused.
+    let (path, v) = (paper_spiral(40.0), tilted());
+    let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
+    let (s0, n) = (4.0, 360);
+    let whole = Topp::new(&path, &v, G, s0, 40.0, &opts(RotorMargin::default(), n)).unwrap();
+    let times = [10.0, 16.0, 30.0];
+    let full: Vec<CatchUp> = whole.catch_ups(&law, &times, 0.0).unwrap().into_iter().map(Result::unwrap).collect();
+    let k = 160; // to s = 20: past the first two meetings (s = 4.9, 19.4), short of the third (the end)
+    assert!(full[1].s < whole.s[k] && full[2].s > whole.s[k], "met at {}, {}, {}", full[0].s, full[1].s, full[2].s);
+    let window = Topp::new(&path, &v, G, s0, whole.s[k], &opts(RotorMargin::default(), k)).unwrap();
+    assert_eq!(window.s, whole.s[..=k]);
+    let within = window.catch_ups_within(&law, &times, 0.0).unwrap();
+    assert_eq!(within[0].as_ref().unwrap().as_ref(), Some(&full[0]));
+    assert_eq!(within[1].as_ref().unwrap().as_ref(), Some(&full[1]));
+    assert_eq!(within[2].as_ref().unwrap(), &None);
+    assert!(window.catch_ups(&law, &times, 0.0).unwrap_err().to_string().contains("topp.range"));
+    let short = TimeLaw::new(5.0, 2.0, 1.0, 30.0).unwrap();
+    let e = whole.catch_ups_within(&short, &times, 0.0).unwrap_err().to_string();
+    assert!(e.contains("topp.range") && e.contains("at most s = 30"), "{e}");
+}
+
+#[test]
 fn bad_arguments_name_their_field() {
     let (path, v) = (paper_spiral(40.0), tilted());
     let e = Topp::new(&path, &v, G, 5.0, 50.0, &opts(RotorMargin::default(), 10)).unwrap_err().to_string();

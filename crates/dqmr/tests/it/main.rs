@@ -3,6 +3,7 @@
 //! allocator counting every allocation of its process.
 
 mod batch;
+mod bound;
 mod episode;
 mod frames;
 mod metrics_in_flight;
