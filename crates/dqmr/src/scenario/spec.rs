@@ -436,7 +436,7 @@ pub struct ToppSpec {
     /// `[lo, hi]`, fractions of ω_max²: the rotor range the bound may use.
     pub margin: [f64; 2],
     /// Grid intervals over the whole path, or over each 100 s of path parameter of a longer
-    /// one (a sub-range gets its share: at least 2, at most `MAX_INTERVALS` on one grid).
+    /// one (a sub-range gets its share: at least 2, at most 100,000 on one grid).
     #[schemars(extend("minimum" = 2, "maximum" = ToppSpec::MAX_INTERVALS))]
     pub intervals: usize,
     /// Where the limits hold on each grid interval.
