@@ -120,6 +120,7 @@ impl Path {
             refined.push(k);
             let (a, b) = (k.saturating_sub(1) as f64 * self.sample_step, ((k + 2) as f64 * self.sample_step).min(self.duration));
             let c = self.closest_in(p, a, b, 3, prefer, false);
+            let c = Closest { s: self.copy_nearest(c.s, prefer), ..c };
             if nearer(c.distance, c.s, best.distance, best.s, prefer) {
                 best = c;
             }
@@ -136,9 +137,22 @@ impl Path {
         self.index.locate_within_distance([p.x, p.y, p.z], r * r).any(|c| self.chord_outside(c, s, exclude))
     }
 
-    /// Whether `chord`'s stretch of the path reaches more than `exclude` from `s`.
+    /// Whether `chord`'s stretch of the path, on some lap, reaches more than `exclude` from `s`:
+    /// its copy on the first lap lies lowest, on the last one it reaches highest.
     fn chord_outside(&self, chord: &Chord, s: f64, exclude: f64) -> bool {
-        (chord.data as f64 * self.sample_step) < s - exclude || ((chord.data + 1) as f64 * self.sample_step) > s + exclude
+        let (lo, hi) = (chord.data as f64 * self.sample_step, (chord.data + 1) as f64 * self.sample_step);
+        let last = self.lap.map_or(0.0, |lap| ((self.duration - lo) / lap).floor() * lap);
+        lo < s - exclude || hi + last > s + exclude
+    }
+
+    /// The point of the path at `s` on the indexed stretch (a parameter of the first lap, or a
+    /// little past its ends) that is nearest `prefer`: itself, or where the path goes round more
+    /// than once, its copy on the lap nearest `prefer`.
+    fn copy_nearest(&self, s: f64, prefer: f64) -> f64 {
+        let Some(lap) = self.lap else { return s };
+        let s = s.rem_euclid(lap);
+        let laps = ((self.duration - s) / lap).floor();
+        s + ((prefer - s) / lap).round().clamp(0.0, laps) * lap
     }
 
     /// What one look at the tree proves about the path away from `s` around `p`: the distance
@@ -176,7 +190,7 @@ impl Path {
             let next = (s - f / df).clamp(0.0, self.duration);
             let step = next - s;
             s = next;
-            if step.abs() <= 1e-12 * (1.0 + self.duration) {
+            if step.abs() <= 1e-12 * (1.0 + s.abs()) {
                 // The last jet carried by the step: the distance is off by O(step²), far below
                 // rounding, without evaluating the path again.
                 return ((s - hint).abs() < window).then(|| Closest { s, distance: (e + jet.d1 * step).norm() });

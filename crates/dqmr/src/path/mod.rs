@@ -69,8 +69,12 @@ pub struct Path {
     table: Arc<[f64]>,
     table_step: f64,
     /// Chords between samples of α along the path in an R*-tree, for global closest-point
-    /// queries in logarithmic time; shared by clones.
+    /// queries in logarithmic time; shared by clones. Of one lap only where the path goes round
+    /// more than once ([`Path::lap`]): each chord stands for its copy on every lap, so a query
+    /// costs the same on the thousandth lap as on the second.
     index: Arc<RTree<Chord>>,
+    /// The period of α where the path covers more than one.
+    lap: Option<f64>,
     /// Parameter step between samples, and how far the path strays from a chord at most, m.
     sample_step: f64,
     sagitta: f64,
@@ -108,18 +112,22 @@ impl Path {
         if attitude.yaw == Yaw::Waypoints && !matches!(shape, Shape::Spline(_)) {
             return Err(Error::field("path.attitude.yaw", "\"waypoints\"", "\"constant\" or \"tangent\" for a path without waypoints"));
         }
-        let steps = ((duration * 16.0).ceil() as usize).clamp(64, 1 << 22);
         let fixed_yaw = match attitude.yaw {
             Yaw::Constant(y) if attitude.yaw_rate == 0.0 => Some((y * 0.5).sin_cos()),
             _ => None,
         };
+        // The table and the index cover the path, or its first lap where it goes round more.
+        let lap = shape.period().filter(|&lap| duration > lap);
+        let covered = lap.unwrap_or(duration);
+        let steps = ((covered * 16.0).ceil() as usize).clamp(64, 1 << 22);
         let mut path = Path {
             shape,
             attitude,
             duration,
             table: Arc::new([]),
-            table_step: duration / steps as f64,
+            table_step: covered / steps as f64,
             index: Arc::new(RTree::new()),
+            lap,
             sample_step: 0.0,
             sagitta: 0.0,
             fixed_yaw,
@@ -146,9 +154,11 @@ impl Path {
         if !(path.length() >= 1e-9 && path.length() < 1e9) {
             return Err(Error::field("path", format!("length {:e} m", path.length()), "a path that moves, of a finite length under 10⁶ km (check its rates and duration)"));
         }
-        // One sample every 2 cm of arc (at least 256, at most MAX_SAMPLES), uniform in s.
-        let n = ((path.length() / 0.02).ceil() as usize).clamp(256, MAX_SAMPLES);
-        path.sample_step = duration / n as f64;
+        // One sample every 2 cm of arc (at least 256, at most MAX_SAMPLES), uniform in s, over
+        // the path or its first lap.
+        let length = path.arc_length(covered);
+        let n = ((length / 0.02).ceil() as usize).clamp(256, MAX_SAMPLES);
+        path.sample_step = covered / n as f64;
         let point = |s: f64| {
             let p = path.position(s);
             [p.x, p.y, p.z]
@@ -157,7 +167,7 @@ impl Path {
         // A smooth path strays from a short chord the most at its middle (the sagitta, h²κ/8);
         // twice the largest covers where it does not quite.
         let stray = |c: &Chord| c.geom().distance_2(&point((c.data as f64 + 0.5) * path.sample_step)).sqrt();
-        path.sagitta = 2.0 * chords.iter().map(stray).fold(0.0, f64::max) + 1e-12 * (1.0 + path.length());
+        path.sagitta = 2.0 * chords.iter().map(stray).fold(0.0, f64::max) + 1e-12 * (1.0 + length);
         path.index = Arc::new(RTree::bulk_load(chords));
         for k in 0..=BOX_SAMPLES {
             let p = path.position(duration * k as f64 / BOX_SAMPLES as f64);
@@ -309,8 +319,17 @@ impl Path {
         if let Some(l) = self.shape.closed_form_arc_length(s) {
             return l;
         }
+        let (laps, s) = self.laps_before(s);
         let i = ((s / self.table_step).floor().max(0.0) as usize).min(self.table.len() - 2);
-        self.table[i] + self.speed_integral(i as f64 * self.table_step, s)
+        laps * self.table[self.table.len() - 1] + self.table[i] + self.speed_integral(i as f64 * self.table_step, s)
+    }
+
+    /// The whole laps before `s` and the parameter on the lap after them (`0, s` on a path
+    /// that does not go round more than once).
+    fn laps_before(&self, s: f64) -> (f64, f64) {
+        let Some(lap) = self.lap else { return (0.0, s) };
+        let laps = (s / lap).floor();
+        (laps, s - laps * lap)
     }
 
     /// `L⁻¹(l)`: the parameter at arc length `l`, clamped to `[0, duration]`.
@@ -321,10 +340,14 @@ impl Path {
         if l >= self.length() {
             return self.duration;
         }
-        // Bracket from the table (L is monotone), then Newton with L' = |α'|, kept in the bracket.
-        let i = self.table.partition_point(|&x| x <= l).clamp(1, self.table.len() - 1);
-        let (mut lo, mut hi) = ((i - 1) as f64 * self.table_step, (i as f64 * self.table_step).min(self.duration));
-        let mut s = lo + (hi - lo) * (l - self.table[i - 1]) / (self.table[i] - self.table[i - 1]).max(f64::MIN_POSITIVE);
+        // Bracket from the table (L is monotone; on its lap), then Newton with L' = |α'|, kept
+        // in the bracket.
+        let lap_length = self.table[self.table.len() - 1];
+        let laps = self.lap.map_or(0.0, |_| (l / lap_length).floor());
+        let (start, on_lap) = (laps * self.lap.unwrap_or(0.0), l - laps * lap_length);
+        let i = self.table.partition_point(|&x| x <= on_lap).clamp(1, self.table.len() - 1);
+        let (mut lo, mut hi) = (start + (i - 1) as f64 * self.table_step, (start + i as f64 * self.table_step).min(self.duration));
+        let mut s = lo + (hi - lo) * (on_lap - self.table[i - 1]) / (self.table[i] - self.table[i - 1]).max(f64::MIN_POSITIVE);
         for _ in 0..50 {
             let f = self.arc_length(s) - l;
             if f.abs() < 1e-12 * (1.0 + l) {

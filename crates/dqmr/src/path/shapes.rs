@@ -206,6 +206,16 @@ impl Shape {
             Shape::Lemniscate(_) | Shape::Spline(_) => None,
         }
     }
+
+    /// The parameter period of `α` where it has one: a circle without climb and a figure eight
+    /// come round to where they were every `2π/|ζ|`.
+    pub fn period(&self) -> Option<f64> {
+        match self {
+            Shape::Circle(c) if c.climb == 0.0 => Some(std::f64::consts::TAU / c.zeta.abs()),
+            Shape::Lemniscate(l) => Some(std::f64::consts::TAU / l.zeta.abs()),
+            _ => None,
+        }
+    }
 }
 
 fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {

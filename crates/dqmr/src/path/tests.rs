@@ -608,3 +608,57 @@ fn the_newton_tracker_finds_the_windowed_searchs_foot_points() {
         }
     }
 }
+
+#[test]
+fn a_path_of_many_laps_answers_as_a_scan_of_every_lap() {
+    // A circle flown 40 times and a figure eight 30 times and a half (the spatial index and the
+    // arc-length table hold one lap): the global search against a scan of the whole path every
+    // 0.2 mm of arc, the nearest of the equally near points being the one nearest `prefer`; the
+    // arc length against composite Simpson over the whole path, and its inverse.
+    let circle = Path::from_toml("shape = \"circle\"\nradius = 1.0\nzeta = 1.0\nphase_deg = 30\nduration = 251.3").unwrap();
+    let eight = Path::from_toml("shape = \"lemniscate\"\na = 2.0\nzeta = 0.5\nduration = 383.3").unwrap();
+    for (name, path) in [("circle", circle), ("lemniscate", eight)] {
+        let lap = path.shape().period().unwrap();
+        assert_eq!(path.lap, Some(lap), "{name}");
+        let ds = 2e-4 / path.position_jet(0.0).d1.norm().max(path.position_jet(0.25 * lap).d1.norm());
+        let scan: Vec<(f64, Vector3<f64>)> = (0..=(path.duration() / ds) as usize).map(|k| (k as f64 * ds, path.position(k as f64 * ds))).collect();
+        for k in 0..24 {
+            let s = lap * (0.05 + 0.9 * (k as f64 * 0.618).fract());
+            let j = path.position_jet(s);
+            let p = j.value + j.d1.cross(&Vector3::new(0.3, -0.5, 0.8)).normalize() * (0.05 + 0.02 * k as f64);
+            let prefer = path.duration() * (k as f64 * 0.377).fract();
+            let d: Vec<f64> = scan.iter().map(|(_, q)| (q - p).norm()).collect();
+            let nearest = d.iter().copied().fold(f64::INFINITY, f64::min);
+            let expected =
+                scan.iter().zip(&d).filter(|(_, &dk)| dk <= nearest + 1e-6).map(|((u, _), _)| *u).min_by(|a, b| (a - prefer).abs().total_cmp(&(b - prefer).abs())).unwrap();
+            let g = path.closest_global_preferring(&p, prefer);
+            assert!((g.distance - nearest).abs() < 1e-6, "{name}: {g:?} vs {nearest}");
+            assert!((g.s - expected).abs() < 0.01, "{name}: prefer {prefer}: {} vs the scan's {expected}", g.s);
+            // Every other lap holds a point as near: never nothing nearer elsewhere.
+            assert!(path.nearer_elsewhere(&p, g.distance, g.s, 0.5), "{name}: at {}", g.s);
+        }
+        let simpson = |b: f64| {
+            let n = 2 * (b * 200.0).ceil() as usize;
+            let h = b / n as f64;
+            (0..=n)
+                .map(|i| {
+                    path.speed(i as f64 * h)
+                        * if i == 0 || i == n {
+                            1.0
+                        } else if i % 2 == 1 {
+                            4.0
+                        } else {
+                            2.0
+                        }
+                })
+                .sum::<f64>()
+                * h
+                / 3.0
+        };
+        for s in [0.3 * lap, 7.0 * lap, 17.5 * lap + 0.1, path.duration()] {
+            let l = path.arc_length(s);
+            assert!((l - simpson(s)).abs() < 1e-9 * l, "{name}: L({s}) = {l} vs {}", simpson(s));
+            assert!((path.parameter_at_length(l) - s).abs() < 1e-9 * (1.0 + s), "{name}: {s}");
+        }
+    }
+}

@@ -31,11 +31,11 @@ mod spec;
 mod topp;
 
 pub use controllers::ControllerKind;
-pub use topp::TOPP_SPAN;
 use spec::TABLES;
 pub use spec::{
     ChartsSpec, GainSpec, GainsSpec, LimitsSpec, ObserverSpec, RatesSpec, RecoveryOptimalSpec, RecoverySpec, RegulationSpec, ScenarioSpec, TimingSpec, ToppSpec, SETTLE_S,
 };
+pub use topp::TOPP_SPAN;
 
 /// A validated scenario, ready to fly.
 #[derive(Clone, Debug)]

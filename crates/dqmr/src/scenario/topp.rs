@@ -1,11 +1,11 @@
 //! The scenario's front end to the time-optimal parameterization ([`crate::topp`]): TOPP on its
 //! path, vehicle and `[topp]` grid, and the catch-up bound from a flight's state at its release.
 
+use super::spec::ToppSpec;
 use super::Scenario;
 use crate::disturbance::Disturbance;
 use crate::error::Result;
 use crate::metrics::Release;
-use super::spec::ToppSpec;
 use crate::topp::{CatchUp, Options, RotorMargin, Topp};
 use nalgebra::Vector3;
 

@@ -3,9 +3,9 @@
 //! allocator counting every allocation of its process.
 
 mod batch;
-mod bound;
 mod episode;
 mod frames;
+mod long_paths;
 mod metrics_in_flight;
 mod metrics_synthetic;
 mod paper;

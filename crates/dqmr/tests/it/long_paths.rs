@@ -1,6 +1,8 @@
-//! The catch-up bound on a path of any length: the `[topp]` grid keeps its density past 100 s
-//! of path and is laid over a window ahead of the release, so a path flown for hours gives the
-//! bound of the stretch the catch-up needs (docs/topp.md, "Long paths").
+//! A path of any length measures a flight as a short one does: the `[topp]` grid keeps its
+//! density past 100 s of path and is laid over a window ahead of the release, so the bound is
+//! that of the stretch the catch-up needs (docs/topp.md, "Long paths"); a path that goes round
+//! many times (a circle, a figure eight) is indexed and tabled by one lap, so its foot points and
+//! arc lengths are those of the short path, at its cost (docs/paths.md).
 
 use dqmr::flight;
 use dqmr::scenario::{ControllerKind, Scenario};
@@ -43,4 +45,16 @@ fn a_catch_up_past_the_first_window_is_the_whole_grids() {
     let whole = scenario.topp(s, end, None).unwrap().catch_up(scenario.reference().time_law(), t, 0.0).unwrap();
     assert!(windowed.s - s > 200.0, "met at s = {}", windowed.s);
     assert!((windowed.time - whole.time).abs() < 1e-4 * (whole.time - t), "{} vs {}", windowed.time, whole.time);
+}
+
+#[test]
+fn a_flight_measures_the_same_on_the_thousandth_lap_as_on_the_fiftieth() {
+    // PD tracking cuts across the figure eight after the hold (λ up to 0.73 m, its foot points
+    // ask the whole path): on paths of 1,000 s and 10⁶ s (48 and 47,746 eights) every metric is
+    // the same to the bit. Before, the 10⁶ s path took over 300 s to measure (every lap's chords
+    // were near every query) and its Newton tolerance grew with the path's duration.
+    let metrics = |duration: f64| flight::fly(&figure_eight(duration), ControllerKind::Tracking).unwrap().metrics;
+    let (short, long) = (metrics(1000.0), metrics(1e6));
+    assert!(short.lambda_max_m > 0.5, "{short:?}");
+    assert_eq!(short, long);
 }
