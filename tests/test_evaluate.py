@@ -204,9 +204,10 @@ def test_tables_in_enu_and_ned_give_the_ulogs_metrics(flown, tmp_path):
 
 @pytest.mark.slow
 def test_a_dqmr_run_evaluates_to_its_metrics_json(flown, tmp_path):
+    # A full-rate log holds every control step the metrics were computed from: the same numbers.
     s, _, folder = flown
     out = tmp_path / "run"
-    assert cli.main(["run", str(folder / "scenario.toml"), "--out", str(out)]) == 0
+    assert cli.main(["run", str(folder / "scenario.toml"), "--out", str(out), "--log-rate", "full"]) == 0
     written = json.loads((out / "metrics.json").read_text())
     for name in ("tracking", "recovery"):
         r = evaluate.evaluate(out / "flights.parquet", folder / "scenario.toml", controller=name)
@@ -217,6 +218,31 @@ def test_a_dqmr_run_evaluates_to_its_metrics_json(flown, tmp_path):
     logs.write(flights, s.path, tmp_path, "csv")
     r = evaluate.evaluate(tmp_path / "recovery.csv", s)
     assert r["metrics"] == pytest.approx(written["recovery"], nan_ok=True)
+
+
+def test_the_default_log_is_lighter_and_scores_within_its_rows_of_the_flight(tmp_path):
+    # The paper's recovery-optimal flight: the default log keeps every fifth control step (100 Hz)
+    # and the last; scored, it gives the flight's metrics to within what 10 ms between rows can
+    # tell, the governor's time beyond the margin included (the log's plan column); a full-rate
+    # log gives that time exactly.
+    s = dqmr.Scenario.paper()
+    flight = s.fly("recovery-optimal")
+    m = flight["metrics"]
+    assert m["beyond_margin_s"] > 0.3
+    for rate, out in ((logs.LOG_RATE_HZ, tmp_path / "light"), (None, tmp_path / "full")):
+        out.mkdir()
+        (file,) = logs.write({"recovery-optimal": flight}, s.path, out, "parquet", logs.every(rate, s.control_dt))
+        rows = len(logs.read(file)["recovery-optimal"]["t_s"])
+        n = len(flight["t"])
+        assert rows == (n if rate is None else len(range(0, n, 5)) + ((n - 1) % 5 != 0))
+        got = evaluate.evaluate(file, s)["metrics"]
+        if rate is None:
+            assert got["beyond_margin_s"] == pytest.approx(m["beyond_margin_s"], rel=1e-12)
+        else:
+            assert_same_metrics(got, m, dt=0.01, lengths=2e-3)
+            assert got["beyond_margin_s"] == pytest.approx(m["beyond_margin_s"], abs=0.02)
+    with pytest.raises(ValueError, match=r"log rate = 1000.0 Hz: expected a rate above 0 and at most the control rate, 500 Hz"):
+        logs.every(1000.0, s.control_dt)
 
 
 @pytest.mark.parametrize(

@@ -308,6 +308,7 @@ def flight_metrics(
     velocities: ArrayLike | None = None,
     rotor_speeds: ArrayLike | None = None,
     saturated: list[bool] | None = None,
+    plan: list[int] | None = None,
 ) -> LogMetrics: ...
 
 class Px4Frames(TypedDict):

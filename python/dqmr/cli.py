@@ -36,7 +36,7 @@ def _scenario(source: str):
 
 
 def _fly(scenario, args) -> int:
-    from . import report, viewers
+    from . import logs, report, viewers
 
     controllers = scenario.check(args.controllers, args.backend, args.integrator)
     if args.mcap is None and args.mcap_every != 1:
@@ -45,11 +45,12 @@ def _fly(scenario, args) -> int:
         if args.mcap_every < 1:
             raise ValueError(f"--mcap-every {args.mcap_every}: expected a whole number of log rows >= 1")
         viewers.check(args.mcap_every)
+    logs.every(args.log_rate, scenario.control_dt)  # refused before anything flies
     report.prepare(args.out)
     if scenario.mu_max is not None:
         print(f"{scenario.name}: μ_max = {scenario.mu_max:.4g}", file=sys.stderr)
     flights = scenario.run(controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
-    written = report.write(flights, scenario, args.out, args.format)
+    written = report.write(flights, scenario, args.out, args.format, args.log_rate)
     if args.mcap is not None:
         mcap = viewers.write_mcap(flights, scenario, args.mcap, args.mcap_every)
         if mcap.resolve().parent == args.out.resolve():  # listed, so that the next run into --out replaces it
@@ -249,12 +250,30 @@ def cmd_schema(args) -> int:
     return 0
 
 
+def _log_rate(text: str) -> float | None:
+    if text == "full":
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected rows a second (e.g. 100) or full") from None
+
+
 def _out_options(parser) -> None:
+    from .logs import LOG_RATE_HZ
+
     parser.add_argument(
         "--format",
         choices=["parquet", "csv"],
         default="parquet",
         help="the logs: one flights.parquet for all controllers (default), or one CSV per controller",
+    )
+    parser.add_argument(
+        "--log-rate",
+        type=_log_rate,
+        metavar="HZ|full",
+        default=LOG_RATE_HZ,
+        help=f"log rows a second (default: {LOG_RATE_HZ:g}; 'full': every control step); metrics and figures always use the full-rate flight",
     )
     parser.add_argument(
         "--mcap",

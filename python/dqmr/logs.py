@@ -22,6 +22,11 @@ import numpy as np
 #: Formats :func:`write` writes.
 FORMATS = ("parquet", "csv")
 
+#: Rows a second of the logs ``dqmr run`` and ``dqmr paper`` write unless told (``--log-rate``):
+#: the paper's six flights take 9 MB at 100 Hz, 51 MB at every 500 Hz control step. Metrics and
+#: figures always come from the flight at its full rate.
+LOG_RATE_HZ = 100.0
+
 _XYZ, _WXYZ = "xyz", "wxyz"
 
 
@@ -43,6 +48,27 @@ POSE = {
 
 def _vector(prefix: str, frame: str, unit: str, values: np.ndarray, axes: str = _XYZ) -> dict[str, np.ndarray]:
     return {name: values[:, i] for i, name in enumerate(names(prefix, frame, unit, axes))}
+
+
+def every(rate_hz: float | None, control_dt: float) -> int:
+    """The log keeps every how-many-th control step at ``rate_hz`` rows a second (None: every
+    one); a rate above the control rate is refused."""
+    if rate_hz is None:
+        return 1
+    rate = float(rate_hz)
+    if not (np.isfinite(rate) and 0.0 < rate <= 1.0 / control_dt * (1 + 1e-9)):
+        raise ValueError(f"log rate = {rate_hz!r} Hz: expected a rate above 0 and at most the control rate, {1.0 / control_dt:g} Hz")
+    return max(1, round(1.0 / (rate * control_dt)))
+
+
+def thinned(flight: dict, step: int) -> dict:
+    """``flight`` with every ``step``-th row of its per-row arrays, the last row kept too (so the
+    log ends where the flight did)."""
+    rows = len(flight["t"])
+    if step == 1 or rows == 0:
+        return flight
+    keep = np.unique(np.r_[np.arange(0, rows, step), rows - 1])
+    return {k: v[keep] if isinstance(v, np.ndarray) and v.ndim >= 1 and len(v) == rows else v for k, v in flight.items()}
 
 
 def columns(flight: dict, path) -> dict[str, np.ndarray]:
@@ -91,25 +117,28 @@ def columns(flight: dict, path) -> dict[str, np.ndarray]:
     return out
 
 
-def table(flights: dict, path):
-    """All flights in one ``pyarrow.Table``, a ``controller`` column first; the Table's metadata
-    holds each flight's ``error`` and ``provenance`` (JSON)."""
+def table(flights: dict, path, step: int = 1):
+    """All flights in one ``pyarrow.Table`` (every ``step``-th control step, :func:`thinned`), a
+    ``controller`` column first; the Table's metadata holds each flight's ``error``,
+    ``provenance`` and ``log_every`` (JSON)."""
     import pyarrow as pa
 
     parts = []
     for name, flight in flights.items():
-        cols = columns(flight, path)
+        cols = columns(thinned(flight, step), path)
         rows = len(cols["t_s"])
         parts.append(pa.table({"controller": pa.DictionaryArray.from_arrays(np.zeros(rows, np.int8), [name]), **cols}))
     joined = pa.concat_tables(parts, promote_options="permissive") if parts else pa.table({})
     meta = {
-        name: {"error": f["error"], "backend": f.get("backend"), "provenance": f.get("provenance")} for name, f in flights.items()
+        name: {"error": f["error"], "backend": f.get("backend"), "provenance": f.get("provenance"), "log_every": step}
+        for name, f in flights.items()
     }
     return joined.replace_schema_metadata({"dqmr": json.dumps(meta, default=str)})
 
 
-def write(flights: dict, path, out: Path, format: str = "parquet") -> list[Path]:
-    """``flights.parquet`` (all flights) or one ``<controller>.csv`` each under ``out``."""
+def write(flights: dict, path, out: Path, format: str = "parquet", step: int = 1) -> list[Path]:
+    """``flights.parquet`` (all flights) or one ``<controller>.csv`` each under ``out``, of every
+    ``step``-th control step (:func:`thinned`)."""
     if format not in FORMATS:
         raise ValueError(f"format = {format!r}: expected one of {', '.join(FORMATS)}")
     import pyarrow.csv as pacsv
@@ -118,7 +147,7 @@ def write(flights: dict, path, out: Path, format: str = "parquet") -> list[Path]
     if format == "parquet":
         import pyarrow as pa
 
-        t = table(flights, path)
+        t = table(flights, path, step)
         # Floats split by byte before zstd, no dictionaries of floats: 0.27 s and 51 MB for the
         # paper's six flights, against 1.3 s and 79 MB with pyarrow's defaults (BENCHMARKS.md).
         floats = [f.name for f in t.schema if pa.types.is_floating(f.type)]
@@ -133,7 +162,7 @@ def write(flights: dict, path, out: Path, format: str = "parquet") -> list[Path]
         return [out / "flights.parquet"]
     written = []
     for name, flight in flights.items():
-        t = table({name: flight}, path).drop_columns(["controller"])
+        t = table({name: flight}, path, step).drop_columns(["controller"])
         pacsv.write_csv(t, out / f"{name}.csv")
         written.append(out / f"{name}.csv")
     return written

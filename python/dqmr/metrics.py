@@ -29,12 +29,13 @@ def window_stats(t, x, start: float, end: float):
     return _core.window_stats(floats("t", t), floats("x", x), number("start", start), number("end", end))
 
 
-def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, saturated=None) -> dict:
+def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, saturated=None, plan=None) -> dict:
     """Every metric of :meth:`Scenario.fly` (and of ``metrics.json``) for a log that came from
     anywhere (a flight of your own simulator, a real vehicle): times ``t`` (N, s), world
     ``positions`` (N, 3, m) and, where you have them, world ``velocities`` (N, 3, m/s; the
-    catch-up bound needs them), ``rotor_speeds`` (N, n, rad/s; thrust and speed extremes) and
-    ``saturated`` (N booleans). Returns ``metrics``, ``lambda``, ``delta``, ``s_closest`` and
+    catch-up bound needs them), ``rotor_speeds`` (N, n, rad/s; thrust and speed extremes),
+    ``saturated`` (N booleans) and ``plan`` (N codes of recovery-optimal's plan, a dqmr log's
+    ``plan`` column: 0 within the margin, 1 beyond it, 2 below the pace). Returns ``metrics``, ``lambda``, ``delta``, ``s_closest`` and
     ``s_desired`` (the schedule σ(t) the delay is measured against). ``scenario``: a
     :class:`~dqmr.Scenario`, a bundled scenario's name or a scenario file."""
     from .scenario import Scenario
@@ -48,4 +49,5 @@ def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, s
         arrays("velocities", velocities),
         arrays("rotor_speeds", rotor_speeds),
         None if saturated is None else [bool(s) for s in np.asarray(saturated).ravel()],
+        None if plan is None else [int(p) for p in np.asarray(plan).ravel()],
     )

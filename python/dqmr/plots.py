@@ -118,13 +118,20 @@ def _figure(fig, figsize: tuple[float, float]):
 
 def save(fig, out: str | Path, stem: str, dpi: int = 160) -> list[Path]:
     """Writes ``fig`` to ``out/stem.png`` and ``out/stem.pdf`` (``out`` made if missing), closes
-    it, and returns the two paths."""
+    it, and returns the two paths. Each file is the figure's own size (its layout engine keeps
+    everything inside), so a figure made for a column is a column wide."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"{stem}.png", out / f"{stem}.pdf"]
     with style():
-        fig.savefig(paths[0], dpi=dpi, bbox_inches="tight")
-        fig.savefig(paths[1], bbox_inches="tight")
+        # Laid out once for both files: with a layout engine (even "none"'s placeholder) or a
+        # tight bounding box, every save draws the figure twice.
+        fig.draw_without_rendering()
+        engine = fig.get_layout_engine()
+        fig.set_layout_engine(None)
+        fig.savefig(paths[0], dpi=dpi)
+        fig.savefig(paths[1])
+        fig.set_layout_engine(engine)
     if "matplotlib.pyplot" in sys.modules:  # a figure of pyplot's is let go (one of the caller's stays open)
         _pyplot().close(fig)
     return paths

@@ -165,10 +165,11 @@ def _finite(value):
     return value
 
 
-def write(flights: dict, scenario, out: Path, format: str = "parquet") -> list[Path]:
+def write(flights: dict, scenario, out: Path, format: str = "parquet", log_rate: float | None = logs.LOG_RATE_HZ) -> list[Path]:
     """metrics.json, scenario.toml, the logs (``flights.parquet``, or ``<controller>.csv`` with
-    ``format="csv"``), the figures and the manifest under ``out`` (see :func:`prepare`);
-    returns what was written."""
+    ``format="csv"``; ``log_rate`` rows a second, None for every control step), the figures and
+    the manifest under ``out`` (see :func:`prepare`); returns what was written."""
+    step = logs.every(log_rate, scenario.control_dt)
     metrics = {name: f["metrics"] for name, f in flights.items()}
     summary = {
         "scenario": scenario.name,
@@ -184,7 +185,7 @@ def write(flights: dict, scenario, out: Path, format: str = "parquet") -> list[P
     doc = _finite({**metrics, "_scenario": summary, "_provenance": origin})
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     (out / "scenario.toml").write_text(scenario.resolved_toml())
-    written += logs.write(flights, scenario.path, out, format)
+    written += logs.write(flights, scenario.path, out, format, step)
     written += plots.save(plots.fig2_paths(flights, scenario), out, "fig2_paths")
     bound = plots.own_bound(flights, scenario)  # one flight's own bound for both figures
     written += plots.save(plots.fig3_metrics(flights, scenario, bound=bound), out, "fig3_metrics")

@@ -2,6 +2,7 @@
 //! out, dicts to TOML.
 
 use crate::errors::{core_error, ScenarioError};
+use dqmr::control::Plan;
 use dqmr::dq;
 use dqmr::dynamics::State;
 use nalgebra::{UnitQuaternion, Vector3};
@@ -166,5 +167,18 @@ pub(crate) fn table(d: &Bound<'_, PyDict>, field: &str) -> PyResult<toml::Table>
     match to_toml(field, d.as_any())? {
         toml::Value::Table(t) => Ok(t),
         _ => unreachable!("a dict converts to a table"),
+    }
+}
+
+/// The flight dicts' and logs' `plan` column: a step's [`Plan`] by its code, 0 within the margin,
+/// 1 beyond it at the schedule's pace, 2 below the pace.
+pub(crate) const PLANS: [Plan; 3] = [Plan::Margin, Plan::BeyondMargin, Plan::BelowPace];
+
+/// The code of `plan` in [`PLANS`].
+pub(crate) fn plan_code(plan: Plan) -> u8 {
+    match plan {
+        Plan::Margin => 0,
+        Plan::BeyondMargin => 1,
+        Plan::BelowPace => 2,
     }
 }

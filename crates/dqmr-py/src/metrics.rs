@@ -1,7 +1,7 @@
 //! The paper's metrics of any log: path errors, every metric of a flight, settling times and
 //! window statistics.
 
-use crate::convert::{points, values, Arr, Arr2, Values};
+use crate::convert::{points, values, Arr, Arr2, Values, PLANS};
 use crate::errors::{core_error, ScenarioError};
 use crate::path::PyPath;
 use crate::scenario::PyScenario;
@@ -33,10 +33,12 @@ pub(crate) fn path_errors<'py>(py: Python<'py>, path: &PyPath, t: Arr<'py>, posi
 
 /// Every metric of `Scenario.fly` for a log that came from anywhere: times `t` (s), world
 /// `positions` (N, 3, m), and optionally world `velocities` (N, 3, m/s: the catch-up bound),
-/// `rotor_speeds` (N, n, rad/s: thrust and speed extremes) and `saturated` (N booleans); a dict
-/// of `metrics`, `lambda`, `delta`, `s_closest`, `s_desired`.
+/// `rotor_speeds` (N, n, rad/s: thrust and speed extremes), `saturated` (N booleans) and `plan`
+/// (N codes of the governor's plan, the logs' column: `beyond_margin_s`, `below_pace_s`); a
+/// dict of `metrics`, `lambda`, `delta`, `s_closest`, `s_desired`.
 #[pyfunction]
-#[pyo3(signature = (scenario, t, positions, velocities = None, rotor_speeds = None, saturated = None))]
+#[pyo3(signature = (scenario, t, positions, velocities = None, rotor_speeds = None, saturated = None, plan = None))]
+#[allow(clippy::too_many_arguments)] // the Python signature's keywords, each optional
 pub(crate) fn flight_metrics<'py>(
     py: Python<'py>,
     scenario: &PyScenario,
@@ -45,6 +47,7 @@ pub(crate) fn flight_metrics<'py>(
     velocities: Option<Arr2<'py>>,
     rotor_speeds: Option<Arr2<'py>>,
     saturated: Option<Vec<bool>>,
+    plan: Option<Vec<u8>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let s = &scenario.inner;
     let t = values("t", &t)?.to_vec();
@@ -79,6 +82,14 @@ pub(crate) fn flight_metrics<'py>(
     if let Some(sat) = saturated {
         rows("saturated", sat.len())?;
         log.saturated = sat;
+    }
+    if let Some(plan) = plan {
+        rows("plan", plan.len())?;
+        log.plan = plan
+            .iter()
+            .enumerate()
+            .map(|(i, &code)| PLANS.get(code as usize).copied().ok_or_else(|| ScenarioError::new_err(format!("plan[{i}] = {code}: expected 0 (within the margin), 1 (beyond it) or 2 (below the pace)"))))
+            .collect::<PyResult<_>>()?;
     }
     let (s_desired, errors, m) = dqmr::flight::measure(s, &log).map_err(core_error)?;
     let d = PyDict::new(py);

@@ -1,13 +1,13 @@
 //! `Scenario`: a validated experiment, its schedule, and its flights as dicts of numpy arrays.
 
 use crate::controller::External;
-use crate::convert::{matrix, table, values, Arr};
+use crate::convert::{matrix, plan_code, table, values, Arr};
 use crate::errors::{core_error, ScenarioError};
 use crate::metrics::metrics_dict;
 use crate::mujoco;
 use crate::path::{PyPath, PyTimeLaw};
 use crate::vehicle::PyVehicle;
-use dqmr::control::{Controller, Plan};
+use dqmr::control::Controller;
 use dqmr::dq;
 use dqmr::flight::{self, FlightResult};
 use dqmr::scenario::{ControllerKind, Scenario};
@@ -31,16 +31,6 @@ pub(crate) fn toml_key_positions(text: &str) -> PyResult<Vec<(String, usize, usi
 #[pyclass(name = "Scenario", module = "dqmr", frozen)]
 pub(crate) struct PyScenario {
     pub(crate) inner: Scenario,
-}
-
-/// A step's [`Plan`] as the flight dicts' `plan` column: 0 within the margin, 1 beyond it at the
-/// schedule's pace, 2 below the pace.
-fn plan_code(plan: Plan) -> u8 {
-    match plan {
-        Plan::Margin => 0,
-        Plan::BeyondMargin => 1,
-        Plan::BelowPace => 2,
-    }
 }
 
 pub(crate) fn flight_dict<'py>(py: Python<'py>, s: &Scenario, r: &FlightResult) -> PyResult<Bound<'py, PyDict>> {

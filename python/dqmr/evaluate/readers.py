@@ -76,6 +76,16 @@ def _track(file: Path, format: str, frame: str, time: str, t, position, attitude
     }
 
 
+def _plan(file: Path, values) -> np.ndarray:
+    """A dqmr log's ``plan`` column as its codes, checked."""
+    codes = np.asarray(values, dtype=float)
+    bad = np.flatnonzero(~np.isin(codes, (0, 1, 2)))
+    if len(bad):
+        i = int(bad[0])
+        raise ValueError(f"{file}: row {i}: plan = {codes[i]!r}: expected 0 (within the margin), 1 (beyond it) or 2 (below the pace)")
+    return codes.astype(np.uint8)
+
+
 def resample_attitude(t_from, q_from, t_to) -> np.ndarray:
     """Quaternions ``q_from`` (N, 4) at times ``t_from`` at the times ``t_to``: each sample put
     in the hemisphere of the one before (q and −q are the same attitude), the components
@@ -231,6 +241,7 @@ def read_table(path: str | Path, frame: str = "enu", controller: str | None = No
         rotors = [f"w{i}_rad_s" for i in range(len(names)) if f"w{i}_rad_s" in names]
         extra["rotor_speeds"] = np.stack([column(c) for c in rotors], axis=1) if rotors else None
         extra["saturated"] = np.asarray(table.column("saturated").to_numpy(), dtype=bool) if "saturated" in names else None
+        extra["plan"] = _plan(file, column("plan")) if "plan" in names else None
     track = _track(
         file,
         file.suffix.lower().lstrip("."),

@@ -80,7 +80,7 @@ def evaluate(
         )
     part = lambda a: None if a is None else a[keep]  # noqa: E731
     velocity, rotors, saturated = part(track["velocity"]), part(track.get("rotor_speeds")), part(track.get("saturated"))
-    m = flight_metrics(scenario, tau[keep], position[keep], velocity, rotors, saturated)
+    m = flight_metrics(scenario, tau[keep], position[keep], velocity, rotors, saturated, part(track.get("plan")))
     metrics = dict(m["metrics"])
     # What the log cannot tell is None, not the core's 0 for no data.
     if rotors is None:
