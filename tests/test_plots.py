@@ -3,6 +3,7 @@ show, measured on the drawn artists and pixels, and that they leave matplotlib's
 
 import copy
 import ctypes.util
+import itertools
 import os
 import re
 import subprocess
@@ -129,7 +130,7 @@ def test_3d_paths_have_equal_units_and_a_top_view(figures, short):
 def test_lambda_axis_shows_the_largest_lambda_of_every_flight(figures, short):
     _, flights = short
     ax = figures["fig3_metrics"].axes[1]
-    assert ax.get_ylabel().startswith("λ")
+    assert "λ" in ax.get_ylabel()
     low, high = ax.get_ylim()
     assert low == 0
     peaks = {name: np.nanmax(f["lambda"]) for name, f in flights.items()}
@@ -390,3 +391,87 @@ def test_yaw_is_unwrapped_and_foot_point_jumps_are_breaks(short):
             x = np.asarray(ln.get_xdata())
             steps = np.abs(np.diff(x))
             assert (steps[np.isfinite(steps)] <= jump).all(), ln.get_label()
+
+
+def _text_boxes(fig) -> list:
+    """Every visible text of a drawn figure with its box in display coordinates: tick labels of
+    ticks in view, axis labels, offsets, titles, legends (texts and whole boxes) and figure texts.
+    A 3-D axes gives one box per axis (ticks and label: its labels' own boxes are not
+    measurable after its draw) and its title."""
+    renderer = fig.canvas.get_renderer()
+    texts, boxes = [], []
+    for ax in fig.axes:
+        if ax.name == "3d":
+            boxes += [(axis, axis.get_tightbbox(renderer)) for axis in (ax.xaxis, ax.yaxis, ax.zaxis)]
+            texts.append(ax.title)
+            continue
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            tol = 1e-9 * (1 + hi - lo)
+            texts += [t for loc, t in zip(axis.get_majorticklocs(), axis.get_majorticklabels()) if lo - tol <= loc <= hi + tol]
+            texts += [axis.label, axis.get_offset_text()]
+        texts += [ax.title, ax._left_title, ax._right_title]
+    for legend in [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]:
+        texts += legend.get_texts()
+        boxes.append((legend, legend.get_window_extent(renderer)))
+    texts += fig.texts
+    return boxes + [(t, t.get_window_extent(renderer)) for t in texts if t.get_visible() and t.get_text().strip()]
+
+
+def _clashes(fig) -> list:
+    """Texts that leave the figure or overlap another (a legend's own texts and a 3-D axes' own
+    axes, which meet at its box's corners, aside)."""
+    fig.canvas.draw()
+    width, height = fig.canvas.get_width_height()
+    boxes = _text_boxes(fig)
+    name = lambda a: a.get_text()[:30] if hasattr(a, "get_text") else type(a).__name__  # noqa: E731
+    out = [("outside", name(a)) for a, b in boxes if b.x0 < -0.5 or b.y0 < -0.5 or b.x1 > width + 0.5 or b.y1 > height + 0.5]
+    for (a, box_a), (b, box_b) in itertools.combinations(boxes, 2):
+        mine = any(hasattr(x, "get_texts") and y in x.get_texts() for x, y in ((a, b), (b, a)))
+        same_3d = not hasattr(a, "get_text") and not hasattr(b, "get_text") and getattr(a, "axes", 1) is getattr(b, "axes", 2)
+        if box_a.overlaps(box_b) and not mine and not same_3d:
+            out.append(("overlap", name(a), name(b)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def wide():
+    """The paper's spiral ten times wider (30 m across), 24 s of PD tracking and regulation."""
+    spec = copy.deepcopy(dqmr.Scenario.paper().spec)
+    spec["duration"] = 24.0
+    spec["path"]["r"] = 10.0
+    s = dqmr.Scenario(spec)
+    return s, s.run(["tracking", "regulation"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("size", [None, "column", "page", (6.0, 7.5)])
+@pytest.mark.parametrize("name", ["fig2_paths", "fig3_metrics", "rotor_speeds", "phase_plane"])
+def test_no_text_leaves_the_figure_or_overlaps_another_at_each_size(short, wide, name, size):
+    # As a reviewer looks: at each preset and on a path ten times wider, every label, tick label,
+    # title and legend inside the figure and clear of every other; the figure the size asked.
+    for s, flights in (short, wide):
+        fig = getattr(plots, name)(flights, s, size=size)
+        try:
+            assert _clashes(fig) == [], (name, size)
+            if size is not None:
+                width = plots.SIZES[size] if isinstance(size, str) else size[0]
+                assert fig.get_figwidth() == pytest.approx(width)
+        finally:
+            import matplotlib.pyplot as plt
+
+            plt.close(fig)
+
+
+def test_sizes_are_named_and_checked(short):
+    s, flights = short
+    assert plots.parse_size("column") == "column" and plots.parse_size("3.5,2.6") == (3.5, 2.6)
+    for bad, message in (
+        ("colum", "expected column, page or W,H"),
+        ("3,x", "expected column, page or W,H"),
+        ("0.5,2", "from 1 to 40 inches"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            plots.parse_size(bad)
+    with pytest.raises(ValueError, match=r"size = 'wide': expected one of 'column', 'page'"):
+        plots.fig3_metrics(flights, s, size="wide")

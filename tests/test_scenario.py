@@ -3,11 +3,13 @@
 import copy
 import importlib.util
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import PIL.Image
 import pytest
 
 import dqmr
@@ -181,7 +183,19 @@ def test_turbulence_of_a_long_time_scale_starts_at_once(paper):
 def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
     out = tmp_path / "paper"
     run = subprocess.run(
-        [sys.executable, "-m", "dqmr.cli", "paper", "--out", str(out), "--controllers", "tracking", "regulation"],
+        [
+            sys.executable,
+            "-m",
+            "dqmr.cli",
+            "paper",
+            "--out",
+            str(out),
+            "--controllers",
+            "tracking",
+            "regulation",
+            "--figure-size",
+            "column",
+        ],
         capture_output=True,
         text=True,
     )
@@ -201,11 +215,12 @@ def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
             assert key in m
     logs = dqmr.logs.read(out / "flights.parquet")
     assert list(logs) == ["tracking", "regulation"]
+    rows = np.r_[0:30_000:5, 29_999]  # 100 Hz of the 500 Hz control steps, and the last
     for name, log in logs.items():
-        assert len(log["t_s"]) == 30_000 and log["t_s"][-1] == pytest.approx(59.998)
+        assert len(log["t_s"]) == 6001 and log["t_s"][-1] == pytest.approx(59.998)
         flown = dqmr.Scenario.paper().fly(name)  # the log is the flight's, column by column
-        np.testing.assert_array_equal(log["p_world_y_m"], flown["position"][:, 1])
-        np.testing.assert_array_equal(log["lambda_m"], flown["lambda"])
+        np.testing.assert_array_equal(log["p_world_y_m"], flown["position"][rows, 1])
+        np.testing.assert_array_equal(log["lambda_m"], flown["lambda"][rows])
     manifest = json.loads((out / "manifest.json").read_text())
     assert sorted(manifest["files"]) == sorted(p.name for p in out.iterdir() if p.name != "manifest.json")
     assert metrics["tracking"]["lambda_max_after_release_m"] > 10 * metrics["regulation"]["lambda_max_after_release_m"]
@@ -217,6 +232,10 @@ def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
     assert dqmr.Scenario(origin["scenario"]).fly("regulation")["metrics"] == pytest.approx(metrics["regulation"], nan_ok=True)
     for fig in ["fig2_paths", "fig3_metrics", "rotor_speeds"]:
         assert (out / f"{fig}.png").stat().st_size > 20_000 and (out / f"{fig}.pdf").exists()
+        # A column wide: 3.5 in at 160 dpi, and 252 pt in the PDF.
+        assert PIL.Image.open(out / f"{fig}.png").width == 560
+        box = re.search(rb"/MediaBox \[\s*0 0 ([\d.]+) ([\d.]+)", (out / f"{fig}.pdf").read_bytes())
+        assert float(box.group(1)) == pytest.approx(252.0)
 
 
 def test_cli_run_reports_bad_files(tmp_path):

@@ -224,7 +224,22 @@ def test_the_command_line_writes_it_and_lists_it_in_the_manifest(tmp_path, capsy
     out = tmp_path / "out"
     apart = tmp_path / "viewers" / "f.mcap"
     assert (
-        cli.main(["run", str(f), "--out", str(out), "--controllers", "regulation", "--mcap", str(apart), "--mcap-every", "10"])
+        cli.main(
+            [
+                "run",
+                str(f),
+                "--out",
+                str(out),
+                "--controllers",
+                "regulation",
+                "--mcap",
+                str(apart),
+                "--mcap-every",
+                "10",
+                "--log-rate",
+                "full",
+            ]
+        )
         == 0
     )
     assert f"wrote {apart}" in capsys.readouterr().out
@@ -235,7 +250,11 @@ def test_the_command_line_writes_it_and_lists_it_in_the_manifest(tmp_path, capsy
     assert "f.mcap" not in json.loads((out / "manifest.json").read_text())["files"]
     # Inside --out it is listed, so that the next run into the folder replaces it.
     inside = out / "flights.mcap"
-    assert cli.main(["run", str(f), "--out", str(out), "--controllers", "tracking", "--mcap", str(inside)]) == 0
+    # MCAP has every control step unless --mcap-every thins it, whatever --log-rate the Parquet has.
+    assert (
+        cli.main(["run", str(f), "--out", str(out), "--controllers", "tracking", "--mcap", str(inside), "--log-rate", "full"])
+        == 0
+    )
     files = json.loads((out / "manifest.json").read_text())["files"]
     assert files["flights.mcap"]["bytes"] == inside.stat().st_size and "Foxglove" in files["flights.mcap"]["what"]
     assert len(read(inside)["topics"]["/tracking/pose"]) == len(dqmr.logs.read(out / "flights.parquet")["tracking"]["t_s"])

@@ -35,7 +35,15 @@ def main() -> None:
             start = time.perf_counter()
             m = built.fly(controller)["metrics"]
             fly = time.perf_counter() - start
-            row = (f"{duration:g}", f"{build:.2f}", controller, f"{fly:.2f}", f"{m['catch_up_bound_s']:.4f}", f"{m['lambda_max_m']:.5f}", f"{m['delta_final_m']:.5f}")
+            row = (
+                f"{duration:g}",
+                f"{build:.2f}",
+                controller,
+                f"{fly:.2f}",
+                f"{m['catch_up_bound_s']:.4f}",
+                f"{m['lambda_max_m']:.5f}",
+                f"{m['delta_final_m']:.5f}",
+            )
             print("| " + " | ".join(row) + " |", flush=True)
 
 

@@ -15,13 +15,13 @@ import time
 from pathlib import Path
 
 import dqmr
-from dqmr import plots, report
+from dqmr import logs, plots, report
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--rounds", type=int, default=5)
-    parser.add_argument("--log-rate", default=None)
+    parser.add_argument("--log-rate", default=str(logs.LOG_RATE_HZ), help="rows a second, or full")
     args = parser.parse_args()
     plots.headless()
     scenario = dqmr.Scenario.paper()
@@ -33,14 +33,15 @@ def main() -> None:
         times["fly"].append(time.perf_counter() - start)
         with tempfile.TemporaryDirectory() as out:
             start = time.perf_counter()
-            kw = {} if args.log_rate is None else {"log_rate": args.log_rate}
-            report.write(flights, scenario, Path(out), **kw)
+            report.write(flights, scenario, Path(out), log_rate=None if args.log_rate == "full" else float(args.log_rate))
             times["write"].append(time.perf_counter() - start)
             size = sum(f.stat().st_size for f in Path(out).iterdir())
     fly = statistics.median(times["fly"])
     print(f"fly six flights with logs: {fly:.2f} s (median of {args.rounds})")
     write = statistics.median(times["write"])
-    print(f"write metrics, logs, figures: {write:.2f} s, {write / fly:.1f}× the flights; the whole command {(fly + write) / fly:.1f}×")
+    print(
+        f"write metrics, logs, figures: {write:.2f} s, {write / fly:.1f}× the flights; the whole command {(fly + write) / fly:.1f}×"
+    )
     print(f"written: {size / 1e6:.1f} MB")
 
 

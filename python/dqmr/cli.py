@@ -50,7 +50,7 @@ def _fly(scenario, args) -> int:
     if scenario.mu_max is not None:
         print(f"{scenario.name}: μ_max = {scenario.mu_max:.4g}", file=sys.stderr)
     flights = scenario.run(controllers, progress=_progress, backend=args.backend, integrator=args.integrator)
-    written = report.write(flights, scenario, args.out, args.format, args.log_rate)
+    written = report.write(flights, scenario, args.out, args.format, args.log_rate, args.figure_size)
     if args.mcap is not None:
         mcap = viewers.write_mcap(flights, scenario, args.mcap, args.mcap_every)
         if mcap.resolve().parent == args.out.resolve():  # listed, so that the next run into --out replaces it
@@ -112,7 +112,7 @@ def cmd_bound(args) -> int:
         "controllers": rows,
     }
     (out / "bound.json").write_text(json.dumps(summary, indent=2) + "\n")
-    written = [out / "bound.json", *plots.save(plots.phase_plane(flights, scenario), out, "phase_plane")]
+    written = [out / "bound.json", *plots.save(plots.phase_plane(flights, scenario, size=args.figure_size), out, "phase_plane")]
     report.write_manifest(out, written, scenario)
     print(f"\nwrote {', '.join(p.name for p in written)} to {out}/ (listed in manifest.json)")
     return 0
@@ -259,9 +259,29 @@ def _log_rate(text: str) -> float | None:
         raise argparse.ArgumentTypeError(f"{text!r}: expected rows a second (e.g. 100) or full") from None
 
 
+def _figure_size(text: str):
+    from .plots import parse_size
+
+    try:
+        return parse_size(text)
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
+def _figure_options(parser) -> None:
+    parser.add_argument(
+        "--figure-size",
+        type=_figure_size,
+        metavar="column|page|W,H",
+        default=None,
+        help="the figures one column (3.5 in) or a page (7.16 in) wide, or W,H inches (default: each figure's own size)",
+    )
+
+
 def _out_options(parser) -> None:
     from .logs import LOG_RATE_HZ
 
+    _figure_options(parser)
     parser.add_argument(
         "--format",
         choices=["parquet", "csv"],
@@ -323,6 +343,7 @@ def main(argv: list[str] | None = None) -> int:
     bd.add_argument("scenario", help="scenario file or bundled name")
     bd.add_argument("--out", type=Path, required=True, help="output folder (bound.json, phase_plane.png/pdf)")
     bd.add_argument("--controllers", nargs="+", help="fly these (default: the scenario's list)")
+    _figure_options(bd)
     sw = sub.add_parser("sweep", help="fly every combination of a sweep file, resumable, results in SQLite")
     sw.add_argument("sweep", type=Path, help="sweep TOML file (every key: docs/sweep-reference.md, or dqmr schema --sweep)")
     sw.add_argument("--out", type=Path, required=True, help="output folder (sweep.sqlite, sweep.csv, figures)")

@@ -57,7 +57,9 @@ def every(rate_hz: float | None, control_dt: float) -> int:
         return 1
     rate = float(rate_hz)
     if not (np.isfinite(rate) and 0.0 < rate <= 1.0 / control_dt * (1 + 1e-9)):
-        raise ValueError(f"log rate = {rate_hz!r} Hz: expected a rate above 0 and at most the control rate, {1.0 / control_dt:g} Hz")
+        raise ValueError(
+            f"log rate = {rate_hz!r} Hz: expected a rate above 0 and at most the control rate, {1.0 / control_dt:g} Hz"
+        )
     return max(1, round(1.0 / (rate * control_dt)))
 
 

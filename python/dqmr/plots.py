@@ -106,6 +106,52 @@ def _pyplot():
     return plt
 
 
+#: Widths of the size presets, inches: one column and a full page of a two-column paper (IEEE's
+#: 3.5 in and 7.16 in).
+SIZES = {"column": 3.5, "page": 7.16}
+
+
+def figure_size(size, default: tuple[float, float], height: dict[str, float]) -> tuple[float, float]:
+    """The size of a figure: ``size`` None for its own ``default``; ``"column"`` or ``"page"``
+    (:data:`SIZES`) for that width and the figure's ``height`` at it; or ``(width, height)`` in
+    inches."""
+    if size is None:
+        return default
+    if isinstance(size, str):
+        if size not in SIZES:
+            raise ValueError(f"size = {size!r}: expected one of {', '.join(map(repr, SIZES))} or (width, height) in inches")
+        return SIZES[size], height[size]
+    try:
+        w, h = (float(v) for v in size)
+    except (TypeError, ValueError):
+        raise ValueError(f"size = {size!r}: expected 'column', 'page' or (width, height) in inches") from None
+    if not (np.isfinite(w) and np.isfinite(h) and 1.0 <= w <= 40.0 and 1.0 <= h <= 40.0):
+        raise ValueError(f"size = {size!r}: expected a width and height from 1 to 40 inches")
+    return w, h
+
+
+def parse_size(text: str):
+    """A size from the command line (``--figure-size``): ``column``, ``page`` or ``W,H`` in
+    inches, as :func:`figure_size` takes it."""
+    if text in SIZES:
+        return text
+    parts = text.split(",")
+    try:
+        size = tuple(float(v) for v in parts)
+    except ValueError:
+        size = ()
+    if len(size) != 2:
+        raise ValueError(f"--figure-size {text!r}: expected column, page or W,H in inches (e.g. 3.5,2.6)")
+    figure_size(size, (0, 0), {})  # the ranges, named
+    return size
+
+
+def _narrow(fig, below: float = 5.0) -> bool:
+    """Whether ``fig`` is narrower than ``below`` inches (about a column): panels stack and
+    legends take fewer columns."""
+    return fig.get_figwidth() < below
+
+
 def _figure(fig, figsize: tuple[float, float]):
     """``fig``, or a new pyplot figure of ``figsize``; laid out by constrained layout (which
     places the legends outside the axes) unless it has a layout engine already."""
@@ -123,15 +169,26 @@ def save(fig, out: str | Path, stem: str, dpi: int = 160) -> list[Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / f"{stem}.png", out / f"{stem}.pdf"]
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.image import imsave
+
     with style():
-        # Laid out once for both files: with a layout engine (even "none"'s placeholder) or a
-        # tight bounding box, every save draws the figure twice.
-        fig.draw_without_rendering()
-        engine = fig.get_layout_engine()
-        fig.set_layout_engine(None)
-        fig.savefig(paths[0], dpi=dpi)
-        fig.savefig(paths[1])
-        fig.set_layout_engine(engine)
+        # One draw a file: the PNG is rendered with the layout in the same draw (savefig with a
+        # layout engine, or a tight bounding box, draws every file twice), and the PDF is drawn
+        # on that layout with the engine set aside.
+        canvas, engine, shown_dpi = fig.canvas, fig.get_layout_engine(), fig.dpi
+        try:
+            agg = FigureCanvasAgg(fig)  # the figure's canvas for now
+            fig.dpi = dpi
+            agg.draw()
+            imsave(paths[0], np.asarray(agg.buffer_rgba()), dpi=dpi)
+            fig.dpi = shown_dpi
+            fig.set_layout_engine(None)
+            fig.savefig(paths[1])
+        finally:
+            fig.dpi = shown_dpi
+            fig.set_canvas(canvas)
+            fig.set_layout_engine(engine)
     if "matplotlib.pyplot" in sys.modules:  # a figure of pyplot's is let go (one of the caller's stays open)
         _pyplot().close(fig)
     return paths
@@ -154,7 +211,15 @@ def _legend(fig, axes, loc: str = "outside lower center", ncols: int | None = No
     if not labels:
         return None
     ncols = ncols or min(len(labels), 4)
-    return fig.legend([handles[lab] for lab in labels], labels, loc=loc, ncols=ncols, frameon=False, **kw)
+    from matplotlib.backends.backend_agg import RendererAgg
+
+    renderer = RendererAgg(int(fig.bbox.width), int(fig.bbox.height), fig.dpi)  # to measure with
+    while True:  # as many columns as the figure is wide enough for
+        legend = fig.legend([handles[lab] for lab in labels], labels, loc=loc, ncols=ncols, frameon=False, **kw)
+        if ncols == 1 or legend.get_window_extent(renderer).width <= 0.98 * fig.bbox.width:
+            return legend
+        legend.remove()
+        ncols -= 1
 
 
 def _euler_deg(q):
@@ -199,18 +264,28 @@ def equal_limits(points: np.ndarray, pad: float = 0.05, min_fraction: float = 0.
     return 0.5 * (low + high), np.maximum(span, min_fraction * longest)
 
 
-def fig2_paths(flights: dict, scenario, fig=None):
+def fig2_paths(flights: dict, scenario, fig=None, size=None):
     """(a) 3-D paths of every controller against the desired path (equal units on the three
     axes), (b) the same from above, and (c) attitude against its schedule (the paper's Fig. 2).
-    Returns the Figure."""
+    ``size``: :func:`figure_size` (a column stacks (a) and (b) above (c)). Returns the Figure."""
     from matplotlib.ticker import MaxNLocator
 
     with style():
-        fig = _figure(fig, (13, 5.4))
-        # Column 1 is a gap: constrained layout does not see the 3-D axes' z label, which would run into (b).
-        grid = fig.add_gridspec(3, 4, width_ratios=[1.25, 0.07, 1, 1.15])
-        ax = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)  # lines drawn by zorder
-        top = fig.add_subplot(grid[:, 2])
+        fig = _figure(fig, figure_size(size, (13, 5.4), {"column": 7.2, "page": 3.6}))
+        # A gap column after (a): constrained layout does not see the 3-D axes' z label, which
+        # would run into (b). Side by side, the three need 6.5 in.
+        if _narrow(fig, 6.5):
+            # (a) and (b) side by side above the three attitude panels.
+            grid = fig.add_gridspec(5, 3, height_ratios=[1.8, 0.4, 0.7, 0.7, 0.7], width_ratios=[1, 0.15, 1])
+            ax = fig.add_subplot(grid[0, 0], projection="3d", computed_zorder=False)
+            ax.set_in_layout(False)  # its padded box would take most of a narrow row from the layout
+            top = fig.add_subplot(grid[0, 2])
+            cells = [grid[i, :] for i in (2, 3, 4)]
+        else:
+            grid = fig.add_gridspec(3, 4, width_ratios=[1.25, 0.15, 1, 1.15])
+            ax = fig.add_subplot(grid[:, 0], projection="3d", computed_zorder=False)  # lines drawn by zorder
+            top = fig.add_subplot(grid[:, 2])
+            cells = [grid[i, 3] for i in (0, 1, 2)]
         path = scenario.path
         p = path.position(np.linspace(0, path.duration, 2000))
         ax.plot(p[:, 0], p[:, 1], p[:, 2], color="k", lw=1.0, ls="--", label="desired path", zorder=3)
@@ -227,18 +302,21 @@ def fig2_paths(flights: dict, scenario, fig=None):
         ax.set_ylim(center[1] - span[1] / 2, center[1] + span[1] / 2)
         ax.set_zlim(center[2] - span[2] / 2, center[2] + span[2] / 2)
         ax.set_box_aspect(tuple(span), zoom=0.95)
+        most = 3 if _narrow(fig, 6.5) else 6
         for axis, extent in zip((ax.xaxis, ax.yaxis, ax.zaxis), span):  # fewer ticks on a short axis
-            axis.set_major_locator(MaxNLocator(nbins=max(2, round(6 * extent / span.max())), steps=[1, 2, 2.5, 5, 10]))
+            axis.set_major_locator(MaxNLocator(nbins=max(2, round(most * extent / span.max())), steps=[1, 2, 2.5, 5, 10]))
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
         ax.set_title("(a) paths")
         top.set_aspect("equal", adjustable="box")
+        if _narrow(fig, 6.5):
+            top.xaxis.set_major_locator(MaxNLocator(nbins=4))
         top.set_xlabel("x [m]")
         top.set_ylabel("y [m]")
         top.set_title("(b) top view")
-        axes = [fig.add_subplot(grid[0, 3])]
-        axes += [fig.add_subplot(grid[i, 3], sharex=axes[0]) for i in (1, 2)]
+        axes = [fig.add_subplot(cells[0])]
+        axes += [fig.add_subplot(cell, sharex=axes[0]) for cell in cells[1:]]
         for name, f in flights.items():
             e = _euler_deg(f["attitude"])
             for i in range(3):
@@ -254,7 +332,7 @@ def fig2_paths(flights: dict, scenario, fig=None):
                 axes[i].tick_params(labelbottom=False)
         axes[0].set_title("(c) attitude")
         axes[-1].set_xlabel("time [s]")
-        _legend(fig, [top, *axes], ncols=5)
+        _legend(fig, [top, *axes], ncols=1 if _narrow(fig, 6.5) else 4 if fig.get_figwidth() < 8 else 5)
     return fig
 
 
@@ -277,13 +355,14 @@ def own_bound(flights: dict, scenario, name: str | None = None) -> tuple[str, di
     return None
 
 
-def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | None = None):
+def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | None = None, size=None):
     """Δ(t) (top) and λ(t) (bottom), the hold windows shaded (the paper's Fig. 3), and the
     catch-up bound of one flight, from its own state at its release: ``bound`` as
     :func:`own_bound` gives it (computed when None). The λ axis is symmetric-log, linear below
-    1 mm, up to above the largest λ of every flight. Returns the Figure."""
+    1 mm, up to above the largest λ of every flight. ``size``: :func:`figure_size`. Returns the
+    Figure."""
     with style():
-        fig = _figure(fig, (7, 5.6))
+        fig = _figure(fig, figure_size(size, (7, 5.6), {"column": 4.6, "page": 4.4}))
         top = fig.add_subplot(2, 1, 1)
         bottom = fig.add_subplot(2, 1, 2, sharex=top)
         for name, f in flights.items():
@@ -301,16 +380,16 @@ def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | No
                 color=color(name),
                 lw=0.9,
                 ls="-.",
-                label=f"TOPP bound of {LABELS.get(name, name)}: on schedule {b['after']:.2f} s after its release",
+                label=f"TOPP bound of {LABELS.get(name, name)}: {b['after']:.2f} s after its release",
             )
-        top.set_ylabel("Δ, delay along the path [m]")
+        top.set_ylabel("delay Δ [m]")
         top.tick_params(labelbottom=False)
-        bottom.set_ylabel("λ, distance to the path [m]")
+        bottom.set_ylabel("distance λ [m]")
         bottom.set_yscale("symlog", linthresh=1e-3, linscale=0.5)
         peak = max((_finite_max(f["lambda"]) for f in flights.values()), default=0.0)
         bottom.set_ylim(0, max(1.3 * peak, 1e-2))
         bottom.set_xlabel("time [s]")
-        _legend(fig, [top, bottom], ncols=3)
+        _legend(fig, [top, bottom], ncols=1 if _narrow(fig) else 2)
     return fig
 
 
@@ -322,13 +401,13 @@ def foot_point_speed(flight: dict, path) -> np.ndarray:
     return np.einsum("ij,ij->i", flight["velocity"], tangent) / np.einsum("ij,ij->i", tangent, tangent)
 
 
-def phase_plane(flights: dict, scenario, fig=None, bound: tuple[str, dict] | None = None):
+def phase_plane(flights: dict, scenario, fig=None, bound: tuple[str, dict] | None = None, size=None):
     """The (s, ṡ) plane of the time-optimal bound (docs/topp.md): the maximum-velocity curve,
     the schedule, the time-optimal catch-up of one flight from its own state at its release
     (``bound`` as :func:`own_bound` gives it; computed when None) and each flight's foot-point
-    speed after its release. Returns the Figure."""
+    speed after its release. ``size``: :func:`figure_size`. Returns the Figure."""
     with style():
-        fig = _figure(fig, (7, 4.8))
+        fig = _figure(fig, figure_size(size, (7, 4.8), {"column": 4.2, "page": 3.8}))
         ax = fig.add_subplot()
         mvc = scenario.max_velocity_curve()
         ax.plot(mvc["s"], np.minimum(mvc["s_dot_max"], 10.0), color="k", lw=1.0, label="maximum-velocity curve")
@@ -357,7 +436,7 @@ def phase_plane(flights: dict, scenario, fig=None, bound: tuple[str, dict] | Non
         ax.set_xlim(0, scenario.path.duration)
         ax.set_xlabel("s, path parameter [s of the nominal schedule]")
         ax.set_ylabel("ṡ, progress along the path [s/s]")
-        _legend(fig, [ax], ncols=3)
+        _legend(fig, [ax], ncols=1 if _narrow(fig) else 3)
     return fig
 
 
@@ -372,12 +451,13 @@ def rotor_styles(vehicle) -> list[dict]:
     return styles
 
 
-def rotor_speeds(flights: dict, scenario, fig=None):
+def rotor_speeds(flights: dict, scenario, fig=None, size=None):
     """Rotor speeds of every controller (one panel each, one line style per rotor) with the
-    rotor limits. Returns the Figure."""
+    rotor limits. ``size``: :func:`figure_size` (at a column, the legend goes below). Returns
+    the Figure."""
     with style():
         n = max(len(flights), 1)
-        fig = _figure(fig, (7.6, 1.7 * n + 0.9))
+        fig = _figure(fig, figure_size(size, (7.6, 1.7 * n + 0.9), {"column": 1.15 * n + 1.3, "page": 1.1 * n + 0.7}))
         w_min, w_max = scenario.vehicle.speed_limits
         styles = rotor_styles(scenario.vehicle)
         axes = [fig.add_subplot(n, 1, 1)]
@@ -393,5 +473,8 @@ def rotor_speeds(flights: dict, scenario, fig=None):
             if ax is not axes[-1]:
                 ax.tick_params(labelbottom=False)
         axes[-1].set_xlabel("time [s]")
-        _legend(fig, axes, loc="outside right upper", ncols=1)
+        if _narrow(fig):
+            _legend(fig, axes, ncols=3)
+        else:
+            _legend(fig, axes, loc="outside right upper", ncols=1)
     return fig

@@ -165,10 +165,18 @@ def _finite(value):
     return value
 
 
-def write(flights: dict, scenario, out: Path, format: str = "parquet", log_rate: float | None = logs.LOG_RATE_HZ) -> list[Path]:
+def write(
+    flights: dict,
+    scenario,
+    out: Path,
+    format: str = "parquet",
+    log_rate: float | None = logs.LOG_RATE_HZ,
+    figure_size=None,
+) -> list[Path]:
     """metrics.json, scenario.toml, the logs (``flights.parquet``, or ``<controller>.csv`` with
-    ``format="csv"``; ``log_rate`` rows a second, None for every control step), the figures and
-    the manifest under ``out`` (see :func:`prepare`); returns what was written."""
+    ``format="csv"``; ``log_rate`` rows a second, None for every control step), the figures (at
+    ``figure_size``, :func:`dqmr.plots.figure_size`) and the manifest under ``out`` (see
+    :func:`prepare`); returns what was written."""
     step = logs.every(log_rate, scenario.control_dt)
     metrics = {name: f["metrics"] for name, f in flights.items()}
     summary = {
@@ -186,10 +194,11 @@ def write(flights: dict, scenario, out: Path, format: str = "parquet", log_rate:
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
     (out / "scenario.toml").write_text(scenario.resolved_toml())
     written += logs.write(flights, scenario.path, out, format, step)
-    written += plots.save(plots.fig2_paths(flights, scenario), out, "fig2_paths")
+    size = figure_size
+    written += plots.save(plots.fig2_paths(flights, scenario, size=size), out, "fig2_paths")
     bound = plots.own_bound(flights, scenario)  # one flight's own bound for both figures
-    written += plots.save(plots.fig3_metrics(flights, scenario, bound=bound), out, "fig3_metrics")
-    written += plots.save(plots.rotor_speeds(flights, scenario), out, "rotor_speeds")
+    written += plots.save(plots.fig3_metrics(flights, scenario, bound=bound, size=size), out, "fig3_metrics")
+    written += plots.save(plots.rotor_speeds(flights, scenario, size=size), out, "rotor_speeds")
     if bound is not None:
-        written += plots.save(plots.phase_plane(flights, scenario, bound=bound), out, "phase_plane")
+        written += plots.save(plots.phase_plane(flights, scenario, bound=bound, size=size), out, "phase_plane")
     return [*written, write_manifest(out, written, scenario)]

@@ -82,7 +82,9 @@ def _plan(file: Path, values) -> np.ndarray:
     bad = np.flatnonzero(~np.isin(codes, (0, 1, 2)))
     if len(bad):
         i = int(bad[0])
-        raise ValueError(f"{file}: row {i}: plan = {codes[i]!r}: expected 0 (within the margin), 1 (beyond it) or 2 (below the pace)")
+        raise ValueError(
+            f"{file}: row {i}: plan = {codes[i]!r}: expected 0 (within the margin), 1 (beyond it) or 2 (below the pace)"
+        )
     return codes.astype(np.uint8)
 
 
