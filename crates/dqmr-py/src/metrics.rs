@@ -88,7 +88,12 @@ pub(crate) fn flight_metrics<'py>(
         log.plan = plan
             .iter()
             .enumerate()
-            .map(|(i, &code)| PLANS.get(code as usize).copied().ok_or_else(|| ScenarioError::new_err(format!("plan[{i}] = {code}: expected 0 (within the margin), 1 (beyond it) or 2 (below the pace)"))))
+            .map(|(i, &code)| {
+                PLANS
+                    .get(code as usize)
+                    .copied()
+                    .ok_or_else(|| ScenarioError::new_err(format!("plan[{i}] = {code}: expected 0 (within the margin), 1 (beyond it) or 2 (below the pace)")))
+            })
             .collect::<PyResult<_>>()?;
     }
     let (s_desired, errors, m) = dqmr::flight::measure(s, &log).map_err(core_error)?;
