@@ -438,3 +438,23 @@ def test_every_metric_and_every_column_of_the_table_is_defined_in_the_metrics_pa
         assert column in rest, (column, head)
         rest = rest.replace(column, "", 1)
     assert rest.split() == ["controller"], rest  # every column printed is on the page
+
+
+def test_a_flight_that_runs_ahead_after_the_release_is_marked_so():
+    # Recovery as printed overtakes its schedule after the hold (Δ down to −27 m), so its time back
+    # on schedule is a fall back, not a catch-up: the table marks its ratio ^ and says how far
+    # ahead it ran; the metric is the flight's own largest −Δ after the release. Time-optimal
+    # recovery never runs ahead and is not marked.
+    s = dqmr.Scenario.paper()
+    flights = s.run(["recovery-paper", "recovery-optimal"])
+    for name, f in flights.items():
+        m = f["metrics"]
+        after = f["t"] >= m["release_time_s"]
+        assert m["ahead_max_after_release_m"] == pytest.approx(max(0.0, float(-f["delta"][after].min())), abs=1e-12)
+    assert flights["recovery-paper"]["metrics"]["ahead_max_after_release_m"] > 20.0
+    assert flights["recovery-optimal"]["metrics"]["ahead_max_after_release_m"] < report.ON_SCHEDULE
+    lines = report.table(flights).splitlines()
+    rows = {line.split()[0]: line for line in lines[2:] if not line.startswith(" ")}
+    assert rows["recovery-paper"].split()[7].endswith("^") and not rows["recovery-optimal"].split()[7].endswith("^")
+    ahead = flights["recovery-paper"]["metrics"]["ahead_max_after_release_m"]
+    assert any(line.startswith(f"  ^ ran up to {ahead:.2f} m ahead of its schedule after the release") for line in lines)

@@ -19,6 +19,7 @@ GRAVITY: float
 PRESETS: list[str]
 OBSERVED: int
 STALL_S: float
+ON_SCHEDULE: float
 PARTING_FIELDS: list[str]
 MAX_COORDINATE: float
 CONTROLLERS: list[str]
@@ -162,6 +163,7 @@ class FlightMetrics(TypedDict):
     lambda_max_m: float
     delta_final_m: float
     delta_max_m: float
+    ahead_max_after_release_m: float
     release_time_s: float | None
     delta_recovery_time_s: float | None
     catch_up_bound_s: float | None

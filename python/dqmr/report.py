@@ -107,6 +107,9 @@ def observed(flight: dict, name: str) -> str:
     return "yes" if name != "pid" and ("all" in names or name in names) else "no"
 
 
+#: |Δ| under this, m, is on schedule (the core's threshold of "back on schedule").
+ON_SCHEDULE = _core.ON_SCHEDULE
+
 #: A flight that stood still behind its schedule for longer than this, s, says so under the table
 #: (and never arriving, is "stalled").
 STALL_S = _core.STALL_S
@@ -124,18 +127,27 @@ def table(flights: dict) -> str:
     for name, f in flights.items():
         m = f["metrics"]
         back, bound = m["delta_recovery_time_s"], m.get("catch_up_bound_s")
-        # Sooner than the bound is not possible along the path: such a flight cut across it.
-        ratio = "-" if back is None or not bound else f"{back / bound:.2f}" + ("*" if back < bound else "")
+        # Sooner than the bound is not possible along the path: such a flight cut across it. One
+        # that ran ahead did not catch up with its schedule but overtook it.
+        ahead = m["ahead_max_after_release_m"] >= ON_SCHEDULE
+        ratio = (
+            "-" if back is None or not bound else f"{back / bound:.2f}" + ("*" if back < bound else "") + ("^" if ahead else "")
+        )
         lines.append(
             f"{name:16} {fmt(m['lambda_max_after_release_m']):>23} {fmt(m['lambda_rms_m']):>9} "
             f"{fmt(m['delta_max_m']):>9} {fmt(m['delta_final_m']):>11} {fmt(back):>20} "
             f"{'-' if bound is None else f'{bound:.2f}':>14} {ratio:>6} {fmt(m['completion_time_s']):>11} "
             f"{fmt(m['path_skipped_m']):>11} {m['saturated_fraction']:>9.1%} {observed(f, name):>8}"
         )
-        if ratio.endswith("*"):
+        if "*" in ratio:
             lines.append(
                 f"  * back on schedule sooner than the time-optimal bound allows along the path: it left the path "
                 f"(skipped {m['path_skipped_m']:.2f} m, λ max after release {m['lambda_max_after_release_m']:.2f} m)"
+            )
+        if ratio.endswith("^"):
+            lines.append(
+                f"  ^ ran up to {m['ahead_max_after_release_m']:.2f} m ahead of its schedule after the release: "
+                "back on schedule is when it fell back, not a catch-up to compare with the bound"
             )
         if f["error"]:
             lines.append(f"  stopped ({f['status']}): {f['error']}")

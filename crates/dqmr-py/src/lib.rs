@@ -63,6 +63,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PRESETS", dqmr::vehicle::PRESETS)?;
     m.add("OBSERVED", dqmr::flight::OBSERVED)?;
     m.add("STALL_S", dqmr::flight::STALL_S)?;
+    m.add("ON_SCHEDULE", dqmr::metrics::ON_SCHEDULE)?;
     m.add("PARTING_FIELDS", dqmr::flight::PARTING_FIELDS)?;
     m.add("MAX_COORDINATE", dqmr::path::MAX_COORDINATE)?;
     m.add("CONTROLLERS", dqmr::scenario::ControllerKind::ALL.map(|k| k.name()))?;

@@ -124,6 +124,10 @@ pub struct FlightMetrics {
     pub delta_final_m: f64,
     /// Largest delay Δ, m; 0 for a flight never behind its schedule.
     pub delta_max_m: f64,
+    /// Largest lead on the schedule after the release, `−Δ`, m; 0 for a flight never ahead of
+    /// it then. A flight that ran ahead by more than [`ON_SCHEDULE`] was not caught up with its
+    /// schedule but overtook it: its time back on schedule is the time it took to fall back.
+    pub ahead_max_after_release_m: f64,
     /// The release, from which "after the release" counts: the first sample from the end of
     /// the last hold, pulse or gust (from t0 without one) at which the vehicle does not move
     /// backwards along the path, s; `None` for a log that ends before.
@@ -200,6 +204,7 @@ struct Summary {
     lambda_max: f64,
     delta_last: f64,
     delta_max: f64,
+    ahead_max_after_release: f64,
     /// The first sample after the last one off schedule since the release, and whether the
     /// next sample on schedule starts a new candidate.
     settled: Option<f64>,
@@ -240,6 +245,7 @@ impl Summary {
             lambda_max: 0.0,
             delta_last: 0.0,
             delta_max: 0.0,
+            ahead_max_after_release: 0.0,
             settled: None,
             unsettled: true,
             completion: None,
@@ -268,6 +274,7 @@ impl Summary {
         }
         if self.release.is_some() {
             self.lambda_max_after_release = self.lambda_max_after_release.max(lambda);
+            self.ahead_max_after_release = self.ahead_max_after_release.max(-delta);
             // `settling_time`, one sample at a time.
             if delta.abs() >= ON_SCHEDULE {
                 (self.settled, self.unsettled) = (None, true);
@@ -324,6 +331,7 @@ impl Summary {
             lambda_max_m: self.lambda_max,
             delta_final_m: self.delta_last,
             delta_max_m: self.delta_max,
+            ahead_max_after_release_m: self.ahead_max_after_release,
             release_time_s: self.release,
             delta_recovery_time_s: self.settled.zip(self.release).map(|(s, r)| s - r),
             catch_up_bound_s,

@@ -169,6 +169,11 @@ fn delta_recovery_is_the_final_settling_after_release() {
     let m = s.metrics(&[(3.0, 5.0)]);
     assert!(close(m.delta_recovery_time_s.unwrap(), 2.2), "{:?}", m.delta_recovery_time_s);
     assert!(close(m.delta_max_m, 2.5) && close(m.delta_final_m, 0.02), "{m:?}");
+    // The lead after the release is the 3 m ahead; one before it does not count.
+    assert!(close(m.ahead_max_after_release_m, 3.0), "{m:?}");
+    let mut early = Synthetic::new();
+    Synthetic::set(&mut early.errors.delta, |t| if t < 3.0 { -4.0 } else { 0.0 });
+    assert_eq!(early.metrics(&[(3.0, 5.0)]).ahead_max_after_release_m, 0.0);
     // Still behind at the last row: never recovered.
     *s.errors.delta.last_mut().unwrap() = 0.3;
     let m = s.metrics(&[(3.0, 5.0)]);
