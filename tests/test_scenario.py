@@ -447,7 +447,7 @@ def test_a_flight_that_runs_ahead_after_the_release_is_marked_so():
     # recovery never runs ahead and is not marked.
     s = dqmr.Scenario.paper()
     flights = s.run(["recovery-paper", "recovery-optimal"])
-    for name, f in flights.items():
+    for f in flights.values():
         m = f["metrics"]
         after = f["t"] >= m["release_time_s"]
         assert m["ahead_max_after_release_m"] == pytest.approx(max(0.0, float(-f["delta"][after].min())), abs=1e-12)
