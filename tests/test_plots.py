@@ -475,3 +475,20 @@ def test_sizes_are_named_and_checked(short):
             plots.parse_size(bad)
     with pytest.raises(ValueError, match=r"size = 'wide': expected one of 'column', 'page'"):
         plots.fig3_metrics(flights, s, size="wide")
+
+
+def test_one_flight_that_would_squash_the_delay_axis_is_clipped_and_says_so(figures, short):
+    # Recovery as printed runs 27 m ahead where every other flight stays within 8 m: the Δ axis
+    # shows every other flight whole, and a marker in the legend gives the clipped one's extreme.
+    _, flights = short
+    ax = figures["fig3_metrics"].axes[0]
+    low, high = ax.get_ylim()
+    lows = {name: float(np.nanmin(f["delta"])) for name, f in flights.items()}
+    assert lows["recovery-paper"] < low
+    for name, f in flights.items():
+        if name != "recovery-paper":
+            assert low <= lows[name] and float(np.nanmax(f["delta"])) <= high, name
+    texts = [t.get_text() for t in figures["fig3_metrics"].legends[0].get_texts()]
+    assert f"{plots.LABELS['recovery-paper']}: off the axis, down to {lows['recovery-paper']:.1f} m" in texts
+    # Flights of like ranges are drawn whole.
+    assert plots.squashing({"a": np.array([0.0, 5.0]), "b": np.array([-1.0, 4.0])}) == (None, (-1.0, 5.0))

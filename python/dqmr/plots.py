@@ -355,6 +355,28 @@ def own_bound(flights: dict, scenario, name: str | None = None) -> tuple[str, di
     return None
 
 
+def squashing(series: dict[str, np.ndarray], factor: float = 3.0) -> tuple[str | None, tuple[float, float]]:
+    """The one series that would squash the rest and the range that shows the rest: the series
+    whose extreme stretches the common range more than ``factor`` times the range of all the
+    others (recovery as printed, 27 m ahead where the others stay within 12 m behind), or None
+    and the common range."""
+    ranges = {k: (float(np.nanmin(v)), float(np.nanmax(v))) for k, v in series.items() if np.isfinite(v).any()}
+    if not ranges:
+        return None, (0.0, 1.0)
+    whole = (min(lo for lo, _ in ranges.values()), max(hi for _, hi in ranges.values()))
+    best = None
+    for name in ranges:
+        rest = [r for k, r in ranges.items() if k != name]
+        if not rest:
+            break
+        others = (min(lo for lo, _ in rest), max(hi for _, hi in rest))
+        if whole[1] - whole[0] > factor * max(others[1] - others[0], 1e-9) and (
+            best is None or others[1] - others[0] < best[1][1] - best[1][0]
+        ):
+            best = (name, others)
+    return best if best is not None else (None, whole)
+
+
 def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | None = None, size=None):
     """Δ(t) (top) and λ(t) (bottom), the hold windows shaded (the paper's Fig. 3), and the
     catch-up bound of one flight, from its own state at its release: ``bound`` as
@@ -382,6 +404,18 @@ def fig3_metrics(flights: dict, scenario, fig=None, bound: tuple[str, dict] | No
                 ls="-.",
                 label=f"TOPP bound of {LABELS.get(name, name)}: {b['after']:.2f} s after its release",
             )
+        # One flight far off the others' range (recovery as printed, 27 m ahead) is clipped, and
+        # where it leaves the axes a marker and its extreme say so, instead of squashing the rest.
+        clipped, (lo, hi) = squashing({name: f["delta"] for name, f in flights.items()})
+        if clipped is not None:
+            pad = 0.08 * (hi - lo)
+            top.set_ylim(lo - pad, hi + pad)
+            d, t = flights[clipped]["delta"], flights[clipped]["t"]
+            k = int(np.nanargmin(d)) if np.nanmin(d) < lo else int(np.nanargmax(d))
+            below = d[k] < lo
+            edge = lo - 0.6 * pad if below else hi + 0.6 * pad
+            label = f"{LABELS.get(clipped, clipped)}: off the axis, {'down' if below else 'up'} to {d[k]:.1f} m"
+            top.plot([t[k]], [edge], marker="v" if below else "^", color=color(clipped), ms=6, ls="none", label=label)
         top.set_ylabel("delay Δ [m]")
         top.tick_params(labelbottom=False)
         bottom.set_ylabel("distance λ [m]")
