@@ -492,3 +492,21 @@ def test_one_flight_that_would_squash_the_delay_axis_is_clipped_and_says_so(figu
     assert f"{plots.LABELS['recovery-paper']}: off the axis, down to {lows['recovery-paper']:.1f} m" in texts
     # Flights of like ranges are drawn whole.
     assert plots.squashing({"a": np.array([0.0, 5.0]), "b": np.array([-1.0, 4.0])}) == (None, (-1.0, 5.0))
+
+
+def _grey(colour) -> float:
+    """Relative luminance (WCAG): the grey a colour prints as."""
+    linear = [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in matplotlib.colors.to_rgb(colour)]
+    return 0.2126 * linear[0] + 0.7152 * linear[1] + 0.0722 * linear[2]
+
+
+def test_controllers_stay_apart_in_grey_print():
+    # Two built-in controllers whose colours print within 0.1 of each other in grey differ in
+    # dash; every one differs from every other in colour or dash (so also for readers who do
+    # not tell red from green, which tracking and recovery are).
+    styles = {name: plots.line_style(name, 1.0) for name in plots.LABELS}
+    for a, b in itertools.combinations(styles, 2):
+        if abs(_grey(styles[a]["color"]) - _grey(styles[b]["color"])) < 0.1:
+            assert styles[a]["ls"] != styles[b]["ls"], (a, b)
+    assert styles["tracking"]["ls"] != styles["recovery"]["ls"]
+    assert styles["recovery-optimal"]["ls"] == "-"

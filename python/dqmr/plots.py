@@ -70,9 +70,19 @@ STYLE = {
     "ps.fonttype": 42,
     "svg.fonttype": "none",
 }
-#: Dashes of controllers whose colours sit close (PD and PID tracking: red and orange), so that
-#: they stay apart where they overlap and in grey print.
-DASHES = {"pid": (0, (5, 1.5))}
+#: Dashes of the controllers, so that lines stay apart where they overlap, in grey print and for
+#: readers who do not tell red from green: any two whose colours print within 0.1 of each other
+#: in grey (relative luminance; tracking, regulation, both recoveries as printed and the
+#: time-optimal one all print at 0.13–0.26) differ in dash. Time-optimal recovery, the headline,
+#: is the solid line.
+DASHES = {
+    "tracking": (0, (2, 1.5)),
+    "pid": (0, (5, 1.5)),
+    "regulation": (0, (6, 2)),
+    "regulation-30": (0, (6, 2, 1.5, 2)),
+    "recovery": (0, (1, 1.2)),
+    "recovery-paper": (0, (4, 1.5, 1, 1.5)),
+}
 #: Colours of the rotors in :func:`rotor_speeds` (Okabe and Ito's, told apart with colour-vision
 #: deficiencies), ordered so that the opposite rotors of a hexarotor, which often turn at the same
 #: speed, differ most.
