@@ -81,7 +81,8 @@ pub struct Path {
     /// `sin, cos` of half a yaw that never changes, computed once: evaluating them at every
     /// sample (a Dual3 sine of a constant in each pose jet) was a sixth of the jet's sines.
     fixed_yaw: Option<(f64, f64)>,
-    /// Lower and upper corners of the box around [`BOX_SAMPLES`] + 1 points of α uniform in s.
+    /// Lower and upper corners of the box around [`BOX_SAMPLES`] + 1 points of α uniform in s
+    /// (over the first lap of a path that goes round more than once).
     bounds: (Vector3<f64>, Vector3<f64>),
 }
 
@@ -170,7 +171,7 @@ impl Path {
         path.sagitta = 2.0 * chords.iter().map(stray).fold(0.0, f64::max) + 1e-12 * (1.0 + length);
         path.index = Arc::new(RTree::bulk_load(chords));
         for k in 0..=BOX_SAMPLES {
-            let p = path.position(duration * k as f64 / BOX_SAMPLES as f64);
+            let p = path.position(covered * k as f64 / BOX_SAMPLES as f64); // a lap holds every point
             path.bounds = (path.bounds.0.inf(&p), path.bounds.1.sup(&p));
         }
         let (lo, hi) = path.bounds;
@@ -201,7 +202,8 @@ impl Path {
     }
 
     /// The lower and upper corners of the box around `BOX_SAMPLES + 1` points of α uniform in
-    /// s, ends included (computed with the path: a scenario's limits are drawn around it).
+    /// s, ends included, over the path or its first lap (computed with the path: a scenario's
+    /// limits are drawn around it).
     ///
     /// ```
     /// let path = dqmr::path::Path::from_toml("shape = \"circle\"\nradius = 2.0\nzeta = 0.5\nduration = 20.0").unwrap();
