@@ -458,3 +458,24 @@ def test_a_flight_that_runs_ahead_after_the_release_is_marked_so():
     assert rows["recovery-paper"].split()[7].endswith("^") and not rows["recovery-optimal"].split()[7].endswith("^")
     ahead = flights["recovery-paper"]["metrics"]["ahead_max_after_release_m"]
     assert any(line.startswith(f"  ^ ran up to {ahead:.2f} m ahead of its schedule after the release") for line in lines)
+
+
+def test_a_quadrotor_flies_se3_through_the_command_line(tmp_path):
+    # The Crazyflie preset on the paper's spiral and hold, flown by SE(3) tracking from a scenario
+    # file: metrics, a log with its four rotors, the figures; the observer, asked for every
+    # controller, is not SE(3) tracking's (it has no linearized outputs), and the table says so.
+    spec = copy.deepcopy(dqmr.Scenario.paper().spec)
+    spec.update(vehicle={"preset": "crazyflie"}, controllers=["se3"], duration=25.0, observer={"controllers": "all"})
+    file = tmp_path / "quad.toml"
+    file.write_text(dqmr.Scenario(spec).resolved_toml())
+    out = tmp_path / "out"
+    run = subprocess.run([sys.executable, "-m", "dqmr.cli", "run", str(file), "--out", str(out)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    row = next(line for line in run.stdout.splitlines() if line.startswith("se3 "))
+    assert row.split()[-1] == "no"
+    log = dqmr.logs.read(out / "flights.parquet")["se3"]
+    assert [c for c in log if c.startswith("w") and c.endswith("_cmd_rad_s")] == [f"w{i}_cmd_rad_s" for i in range(4)]
+    m = json.loads((out / "metrics.json").read_text())["se3"]
+    assert m["lambda_max_after_release_m"] < 0.6 and (out / "rotor_speeds.pdf").exists()
+    with pytest.raises(dqmr.InfeasibleError, match=r"'crazyflie' is not fully actuated: allocation matrix rank 4"):
+        dqmr.Scenario({**spec, "controllers": ["tracking"]})

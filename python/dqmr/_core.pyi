@@ -23,6 +23,8 @@ ON_SCHEDULE: float
 PARTING_FIELDS: list[str]
 MAX_COORDINATE: float
 CONTROLLERS: list[str]
+#: The built-in controllers with linearized outputs the disturbance observer can watch.
+OBSERVING: list[str]
 
 # The exceptions (crates/dqmr-py/src/errors.rs); every one is a ValueError.
 class DqmrError(ValueError):

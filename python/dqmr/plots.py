@@ -31,6 +31,7 @@ COLORS = {
     "recovery": "#2ca02c",
     "recovery-paper": "#9467bd",
     "recovery-optimal": "#8c564b",
+    "se3": "#e377c2",
 }
 LABELS = {
     "tracking": "PD tracking",
@@ -40,6 +41,7 @@ LABELS = {
     "recovery": "MR + recovery",
     "recovery-paper": "MR + recovery (32) as printed",
     "recovery-optimal": "time-optimal recovery",
+    "se3": "SE(3) tracking",
 }
 #: Colours for controllers of one's own, given in the order they are first drawn.
 _OWN_COLORS = ("#e377c2", "#bcbd22", "#7f7f7f", "#17becf", "#aec7e8", "#ffbb78")
@@ -82,6 +84,7 @@ DASHES = {
     "regulation-30": (0, (6, 2, 1.5, 2)),
     "recovery": (0, (1, 1.2)),
     "recovery-paper": (0, (4, 1.5, 1, 1.5)),
+    "se3": (0, (3, 1, 1, 1, 1, 1)),
 }
 #: Colours of the rotors in :func:`rotor_speeds` (Okabe and Ito's, told apart with colour-vision
 #: deficiencies), ordered so that the opposite rotors of a hexarotor, which often turn at the same

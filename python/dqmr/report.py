@@ -104,7 +104,7 @@ def observed(flight: dict, name: str) -> str:
     if observer is None or name not in _core.CONTROLLERS:
         return "-"
     names = observer["controllers"]
-    return "yes" if name != "pid" and ("all" in names or name in names) else "no"
+    return "yes" if name in _core.OBSERVING and ("all" in names or name in names) else "no"
 
 
 #: |Δ| under this, m, is on schedule (the core's threshold of "back on schedule").

@@ -67,5 +67,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("PARTING_FIELDS", dqmr::flight::PARTING_FIELDS)?;
     m.add("MAX_COORDINATE", dqmr::path::MAX_COORDINATE)?;
     m.add("CONTROLLERS", dqmr::scenario::ControllerKind::ALL.map(|k| k.name()))?;
+    let observing: Vec<&str> = dqmr::scenario::ControllerKind::ALL.into_iter().filter(|k| k.observes()).map(|k| k.name()).collect();
+    m.add("OBSERVING", observing)?;
     Ok(())
 }

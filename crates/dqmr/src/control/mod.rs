@@ -21,6 +21,7 @@ mod optimal;
 mod pid;
 mod progress;
 mod regulation;
+mod se3;
 
 pub use external::{Output, Tail};
 pub use observer::Observer;
@@ -28,6 +29,7 @@ pub use optimal::RecoveryOptimal;
 pub use pid::{Pid, PidGains};
 pub use progress::{Progress, ProgressOptions};
 pub use regulation::{lyapunov_p, LyapunovP, Recovery, RecoveryVariant, Regulation, RegulationOptions};
+pub use se3::{Se3, Se3Gains};
 
 use crate::allocation::{Allocation, AllocationOptions, Allocator};
 use crate::chart::{Atlas, Chart, Transfer};

@@ -3,7 +3,7 @@
 
 use super::{RecoveryOptimalSpec, Scenario, TimingSpec, ToppSpec};
 use crate::chart::Atlas;
-use crate::control::{Controller, Pid, Progress, ProgressOptions, Recovery, RecoveryOptimal, RecoveryVariant, Regulation, RegulationOptions, Tracking};
+use crate::control::{Controller, Pid, Progress, ProgressOptions, Recovery, RecoveryOptimal, RecoveryVariant, Regulation, RegulationOptions, Se3, Tracking};
 use crate::error::{Error, Result};
 use crate::path::PathSpec;
 use crate::topp::{RotorMargin, WrenchSet};
@@ -35,11 +35,14 @@ pub enum ControllerKind {
     /// Time-optimal recovery: the reference's progress governed by TOPP, leashed to the vehicle.
     #[serde(rename = "recovery-optimal")]
     RecoveryOptimal,
+    /// Geometric tracking on SE(3) (Lee et al. 2010), for quadrotors and every airframe.
+    #[serde(rename = "se3")]
+    Se3,
 }
 
 impl ControllerKind {
     /// Every kind, in the order reports list them.
-    pub const ALL: [ControllerKind; 7] = [
+    pub const ALL: [ControllerKind; 8] = [
         ControllerKind::Tracking,
         ControllerKind::Pid,
         ControllerKind::Regulation,
@@ -47,6 +50,7 @@ impl ControllerKind {
         ControllerKind::Recovery,
         ControllerKind::RecoveryPaper,
         ControllerKind::RecoveryOptimal,
+        ControllerKind::Se3,
     ];
 
     /// What a scenario flies when it names none: the paper's comparison (docs/paper.md).
@@ -63,7 +67,14 @@ impl ControllerKind {
             ControllerKind::Recovery => "recovery",
             ControllerKind::RecoveryPaper => "recovery-paper",
             ControllerKind::RecoveryOptimal => "recovery-optimal",
+            ControllerKind::Se3 => "se3",
         }
+    }
+
+    /// Whether the controller has linearized outputs for the disturbance observer to watch (all
+    /// but the PID, which has its integral, and SE(3) tracking).
+    pub fn observes(self) -> bool {
+        !matches!(self, ControllerKind::Pid | ControllerKind::Se3)
     }
 
     /// The kind of a name.
@@ -105,6 +116,7 @@ impl Scenario {
             ControllerKind::Recovery => regulation(self.regulation, Some(recovery(RecoveryVariant::SaturationAware, rc.k_rc)?))?,
             ControllerKind::RecoveryPaper => regulation(self.regulation, Some(recovery(RecoveryVariant::Paper, rc.k_rc_paper.unwrap_or(rc.k_rc))?))?,
             ControllerKind::RecoveryOptimal => Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), self.progress()?)?.with_atlas(atlas)),
+            ControllerKind::Se3 => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?),
         })
     }
 

@@ -154,6 +154,7 @@ impl Scenario {
         weights.validate("allocation")?;
         let pid = spec.pid;
         pid.validate()?;
+        spec.se3.validate()?;
         Atlas::new(spec.charts.max_distance)?;
         let regulation = RegulationOptions { feedforward: true, window: spec.regulation.window, newton_steps: spec.regulation.newton_steps };
         if spec.controllers.is_empty() {
@@ -180,9 +181,9 @@ impl Scenario {
             ));
         }
         let observer = Observer::new(spec.observer.bandwidth, spec.observer.limit)?;
-        // "all": every controller with outputs to observe (all but the PID).
+        // "all": every controller with outputs to observe.
         let observed = if spec.observer.controllers.iter().any(|n| n == ObserverSpec::ALL) {
-            ControllerKind::ALL.into_iter().filter(|k| *k != ControllerKind::Pid).collect()
+            ControllerKind::ALL.into_iter().filter(|k| k.observes()).collect()
         } else {
             spec.observer
                 .controllers
@@ -198,8 +199,8 @@ impl Scenario {
                 })
                 .collect::<Result<Vec<_>>>()?
         };
-        if observed.contains(&ControllerKind::Pid) {
-            return Err(Error::field("observer.controllers", "pid", "controllers with outputs to observe (the PID has its integral)"));
+        if let Some(k) = observed.iter().find(|k| !k.observes()) {
+            return Err(Error::field("observer.controllers", k.name(), "controllers with outputs to observe (the PID has its integral; SE(3) tracking has no linearized outputs)"));
         }
         let limits = limits(&spec.limits, reference.path())?;
         let s = Scenario {

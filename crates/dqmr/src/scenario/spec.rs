@@ -4,7 +4,7 @@
 
 use super::ControllerKind;
 use crate::allocation::AllocationOptions;
-use crate::control::{PidGains, ProgressOptions, RegulationOptions};
+use crate::control::{PidGains, ProgressOptions, RegulationOptions, Se3Gains};
 use crate::disturbance::{Disturbance, SensorNoise};
 use crate::path::PathSpec;
 use crate::topp::{Discretization, Options, RotorMargin};
@@ -255,7 +255,7 @@ pub struct ObserverSpec {
     /// Bound on each channel of the estimate.
     #[schemars(extend("unit" = "units of μ (m/s², rad/s²)", "minimum" = 0.0))]
     pub limit: f64,
-    /// Which controllers use it: any but pid, or "all" (every one but pid).
+    /// Which controllers use it: any but pid and se3, or "all" (every one but those).
     #[serde(deserialize_with = "names_or_all")]
     #[schemars(with = "ObservedControllers")]
     pub controllers: Vec<String>,
@@ -403,6 +403,9 @@ pub struct ScenarioSpec {
     /// `[pid]`: the cascaded PID baseline.
     #[serde(default)]
     pub pid: PidGains,
+    /// `[se3]`: geometric tracking on SE(3).
+    #[serde(default)]
+    pub se3: Se3Gains,
     /// `[allocation]`: how the rotors share a wrench they cannot all deliver.
     #[serde(default)]
     pub allocation: AllocationOptions,
@@ -470,6 +473,7 @@ pub(super) const TABLES: &[(&str, &[&str])] = &[
     ("observer", &[]),
     ("limits", &[]),
     ("pid", &[]),
+    ("se3", &[]),
     ("allocation", &[]),
     ("sensor_noise", &[]),
     ("topp", &[]),

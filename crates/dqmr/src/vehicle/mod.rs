@@ -251,6 +251,28 @@ impl Vehicle {
         }
     }
 
+    /// Refuses, naming `needed_by`, unless the rotors can push along the body z axis and turn
+    /// the vehicle about each of its axes independently (`f_z`, `τ_x`, `τ_y`, `τ_z` in the range
+    /// of `A`): what an underactuated controller asks of a quadrotor, a coplanar airframe, and
+    /// of a fully actuated one too.
+    pub fn require_thrust_and_torques(&self, needed_by: &str) -> Result<()> {
+        let used = DMatrix::from_fn(6, self.rotors.len(), |i, j| self.a[(i, j)]);
+        let svd = used.svd(true, false);
+        let u = svd.u.as_ref().expect("U asked for");
+        let range: Vec<_> = (0..svd.singular_values.len()).filter(|&k| svd.singular_values[k] > RANK_TOL * self.singular_values[0]).map(|k| u.column(k)).collect();
+        let missing = [(2, "a thrust along body z"), (3, "a roll torque"), (4, "a pitch torque"), (5, "a yaw torque")].into_iter().find(|(k, _)| {
+            let e = nalgebra::DVector::from_fn(6, |i, _| if i == *k { 1.0 } else { 0.0 });
+            let projected = range.iter().fold(nalgebra::DVector::zeros(6), |p, c| p + c * c.dot(&e));
+            (e - projected).norm() > 1e-6
+        });
+        match missing {
+            None => Ok(()),
+            Some((_, what)) => {
+                Err(Error::field("vehicle.rotors", format!("{} (rank {})", self.name, self.rank), format!("rotors that can make {what} on their own (needed by {needed_by})")))
+            }
+        }
+    }
+
     /// Body wrench `A w²` of the rotor speeds squared (thrust and rotor drag torque only).
     #[inline]
     pub fn wrench(&self, speeds_squared: &RotorVector) -> Wrench {

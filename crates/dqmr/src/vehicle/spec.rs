@@ -28,6 +28,30 @@ pub mod neo11 {
     pub const TILTED_CANT_DEG: f64 = 20.0;
 }
 
+/// The Crazyflie 2.x as RotorPy ships it (`rotorpy/vehicles/crazyflie_params.py`: Förster,
+/// "System Identification of the Crazyflie 2.0 Nano Quadrocopter", 2015, and Bitcraze's thrust
+/// measurements; docs/vehicles.md): an X quadrotor of 30 g.
+pub mod crazyflie {
+    #![allow(missing_docs)]
+    pub const MASS: f64 = 0.03;
+    pub const INERTIA: [f64; 3] = [1.43e-5, 1.43e-5, 2.89e-5];
+    pub const ARM: f64 = 0.043;
+    /// RotorPy's rotors 1 to 4: front left, front right, back right, back left.
+    pub const ARM_ANGLES_DEG: [f64; 4] = [45.0, -45.0, -135.0, 135.0];
+    /// RotorPy's `rotor_directions` [1, −1, 1, −1] make +z yaw torque on rotors 1 and 3, the
+    /// reaction of a clockwise rotor.
+    pub const SPINS: [super::Spin; 4] = [super::Spin::Cw, super::Spin::Ccw, super::Spin::Cw, super::Spin::Ccw];
+    /// `k_eta`, N s².
+    pub const K_F: f64 = 2.3e-8;
+    /// `k_m / k_eta` = 7.8e-10 / 2.3e-8, m.
+    pub const K_M: f64 = 7.8e-10 / 2.3e-8;
+    pub const W_MAX: f64 = 2500.0;
+    /// `tau_m`, s.
+    pub const TAU: f64 = 0.072;
+    /// `k_d`, the rotor drag, N/(rad/s · m/s).
+    pub const DRAG: f64 = 10.2506e-7;
+}
+
 /// Inertia as given in a file: the diagonal `[Jxx, Jyy, Jzz]`, the full matrix, or `"rotors"`
 /// for RotorS' Neo 11 moments as published (not a rigid body's: see [`VehicleSpec`]).
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -207,13 +231,14 @@ pub struct VehicleSpec {
     /// default 20).
     #[schemars(extend("unit" = "deg", "minimum" = 0.0, "exclusiveMaximum" = 90.0))]
     pub cant_deg: Option<f64>,
-    /// Distance from the centre to each hub (presets only; default 0.2895).
+    /// Distance from the centre to each hub (presets only; default 0.2895, the Crazyflie's 0.043).
     #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
     pub arm_length: Option<f64>,
-    /// Mass (presets: 3.42).
+    /// Mass (presets: 3.42; the Crazyflie's 0.03).
     #[schemars(extend("unit" = "kg", "exclusiveMinimum" = 0.0))]
     pub mass: Option<f64>,
-    /// Inertia about the centre of mass, body frame (presets: [0.0609, 0.0688, 0.1297]).
+    /// Inertia about the centre of mass, body frame (presets: [0.0609, 0.0688, 0.1297]; the
+    /// Crazyflie's [1.43e-5, 1.43e-5, 2.89e-5]).
     pub inertia: Option<InertiaSpec>,
     #[serde(flatten)]
     #[allow(missing_docs)]
@@ -223,7 +248,7 @@ pub struct VehicleSpec {
 }
 
 /// The preset airframes, by name.
-pub const PRESETS: [&str; 3] = ["neo11", "neo11-tilted", "hex-coplanar"];
+pub const PRESETS: [&str; 4] = ["neo11", "neo11-tilted", "hex-coplanar", "crazyflie"];
 
 impl VehicleSpec {
     /// Parses a TOML vehicle description: a vehicle file's keys, or a file holding a
@@ -256,6 +281,9 @@ impl VehicleSpec {
     }
 
     fn preset_parts(&self, preset: &str) -> Result<(String, Vec<Rotor>, f64, Matrix3<f64>)> {
+        if preset == "crazyflie" {
+            return self.quadrotor_parts(preset);
+        }
         let cant_deg = match preset {
             "neo11" | "hex-coplanar" if self.cant_deg.is_some() => {
                 return Err(Error::field(
@@ -277,6 +305,37 @@ impl VehicleSpec {
         let inertia = self.inertia.as_ref().map(InertiaSpec::matrix).unwrap_or_else(|| Matrix3::from_diagonal(&Vector3::from(neo11::INERTIA)));
         let m = &self.motor;
         let rotors = hexarotor(arm, cant_deg.to_radians(), &m.or(&neo11_motor()))?;
+        Ok((preset.to_string(), rotors, mass, inertia))
+    }
+}
+
+impl VehicleSpec {
+    /// The Crazyflie: its rotors flat on an X, every override but a cant taken.
+    fn quadrotor_parts(&self, preset: &str) -> Result<(String, Vec<Rotor>, f64, Matrix3<f64>)> {
+        if let Some(cant) = self.cant_deg {
+            return Err(Error::field("vehicle.cant_deg", cant, format!("no cant_deg for preset '{preset}' (its rotors are flat)")));
+        }
+        let arm = positive("vehicle.arm_length", self.arm_length.unwrap_or(crazyflie::ARM))?;
+        let mass = self.mass.unwrap_or(crazyflie::MASS);
+        let inertia = self.inertia.as_ref().map(InertiaSpec::matrix).unwrap_or_else(|| Matrix3::from_diagonal(&Vector3::from(crazyflie::INERTIA)));
+        let motor = self.motor.or(&MotorSpec {
+            k_f: Some(crazyflie::K_F),
+            k_m: Some(crazyflie::K_M),
+            w_min: Some(0.0),
+            w_max: Some(crazyflie::W_MAX),
+            tau_up: Some(crazyflie::TAU),
+            tau_down: Some(crazyflie::TAU),
+            drag: Some(crazyflie::DRAG),
+        });
+        let rotors = crazyflie::ARM_ANGLES_DEG
+            .iter()
+            .zip(crazyflie::SPINS)
+            .enumerate()
+            .map(|(i, (deg, spin))| {
+                let th = deg.to_radians();
+                motor_rotor(&format!("vehicle.rotors[{i}]"), Vector3::new(th.cos(), th.sin(), 0.0) * arm, Vector3::z(), spin, &motor)
+            })
+            .collect::<Result<Vec<_>>>()?;
         Ok((preset.to_string(), rotors, mass, inertia))
     }
 }

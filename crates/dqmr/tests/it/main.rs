@@ -13,3 +13,4 @@ mod pid;
 mod recovery;
 mod regulation;
 mod scenario_format;
+mod se3;
