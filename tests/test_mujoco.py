@@ -368,3 +368,25 @@ def test_recovery_holds_its_targets_on_mujoco(case):
     after = optimal["t"] >= scenario.after_release
     assert optimal["saturated"][after].mean() < 0.005
     assert m["completion_time_s"] <= scenario.nominal_end_time + 0.05, m
+
+
+def test_se3_flights_of_a_quadrotor_and_a_coplanar_hexarotor_agree_with_the_native_backend():
+    # SE(3) tracking on MuJoCo. The Crazyflie on the calm spiral: 40 µm apart at most (measured);
+    # the coplanar hexarotor on the paper's experiment, held and released, within the tilted
+    # airframes' tolerances (measured 4.7 mm, 1.2 mm, 1.7 mm). (The Crazyflie's catch-up after the
+    # hold cuts across the spiral, where the plants' millimetres decide when its foot point
+    # jumps a loop, and Δ parts by a loop for a moment.)
+    base = dqmr.Scenario.paper().spec
+    for vehicle, calm, (position, lam, delta) in (
+        ("crazyflie", True, (1e-4, 1e-4, 1e-4)),
+        ("hex-coplanar", False, (0.01, 0.005, 0.02)),
+    ):
+        spec = copy.deepcopy(base)
+        spec.update(vehicle={"preset": vehicle}, controllers=["se3"], **({"disturbances": []} if calm else {}))
+        s = dqmr.Scenario(spec)
+        m, n = mb.fly(s, "se3"), s.fly("se3")
+        assert m["error"] is None and len(m["t"]) == len(n["t"])
+        assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < position, vehicle
+        assert np.abs(m["lambda"] - n["lambda"]).max() < lam, vehicle
+        assert np.abs(m["delta"] - n["delta"]).max() < delta, vehicle
+        assert m["metrics"]["completion_time_s"] == pytest.approx(n["metrics"]["completion_time_s"], abs=0.01)

@@ -31,8 +31,8 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str
         raise ValueError(
             f"vehicle.inertia = {np.round(np.diag(J), 6).tolist()}: MuJoCo needs principal moments with A + B >= C, "
             f"which every rigid body satisfies; these have {moments[0] + moments[1]:.4g} < {moments[2]:.4g} "
-            "(RotorS' Neo 11 values, inertia = \"rotors\", break it: leave inertia out for the presets' rigid-body "
-            "moments [0.0609, 0.0688, 0.1297], or give a physical inertia)"
+            "(published moments often break it, RotorS' Neo 11 (inertia = \"rotors\") and RotorPy's Crazyflie among "
+            "them: leave inertia out for a preset's rigid-body moments, or give a physical inertia)"
         )
     spins = vehicle.spins
     w_min, w_max = vehicle.speed_limits

@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 
 mod spec;
 
-pub use spec::{neo11, InertiaSpec, MotorSpec, RotorSpec, RotorsInertia, VehicleSpec, PRESETS};
+pub use spec::{crazyflie, neo11, InertiaSpec, MotorSpec, RotorSpec, RotorsInertia, VehicleSpec, PRESETS};
 
 /// Most rotors a vehicle may have. Per-step vectors are this long so that nothing allocates;
 /// entries past [`Vehicle::n_rotors`] are zero.
@@ -447,6 +447,11 @@ mod tests {
             assert_eq!(v.rank(), 6, "{name}");
             assert!(v.require_full_actuation("test").is_ok());
         }
+        // The Crazyflie's moments are RotorPy's with Jzz lowered to the nearest rigid body's.
+        let quad = Vehicle::preset("crazyflie").unwrap();
+        let [jxx, jyy, jzz] = crazyflie::ROTORPY_INERTIA;
+        assert_eq!(quad.rank(), 4);
+        assert!(quad.inertia()[(2, 2)] == jxx + jyy && (jzz - quad.inertia()[(2, 2)]) / jzz < 0.011);
         let flat = Vehicle::preset("hex-coplanar").unwrap();
         assert_eq!(flat.rank(), 4);
         let err = flat.require_full_actuation("maneuver regulation").unwrap_err();

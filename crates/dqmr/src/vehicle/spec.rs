@@ -34,7 +34,11 @@ pub mod neo11 {
 pub mod crazyflie {
     #![allow(missing_docs)]
     pub const MASS: f64 = 0.03;
-    pub const INERTIA: [f64; 3] = [1.43e-5, 1.43e-5, 2.89e-5];
+    /// RotorPy's principal moments, kg m². Jzz > Jxx + Jyy, as the Neo 11's: no rigid body has
+    /// them, and MuJoCo refuses them.
+    pub const ROTORPY_INERTIA: [f64; 3] = [1.43e-5, 1.43e-5, 2.89e-5];
+    /// The preset's: RotorPy's with Jzz lowered to Jxx + Jyy (1% less), the nearest rigid body's.
+    pub const INERTIA: [f64; 3] = [1.43e-5, 1.43e-5, 1.43e-5 + 1.43e-5];
     pub const ARM: f64 = 0.043;
     /// RotorPy's rotors 1 to 4: front left, front right, back right, back left.
     pub const ARM_ANGLES_DEG: [f64; 4] = [45.0, -45.0, -135.0, 135.0];
