@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 
 mod spec;
 
-pub use spec::{crazyflie, neo11, InertiaSpec, MotorSpec, RotorSpec, RotorsInertia, VehicleSpec, PRESETS};
+pub use spec::{crazyflie, neo11, x500, InertiaSpec, MotorSpec, Quadrotor, RotorSpec, RotorsInertia, VehicleSpec, PRESETS};
 
 /// Most rotors a vehicle may have. Per-step vectors are this long so that nothing allocates;
 /// entries past [`Vehicle::n_rotors`] are zero.
@@ -200,7 +200,8 @@ impl Vehicle {
         Ok(Vehicle { name: name.to_string(), mass, inertia, rotors, a, singular_values, rank })
     }
 
-    /// A named preset with its defaults: `neo11`, `neo11-tilted`, `hex-coplanar`.
+    /// A named preset with its defaults: `neo11`, `neo11-tilted`, `hex-coplanar`, `crazyflie`,
+    /// `x500` ([`PRESETS`]).
     pub fn preset(name: &str) -> Result<Self> {
         VehicleSpec { preset: Some(name.to_string()), ..Default::default() }.build()
     }
@@ -452,6 +453,12 @@ mod tests {
         let [jxx, jyy, jzz] = crazyflie::ROTORPY_INERTIA;
         assert_eq!(quad.rank(), 4);
         assert!(quad.inertia()[(2, 2)] == jxx + jyy && (jzz - quad.inertia()[(2, 2)]) / jzz < 0.011);
+        // A flat X hovers on four equal speeds, √(m g / 4 k_f): its arms and spins balance.
+        for (name, q) in [("crazyflie", crazyflie::AIRFRAME), ("x500", x500::AIRFRAME)] {
+            let w = Vehicle::preset(name).unwrap().hover_speeds_with_gravity(9.81).unwrap();
+            let expected = (q.mass * 9.81 / (4.0 * q.k_f)).sqrt();
+            assert!((0..4).all(|i| (w[i] - expected).abs() < 1e-9 * expected), "{name}: {w:?} vs {expected}");
+        }
         let flat = Vehicle::preset("hex-coplanar").unwrap();
         assert_eq!(flat.rank(), 4);
         let err = flat.require_full_actuation("maneuver regulation").unwrap_err();

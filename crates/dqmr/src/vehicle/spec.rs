@@ -28,32 +28,84 @@ pub mod neo11 {
     pub const TILTED_CANT_DEG: f64 = 20.0;
 }
 
+/// A flat quadrotor's published numbers, the presets `crazyflie` and `x500` (docs/vehicles.md).
+#[derive(Clone, Copy, Debug)]
+pub struct Quadrotor {
+    /// kg.
+    pub mass: f64,
+    /// Principal moments, kg m².
+    pub inertia: [f64; 3],
+    /// Centre to hub, m.
+    pub arm: f64,
+    /// Each arm's direction from the body x axis, rotor by rotor, degrees.
+    pub arm_angles_deg: [f64; 4],
+    /// Each rotor's spin.
+    pub spins: [Spin; 4],
+    /// Thrust coefficient, N s².
+    pub k_f: f64,
+    /// Drag torque per thrust, m.
+    pub k_m: f64,
+    /// rad/s.
+    pub w_max: f64,
+    /// Motor time constants speeding up and slowing down, s.
+    pub tau_up: f64,
+    #[allow(missing_docs)]
+    pub tau_down: f64,
+    /// Rotor drag, N/(rad/s · m/s).
+    pub drag: f64,
+}
+
 /// The Crazyflie 2.x as RotorPy ships it (`rotorpy/vehicles/crazyflie_params.py`: Förster,
 /// "System Identification of the Crazyflie 2.0 Nano Quadrocopter", 2015, and Bitcraze's thrust
 /// measurements; docs/vehicles.md): an X quadrotor of 30 g.
 pub mod crazyflie {
-    #![allow(missing_docs)]
-    pub const MASS: f64 = 0.03;
+    use super::{Quadrotor, Spin};
+
     /// RotorPy's principal moments, kg m². Jzz > Jxx + Jyy, as the Neo 11's: no rigid body has
     /// them, and MuJoCo refuses them.
     pub const ROTORPY_INERTIA: [f64; 3] = [1.43e-5, 1.43e-5, 2.89e-5];
-    /// The preset's: RotorPy's with Jzz lowered to Jxx + Jyy (1% less), the nearest rigid body's.
-    pub const INERTIA: [f64; 3] = [1.43e-5, 1.43e-5, 1.43e-5 + 1.43e-5];
-    pub const ARM: f64 = 0.043;
-    /// RotorPy's rotors 1 to 4: front left, front right, back right, back left.
-    pub const ARM_ANGLES_DEG: [f64; 4] = [45.0, -45.0, -135.0, 135.0];
-    /// RotorPy's `rotor_directions` [1, −1, 1, −1] make +z yaw torque on rotors 1 and 3, the
-    /// reaction of a clockwise rotor.
-    pub const SPINS: [super::Spin; 4] = [super::Spin::Cw, super::Spin::Ccw, super::Spin::Cw, super::Spin::Ccw];
-    /// `k_eta`, N s².
-    pub const K_F: f64 = 2.3e-8;
-    /// `k_m / k_eta` = 7.8e-10 / 2.3e-8, m.
-    pub const K_M: f64 = 7.8e-10 / 2.3e-8;
-    pub const W_MAX: f64 = 2500.0;
-    /// `tau_m`, s.
-    pub const TAU: f64 = 0.072;
-    /// `k_d`, the rotor drag, N/(rad/s · m/s).
-    pub const DRAG: f64 = 10.2506e-7;
+
+    /// RotorPy's numbers, its rotors 1 to 4 front left, front right, back right, back left; its
+    /// `rotor_directions` [1, −1, 1, −1] make +z yaw torque on rotors 1 and 3, the reaction of a
+    /// clockwise rotor. The moments are RotorPy's with Jzz lowered to Jxx + Jyy (1% less), the
+    /// nearest rigid body's; `k_m` is RotorPy's `k_m / k_eta`.
+    pub const AIRFRAME: Quadrotor = Quadrotor {
+        mass: 0.03,
+        inertia: [1.43e-5, 1.43e-5, 1.43e-5 + 1.43e-5],
+        arm: 0.043,
+        arm_angles_deg: [45.0, -45.0, -135.0, 135.0],
+        spins: [Spin::Cw, Spin::Ccw, Spin::Cw, Spin::Ccw],
+        k_f: 2.3e-8,
+        k_m: 7.8e-10 / 2.3e-8,
+        w_max: 2500.0,
+        tau_up: 0.072,
+        tau_down: 0.072,
+        drag: 10.2506e-7,
+    };
+}
+
+/// PX4's X500 in its Gazebo simulation (`PX4-gazebo-models`, `models/x500` and `x500_base`):
+/// the 2 kg class of quadrotor PX4 flies (docs/vehicles.md).
+pub mod x500 {
+    use super::{Quadrotor, Spin};
+
+    /// The base link's mass and moments (the four 16 g rotor links left out), rotors 0 to 3 at
+    /// (±0.174, ∓0.174) m as the model places them, its motor model's constants
+    /// (`motorConstant`, `momentConstant`, `maxRotVelocity`, `timeConstantUp`/`Down`,
+    /// `rotorDragCoefficient`).
+    pub const AIRFRAME: Quadrotor = Quadrotor {
+        mass: 2.0,
+        inertia: [0.02166666666666667, 0.02166666666666667, 0.04],
+        arm: 0.24607315985291906, // 0.174 √2
+        arm_angles_deg: [-45.0, 135.0, 45.0, -135.0],
+        spins: [Spin::Ccw, Spin::Ccw, Spin::Cw, Spin::Cw],
+        k_f: 8.54858e-6,
+        k_m: 0.016,
+        w_max: 1000.0,
+        tau_up: 0.0125,
+        tau_down: 0.025,
+        drag: 8.06428e-5,
+    };
 }
 
 /// Inertia as given in a file: the diagonal `[Jxx, Jyy, Jzz]`, the full matrix, or `"rotors"`
@@ -235,14 +287,15 @@ pub struct VehicleSpec {
     /// default 20).
     #[schemars(extend("unit" = "deg", "minimum" = 0.0, "exclusiveMaximum" = 90.0))]
     pub cant_deg: Option<f64>,
-    /// Distance from the centre to each hub (presets only; default 0.2895, the Crazyflie's 0.043).
+    /// Distance from the centre to each hub (presets only; the Neo 11s' 0.2895, the Crazyflie's
+    /// 0.043, the X500's 0.246).
     #[schemars(extend("unit" = "m", "exclusiveMinimum" = 0.0))]
     pub arm_length: Option<f64>,
-    /// Mass (presets: 3.42; the Crazyflie's 0.03).
+    /// Mass (presets: the Neo 11s' 3.42, the Crazyflie's 0.03, the X500's 2.0).
     #[schemars(extend("unit" = "kg", "exclusiveMinimum" = 0.0))]
     pub mass: Option<f64>,
-    /// Inertia about the centre of mass, body frame (presets: [0.0609, 0.0688, 0.1297]; the
-    /// Crazyflie's [1.43e-5, 1.43e-5, 2.89e-5]).
+    /// Inertia about the centre of mass, body frame (presets: the Neo 11s' [0.0609, 0.0688,
+    /// 0.1297], the Crazyflie's [1.43e-5, 1.43e-5, 2.86e-5], the X500's [0.0217, 0.0217, 0.04]).
     pub inertia: Option<InertiaSpec>,
     #[serde(flatten)]
     #[allow(missing_docs)]
@@ -252,7 +305,7 @@ pub struct VehicleSpec {
 }
 
 /// The preset airframes, by name.
-pub const PRESETS: [&str; 4] = ["neo11", "neo11-tilted", "hex-coplanar", "crazyflie"];
+pub const PRESETS: [&str; 5] = ["neo11", "neo11-tilted", "hex-coplanar", "crazyflie", "x500"];
 
 impl VehicleSpec {
     /// Parses a TOML vehicle description: a vehicle file's keys, or a file holding a
@@ -285,8 +338,10 @@ impl VehicleSpec {
     }
 
     fn preset_parts(&self, preset: &str) -> Result<(String, Vec<Rotor>, f64, Matrix3<f64>)> {
-        if preset == "crazyflie" {
-            return self.quadrotor_parts(preset);
+        match preset {
+            "crazyflie" => return self.quadrotor_parts(preset, &crazyflie::AIRFRAME),
+            "x500" => return self.quadrotor_parts(preset, &x500::AIRFRAME),
+            _ => {}
         }
         let cant_deg = match preset {
             "neo11" | "hex-coplanar" if self.cant_deg.is_some() => {
@@ -314,26 +369,27 @@ impl VehicleSpec {
 }
 
 impl VehicleSpec {
-    /// The Crazyflie: its rotors flat on an X, every override but a cant taken.
-    fn quadrotor_parts(&self, preset: &str) -> Result<(String, Vec<Rotor>, f64, Matrix3<f64>)> {
+    /// A flat quadrotor preset: its rotors on an X, every override but a cant taken.
+    fn quadrotor_parts(&self, preset: &str, q: &Quadrotor) -> Result<(String, Vec<Rotor>, f64, Matrix3<f64>)> {
         if let Some(cant) = self.cant_deg {
             return Err(Error::field("vehicle.cant_deg", cant, format!("no cant_deg for preset '{preset}' (its rotors are flat)")));
         }
-        let arm = positive("vehicle.arm_length", self.arm_length.unwrap_or(crazyflie::ARM))?;
-        let mass = self.mass.unwrap_or(crazyflie::MASS);
-        let inertia = self.inertia.as_ref().map(InertiaSpec::matrix).unwrap_or_else(|| Matrix3::from_diagonal(&Vector3::from(crazyflie::INERTIA)));
+        let arm = positive("vehicle.arm_length", self.arm_length.unwrap_or(q.arm))?;
+        let mass = self.mass.unwrap_or(q.mass);
+        let inertia = self.inertia.as_ref().map(InertiaSpec::matrix).unwrap_or_else(|| Matrix3::from_diagonal(&Vector3::from(q.inertia)));
         let motor = self.motor.or(&MotorSpec {
-            k_f: Some(crazyflie::K_F),
-            k_m: Some(crazyflie::K_M),
+            k_f: Some(q.k_f),
+            k_m: Some(q.k_m),
             w_min: Some(0.0),
-            w_max: Some(crazyflie::W_MAX),
-            tau_up: Some(crazyflie::TAU),
-            tau_down: Some(crazyflie::TAU),
-            drag: Some(crazyflie::DRAG),
+            w_max: Some(q.w_max),
+            tau_up: Some(q.tau_up),
+            tau_down: Some(q.tau_down),
+            drag: Some(q.drag),
         });
-        let rotors = crazyflie::ARM_ANGLES_DEG
+        let rotors = q
+            .arm_angles_deg
             .iter()
-            .zip(crazyflie::SPINS)
+            .zip(q.spins)
             .enumerate()
             .map(|(i, (deg, spin))| {
                 let th = deg.to_radians();
