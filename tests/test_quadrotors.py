@@ -12,11 +12,11 @@ BUNDLED = ["paper", "circle-heading", "helix-heading", "lemniscate-heading", "sp
 IDEAL = {"tau_up": 0.0, "tau_down": 0.0, "drag": 0.0}
 
 
-def _fly(name: str, vehicle: dict) -> dict:
+def _fly(name: str, vehicle: dict, controller: str = "se3") -> dict:
     spec = copy.deepcopy(dqmr.Scenario.bundled(name).resolved)
-    spec.update(vehicle=vehicle, controllers=["se3"], observer={"controllers": []})
-    f = dqmr.Scenario(spec).fly("se3")
-    assert f["status"] == "ok" and f["metrics"]["completion_time_s"] is not None, (name, vehicle, f["error"])
+    spec.update(vehicle=vehicle, controllers=[controller], observer={"controllers": []})
+    f = dqmr.Scenario(spec).fly(controller)
+    assert f["status"] == "ok" and f["metrics"]["completion_time_s"] is not None, (name, vehicle, controller, f["error"])
     return f["metrics"]
 
 
@@ -33,3 +33,12 @@ def test_quadrotors_and_a_coplanar_hexarotor_fly_every_bundled_scenario(name):
         assert abs(flown["crazyflie"]["lambda_max_m"] - flown["hex-coplanar"]["lambda_max_m"]) < 5e-4
         ideal = [_fly(name, {"preset": preset, **IDEAL})["lambda_max_m"] for preset in ("crazyflie", "x500")]
         assert abs(ideal[0] - ideal[1]) < 1e-5, ideal
+
+
+@pytest.mark.parametrize("name", BUNDLED)
+def test_maneuver_regulation_on_se3_flies_every_bundled_scenario_on_the_path(name):
+    # se3-regulation on the Crazyflie: to the end of each, and never further from the path than
+    # se3 is (the reference waits for the vehicle: on the held scenarios a tenth of se3's λ).
+    tracking, regulating = _fly(name, {"preset": "crazyflie"}), _fly(name, {"preset": "crazyflie"}, "se3-regulation")
+    assert regulating["lambda_max_m"] <= tracking["lambda_max_m"] + 1e-4, (regulating["lambda_max_m"], tracking["lambda_max_m"])
+    assert regulating["lambda_max_m"] < 0.05

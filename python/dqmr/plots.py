@@ -32,6 +32,7 @@ COLORS = {
     "recovery-paper": "#9467bd",
     "recovery-optimal": "#8c564b",
     "se3": "#e377c2",
+    "se3-regulation": "#bcbd22",
 }
 LABELS = {
     "tracking": "PD tracking",
@@ -42,9 +43,10 @@ LABELS = {
     "recovery-paper": "MR + recovery (32) as printed",
     "recovery-optimal": "time-optimal recovery",
     "se3": "SE(3) tracking",
+    "se3-regulation": "maneuver regulation on SE(3)",
 }
 #: Colours for controllers of one's own, given in the order they are first drawn.
-_OWN_COLORS = ("#e377c2", "#bcbd22", "#7f7f7f", "#17becf", "#aec7e8", "#ffbb78")
+_OWN_COLORS = ("#7f7f7f", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5")
 
 
 def color(name: str) -> str:
@@ -85,6 +87,7 @@ DASHES = {
     "recovery": (0, (1, 1.2)),
     "recovery-paper": (0, (4, 1.5, 1, 1.5)),
     "se3": (0, (3, 1, 1, 1, 1, 1)),
+    "se3-regulation": (0, (1, 1, 3, 1)),
 }
 #: Colours of the rotors in :func:`rotor_speeds` (Okabe and Ito's, told apart with colour-vision
 #: deficiencies), ordered so that the opposite rotors of a hexarotor, which often turn at the same

@@ -28,7 +28,7 @@ use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::outputs::ZVector;
 use crate::path::JetMemo;
-use crate::reference::{PoseJet, Reference};
+use crate::reference::{PoseJet, Reference, TimeLaw};
 use crate::vehicle::Vehicle;
 use nalgebra::{SMatrix, UnitQuaternion, Vector3, Vector6};
 
@@ -135,10 +135,34 @@ impl Default for RegulationOptions {
 /// which the next search starts (`τ*_prev + rate · Δt`, a first-order guess where the previous
 /// τ* alone is a zeroth-order one: Newton then needs one step fewer; docs/control.md).
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Searched {
+pub(crate) struct Searched {
     t: f64,
     tau_star: f64,
     rate: f64,
+}
+
+/// Eq. (28)'s search, warm-started: the local minimum of `phi` (φ, φ', φ'' of τ) within
+/// `window` of the previous τ* (`last`), from where it was heading, inside the schedule (kept
+/// [`START_OFFSET`] past t0); before t0 the reference is the hover, τ* = t.
+pub(crate) fn warm_started(last: Option<Searched>, t: f64, law: &TimeLaw, window: f64, steps: usize, phi: impl FnMut(f64) -> (f64, f64, f64)) -> Searched {
+    if t < law.t0() {
+        return Searched { t, tau_star: t, rate: 1.0 };
+    }
+    // A schedule shorter than the offset (an absurd speed) leaves one point to search.
+    let (lo_bound, hi_bound) = (law.t0() + START_OFFSET, law.end_time().max(law.t0() + START_OFFSET));
+    let last = last.unwrap_or(Searched { t, tau_star: t, rate: 0.0 });
+    let prev = last.tau_star.clamp(lo_bound, hi_bound);
+    let (lo, hi) = ((prev - window).max(lo_bound), (prev + window).min(hi_bound));
+    let tau = super::local_minimum((prev + last.rate * (t - last.t)).clamp(lo, hi), lo, hi, steps, phi);
+    let rate = if t > last.t { (tau - last.tau_star) / (t - last.t) } else { last.rate };
+    Searched { t, tau_star: tau, rate }
+}
+
+impl Searched {
+    /// The τ* found.
+    pub(crate) fn tau_star(&self) -> f64 {
+        self.tau_star
+    }
 }
 
 /// τ* is kept this far past t0, inside the ramp where σ'' > 0: at t0 itself μ_d = 0 and a
@@ -224,16 +248,6 @@ impl Regulation {
     /// is the hover: τ* = t.
     pub fn search(&mut self, t: f64, chart: &Chart, z: &ZVector) -> f64 {
         let law = self.reference.time_law();
-        if t < law.t0() {
-            self.searched = Some(Searched { t, tau_star: t, rate: 1.0 });
-            return t;
-        }
-        // A schedule shorter than the offset (an absurd speed) leaves one point to search.
-        let (lo_bound, hi_bound) = (law.t0() + START_OFFSET, law.end_time().max(law.t0() + START_OFFSET));
-        let last = self.searched.unwrap_or(Searched { t, tau_star: t, rate: 0.0 });
-        let prev = last.tau_star.clamp(lo_bound, hi_bound);
-        let w = self.options.window;
-        let (lo, hi) = ((prev - w).max(lo_bound), (prev + w).min(hi_bound));
         // φ(τ) = ‖z − z_d(τ)‖²_P, φ' = −2 eᵀ P ż_d, φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d).
         let p = &self.p;
         let mut search = Search::new(&mut self.memo, self.reference.path(), self.options.newton_steps);
@@ -246,10 +260,9 @@ impl Regulation {
                 (p.dot(&e, &e), -2.0 * p.dot(&e, &zd), 2.0 * (p.dot(&zd, &zd) - p.dot(&e, &zdd)))
             })
         };
-        let tau = super::local_minimum((prev + last.rate * (t - last.t)).clamp(lo, hi), lo, hi, self.options.newton_steps, phi);
-        let rate = if t > last.t { (tau - last.tau_star) / (t - last.t) } else { last.rate };
-        self.searched = Some(Searched { t, tau_star: tau, rate });
-        tau
+        let searched = warm_started(self.searched, t, law, self.options.window, self.options.newton_steps, phi);
+        self.searched = Some(searched);
+        searched.tau_star
     }
 
     /// The reference's jet at `tau` ([`JetMemo::at`]).

@@ -17,13 +17,21 @@
 //! The rates are fed forward as RotorPy's `SE3Control` does (yaw rate only): Lee's full
 //! `Ω_c` needs the jerk of the force, which the feedback makes noisy. The wrench `(T e₃, τ)` is
 //! allocated to the rotors within their limits.
+//!
+//! `se3-regulation` is maneuver regulation on SE(3) (as Spedicato et al. 2016 fly a VTOL
+//! quadrotor along a circle): the reference time is τ*, the local minimum near the previous one
+//! of the distance from position and velocity to the whole trajectory,
+//! `φ(τ) = ‖[p − p_d(τ); v − v_d(τ)]‖²_P`, P the position loop's Lyapunov matrix (as (28) has
+//! the linearized outputs' for the fully actuated vehicle; the attitude is not a target of its
+//! own here), and the law above runs on the reference at τ*.
 
-use super::{Command, Controller};
+use super::regulation::{warm_started, Searched};
+use super::{Command, Controller, RegulationOptions};
 use crate::allocation::{AllocationOptions, Allocator};
 use crate::chart::Chart;
 use crate::dynamics::{RigidBody, State};
 use crate::error::{positive, Error, Result};
-use crate::reference::Reference;
+use crate::reference::{Reference, TimeLaw};
 use crate::vehicle::{Vehicle, Wrench};
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
@@ -60,13 +68,14 @@ impl Se3Gains {
     }
 }
 
-/// The geometric tracker.
+/// The geometric tracker, at τ = t or at maneuver regulation's τ*.
 #[derive(Clone, Debug)]
 pub struct Se3 {
     body: RigidBody,
     allocator: Allocator,
     gains: Se3Gains,
     reference: Reference,
+    regulation: Option<(RegulationOptions, Option<Searched>)>,
 }
 
 impl Se3 {
@@ -75,12 +84,43 @@ impl Se3 {
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, gains: Se3Gains, reference: Reference) -> Result<Self> {
         vehicle.require_thrust_and_torques("SE(3) tracking")?;
         gains.validate()?;
-        Ok(Se3 { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights), gains, reference })
+        Ok(Se3 { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights), gains, reference, regulation: None })
     }
 
-    /// The body wrench of the law at `x` for the reference at `τ = t`.
-    pub fn wrench(&self, t: f64, x: &State) -> Result<Wrench> {
-        let d = self.reference.motion(t);
+    /// Maneuver regulation on SE(3): the reference at τ*, searched as `options` say (`[regulation]`
+    /// window and Newton steps; its feedforward switch does not apply).
+    pub fn regulating(self, options: RegulationOptions) -> Self {
+        Se3 { regulation: Some((options, None)), ..self }
+    }
+
+    /// `φ(τ)`, `φ'` and `φ''` of the distance from `(p, v)` to the trajectory at τ, in the
+    /// position loop's Lyapunov metric (the closed-form P of [`super::lyapunov_p`], per axis):
+    /// `φ' = −2 eᵀ P ż_d`, `φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d)`, `z_d = [p_d; v_d]`.
+    pub fn distance(&self, tau: f64, x: &State) -> (f64, f64, f64) {
+        let [k, d] = self.gains.position;
+        let (a, b, c) = ((1.0 + k) / (2.0 * d) + d / (2.0 * k), 1.0 / (2.0 * k), (1.0 + k) / (2.0 * k * d));
+        let dot = |(up, uv): (Vector3<f64>, Vector3<f64>), (wp, wv): (Vector3<f64>, Vector3<f64>)| a * up.dot(&wp) + b * (up.dot(&wv) + uv.dot(&wp)) + c * uv.dot(&wv);
+        let timing = self.reference.time_law().at(tau);
+        let j = self.reference.path().position_jet(timing.s);
+        let (ds, dds) = (timing.ds, timing.dds);
+        let (v_d, a_d) = (j.d1 * ds, j.d2 * (ds * ds) + j.d1 * dds);
+        let jerk = j.d3 * (ds * ds * ds) + j.d2 * (3.0 * ds * dds);
+        let e = (x.position() - j.value, x.velocity_world() - v_d);
+        (dot(e, e), -2.0 * dot(e, (v_d, a_d)), 2.0 * (dot((v_d, a_d), (v_d, a_d)) - dot(e, (a_d, jerk))))
+    }
+
+    /// The reference time for `x` at `t`: t, or τ* (searched on, as the previous step left it).
+    fn reference_time(&mut self, t: f64, x: &State) -> f64 {
+        let Some((options, last)) = self.regulation else { return t };
+        let law: TimeLaw = *self.reference.time_law();
+        let searched = warm_started(last, t, &law, options.window, options.newton_steps, |tau| self.distance(tau, x));
+        self.regulation = Some((options, Some(searched)));
+        searched.tau_star()
+    }
+
+    /// The body wrench of the law at `x` for the reference at `tau`.
+    pub fn wrench(&self, tau: f64, x: &State) -> Result<Wrench> {
+        let d = self.reference.motion(tau);
         let [k_x, k_v] = self.gains.position;
         let [k_r, k_w] = self.gains.attitude;
         let m = self.body.mass;
@@ -95,7 +135,7 @@ impl Se3 {
         let c1 = Vector3::new(psi.cos(), psi.sin(), 0.0);
         let b2 = b3.cross(&c1);
         if b2.norm() < 1e-9 {
-            return Err(Error::Infeasible(format!("SE(3) tracking at t = {t}: the force {:?} N lies along the heading, so no attitude has both", f.as_slice())));
+            return Err(Error::Infeasible(format!("SE(3) tracking at τ = {tau}: the force {:?} N lies along the heading, so no attitude has both", f.as_slice())));
         }
         let b2 = b2.normalize();
         let r_c = Matrix3::from_columns(&[b2.cross(&b3), b2, b3]);
@@ -124,8 +164,10 @@ impl Controller for Se3 {
         if !t.is_finite() {
             return Err(Error::field("t", t, "a finite time"));
         }
-        let allocation = self.allocator.allocate(&self.wrench(t, x)?);
-        Ok(Command::of(allocation, Vector6::repeat(f64::NAN), t, self.reference.time_law().at(t), Chart::world()))
+        let tau = self.reference_time(t, x);
+        let allocation = self.allocator.allocate(&self.wrench(tau, x)?);
+        let command = Command::of(allocation, Vector6::repeat(f64::NAN), tau, self.reference.time_law().at(tau), Chart::world());
+        Ok(Command { tau_star: if self.regulation.is_some() { tau } else { f64::NAN }, ..command })
     }
 
     fn fork(&self) -> Option<Box<dyn Controller>> {
@@ -151,6 +193,25 @@ mod tests {
         let (a, b) = (tilt * h, UnitQuaternion::from_scaled_axis(Vector3::new(0.1, 0.0, 0.7) * dt) * (tilt * h));
         let by_difference = (b.y.atan2(b.x) - a.y.atan2(a.x)) / dt;
         assert!((yaw_rate(&a, &Vector3::new(0.1, 0.0, 0.7)) - by_difference).abs() < 1e-5, "{by_difference}");
+    }
+
+    #[test]
+    fn the_distance_to_the_trajectory_has_the_derivatives_of_its_differences() {
+        // φ, φ', φ'' of maneuver regulation on SE(3) at a state off the paper's spiral, moving:
+        // φ' and φ'' against central differences of φ and φ' (step 1e-4 s), inside the ramp
+        // (σ'' ≠ 0) and after it.
+        let v = Vehicle::preset("crazyflie").unwrap();
+        let path = crate::path::tests::paper_spiral(40.0);
+        let law = TimeLaw::new(5.0, 2.0, 1.0, 40.0).unwrap();
+        let se3 = Se3::new(&v, 9.81, AllocationOptions::default(), Se3Gains::default(), Reference::new(path, law)).unwrap();
+        let x = State::from_pose(&Vector3::new(0.9, 0.3, 0.1), &UnitQuaternion::identity(), Vector3::zeros(), Vector3::new(0.2, 0.4, -0.1));
+        let h = 1e-4;
+        for tau in [6.0, 6.7, 12.0, 30.0] {
+            let (_, d1, d2) = se3.distance(tau, &x);
+            let (up, down) = (se3.distance(tau + h, &x), se3.distance(tau - h, &x));
+            assert!((d1 - (up.0 - down.0) / (2.0 * h)).abs() < 1e-6 * (1.0 + d1.abs()), "τ = {tau}: {d1}");
+            assert!((d2 - (up.1 - down.1) / (2.0 * h)).abs() < 1e-5 * (1.0 + d2.abs()), "τ = {tau}: {d2}");
+        }
     }
 
     #[test]

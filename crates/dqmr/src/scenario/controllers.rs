@@ -38,11 +38,14 @@ pub enum ControllerKind {
     /// Geometric tracking on SE(3) (Lee et al. 2010), for quadrotors and every airframe.
     #[serde(rename = "se3")]
     Se3,
+    /// Maneuver regulation on SE(3): the geometric law on the reference at τ*.
+    #[serde(rename = "se3-regulation")]
+    Se3Regulation,
 }
 
 impl ControllerKind {
     /// Every kind, in the order reports list them.
-    pub const ALL: [ControllerKind; 8] = [
+    pub const ALL: [ControllerKind; 9] = [
         ControllerKind::Tracking,
         ControllerKind::Pid,
         ControllerKind::Regulation,
@@ -51,6 +54,7 @@ impl ControllerKind {
         ControllerKind::RecoveryPaper,
         ControllerKind::RecoveryOptimal,
         ControllerKind::Se3,
+        ControllerKind::Se3Regulation,
     ];
 
     /// What a scenario flies when it names none: the paper's comparison (docs/paper.md).
@@ -68,13 +72,14 @@ impl ControllerKind {
             ControllerKind::RecoveryPaper => "recovery-paper",
             ControllerKind::RecoveryOptimal => "recovery-optimal",
             ControllerKind::Se3 => "se3",
+            ControllerKind::Se3Regulation => "se3-regulation",
         }
     }
 
     /// Whether the controller has linearized outputs for the disturbance observer to watch (all
-    /// but the PID, which has its integral, and SE(3) tracking).
+    /// but the PID, which has its integral, and the SE(3) controllers).
     pub fn observes(self) -> bool {
-        !matches!(self, ControllerKind::Pid | ControllerKind::Se3)
+        !matches!(self, ControllerKind::Pid | ControllerKind::Se3 | ControllerKind::Se3Regulation)
     }
 
     /// The kind of a name.
@@ -117,6 +122,7 @@ impl Scenario {
             ControllerKind::RecoveryPaper => regulation(self.regulation, Some(recovery(RecoveryVariant::Paper, rc.k_rc_paper.unwrap_or(rc.k_rc))?))?,
             ControllerKind::RecoveryOptimal => Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), self.progress()?)?.with_atlas(atlas)),
             ControllerKind::Se3 => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?),
+            ControllerKind::Se3Regulation => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?.regulating(self.regulation)),
         })
     }
 

@@ -1,6 +1,8 @@
 //! Geometric tracking on SE(3) (`se3`): a quadrotor and a coplanar hexarotor fly the paper's
 //! experiment, the law's step responses against its linearization, and what it refuses.
 
+use dqmr::allocation::AllocationOptions;
+use dqmr::control::Se3;
 use dqmr::flight;
 use dqmr::scenario::{ControllerKind, Scenario};
 
@@ -96,4 +98,28 @@ fn what_a_vehicle_cannot_do_is_refused_with_the_reason() {
     assert!(e.contains("vehicle.rotors") && e.contains("a yaw torque") && e.contains("SE(3) tracking"), "{e}");
     let e = Scenario::from_toml(&format!("{}\n[observer]\ncontrollers = [\"se3\"]\n", paper_text())).err().unwrap().to_string();
     assert!(e.contains("observer.controllers = se3"), "{e}");
+}
+
+#[test]
+fn maneuver_regulation_on_se3_waits_on_the_path() {
+    // se3-regulation on the Crazyflie through the paper's hold: the reference waits for the
+    // vehicle instead of running on, so λ after the release stays a tenth of se3's, and the
+    // delay grows as the fully actuated regulation's does (Δ max within 1% of regulation's on
+    // the tilted hexarotor, 12.3 m). Its τ* is the minimum of φ within the window around the
+    // previous one, checked against a scan every 1e-4 s at 30 steps of the flight.
+    let s = scenario(&text(CRAZYFLIE, true).replace("controllers = [\"se3\"]", "controllers = [\"se3\", \"se3-regulation\"]"));
+    let f = flight::fly(&s, ControllerKind::Se3Regulation).unwrap();
+    let (m, se3) = (&f.metrics, flight::fly(&s, ControllerKind::Se3).unwrap().metrics);
+    assert!(m.lambda_max_after_release_m < 0.1 * se3.lambda_max_after_release_m && m.completion_time_s.is_some(), "{m:?}");
+    let regulation = flight::fly(&Scenario::from_toml(&paper_text()).unwrap(), ControllerKind::Regulation).unwrap().metrics;
+    assert!((m.delta_max_m - regulation.delta_max_m).abs() < 0.01 * regulation.delta_max_m, "{} vs {}", m.delta_max_m, regulation.delta_max_m);
+    let law = Se3::new(s.vehicle(), s.spec().gravity, AllocationOptions::default(), s.spec().se3, s.reference().clone()).unwrap();
+    let (log, window, t0) = (&f.flight.log, s.spec().regulation.window, s.reference().time_law().t0());
+    let steps: Vec<usize> = (1..log.len()).step_by(log.len() / 30).filter(|&k| log.t[k] > t0 + window).collect();
+    for k in steps {
+        let (x, prev) = (&log.states[k], log.tau_star[k - 1]);
+        let scan = (0..=10_000).map(|i| prev - window + 2.0 * window * i as f64 / 10_000.0);
+        let best = scan.map(|tau| (tau, law.distance(tau, x).0)).fold((f64::NAN, f64::INFINITY), |b, c| if c.1 < b.1 { c } else { b });
+        assert!((log.tau_star[k] - best.0).abs() < 2e-4, "t = {}: τ* {} vs the scan's {}", log.t[k], log.tau_star[k], best.0);
+    }
 }
