@@ -26,7 +26,16 @@ from .trajectories import TimeLaw, read_waypoints
 from .vehicles import Vehicle
 
 #: Scenarios shipped with the package, by name.
-BUNDLED = ("paper", "paper-rotors", "circle-heading", "helix-heading", "lemniscate-heading", "yaw-ramp", "spiral-heading")
+BUNDLED = (
+    "paper",
+    "paper-rotors",
+    "paper-quadrotor",
+    "circle-heading",
+    "helix-heading",
+    "lemniscate-heading",
+    "yaw-ramp",
+    "spiral-heading",
+)
 
 
 #: Keys that say what kind of thing a table is: a table naming another one replaces the base's.
