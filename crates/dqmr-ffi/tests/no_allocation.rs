@@ -39,7 +39,7 @@ fn allocations() -> usize {
 #[test]
 fn control_steps_allocate_nothing() {
     let toml = CString::new(std::fs::read_to_string("../../scenarios/paper.toml").unwrap()).unwrap();
-    for name in ["tracking", "pid", "regulation", "regulation-30", "recovery", "recovery-paper", "recovery-optimal"] {
+    for name in ["tracking", "pid", "regulation", "regulation-30", "recovery", "recovery-paper", "recovery-optimal", "se3", "se3-regulation"] {
         let name_c = CString::new(name).unwrap();
         let (mut c, mut sim) = (std::ptr::null_mut(), std::ptr::null_mut());
         let before = allocations();
