@@ -147,7 +147,7 @@ test-c: $(DEPS)
 	export PKG_CONFIG_PATH=$(abspath $(C_PREFIX))/lib/pkgconfig; \
 	$(CC) -std=c11 -O2 -Wall -Wextra -Werror $$(pkg-config --cflags dqmr) \
 		-o $(C_FLIGHT) crates/dqmr-ffi/c/paper_flight.c $$(pkg-config --static --libs dqmr)
-	$(C_FLIGHT) scenarios/paper.toml tracking pid regulation regulation-30 recovery recovery-optimal recovery-paper=1e-2
+	$(C_FLIGHT) scenarios/paper.toml tracking pid regulation regulation-30 recovery recovery-optimal recovery-paper=1e-2 se3 se3-regulation
 	{ $(VENV)/bin/cmake -S crates/dqmr-ffi/c -B target/c/cmake -DCMAKE_PREFIX_PATH=$(abspath $(C_PREFIX)) \
 		-DCMAKE_C_FLAGS="-Wall -Wextra -Werror" && $(VENV)/bin/cmake --build target/c/cmake; } > target/c/cmake.log 2>&1 \
 		|| { cat target/c/cmake.log; exit 1; }
