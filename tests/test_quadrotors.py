@@ -3,6 +3,7 @@ coplanar hexarotor fly every bundled scenario with SE(3) tracking."""
 
 import copy
 
+import numpy as np
 import pytest
 
 import dqmr
@@ -42,3 +43,80 @@ def test_maneuver_regulation_on_se3_flies_every_bundled_scenario_on_the_path(nam
     tracking, regulating = _fly(name, {"preset": "crazyflie"}), _fly(name, {"preset": "crazyflie"}, "se3-regulation")
     assert regulating["lambda_max_m"] <= tracking["lambda_max_m"] + 1e-4, (regulating["lambda_max_m"], tracking["lambda_max_m"])
     assert regulating["lambda_max_m"] < 0.05
+
+
+def _rotorpy_flight(scenario, flight: dict) -> np.ndarray:
+    """RotorPy's Crazyflie (aerodynamics off) under RotorPy's SE3Control at the scenario's
+    gains, on the scenario's reference, from the dqmr flight's start: the positions at its
+    control steps. RotorPy integrates each step with scipy's adaptive RK45, dqmr with RK4 at
+    1 kHz."""
+    from rotorpy.controllers.quadrotor_control import SE3Control
+    from rotorpy.vehicles.crazyflie_params import quad_params
+    from rotorpy.vehicles.multirotor import Multirotor
+
+    def yaw(q):
+        w, x, y, z = q.T
+        return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+    def flat(t: float) -> dict:
+        # The reference of dqmr's se3 at τ = t: α(σ), its rates, and the path attitude's heading.
+        s, ds, dds = scenario.time_law.at(np.array([t]))[0]
+        p = scenario.path.position_derivatives(np.array([s]))[0]
+        h = 1e-6
+        yaws = np.unwrap(yaw(scenario.path.attitude(scenario.time_law.at(np.array([t - h, t, t + h]))[:, 0])))
+        zero = np.zeros(3)
+        return {
+            "x": p[0],
+            "x_dot": p[1] * ds,
+            "x_ddot": p[2] * ds**2 + p[1] * dds,
+            "x_dddot": zero,
+            "x_ddddot": zero,
+            "yaw": yaws[1],
+            "yaw_dot": (yaws[2] - yaws[0]) / (2 * h),
+            "yaw_ddot": 0.0,
+        }
+
+    vehicle, control = Multirotor(quad_params, aero=False), SE3Control(quad_params)
+    (k_x, k_v), (k_r, k_w) = scenario.spec["se3"]["position"], scenario.spec["se3"]["attitude"]
+    control.kp_pos, control.kd_pos, control.kp_att, control.kd_att = np.full(3, k_x), np.full(3, k_v), k_r, k_w
+    w, x, y, z = flight["attitude"][0]
+    hover = np.sqrt(quad_params["mass"] * scenario.gravity / (4 * quad_params["k_eta"]))
+    state = {
+        "x": flight["position"][0].copy(),
+        "v": np.zeros(3),
+        "q": np.array([x, y, z, w]),
+        "w": np.zeros(3),
+        "wind": np.zeros(3),
+        "rotor_speeds": np.full(4, hover),
+    }
+    positions = np.zeros((len(flight["t"]), 3))
+    for k, t in enumerate(flight["t"]):
+        positions[k] = state["x"]
+        state = vehicle.step(state, control.update(t, state, flat(t)), scenario.control_dt)
+    return positions
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["circle-heading", "lemniscate-heading"])
+def test_the_crazyflie_under_se3_flies_as_rotorpys_under_its_se3control(name):
+    # An independent plant and controller: RotorPy's Crazyflie (its numbers, its RotorPy
+    # inertia, rotor drag and the other aerodynamics off) under RotorPy's SE3Control at the same
+    # gains, on the same reference (the circle, and the figure eight with the heading along the
+    # path: the yaw rate fed forward), 5 s through the start ramp. Differences left: RotorPy's
+    # adaptive integration against dqmr's RK4, and the reference's yaw rate by differences.
+    # Measured: 15 and 20 µm at most (of 1.7 and 1.9 m flown), around the ramp's end.
+    pytest.importorskip("rotorpy")
+    spec = copy.deepcopy(dqmr.Scenario.bundled(name).resolved)
+    spec.update(
+        vehicle={"preset": "crazyflie", "inertia": [1.43e-5, 1.43e-5, 2.89e-5], "drag": 0.0},
+        controllers=["se3"],
+        disturbances=[],
+        observer={"controllers": []},
+        duration=5.0,
+    )
+    spec["timing"]["t0"] = 1.0
+    s = dqmr.Scenario(spec)
+    f = s.fly("se3")
+    gap = np.linalg.norm(_rotorpy_flight(s, f) - f["position"], axis=1)
+    moved = np.linalg.norm(f["position"] - f["position"][0], axis=1).max()
+    assert moved > 0.5 and gap.max() < 1e-4, (moved, gap.max(), f["t"][gap.argmax()])

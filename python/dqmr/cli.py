@@ -162,11 +162,14 @@ def cmd_bench(args) -> int:
 
     scenario = _scenario(args.scenario)
     rows = bench.run(scenario, args.controllers, samples=args.samples)
+    # The first controller asked for, else the usual one where the scenario flies it (a
+    # quadrotor's flies neither), else its first.
+    pick = lambda usual: (args.controllers or ([usual] if usual in scenario.controllers else scenario.controllers))[0]  # noqa: E731
     try:
-        mj = bench.mujoco_steps(scenario, (args.controllers or ["recovery"])[0], flights=min(args.samples, 3))
+        mj = bench.mujoco_steps(scenario, pick("recovery"), flights=min(args.samples, 3))
     except ValueError as err:  # a scenario MuJoCo cannot fly still gets its native figures
         mj = str(err)
-    own = bench.python_controller_cost(scenario, (args.controllers or ["tracking"])[0], flights=min(args.samples, 3))
+    own = bench.python_controller_cost(scenario, pick("tracking"), flights=min(args.samples, 3))
     print(bench.table(rows, 1.0 / scenario.control_dt, mj, own))
     return 0
 
