@@ -376,17 +376,19 @@ def test_se3_flights_of_a_quadrotor_and_a_coplanar_hexarotor_agree_with_the_nati
     # airframes' tolerances (measured 4.7 mm, 1.2 mm, 1.7 mm). (The Crazyflie's catch-up after the
     # hold cuts across the spiral, where the plants' millimetres decide when its foot point
     # jumps a loop, and Δ parts by a loop for a moment.)
-    base = dqmr.Scenario.paper().spec
-    for vehicle, calm, (position, lam, delta) in (
-        ("crazyflie", True, (1e-4, 1e-4, 1e-4)),
-        ("hex-coplanar", False, (0.01, 0.005, 0.02)),
-    ):
+    # Maneuver regulation on SE(3) waits for the vehicle instead of cutting across: both airframes
+    # held and released within the same tolerances (measured: Crazyflie 2.1 mm, 0.12 mm, 2.1 mm;
+    # coplanar hexarotor 0.6 mm, 0.12 mm, 0.6 mm).
+    base, tilted = dqmr.Scenario.paper().spec, (0.01, 0.005, 0.02)
+    cases = [("crazyflie", "se3", True, (1e-4, 1e-4, 1e-4)), ("hex-coplanar", "se3", False, tilted)]
+    cases += [(vehicle, "se3-regulation", False, tilted) for vehicle in ("crazyflie", "hex-coplanar")]
+    for vehicle, controller, calm, (position, lam, delta) in cases:
         spec = copy.deepcopy(base)
-        spec.update(vehicle={"preset": vehicle}, controllers=["se3"], **({"disturbances": []} if calm else {}))
+        spec.update(vehicle={"preset": vehicle}, controllers=[controller], **({"disturbances": []} if calm else {}))
         s = dqmr.Scenario(spec)
-        m, n = mb.fly(s, "se3"), s.fly("se3")
+        m, n = mb.fly(s, controller), s.fly(controller)
         assert m["error"] is None and len(m["t"]) == len(n["t"])
-        assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < position, vehicle
-        assert np.abs(m["lambda"] - n["lambda"]).max() < lam, vehicle
-        assert np.abs(m["delta"] - n["delta"]).max() < delta, vehicle
+        assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < position, (vehicle, controller)
+        assert np.abs(m["lambda"] - n["lambda"]).max() < lam, (vehicle, controller)
+        assert np.abs(m["delta"] - n["delta"]).max() < delta, (vehicle, controller)
         assert m["metrics"]["completion_time_s"] == pytest.approx(n["metrics"]["completion_time_s"], abs=0.01)
