@@ -243,6 +243,8 @@ def test_the_default_log_is_lighter_and_scores_within_its_rows_of_the_flight(tmp
             assert got["beyond_margin_s"] == pytest.approx(m["beyond_margin_s"], abs=0.02)
     with pytest.raises(ValueError, match=r"log rate = 1000.0 Hz: expected a rate above 0 and at most the control rate, 500 Hz"):
         logs.every(1000.0, s.control_dt)
+    with pytest.raises(ValueError, match=r"log rate = 'fast': expected rows a second \(a number\)"):
+        logs.every("fast", s.control_dt)
 
 
 @pytest.mark.parametrize(

@@ -23,7 +23,7 @@ import numpy as np
 FORMATS = ("parquet", "csv")
 
 #: Rows a second of the logs ``dqmr run`` and ``dqmr paper`` write unless told (``--log-rate``):
-#: the paper's six flights take 9 MB at 100 Hz, 51 MB at every 500 Hz control step. Metrics and
+#: the paper's six flights take 9.8 MB at 100 Hz, 51 MB at every 500 Hz control step. Metrics and
 #: figures always come from the flight at its full rate.
 LOG_RATE_HZ = 100.0
 
@@ -55,7 +55,10 @@ def every(rate_hz: float | None, control_dt: float) -> int:
     one); a rate above the control rate is refused."""
     if rate_hz is None:
         return 1
-    rate = float(rate_hz)
+    try:
+        rate = float(rate_hz)
+    except (TypeError, ValueError):
+        raise ValueError(f"log rate = {rate_hz!r}: expected rows a second (a number), or None for every control step") from None
     if not (np.isfinite(rate) and 0.0 < rate <= 1.0 / control_dt * (1 + 1e-9)):
         raise ValueError(
             f"log rate = {rate_hz!r} Hz: expected a rate above 0 and at most the control rate, {1.0 / control_dt:g} Hz"

@@ -51,10 +51,10 @@ impl Scenario {
     }
 
     /// The catch-ups from `ṡ = s_dot` at `s` at each of `times` ([`Topp::catch_ups`]) with
-    /// `intervals` per [`Scenario::topp_span`], on a grid over a window ahead of `s`: [`TOPP_SPAN`] long, doubled for the
-    /// times not met within it until it reaches the path's end. A catch-up within the first
-    /// window (as on every path up to [`TOPP_SPAN`], whose window is the whole path) costs what
-    /// its stretch costs, however long the path.
+    /// `intervals` per [`Scenario::topp_span`], on a grid over a window ahead of `s`:
+    /// [`TOPP_SPAN`] long, doubled for the times not met within it until it reaches the path's
+    /// end. A catch-up within the first window (as on every path up to [`TOPP_SPAN`], whose
+    /// window is the whole path) costs what its stretch costs, however long the path.
     fn catch_ups(&self, s: f64, s_dot: f64, times: &[f64], margin: Option<RotorMargin>, intervals: usize) -> Result<Vec<Result<CatchUp>>> {
         let (law, end) = (self.reference.time_law(), self.reference.path().duration());
         let mut met: Vec<Option<Result<CatchUp>>> = vec![None; times.len()];
