@@ -578,3 +578,28 @@ def test_sweep_figures_draw_every_run_as_what_became_of_it(tmp_path):
     looks = [(to_hex(h.get_color()), h.get_marker(), h.get_markerfacecolor() == "none") for h in handles]
     assert len(set(looks)) == len(looks)
     assert {t.get_text() for t in legend.get_texts()} >= {figures.FAILED["label"], "no value (never done)"}
+
+
+def test_a_quadrotor_sweeps_as_the_hexarotor_does(tmp_path):
+    # The bundled quadrotor scenario (PX4's X500) swept over the hold and the vehicle's mass with
+    # both SE(3) controllers: every run flies, equals the same run flown alone, and a longer hold
+    # leaves maneuver regulation on SE(3) further behind.
+    f = tmp_path / "sweep.toml"
+    f.write_text(
+        'base = "paper-quadrotor"\ncontrollers = ["se3", "se3-regulation"]\n'
+        '[[parameters]]\npath = "disturbances[0].duration"\nvalues = [3.0, 5.0]\n'
+        '[[parameters]]\npath = "vehicle.mass"\nvalues = [1.8, 2.2]\n'
+    )
+    sw = sweep.Sweep.from_toml(f)
+    rows = sweep.run(sw, tmp_path / "out", workers=2, progress=False).rows()
+    assert len(rows) == 8 and all(r["status"] == "ok" for r in rows)
+    for r in rows[:2]:
+        assert (
+            r["metrics"]
+            == dqmr.Scenario(sw.spec_of(sweep.Run(r["key"], r["params"], r["controller"]))).fly(r["controller"])["metrics"]
+        )
+    delta = {
+        (r["controller"], r["params"]["disturbances[0].duration"], r["params"]["vehicle.mass"]): r["metrics"]["delta_max_m"]
+        for r in rows
+    }
+    assert delta[("se3-regulation", 5.0, 2.2)] > delta[("se3-regulation", 3.0, 2.2)]
