@@ -184,14 +184,20 @@ def test_metrics_from_arrays_are_the_flights_own(scenario):
     # The log of a flight, handed back as plain arrays, gives every metric the flight reported.
     for name in ("regulation", "tracking"):
         f = scenario.fly(name)
-        m = dqmr.flight_metrics(scenario, f["t"], f["position"], f["velocity"], f["rotor_speeds"], f["saturated"])
-        assert m["metrics"] == f["metrics"], name
-        np.testing.assert_array_equal(m["lambda"], f["lambda"])
+        m = dqmr.flight_metrics(
+            scenario, f["t"], f["position"], f["velocity"], f["rotor_speeds"], f["saturated"], attitudes=f["attitude"]
+        )
+        # Positions and velocities go through the attitude into the dual-quaternion state and
+        # back: to the last bits.
+        for key, value in f["metrics"].items():
+            assert m["metrics"][key] == (value if value is None else pytest.approx(value, rel=1e-12, abs=1e-15)), (name, key)
+        np.testing.assert_allclose(m["lambda"], f["lambda"], rtol=1e-12, atol=1e-15)
         np.testing.assert_array_equal(m["s_desired"], f["s_desired"])
     # Positions alone: the path metrics stand, what needs the rest is absent or zero.
     alone = dqmr.flight_metrics(scenario, f["t"], f["position"])["metrics"]
     assert alone["delta_max_m"] == f["metrics"]["delta_max_m"] and alone["completion_time_s"] == f["metrics"]["completion_time_s"]
     assert alone["catch_up_bound_s"] is None and alone["mean_total_thrust_n"] == 0.0 and alone["saturated_fraction"] == 0.0
+    assert alone["attitude_error_max_deg"] is None and alone["attitude_error_rms_deg"] is None
     with pytest.raises(ValueError, match="positions: expected 3 rows, one per time, got 2"):
         dqmr.flight_metrics(scenario, [0.0, 0.1, 0.2], [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
     with pytest.raises(ValueError, match=r"t\[1\] = 0: expected times in order"):

@@ -120,3 +120,18 @@ def test_the_crazyflie_under_se3_flies_as_rotorpys_under_its_se3control(name):
     gap = np.linalg.norm(_rotorpy_flight(s, f) - f["position"], axis=1)
     moved = np.linalg.norm(f["position"] - f["position"][0], axis=1).max()
     assert moved > 0.5 and gap.max() < 1e-4, (moved, gap.max(), f["t"][gap.argmax()])
+
+
+@pytest.mark.parametrize("name, controller", [("paper-quadrotor", "se3-regulation"), ("paper", "recovery-optimal")])
+def test_the_attitude_error_is_the_angle_to_the_paths_attitude_at_the_foot_point(name, controller):
+    # attitude_error_*_deg against the angle between the flown attitude and the path's at each
+    # foot point, from t0 on, computed here from the flight's arrays: the quadrotor off the
+    # ±5° roll and pitch profile by degrees, the tilted hexarotor by a tenth of one.
+    s = dqmr.Scenario.bundled(name)
+    f = s.fly(controller)
+    q, q_path = f["attitude"], s.path.attitude(f["s_closest"])
+    angle = np.degrees(2 * np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", q, q_path)), 0.0, 1.0)))[f["t"] >= s.t0]
+    m = f["metrics"]
+    assert m["attitude_error_max_deg"] == pytest.approx(angle.max(), abs=1e-6)
+    assert m["attitude_error_rms_deg"] == pytest.approx(np.sqrt(np.mean(angle**2)), rel=1e-6)  # arccos near 1
+    assert (m["attitude_error_rms_deg"] > 3.0) == (name == "paper-quadrotor")

@@ -174,6 +174,8 @@ class FlightMetrics(TypedDict):
     beyond_margin_s: float
     below_pace_s: float
     path_skipped_m: float
+    attitude_error_max_deg: float
+    attitude_error_rms_deg: float
     saturated_fraction: float
     mean_total_thrust_n: float
     rotor_speed_min_rad_s: float
@@ -313,6 +315,7 @@ def flight_metrics(
     rotor_speeds: ArrayLike | None = None,
     saturated: list[bool] | None = None,
     plan: list[int] | None = None,
+    attitudes: ArrayLike | None = None,
 ) -> LogMetrics: ...
 
 class Px4Frames(TypedDict):

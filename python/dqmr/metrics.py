@@ -29,20 +29,21 @@ def window_stats(t, x, start: float, end: float):
     return _core.window_stats(floats("t", t), floats("x", x), number("start", start), number("end", end))
 
 
-def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, saturated=None, plan=None) -> dict:
+def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, saturated=None, plan=None, attitudes=None) -> dict:
     """Every metric of :meth:`Scenario.fly` (and of ``metrics.json``) for a log that came from
     anywhere (a flight of your own simulator, a real vehicle): times ``t`` (N, s), world
     ``positions`` (N, 3, m) and, where you have them, world ``velocities`` (N, 3, m/s; the
     catch-up bound needs them), ``rotor_speeds`` (N, n, rad/s; thrust and speed extremes),
-    ``saturated`` (N booleans) and ``plan`` (N codes of recovery-optimal's plan, a dqmr log's
-    ``plan`` column: 0 within the margin, 1 beyond it, 2 below the pace). Returns ``metrics``, ``lambda``, ``delta``, ``s_closest`` and
+    ``saturated`` (N booleans), ``plan`` (N codes of recovery-optimal's plan, a dqmr log's
+    ``plan`` column: 0 within the margin, 1 beyond it, 2 below the pace) and ``attitudes`` (N, 4
+    unit quaternions w x y z, body to world; the attitude errors, which are None without them). Returns ``metrics``, ``lambda``, ``delta``, ``s_closest`` and
     ``s_desired`` (the schedule σ(t) the delay is measured against). ``scenario``: a
     :class:`~dqmr.Scenario`, a bundled scenario's name or a scenario file."""
     from .scenario import Scenario
 
     scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
     arrays = lambda name, a: None if a is None else np.atleast_2d(floats(name, a))  # noqa: E731
-    return _core.flight_metrics(
+    out = _core.flight_metrics(
         scenario._core,
         np.atleast_1d(floats("t", t)),
         arrays("positions", positions),
@@ -50,4 +51,8 @@ def flight_metrics(scenario, t, positions, velocities=None, rotor_speeds=None, s
         arrays("rotor_speeds", rotor_speeds),
         None if saturated is None else [bool(s) for s in np.asarray(saturated).ravel()],
         None if plan is None else [int(p) for p in np.asarray(plan).ravel()],
+        arrays("attitudes", attitudes),
     )
+    if attitudes is None:  # what the log cannot tell is None, not the core's identity attitude
+        out["metrics"].update(attitude_error_max_deg=None, attitude_error_rms_deg=None)
+    return out

@@ -120,7 +120,7 @@ def table(flights: dict) -> str:
     head = (
         f"{'controller':16} {'λ max after release [m]':>23} {'λ rms [m]':>9} {'Δ max [m]':>9} {'Δ final [m]':>11} "
         f"{'back on schedule [s]':>20} {'TOPP bound [s]':>14} {'ratio':>6} {'done at [s]':>11} {'skipped [m]':>11} "
-        f"{'saturated':>9} {'observer':>8}"
+        f"{'saturated':>9} {'attitude rms [deg]':>18} {'observer':>8}"
     )
     lines = [head, "-" * len(head)]
     fmt = lambda v: "never" if v is None else f"{round(v, 3) + 0.0:.3f}"  # noqa: E731 (no "-0.000")
@@ -137,7 +137,7 @@ def table(flights: dict) -> str:
             f"{name:16} {fmt(m['lambda_max_after_release_m']):>23} {fmt(m['lambda_rms_m']):>9} "
             f"{fmt(m['delta_max_m']):>9} {fmt(m['delta_final_m']):>11} {fmt(back):>20} "
             f"{'-' if bound is None else f'{bound:.2f}':>14} {ratio:>6} {fmt(m['completion_time_s']):>11} "
-            f"{fmt(m['path_skipped_m']):>11} {m['saturated_fraction']:>9.1%} {observed(f, name):>8}"
+            f"{fmt(m['path_skipped_m']):>11} {m['saturated_fraction']:>9.1%} {m['attitude_error_rms_deg']:>18.2f} {observed(f, name):>8}"
         )
         if "*" in ratio:
             lines.append(

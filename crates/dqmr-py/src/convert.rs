@@ -102,6 +102,26 @@ pub(crate) fn points(field: &str, a: &Arr2) -> PyResult<Vec<Vector3<f64>>> {
     Ok(pts)
 }
 
+/// The rows of an (N, 4) array as unit quaternions [w, x, y, z] (normalized: a log's float32
+/// rounding), or a ValueError naming `field` and the row.
+pub(crate) fn quaternions(field: &str, a: &Arr2) -> PyResult<Vec<UnitQuaternion<f64>>> {
+    let a = a.as_array();
+    if a.ncols() != 4 {
+        return Err(ScenarioError::new_err(format!("{field}: expected an (N, 4) array of quaternions w, x, y, z, got shape {:?}", a.shape())));
+    }
+    a.rows()
+        .into_iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let q = nalgebra::Quaternion::new(r[0], r[1], r[2], r[3]);
+            if !(q.coords.iter().all(|x| x.is_finite()) && (q.norm() - 1.0).abs() < 1e-3) {
+                return Err(ScenarioError::new_err(format!("{field}[{i}] = {:?}: expected a unit quaternion [w, x, y, z]", r.to_vec())));
+            }
+            Ok(UnitQuaternion::from_quaternion(q))
+        })
+        .collect()
+}
+
 /// The entries of a 1-D array, copied only where it is not contiguous (a column `log[:, 0]`).
 pub(crate) fn contiguous<'a>(a: &'a Arr) -> Values<'a> {
     match a.as_slice() {

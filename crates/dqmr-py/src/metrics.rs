@@ -1,7 +1,7 @@
 //! The paper's metrics of any log: path errors, every metric of a flight, settling times and
 //! window statistics.
 
-use crate::convert::{points, values, Arr, Arr2, Values, PLANS};
+use crate::convert::{points, quaternions, values, Arr, Arr2, Values, PLANS};
 use crate::errors::{core_error, ScenarioError};
 use crate::path::PyPath;
 use crate::scenario::PyScenario;
@@ -34,10 +34,11 @@ pub(crate) fn path_errors<'py>(py: Python<'py>, path: &PyPath, t: Arr<'py>, posi
 /// Every metric of `Scenario.fly` for a log that came from anywhere: times `t` (s), world
 /// `positions` (N, 3, m), and optionally world `velocities` (N, 3, m/s: the catch-up bound),
 /// `rotor_speeds` (N, n, rad/s: thrust and speed extremes), `saturated` (N booleans) and `plan`
-/// (N codes of the governor's plan, the logs' column: `beyond_margin_s`, `below_pace_s`); a
-/// dict of `metrics`, `lambda`, `delta`, `s_closest`, `s_desired`.
+/// (N codes of the governor's plan, the logs' column: `beyond_margin_s`, `below_pace_s`) and
+/// `attitudes` (N, 4 unit quaternions w x y z, body to world: the attitude errors; identity where
+/// not given); a dict of `metrics`, `lambda`, `delta`, `s_closest`, `s_desired`.
 #[pyfunction]
-#[pyo3(signature = (scenario, t, positions, velocities = None, rotor_speeds = None, saturated = None, plan = None))]
+#[pyo3(signature = (scenario, t, positions, velocities = None, rotor_speeds = None, saturated = None, plan = None, attitudes = None))]
 #[allow(clippy::too_many_arguments)] // the Python signature's keywords, each optional
 pub(crate) fn flight_metrics<'py>(
     py: Python<'py>,
@@ -48,6 +49,7 @@ pub(crate) fn flight_metrics<'py>(
     rotor_speeds: Option<Arr2<'py>>,
     saturated: Option<Vec<bool>>,
     plan: Option<Vec<u8>>,
+    attitudes: Option<Arr2<'py>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let s = &scenario.inner;
     let t = values("t", &t)?.to_vec();
@@ -68,8 +70,13 @@ pub(crate) fn flight_metrics<'py>(
         None => vec![Vector3::repeat(f64::NAN); n],
     };
     rows("velocities", v.len())?;
+    let q = match &attitudes {
+        Some(q) => quaternions("attitudes", q)?,
+        None => vec![UnitQuaternion::identity(); n],
+    };
+    rows("attitudes", q.len())?;
     let mut log = dqmr::sim::Log { t, ..Default::default() };
-    log.states = p.iter().zip(&v).map(|(p, v)| State::from_pose(p, &UnitQuaternion::identity(), Vector3::zeros(), *v)).collect();
+    log.states = p.iter().zip(&v).zip(&q).map(|((p, v), q)| State::from_pose(p, q, Vector3::zeros(), *v)).collect();
     if let Some(w) = &rotor_speeds {
         let w = w.as_array();
         let rotors = s.vehicle().n_rotors();

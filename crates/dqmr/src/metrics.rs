@@ -22,7 +22,7 @@ use crate::path::{foot_points, Decided, FootPoints, FootSearch, Path, MAX_COORDI
 use crate::reference::TimeLaw;
 use crate::sim::{Log, Recorder, Stepper};
 use crate::vehicle::{RotorVector, Vehicle};
-use nalgebra::Vector3;
+use nalgebra::{UnitQuaternion, Vector3};
 use std::collections::VecDeque;
 
 /// λ, Δ and the foot points along a flight.
@@ -156,6 +156,12 @@ pub struct FlightMetrics {
     /// Arc length the foot point jumped forward over, m: the part of the path a vehicle that
     /// cut across to a later branch did not fly (0 for one that followed the path).
     pub path_skipped_m: f64,
+    /// Largest angle between the vehicle's attitude and the path's at the foot point, from t0
+    /// on, degrees: how far the flight left the attitude profile (a quadrotor, whose attitude is
+    /// its force direction, cannot hold it while it accelerates).
+    pub attitude_error_max_deg: f64,
+    /// Its root mean square from t0 on, degrees.
+    pub attitude_error_rms_deg: f64,
     /// Fraction of control steps whose allocation was saturated.
     pub saturated_fraction: f64,
     /// Mean of the total rotor thrust Σ k_f w², N: a proxy of the energy spent.
@@ -179,6 +185,7 @@ impl FlightMetrics {
             let jump = jumps.next_if(|&&j| j == k).is_some();
             let forward = || moving_on(path, errors.s_closest[k], &log.states[k].velocity_world());
             summary.path_sample(*t, errors.lambda[k], errors.delta[k], path.arc_length(errors.s_closest[k]), jump, forward);
+            summary.attitude_sample(*t, attitude_error(path, errors.s_closest[k], &log.states[k].attitude()));
         }
         log.speeds.iter().for_each(|w| summary.rotors(w));
         log.t.iter().zip(&log.plan).for_each(|(t, plan)| summary.plan(*t, *plan));
@@ -220,6 +227,10 @@ struct Summary {
     beyond_margin: f64,
     below_pace: f64,
     skipped: f64,
+    /// Largest attitude error, its sum of squares and samples (from t0), rad.
+    attitude_max: f64,
+    attitude_squares: f64,
+    attitude_samples: usize,
     /// `L(s⊥)` of the previous sample.
     previous_arc: Option<f64>,
     k_f: RotorVector,
@@ -255,6 +266,9 @@ impl Summary {
             beyond_margin: 0.0,
             below_pace: 0.0,
             skipped: 0.0,
+            attitude_max: 0.0,
+            attitude_squares: 0.0,
+            attitude_samples: 0,
             previous_arc: None,
             k_f,
             n_rotors: vehicle.n_rotors(),
@@ -304,6 +318,15 @@ impl Summary {
         self.previous_arc = Some(arc);
     }
 
+    /// One sample's attitude error, rad (counted from t0, as λ's rms is).
+    fn attitude_sample(&mut self, t: f64, error: f64) {
+        if t >= self.t0 {
+            self.attitude_max = self.attitude_max.max(error);
+            self.attitude_squares += error * error;
+            self.attitude_samples += 1;
+        }
+    }
+
     /// One row's plan at time `t`, counted over the step since the previous row.
     fn plan(&mut self, t: f64, plan: Plan) {
         let dt = self.plan_t.map_or(0.0, |last| t - last);
@@ -340,6 +363,8 @@ impl Summary {
             beyond_margin_s: self.beyond_margin,
             below_pace_s: self.below_pace,
             path_skipped_m: self.skipped,
+            attitude_error_max_deg: self.attitude_max.to_degrees(),
+            attitude_error_rms_deg: if self.attitude_samples == 0 { 0.0 } else { (self.attitude_squares / self.attitude_samples as f64).sqrt().to_degrees() },
             saturated_fraction: if rows == 0 { 0.0 } else { self.saturated as f64 / rows as f64 },
             mean_total_thrust_n: if self.thrust_rows == 0 { 0.0 } else { self.thrust / self.thrust_rows as f64 },
             rotor_speed_min_rad_s: if lo.is_finite() { lo } else { 0.0 },
@@ -384,7 +409,7 @@ pub struct Meter<'a> {
     summary: Summary,
     /// Time, `L(s_d)` and velocity of the samples whose foot point is not decided yet, oldest
     /// first.
-    pending: VecDeque<(f64, f64, Vector3<f64>)>,
+    pending: VecDeque<Pending>,
     rows: usize,
     last_t: Option<f64>,
     /// The release (the end of the last setback), and the flight's state at the first sample
@@ -464,7 +489,7 @@ impl<'a> Meter<'a> {
         self.summary.plan(t, plan);
         let (path, window) = (self.path, self.window);
         let s_d = self.law.at(t).s;
-        self.pending.push_back((t, path.arc_length(s_d), x.velocity_world()));
+        self.pending.push_back((t, path.arc_length(s_d), x.velocity_world(), x.attitude()));
         let search = self.search.get_or_insert_with(|| FootSearch::new(path, s_d, window));
         let (pending, summary, release) = (&mut self.pending, &mut self.summary, &mut self.release);
         let set_back = self.release_time.is_some();
@@ -528,13 +553,22 @@ pub(crate) fn counted_from(release: Option<f64>, t0: f64) -> f64 {
 
 /// A decided sample into the summary (its time, `L(s_d)` and velocity the oldest pending), and
 /// into `release` if it is the release of a flight set back.
-fn decide(path: &Path, pending: &mut VecDeque<(f64, f64, Vector3<f64>)>, summary: &mut Summary, release: Option<&mut Option<Release>>, d: Decided) {
-    let (t, arc_desired, velocity) = pending.pop_front().expect("a decided sample was pushed");
+fn decide(path: &Path, pending: &mut VecDeque<Pending>, summary: &mut Summary, release: Option<&mut Option<Release>>, d: Decided) {
+    let (t, arc_desired, velocity, attitude) = pending.pop_front().expect("a decided sample was pushed");
     let released = summary.release.is_some();
     summary.path_sample(t, d.foot.distance, arc_desired - d.arc, d.arc, d.jump, || moving_on(path, d.foot.s, &velocity));
+    summary.attitude_sample(t, attitude_error(path, d.foot.s, &attitude));
     if let Some(release) = release.filter(|_| !released && summary.release.is_some()) {
         *release = Some(Release { index: d.index, t, s: d.foot.s, velocity });
     }
+}
+
+/// A sample waiting for its foot point: its time, `L(s_d)`, velocity and attitude.
+type Pending = (f64, f64, Vector3<f64>, UnitQuaternion<f64>);
+
+/// The angle between `attitude` and the path's at `s`, rad.
+fn attitude_error(path: &Path, s: f64, attitude: &UnitQuaternion<f64>) -> f64 {
+    path.attitude(s).angle_to(attitude)
 }
 
 /// Whether `velocity` does not run backwards along the path at `s`, `velocity · p'(s) >= 0`

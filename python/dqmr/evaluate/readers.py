@@ -63,6 +63,15 @@ def _track(file: Path, format: str, frame: str, time: str, t, position, attitude
             raise ValueError(
                 f"{file}: row {i}: {name} = {a[i].tolist()}: expected values within ±{_core.MAX_COORDINATE:g} {unit}"
             )
+    if attitude is not None:
+        norm = np.linalg.norm(attitude, axis=1)
+        far = np.flatnonzero(keep & ~(np.abs(norm - 1.0) < 1e-2))
+        if len(far):
+            i = int(far[0])
+            raise ValueError(
+                f"{file}: row {i}: attitude = {np.asarray(attitude)[i].tolist()}: expected a unit quaternion w, x, y, z"
+            )
+        attitude = attitude / norm[:, None]  # a log's rounding (float32, printed digits)
     cut = lambda a: None if a is None else np.ascontiguousarray(np.asarray(a)[keep])  # noqa: E731
     source = {"file": str(file), "format": format, "frame": frame, "rows": len(t), "dropped_rows": int((~keep).sum())}
     tail = {k: cut(v) if isinstance(v, np.ndarray) else v for k, v in extra.items()}

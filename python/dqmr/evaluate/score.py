@@ -80,7 +80,9 @@ def evaluate(
         )
     part = lambda a: None if a is None else a[keep]  # noqa: E731
     velocity, rotors, saturated = part(track["velocity"]), part(track.get("rotor_speeds")), part(track.get("saturated"))
-    m = flight_metrics(scenario, tau[keep], position[keep], velocity, rotors, saturated, part(track.get("plan")))
+    m = flight_metrics(
+        scenario, tau[keep], position[keep], velocity, rotors, saturated, part(track.get("plan")), part(track["attitude"])
+    )
     metrics = dict(m["metrics"])
     # What the log cannot tell is None, not the core's 0 for no data.
     if rotors is None:
@@ -135,6 +137,7 @@ def table(result: dict) -> str:
         ("done at", "never" if m["completion_time_s"] is None else fmt(m["completion_time_s"], "s")),
         ("stalled", fmt(m["stalled_s"], "s")),
         ("path skipped", fmt(m["path_skipped_m"], "m")),
+        ("attitude error rms", fmt(m["attitude_error_rms_deg"], "deg")),
         ("saturated", "-" if m["saturated_fraction"] is None else f"{m['saturated_fraction']:.1%}"),
     ]
     lines += [f"{k:22} {v:>12}" for k, v in rows]

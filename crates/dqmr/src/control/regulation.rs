@@ -123,6 +123,19 @@ pub struct RegulationOptions {
 impl RegulationOptions {
     /// Most Newton steps per control step (`[regulation] newton_steps`).
     pub const MAX_NEWTON_STEPS: usize = 64;
+
+    /// A positive window and 1 to [`Self::MAX_NEWTON_STEPS`] Newton steps, or the field named.
+    pub fn validate(&self) -> Result<()> {
+        crate::error::positive("regulation.window", self.window)?;
+        if !(1..=Self::MAX_NEWTON_STEPS).contains(&self.newton_steps) {
+            return Err(Error::field(
+                "regulation.newton_steps",
+                self.newton_steps,
+                format!("from 1 to {} (Newton converges in a few steps; more only cycle between two rounding neighbours)", Self::MAX_NEWTON_STEPS),
+            ));
+        }
+        Ok(())
+    }
 }
 
 impl Default for RegulationOptions {
@@ -207,14 +220,7 @@ impl Regulation {
         options: RegulationOptions,
         recovery: Option<Recovery>,
     ) -> Result<Self> {
-        crate::error::positive("regulation.window", options.window)?;
-        if !(1..=RegulationOptions::MAX_NEWTON_STEPS).contains(&options.newton_steps) {
-            return Err(Error::field(
-                "regulation.newton_steps",
-                options.newton_steps,
-                format!("from 1 to {} (Newton converges in a few steps; more only cycle between two rounding neighbours)", RegulationOptions::MAX_NEWTON_STEPS),
-            ));
-        }
+        options.validate()?;
         let needed_by = if recovery.is_some() { "maneuver regulation with recovery" } else { "maneuver regulation" };
         Ok(Regulation {
             tail: Linearizing::new(vehicle, gravity, weights, needed_by)?,

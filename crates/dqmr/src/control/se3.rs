@@ -88,9 +88,10 @@ impl Se3 {
     }
 
     /// Maneuver regulation on SE(3): the reference at τ*, searched as `options` say (`[regulation]`
-    /// window and Newton steps; its feedforward switch does not apply).
-    pub fn regulating(self, options: RegulationOptions) -> Self {
-        Se3 { regulation: Some((options, None)), ..self }
+    /// window and Newton steps, checked; its feedforward switch does not apply).
+    pub fn regulating(self, options: RegulationOptions) -> Result<Self> {
+        options.validate()?;
+        Ok(Se3 { regulation: Some((options, None)), ..self })
     }
 
     /// `φ(τ)`, `φ'` and `φ''` of the distance from `(p, v)` to the trajectory at τ, in the

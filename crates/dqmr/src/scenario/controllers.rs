@@ -122,7 +122,7 @@ impl Scenario {
             ControllerKind::RecoveryPaper => regulation(self.regulation, Some(recovery(RecoveryVariant::Paper, rc.k_rc_paper.unwrap_or(rc.k_rc))?))?,
             ControllerKind::RecoveryOptimal => Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), self.progress()?)?.with_atlas(atlas)),
             ControllerKind::Se3 => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?),
-            ControllerKind::Se3Regulation => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?.regulating(self.regulation)),
+            ControllerKind::Se3Regulation => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?.regulating(self.regulation)?),
         })
     }
 
