@@ -233,7 +233,8 @@ def test_cli_paper_writes_metrics_logs_and_figures(tmp_path):
     for fig in ["fig2_paths", "fig3_metrics", "rotor_speeds"]:
         assert (out / f"{fig}.png").stat().st_size > 20_000 and (out / f"{fig}.pdf").exists()
         # A column wide: 3.5 in at 160 dpi, and 252 pt in the PDF.
-        assert PIL.Image.open(out / f"{fig}.png").width == 560
+        with PIL.Image.open(out / f"{fig}.png") as png:
+            assert png.width == 560
         box = re.search(rb"/MediaBox \[\s*0 0 ([\d.]+) ([\d.]+)", (out / f"{fig}.pdf").read_bytes())
         assert float(box.group(1)) == pytest.approx(252.0)
 
