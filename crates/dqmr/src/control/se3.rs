@@ -26,7 +26,7 @@
 //! own here), and the law above runs on the reference at τ*.
 
 use super::regulation::{warm_started, Searched};
-use super::{Command, Controller, RegulationOptions};
+use super::{lyapunov_p, Command, Controller, Gains, LyapunovP, RegulationOptions};
 use crate::allocation::{AllocationOptions, Allocator};
 use crate::chart::Chart;
 use crate::dynamics::{RigidBody, State};
@@ -75,6 +75,8 @@ pub struct Se3 {
     allocator: Allocator,
     gains: Se3Gains,
     reference: Reference,
+    /// The position loop's Lyapunov matrix, one 2×2 block per axis (maneuver regulation's metric).
+    metric: LyapunovP,
     regulation: Option<(RegulationOptions, Option<Searched>)>,
 }
 
@@ -84,7 +86,9 @@ impl Se3 {
     pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, gains: Se3Gains, reference: Reference) -> Result<Self> {
         vehicle.require_thrust_and_torques("SE(3) tracking")?;
         gains.validate()?;
-        Ok(Se3 { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights), gains, reference, regulation: None })
+        let [k, d] = gains.position;
+        let metric = lyapunov_p(&Gains { kp: Vector6::repeat(k), kd: Vector6::repeat(d) });
+        Ok(Se3 { body: RigidBody::of(vehicle, gravity), allocator: Allocator::new(vehicle, weights), gains, reference, metric, regulation: None })
     }
 
     /// Maneuver regulation on SE(3): the reference at τ*, searched as `options` say (`[regulation]`
@@ -95,11 +99,10 @@ impl Se3 {
     }
 
     /// `φ(τ)`, `φ'` and `φ''` of the distance from `(p, v)` to the trajectory at τ, in the
-    /// position loop's Lyapunov metric (the closed-form P of [`super::lyapunov_p`], per axis):
+    /// position loop's Lyapunov metric (the closed-form P of [`lyapunov_p`], per axis):
     /// `φ' = −2 eᵀ P ż_d`, `φ'' = 2 (ż_dᵀ P ż_d − eᵀ P z̈_d)`, `z_d = [p_d; v_d]`.
     pub fn distance(&self, tau: f64, x: &State) -> (f64, f64, f64) {
-        let [k, d] = self.gains.position;
-        let (a, b, c) = ((1.0 + k) / (2.0 * d) + d / (2.0 * k), 1.0 / (2.0 * k), (1.0 + k) / (2.0 * k * d));
+        let (a, b, c) = (self.metric.a[0], self.metric.b[0], self.metric.c[0]);
         let dot = |(up, uv): (Vector3<f64>, Vector3<f64>), (wp, wv): (Vector3<f64>, Vector3<f64>)| a * up.dot(&wp) + b * (up.dot(&wv) + uv.dot(&wp)) + c * uv.dot(&wv);
         let timing = self.reference.time_law().at(tau);
         let j = self.reference.path().position_jet(timing.s);
