@@ -33,6 +33,7 @@ COLORS = {
     "recovery-optimal": "#8c564b",
     "se3": "#e377c2",
     "se3-regulation": "#bcbd22",
+    "mpcc": "#393b79",
 }
 LABELS = {
     "tracking": "PD tracking",
@@ -44,6 +45,7 @@ LABELS = {
     "recovery-optimal": "time-optimal recovery",
     "se3": "SE(3) tracking",
     "se3-regulation": "maneuver regulation on SE(3)",
+    "mpcc": "MPCC",
 }
 #: Colours for controllers of one's own, given in the order they are first drawn.
 _OWN_COLORS = ("#7f7f7f", "#aec7e8", "#ffbb78", "#98df8a", "#ff9896", "#c5b0d5")
@@ -88,6 +90,7 @@ DASHES = {
     "recovery-paper": (0, (4, 1.5, 1, 1.5)),
     "se3": (0, (3, 1, 1, 1, 1, 1)),
     "se3-regulation": (0, (1, 1, 3, 1)),
+    "mpcc": (0, (8, 1.5, 1, 1.5, 1, 1.5)),
 }
 #: Colours of the rotors in :func:`rotor_speeds` (Okabe and Ito's, told apart with colour-vision
 #: deficiencies), ordered so that the opposite rotors of a hexarotor, which often turn at the same

@@ -114,7 +114,7 @@ const char *dqmr_version(void);
 enum DqmrStatus dqmr_state_from_px4(const struct DqmrPx4State *px4, struct DqmrState *out);
 
 // The controller `controller` (`"tracking"`, `"pid"`, `"regulation"`, `"regulation-30"`,
-// `"recovery"`, `"recovery-paper"`, `"recovery-optimal"`, `"se3"`, `"se3-regulation"`) of the scenario in `scenario_toml`
+// `"recovery"`, `"recovery-paper"`, `"recovery-optimal"`, `"se3"`, `"se3-regulation"`, `"mpcc"`) of the scenario in `scenario_toml`
 // (a whole scenario file's text: `dqmr run` writes one, every default filled in, as
 // `scenario.toml`), its vehicle, path, schedule and gains. A scenario that inherits from
 // another (`base = ...`) is refused: resolve it first. Free it with `dqmr_controller_free`.

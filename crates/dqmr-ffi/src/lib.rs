@@ -7,7 +7,8 @@
 //! thread's [`dqmr_last_error`] says what went wrong, naming the field or the reason. No call
 //! panics or aborts across the boundary: a panic inside is caught, reported as
 //! [`DqmrStatus::Panicked`], and the handle it happened in refuses further use. A control step
-//! ([`dqmr_controller_command`]) allocates nothing. The doc comments of the exported items
+//! ([`dqmr_controller_command`]) allocates nothing, but for `mpcc`'s, whose QP solver allocates
+//! at each solve. The doc comments of the exported items
 //! become the header's, so they name things as C does.
 //!
 //! ```
@@ -317,7 +318,7 @@ pub unsafe extern "C" fn dqmr_state_from_px4(px4: *const DqmrPx4State, out: *mut
 }
 
 /// The controller `controller` (`"tracking"`, `"pid"`, `"regulation"`, `"regulation-30"`,
-/// `"recovery"`, `"recovery-paper"`, `"recovery-optimal"`, `"se3"`, `"se3-regulation"`) of the scenario in `scenario_toml`
+/// `"recovery"`, `"recovery-paper"`, `"recovery-optimal"`, `"se3"`, `"se3-regulation"`, `"mpcc"`) of the scenario in `scenario_toml`
 /// (a whole scenario file's text: `dqmr run` writes one, every default filled in, as
 /// `scenario.toml`), its vehicle, path, schedule and gains. A scenario that inherits from
 /// another (`base = ...`) is refused: resolve it first. Free it with `dqmr_controller_free`.

@@ -4,7 +4,7 @@
 
 use crate::dq::{self, DualQuaternion};
 use crate::dynamics::State;
-use nalgebra::{SVector, Vector6};
+use nalgebra::{Matrix3, Matrix3x6, SVector, Vector3, Vector6};
 
 /// `z = [y; ẏ] ∈ R¹²`.
 pub type ZVector = SVector<f64, 12>;
@@ -36,4 +36,48 @@ pub fn z_coordinates(x: &State) -> ZVector {
     z.fixed_rows_mut::<6>(0).copy_from(&output(&x.pose));
     z.fixed_rows_mut::<6>(6).copy_from(&output_rate(x));
     z
+}
+
+/// The position of the pose whose outputs are `y`, and its Jacobian `∂p/∂y`: with
+/// `q_r0 = √(1 − |r|²)` (`r = vec q_r`, the charts keep `q_r0 >= 0`) and `q_d0 = −r·d / q_r0`
+/// (`d = vec q_d`; a unit dual quaternion's parts are orthogonal), `p = 2 vec(q_d ⊗ q_r*)`
+/// `= 2 (q_r0 d + (r·d / q_r0) r + r × d)`. `None` within [`crate::linearize::MIN_QR0`] of a
+/// half turn.
+pub fn position_of(y: &Vector6<f64>) -> Option<(Vector3<f64>, Matrix3x6<f64>)> {
+    let (r, d) = (y.fixed_rows::<3>(0).into_owned(), y.fixed_rows::<3>(3).into_owned());
+    let w = (1.0 - r.norm_squared()).max(0.0).sqrt();
+    if w < crate::linearize::MIN_QR0 {
+        return None;
+    }
+    let rd = r.dot(&d);
+    let p = (d * w + r * (rd / w) + r.cross(&d)) * 2.0;
+    let by_r = (-d * r.transpose() / w + r * d.transpose() / w + r * r.transpose() * (rd / w.powi(3)) + Matrix3::identity() * (rd / w) - d.cross_matrix()) * 2.0;
+    let by_d = (Matrix3::identity() * w + r * r.transpose() / w + r.cross_matrix()) * 2.0;
+    let mut jac = Matrix3x6::zeros();
+    jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&by_r);
+    jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&by_d);
+    Some((p, jac))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::UnitQuaternion;
+
+    #[test]
+    fn a_position_read_off_the_outputs_is_the_poses_with_its_derivative() {
+        let p = Vector3::new(1.7, -2.3, 0.8);
+        let x = State::from_pose(&p, &UnitQuaternion::from_euler_angles(0.4, -0.3, 2.1), Vector3::zeros(), Vector3::zeros());
+        let y = output(&x.pose);
+        let (back, jac) = position_of(&y).unwrap();
+        assert!((back - p).norm() < 1e-12, "{back} vs {p}");
+        // Central differences in each output, against the closed form.
+        for i in 0..6 {
+            let h = 1e-6;
+            let mut step = Vector6::zeros();
+            step[i] = h;
+            let diff = (position_of(&(y + step)).unwrap().0 - position_of(&(y - step)).unwrap().0) / (2.0 * h);
+            assert!((diff - jac.column(i)).norm() < 1e-7, "column {i}: {diff} vs {}", jac.column(i));
+        }
+    }
 }

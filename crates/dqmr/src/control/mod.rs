@@ -13,9 +13,13 @@
 //! - [`RecoveryOptimal`]: the reference on the path at `s_r`, whose progress `(s_r, ṡ_r)` is a
 //!   state of the controller, governed by the time-optimal path parameterization
 //!   ([`Progress`], [`crate::topp`]) and leashed to the vehicle's own path point;
+//! - [`Mpcc`]: model predictive contouring control, the field's baseline for time-optimal path
+//!   following: the path parameter a state, contouring and lag error traded against progress
+//!   over a horizon within the rotor limits, a QP on the linearized outputs;
 //! - [`Pid`]: the cascaded PID baseline, reference at `τ = t`, no linearization.
 
 pub mod external;
+mod mpcc;
 mod observer;
 mod optimal;
 mod pid;
@@ -24,6 +28,7 @@ mod regulation;
 mod se3;
 
 pub use external::{Output, Tail};
+pub use mpcc::{Mpcc, MpccOptions};
 pub use observer::Observer;
 pub use optimal::RecoveryOptimal;
 pub use pid::{Pid, PidGains};

@@ -3,7 +3,7 @@
 
 use super::{RecoveryOptimalSpec, Scenario, TimingSpec, ToppSpec};
 use crate::chart::Atlas;
-use crate::control::{Controller, Pid, Progress, ProgressOptions, Recovery, RecoveryOptimal, RecoveryVariant, Regulation, RegulationOptions, Se3, Tracking};
+use crate::control::{Controller, Mpcc, Pid, Progress, ProgressOptions, Recovery, RecoveryOptimal, RecoveryVariant, Regulation, RegulationOptions, Se3, Tracking};
 use crate::error::{Error, Result};
 use crate::path::PathSpec;
 use crate::topp::{RotorMargin, WrenchSet};
@@ -41,11 +41,15 @@ pub enum ControllerKind {
     /// Maneuver regulation on SE(3): the geometric law on the reference at τ*.
     #[serde(rename = "se3-regulation")]
     Se3Regulation,
+    /// Model predictive contouring control: progress against contouring and lag error over a
+    /// horizon, within the rotor limits (a QP each solve).
+    #[serde(rename = "mpcc")]
+    Mpcc,
 }
 
 impl ControllerKind {
     /// Every kind, in the order reports list them.
-    pub const ALL: [ControllerKind; 9] = [
+    pub const ALL: [ControllerKind; 10] = [
         ControllerKind::Tracking,
         ControllerKind::Pid,
         ControllerKind::Regulation,
@@ -55,6 +59,7 @@ impl ControllerKind {
         ControllerKind::RecoveryOptimal,
         ControllerKind::Se3,
         ControllerKind::Se3Regulation,
+        ControllerKind::Mpcc,
     ];
 
     /// What a scenario flies when it names none: the paper's comparison (docs/paper.md).
@@ -73,6 +78,7 @@ impl ControllerKind {
             ControllerKind::RecoveryOptimal => "recovery-optimal",
             ControllerKind::Se3 => "se3",
             ControllerKind::Se3Regulation => "se3-regulation",
+            ControllerKind::Mpcc => "mpcc",
         }
     }
 
@@ -123,6 +129,7 @@ impl Scenario {
             ControllerKind::RecoveryOptimal => Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), self.progress()?)?.with_atlas(atlas)),
             ControllerKind::Se3 => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?),
             ControllerKind::Se3Regulation => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?.regulating(self.regulation)?),
+            ControllerKind::Mpcc => Box::new(Mpcc::new(v, g, w, self.gains, observer, r.clone(), self.spec.mpcc)?.with_atlas(atlas)),
         })
     }
 

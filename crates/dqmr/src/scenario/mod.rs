@@ -155,6 +155,7 @@ impl Scenario {
         let pid = spec.pid;
         pid.validate()?;
         spec.se3.validate()?;
+        spec.mpcc.validate()?;
         Atlas::new(spec.charts.max_distance)?;
         let regulation = RegulationOptions { feedforward: true, window: spec.regulation.window, newton_steps: spec.regulation.newton_steps };
         if spec.controllers.is_empty() {
@@ -193,7 +194,7 @@ impl Scenario {
                         Error::field(
                             "observer.controllers",
                             n,
-                            "controllers with outputs to observe: tracking, regulation, regulation-30, recovery, recovery-paper, recovery-optimal, or \"all\"",
+                            "controllers with outputs to observe: tracking, regulation, regulation-30, recovery, recovery-paper, recovery-optimal, mpcc, or \"all\"",
                         )
                     })
                 })

@@ -4,7 +4,7 @@
 
 use super::ControllerKind;
 use crate::allocation::AllocationOptions;
-use crate::control::{PidGains, ProgressOptions, RegulationOptions, Se3Gains};
+use crate::control::{MpccOptions, PidGains, ProgressOptions, RegulationOptions, Se3Gains};
 use crate::disturbance::{Disturbance, SensorNoise};
 use crate::path::PathSpec;
 use crate::topp::{Discretization, Options, RotorMargin};
@@ -244,8 +244,8 @@ impl Default for RecoveryOptimalSpec {
 }
 
 /// `[observer]`: the disturbance observer of the linearizing controllers (docs/control.md),
-/// for the controllers named (by default the time-optimal recovery only: the paper's controllers
-/// fly the PD as printed).
+/// for the controllers named (by default the time-optimal recovery and MPCC, its baseline,
+/// alike: the paper's controllers fly the PD as printed).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObserverSpec {
@@ -311,7 +311,7 @@ fn names_or_all<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<V
 
 impl Default for ObserverSpec {
     fn default() -> Self {
-        ObserverSpec { bandwidth: 10.0, limit: 0.5, controllers: vec![ControllerKind::RecoveryOptimal.name().to_string()] }
+        ObserverSpec { bandwidth: 10.0, limit: 0.5, controllers: [ControllerKind::RecoveryOptimal, ControllerKind::Mpcc].map(|k| k.name().to_string()).to_vec() }
     }
 }
 
@@ -406,6 +406,9 @@ pub struct ScenarioSpec {
     /// `[se3]`: geometric tracking on SE(3).
     #[serde(default)]
     pub se3: Se3Gains,
+    /// `[mpcc]`: model predictive contouring control.
+    #[serde(default)]
+    pub mpcc: MpccOptions,
     /// `[allocation]`: how the rotors share a wrench they cannot all deliver.
     #[serde(default)]
     pub allocation: AllocationOptions,
@@ -474,6 +477,7 @@ pub(super) const TABLES: &[(&str, &[&str])] = &[
     ("limits", &[]),
     ("pid", &[]),
     ("se3", &[]),
+    ("mpcc", &[]),
     ("allocation", &[]),
     ("sensor_noise", &[]),
     ("topp", &[]),
