@@ -160,6 +160,13 @@ const SLACK_PRICE: f64 = 100.0;
 /// about before the sequential QP stops.
 const SQP_TOLERANCE: f64 = 1e-3;
 
+/// How far (path parameter) a QP's s may leave the point its path was linearized about: the
+/// tangent lines hold to `κ δ²/2` there (1.2 cm on the paper's spiral). Without it the
+/// sequential QP oscillated in wind, each linearization sending s a whole second of path away
+/// from the last. Each linearization point is itself a feasible progress (the last prediction's
+/// or the last QP's), so the region never empties the problem.
+const TRUST_REGION: f64 = 0.25;
+
 /// Weight that keeps the split between more than six rotors unique, toward the middle of their
 /// range: small against every other term.
 const SPLIT_WEIGHT: f64 = 1e-6;
@@ -526,6 +533,10 @@ impl Mpcc {
             let r = row(&mut b, p.path[k].cap);
             rows.push(r, l.s(k), 1.0);
             rows.push(r, l.xi(k), -1.0);
+            let r = row(&mut b, p.path[k].s_bar + TRUST_REGION);
+            rows.push(r, l.s(k), 1.0);
+            let r = row(&mut b, TRUST_REGION - p.path[k].s_bar);
+            rows.push(r, l.s(k), -1.0);
             let r = row(&mut b, 0.0);
             rows.push(r, l.xi(k), -1.0);
         }
@@ -743,6 +754,9 @@ mod tests {
                 return None;
             }
             let l = p.path[k];
+            if (s - l.s_bar).abs() > TRUST_REGION + 1e-7 {
+                return None;
+            }
             let e_p = l.jacobian * (y - l.y) - l.position_tangent * (s - l.s_bar);
             let t_hat = l.position_tangent.normalize();
             let (lag, contour) = (t_hat * e_p.dot(&t_hat), e_p - t_hat * e_p.dot(&t_hat));
@@ -826,7 +840,7 @@ mod tests {
                     let u = Vector6::from_column_slice((&c.rotors * split).as_slice());
                     let m = &p.maps[k];
                     let a = m.e_inv.try_inverse().unwrap() * (u + m.gravity) + m.drift + p.d;
-                    let next = rng.random_range(0.0..o.max_pace);
+                    let next = rng.random_range(0.7..0.9);
                     let v = (next - s_dot) / o.step;
                     s_dot = next;
                     (a, v)
