@@ -392,3 +392,23 @@ def test_se3_flights_of_a_quadrotor_and_a_coplanar_hexarotor_agree_with_the_nati
         assert np.abs(m["lambda"] - n["lambda"]).max() < lam, (vehicle, controller)
         assert np.abs(m["delta"] - n["delta"]).max() < delta, (vehicle, controller)
         assert m["metrics"]["completion_time_s"] == pytest.approx(n["metrics"]["completion_time_s"], abs=0.01)
+
+
+def test_mpcc_holds_its_native_targets_on_mujoco():
+    # crates/dqmr/tests/it/mpcc.rs's targets on the other plant: back on schedule within 1.25×
+    # the bound from the flight's own state, within 12 cm of the path after the release, under
+    # 0.5% of the steps after it saturated, at the end with the schedule; and at each solve the
+    # command inside the rotor range the QP planned in (MuJoCo lags the thrust where the native
+    # plant lags the rotor speed, so the plan meets another plant than its own model).
+    scenario = dqmr.Scenario.paper()
+    flight = scenario.fly("mpcc", backend="mujoco")
+    m = flight["metrics"]
+    assert flight["error"] is None
+    assert m["delta_recovery_time_s"] <= 1.25 * m["catch_up_bound_s"], m
+    assert m["lambda_max_after_release_m"] < 0.12, m
+    after = flight["t"] >= scenario.after_release
+    assert flight["saturated"][after].mean() < 0.005
+    assert m["completion_time_s"] <= scenario.nominal_end_time + 0.05, m
+    solves = np.isclose(flight["t"] * 10.0, np.round(flight["t"] * 10.0), atol=1e-7)
+    w2 = (flight["rotor_commands"][solves] / scenario.vehicle.speed_limits[1]) ** 2
+    assert solves.sum() > 590 and w2.min() > 0.05 - 1e-4 and w2.max() < 0.9 + 1e-4

@@ -38,8 +38,12 @@ def cases() -> dict[str, dict]:
     s9 = float(s.s_desired(9.0))
     tangent = np.asarray(s.path.position(s9 + 1e-4)) - np.asarray(s.path.position(s9 - 1e-4))
     push = (-8.0 * tangent / np.linalg.norm(tangent)).tolist()
-    out["a push, 8 N for 1 s"] = observed({**paper, "disturbances": [{"kind": "pulse", "start": 9.0, "duration": 1.0, "force": push}]})
-    out["two holds"] = observed({**paper, "disturbances": [{**HOLD, "duration": 4.0}, {"kind": "hold", "start": 20.0, "duration": 3.0}]})
+    out["a push, 8 N for 1 s"] = observed(
+        {**paper, "disturbances": [{"kind": "pulse", "start": 9.0, "duration": 1.0, "force": push}]}
+    )
+    out["two holds"] = observed(
+        {**paper, "disturbances": [{**HOLD, "duration": 4.0}, {"kind": "hold", "start": 20.0, "duration": 3.0}]}
+    )
     for name in ("helix-heading", "lemniscate-heading"):
         spec = dqmr.Scenario.load(name).spec
         out[f"{name}, 5 s hold at 10 s"] = observed({**spec, "disturbances": [{"kind": "hold", "start": 10.0, "duration": 5.0}]})

@@ -2,7 +2,7 @@
 //! body under a constant wrench (BENCHMARKS.md); `make bench`
 //! prints every median with its ratio to it.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use dqmr::allocation::{AllocationOptions, Allocator};
 use dqmr::dynamics::{Environment, Multirotor, RigidBody, State};
 use dqmr::flight::{self, Job, Keep};
@@ -81,7 +81,58 @@ fn controller_benches(c: &mut Criterion) {
         let x = state_at(20.0);
         g.bench_function(kind.name(), |b| b.iter(|| ctl.command(black_box(20.0), black_box(&x))));
     }
+    // MPCC: a step between solves (the tail on the last plan), and a step that solves (its
+    // sequential QP from the last plan's progress; the clone is in the time, 1% of it).
+    let mut mpcc = s.controller(ControllerKind::Mpcc).unwrap();
+    let r = s.reference();
+    let state_at = |t: f64| r.state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);
+    for k in 0..100 {
+        let t = 19.8 + 0.002 * k as f64;
+        mpcc.command(t, &state_at(t)).unwrap();
+    }
+    let x = state_at(20.0);
+    mpcc.command(20.0, &x).unwrap();
+    g.bench_function("mpcc_between_solves", |b| b.iter(|| mpcc.command(black_box(20.002), black_box(&x))));
+    let x = state_at(20.1);
+    g.bench_function("mpcc_solve", |b| b.iter_batched(|| mpcc.fork().unwrap(), |mut c| c.command(black_box(20.1), black_box(&x)), BatchSize::SmallInput));
     g.finish();
+}
+
+/// MPCC's step times along the paper's flight (hold, catch-up, arrival): each control step of
+/// the flight timed again on its own logged state, printed as the median, the 99th percentile
+/// and the worst, with the solve rate's budget (a step that solves must finish within the
+/// control period for the controller to run at its rate).
+fn mpcc_step_times(_: &mut Criterion) {
+    // Measured under `cargo bench` only: the tests' run of each bench (without `--bench`) has no
+    // use for two more flights.
+    if !std::env::args().any(|a| a == "--bench") {
+        return;
+    }
+    let s = paper();
+    let f = flight::fly(&s, ControllerKind::Mpcc).unwrap();
+    let mut ctl = s.controller(ControllerKind::Mpcc).unwrap();
+    let mut times: Vec<f64> = f
+        .flight
+        .log
+        .t
+        .iter()
+        .zip(&f.flight.log.states)
+        .map(|(&t, x)| {
+            let start = std::time::Instant::now();
+            black_box(ctl.command(t, x).unwrap());
+            start.elapsed().as_secs_f64()
+        })
+        .collect();
+    let n = times.len();
+    times.sort_by(f64::total_cmp);
+    let us = |q: f64| 1e6 * times[((n - 1) as f64 * q) as usize];
+    eprintln!(
+        "mpcc step times over the paper's flight ({n} steps): median {:.1} µs, 99th percentile {:.0} µs, worst {:.0} µs (control period {:.0} µs)",
+        us(0.5),
+        us(0.99),
+        us(1.0),
+        1e6 / s.spec().rates.control_hz
+    );
 }
 
 /// The native closed loop: the first 10 s of the paper's flight without the hold (1 kHz physics,
@@ -184,5 +235,5 @@ fn topp_benches(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(core, benches, path_benches, controller_benches, closed_loop_benches, topp_benches);
+criterion_group!(core, benches, path_benches, controller_benches, closed_loop_benches, topp_benches, mpcc_step_times);
 criterion_main!(core);

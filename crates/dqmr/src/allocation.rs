@@ -33,7 +33,7 @@
 //! assert!(!out.saturated && out.error_norm() < 1e-9);
 //! ```
 
-use crate::error::{positive, Error, Result};
+use crate::error::{positive, Result};
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
 use nalgebra::{DMatrix, SMatrix, SVector, Vector6};
 use serde::{Deserialize, Serialize};
@@ -67,11 +67,7 @@ impl AllocationOptions {
     pub fn validate(&self, table: &str) -> Result<()> {
         positive(&format!("{table}.force"), self.force)?;
         positive(&format!("{table}.torque"), self.torque)?;
-        let [lo, hi] = self.rotor_range;
-        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
-            return Err(Error::field(format!("{table}.rotor_range"), format!("[{lo}, {hi}]"), "fractions [lo, hi] of ω_max² with 0 <= lo < hi <= 1"));
-        }
-        Ok(())
+        crate::topp::RotorMargin::new(&format!("{table}.rotor_range"), self.rotor_range[0], self.rotor_range[1]).map(|_| ())
     }
 }
 

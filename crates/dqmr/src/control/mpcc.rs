@@ -9,32 +9,37 @@
 //! `N` steps of `h` under zero-order hold (exact for these dynamics) the controller solves the QP
 //!
 //! ```text
-//! minimize  Σ_k h [ ‖e_k‖²_Q + q_v ‖ẏ_k − y_d'(s̄_k) ṡ_k‖²_W + r_a ‖a_k‖² + r_v v_k² − ρ ṡ_k + ρ_ξ ξ_k ]
+//! minimize  Σ_k h [ q_l e_l² + q_c ‖e_c‖² + q_a ‖e_r‖² + q_v ‖ẏ_k − y_d'(s̄_k) ṡ_k‖²_W
+//!                   + r_a ‖a_k‖² + r_v v_k² − ρ s_k + ρ_ξ ξ_k + r_a ξ_k² ]
 //! subject to  A ŵ_k = E⁻¹ (a_k − d − D) − [0; f_g],   lo ≤ ŵ_k ≤ hi      (w² = ŵ ω_max²)
-//!             0 ≤ ṡ_k ≤ ṡ_max,   s_k ≤ σ(t + k h) + ξ_k,   ξ_k ≥ 0
+//!             0 ≤ ṡ_k ≤ ṡ_max,   s_k ≤ σ(t + k h) + ξ_k,   ξ_k ≥ 0,   |s_k − s̄_k| ≤ δ
 //! ```
 //!
-//! with the path linearized about the previous solution's `s̄_k`:
-//! `e_k = y_k − y_d(s̄_k) − y_d'(s̄_k) (s_k − s̄_k)`, and
-//! `Q = q_c W + (q_l − q_c) W t tᵀ W / (tᵀ W t)`, `t = y_d'(s̄_k)`: the lag error (along the
-//! tangent) weighs `q_l`, the contouring error (across it) `q_c`, both in `W`, the position block
-//! of the Lyapunov matrix P, the distance the other controllers measure. The rotors enter through
-//! the allocation itself (one `ŵ` per rotor, so every split counts, on any rotor count), with
-//! `E⁻¹`, `D` and the body-frame gravity `f_g` of the current state held over the horizon: exact
-//! at the first step, which is the one applied, an approximation after it.
+//! (and a weight of 1e-6 keeping more than six rotors' split toward the middle of their range).
+//! The errors are in metres: the position read off the outputs, `p(y) = 2 vec(q_d ⊗ q_r*)`, is
+//! linearized about the path's pose at the previous solution's `s̄_k`,
+//! `e_p = J (y_k − y_d(s̄_k)) − p_d'(s̄_k) (s_k − s̄_k)`, and split along the path's tangent
+//! `p_d'` (the lag `e_l`) and across it (the contouring error `e_c`); the attitude's,
+//! `e_r = vec q_r − vec q_r,d`, is linearized the same way. The rotors enter through the
+//! allocation itself (one `ŵ` per rotor, so every split counts, on any rotor count), with `E⁻¹`,
+//! `D` and the body-frame gravity `f_g` of the measured state at the first step (the one
+//! applied) and of the path's pose and velocity at the previous solution's progress after it.
 //!
-//! Progress is rewarded (`ρ`) and capped at the schedule: the reference never runs ahead of
-//! `σ(t)`, so on schedule it follows the schedule, and behind it the optimizer catches up as far
-//! as the rotors allow. The cap is soft (`ξ`, priced `ρ_ξ` far above `ρ`) so that every QP is
-//! feasible; `a` is free and six rotors span every wrench, so the rotor rows always are. A held
-//! vehicle does not let `s` run off: the optimizer sees the held state and the lag price keeps
-//! `s` within `ρ / (2 q_l |t|²_W)` of it.
+//! Progress is rewarded (`ρ`, on being far along at every step) and capped at the schedule: the
+//! reference never runs ahead of `σ(t)`, so on schedule it follows the schedule, and behind it
+//! the optimizer catches up as far as the rotors allow. The cap is soft (`ξ`, priced `ρ_ξ` far
+//! above `ρ`) so that every QP is feasible; `a` is free and six rotors span every wrench, so the
+//! rotor rows always are. A held vehicle does not let `s` run off: the optimizer sees the held
+//! state and the lag price holds `s` a steady lead ahead of it.
 //!
-//! The QP is solved at `rate` (clarabel, an interior-point solver: it does not warm-start from a
-//! previous iterate, so what carries over from one solve to the next is the linearization point
-//! `s̄`). Between solves the linearizing tail runs at the control rate on the solution's own
-//! prediction, `μ = a_j − d + K_p (y_j(t) − y) + K_d (ẏ_j(t) − ẏ)`, which at the solve instant
-//! is the optimizer's `a_0 − d` exactly.
+//! Each solve is a sequential QP: linearized about the last prediction's progress, solved, and
+//! linearized again about the solution's until its `s` moves less than 1e-3, each QP's `s`
+//! within `δ` of its linearization point. The QPs are solved at `rate` by clarabel, an
+//! interior-point solver (it does not warm-start from a previous iterate, so what carries over
+//! from one solve to the next is the linearization point). Between solves the linearizing tail
+//! runs at the control rate on the solution's own prediction,
+//! `μ = a_j − d + K_p (y_j(t) − y) + K_d (ẏ_j(t) − ẏ)`, which at the solve instant is the
+//! optimizer's `a_0 − d` exactly.
 
 use super::observer::Estimator;
 use super::{Command, Controller, Gains, Linearizing, Observer};
@@ -44,8 +49,7 @@ use crate::dynamics::{RigidBody, State};
 use crate::error::{Error, Result};
 use crate::linearize;
 use crate::outputs::{position_of, ZVector};
-use crate::path::JetMemo;
-use crate::path::Path;
+use crate::path::{JetMemo, Path};
 use crate::reference::{PoseJet, Reference, Timing};
 use crate::vehicle::Vehicle;
 use clarabel::algebra::CscMatrix;
@@ -144,11 +148,7 @@ impl MpccOptions {
         crate::error::positive("mpcc.smoothness", self.smoothness)?;
         crate::error::non_negative("mpcc.progress", self.progress)?;
         crate::error::positive("mpcc.max_pace", self.max_pace)?;
-        let [lo, hi] = self.rotor_range;
-        if !(lo.is_finite() && hi.is_finite() && 0.0 <= lo && lo < hi && hi <= 1.0) {
-            return Err(Error::field("mpcc.rotor_range", format!("[{lo}, {hi}]"), "fractions [lo, hi] of ω_max² with 0 <= lo < hi <= 1"));
-        }
-        Ok(())
+        crate::topp::RotorMargin::new("mpcc.rotor_range", self.rotor_range[0], self.rotor_range[1]).map(|_| ())
     }
 }
 
@@ -166,6 +166,10 @@ const SQP_TOLERANCE: f64 = 1e-3;
 /// from the last. Each linearization point is itself a feasible progress (the last prediction's
 /// or the last QP's), so the region never empties the problem.
 const TRUST_REGION: f64 = 0.25;
+
+/// Largest `|vec q_r|` of a path pose the horizon reads in the current chart (`sin 75°`: 150°
+/// from the anchor): beyond it the outputs' Jacobians grow like `1/q_r0`.
+const MAX_READ: f64 = 0.966;
 
 /// Weight that keeps the split between more than six rotors unique, toward the middle of their
 /// range: small against every other term.
@@ -417,8 +421,6 @@ pub struct Mpcc {
     /// When the last QP was solved.
     solved_at: f64,
     memo: JetMemo,
-    /// QP solves that did not converge (the previous prediction was kept).
-    failures: usize,
 }
 
 impl Mpcc {
@@ -446,7 +448,6 @@ impl Mpcc {
             prediction: None,
             solved_at: f64::NEG_INFINITY,
             memo: JetMemo::default(),
-            failures: 0,
         })
     }
 
@@ -454,11 +455,6 @@ impl Mpcc {
     pub fn with_atlas(mut self, atlas: Atlas) -> Self {
         self.atlas = atlas;
         self
-    }
-
-    /// QP solves so far that did not converge.
-    pub fn failures(&self) -> usize {
-        self.failures
     }
 
     fn layout(&self) -> Layout {
@@ -606,16 +602,25 @@ impl Mpcc {
         // the plan off the path after a hold).
         let mut solution = None;
         for _ in 0..o.iterations {
-            let linearized = (0..o.horizon).map(|k| Linearized::new(chart, path, bar[k + 1].0, law.at(times[k]).s)).collect::<Result<Vec<_>>>()?;
-            let maps = (0..o.horizon)
-                .map(|k| match k {
-                    0 => Ok(now),
-                    _ => {
-                        let jet = chart.output_jet(&path.pose_jet(bar[k].0));
-                        Map::of_outputs(&self.body, chart, &jet.value, &(jet.d1 * bar[k].1))
-                    }
-                })
-                .collect::<Result<Vec<_>>>()?;
+            // A path pose the chart cannot read (a heading that turns on past the anchor's
+            // half turn within the horizon, before the atlas re-anchors at the vehicle) is
+            // carried on the last readable step's tangent line, and its rotor map too.
+            let (mut linearized, mut maps): (Vec<Linearized>, Vec<Map>) = (Vec::with_capacity(o.horizon), vec![now]);
+            for k in 0..o.horizon {
+                let (s_bar, cap) = (bar[k + 1].0, law.at(times[k]).s);
+                let read = Linearized::new(chart, path, s_bar, cap).ok().filter(|l| l.y.fixed_rows::<3>(0).norm() < MAX_READ);
+                let step = match (read, linearized.last()) {
+                    (Some(l), _) => l,
+                    (None, Some(last)) => Linearized { y: last.y + last.tangent * (s_bar - last.s_bar), s_bar, cap, ..*last },
+                    (None, None) => return Err(Error::Singular { q_r0: 0.0, limit: linearize::MIN_QR0 }),
+                };
+                linearized.push(step);
+                if k + 1 < o.horizon {
+                    let jet = chart.output_jet(&path.pose_jet(bar[k + 1].0));
+                    let map = (jet.value.fixed_rows::<3>(0).norm() < MAX_READ).then(|| Map::of_outputs(&self.body, chart, &jet.value, &(jet.d1 * bar[k + 1].1)).ok()).flatten();
+                    maps.push(map.unwrap_or(maps[maps.len() - 1]));
+                }
+            }
             let problem = Problem { z: y, progress: (s0, s_dot0), d, maps: &maps, path: &linearized };
             let Some(v) = self.solve_qp(t, &problem)? else { break };
             let next: Vec<(f64, f64)> = std::iter::once((s0, s_dot0)).chain((0..o.horizon).map(|k| (v[l.s(k)].clamp(0.0, s_end), v[l.s_dot(k)].max(0.0)))).collect();
@@ -627,7 +632,6 @@ impl Mpcc {
             }
         }
         let Some(v) = solution else {
-            self.failures += 1;
             return match self.prediction {
                 Some(_) => Ok(()),
                 None => Err(Error::Infeasible(format!("mpcc: the first QP, at t = {t}, did not converge"))),

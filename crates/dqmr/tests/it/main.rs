@@ -8,6 +8,7 @@ mod frames;
 mod long_paths;
 mod metrics_in_flight;
 mod metrics_synthetic;
+mod mpcc;
 mod paper;
 mod pid;
 mod recovery;
