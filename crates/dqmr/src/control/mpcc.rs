@@ -782,29 +782,105 @@ mod tests {
         Some(cost)
     }
 
+    /// A recorded catch-up: the controller, its QP's parts, and the time: behind its schedule
+    /// (s = 3 at t = 6, σ = 5) and a little off the path, moving, with a disturbance estimate.
+    struct Recorded {
+        c: Mpcc,
+        z: (Vector6<f64>, Vector6<f64>),
+        d: Vector6<f64>,
+        maps: Vec<Map>,
+        linearized: Vec<Linearized>,
+        t: f64,
+    }
+
+    impl Recorded {
+        fn new() -> Self {
+            let v = Vehicle::preset("neo11-tilted").unwrap();
+            let path =
+                crate::path::Path::from_toml("shape = \"spiral\"\nr = 1.0\nkappa = 0.05\nzeta = 0.5\nduration = 40.0\n[attitude]\nroll_amp_deg = 5.0\nroll_freq = 0.8\n").unwrap();
+            let law = crate::reference::TimeLaw::new(0.0, 2.0, 1.0, 40.0).unwrap();
+            let gains = Gains::uniform(4.0, 4.0).unwrap();
+            let c = Mpcc::new(&v, 9.81, Default::default(), gains, None, Reference::new(path.clone(), law), MpccOptions { horizon: 8, ..Default::default() }).unwrap();
+            let chart = Chart::world();
+            let x = State::from_pose(&(path.position(3.0) + Vector3::new(0.02, -0.03, 0.01)), &path.attitude(3.0), Vector3::new(0.01, 0.0, -0.02), Vector3::new(0.3, 0.4, 0.0));
+            let z = chart.z(&x);
+            let (t, o) = (6.0, c.options);
+            let linearized = (1..=o.horizon).map(|k| Linearized::new(&chart, &path, 3.0 + 0.8 * k as f64 * o.step, law.at(t + k as f64 * o.step).s).unwrap()).collect();
+            let maps = vec![Map::at(&c.body, &chart, &x).unwrap(); o.horizon];
+            let d = Vector6::new(0.01, -0.02, 0.0, 0.05, 0.0, -0.03);
+            Recorded { z: (z.fixed_rows::<6>(0).into_owned(), z.fixed_rows::<6>(6).into_owned()), d, maps, linearized, t, c }
+        }
+
+        fn problem(&self) -> Problem<'_> {
+            Problem { z: self.z, progress: (3.0, 0.9), d: self.d, maps: &self.maps, path: &self.linearized }
+        }
+    }
+
+    #[test]
+    fn the_plan_solves_the_kkt_system_of_its_own_active_set() {
+        // A second solver: with the constraints clarabel's solution holds with equality taken as
+        // equalities (and no others), the KKT system is linear; its dense LU solution must be
+        // clarabel's plan, with multipliers of the sign that lets none of those constraints go.
+        let r = Recorded::new();
+        let p = r.problem();
+        let x = r.c.solve_qp_to(r.t, &p, 1e-10).unwrap().unwrap();
+        let qp = r.c.assemble(&p);
+        let (n, m) = (x.len(), qp.b.len());
+        let dense = |mat: &CscMatrix<f64>| {
+            let mut d = DMatrix::zeros(mat.m, mat.n);
+            for j in 0..mat.n {
+                for k in mat.colptr[j]..mat.colptr[j + 1] {
+                    d[(mat.rowval[k], j)] += mat.nzval[k];
+                }
+            }
+            d
+        };
+        let upper = dense(&qp.p);
+        let hessian = &upper + upper.transpose() - DMatrix::from_diagonal(&upper.diagonal());
+        let a = dense(&qp.a);
+        let equalities = match qp.cones[0] {
+            ZeroConeT(k) => k,
+            _ => unreachable!("the equalities come first"),
+        };
+        let slack: Vec<f64> = (0..m).map(|i| qp.b[i] - a.row(i).iter().zip(&x).map(|(a, x)| a * x).sum::<f64>()).collect();
+        // Binding: within the interior point's distance from its boundary, well apart from the
+        // rows that do not bind.
+        let active: Vec<usize> = (0..m).filter(|&i| i < equalities || slack[i].abs() < 1e-5).collect();
+        let loosest = (equalities..m).filter(|i| !active.contains(i)).map(|i| slack[i]).fold(f64::INFINITY, f64::min);
+        assert!(loosest > 1e-3, "a row {loosest} from binding: the active set is ambiguous");
+        assert!(active.len() > equalities, "some limit binds on a catch-up");
+        assert!(slack[equalities..].iter().all(|s| *s > -1e-7), "every inequality holds");
+        let k = active.len();
+        let mut kkt = DMatrix::zeros(n + k, n + k);
+        kkt.view_mut((0, 0), (n, n)).copy_from(&hessian);
+        let mut rhs = nalgebra::DVector::zeros(n + k);
+        for (row, &i) in active.iter().enumerate() {
+            for j in 0..n {
+                kkt[(n + row, j)] = a[(i, j)];
+                kkt[(j, n + row)] = a[(i, j)];
+            }
+            rhs[n + row] = qp.b[i];
+        }
+        for j in 0..n {
+            rhs[j] = -qp.q[j];
+        }
+        let solved = kkt.lu().solve(&rhs).expect("the active set's KKT system is regular");
+        let gap = (0..n).map(|j| (solved[j] - x[j]).abs()).fold(0.0, f64::max);
+        assert!(gap < 1e-5, "dense KKT and clarabel differ by {gap}");
+        // The rows left out hold there too, and Px + q + Aᵀλ = 0 with λ ≥ 0 on the binding
+        // inequalities (A x ≤ b pushes back).
+        let held = (equalities..m).filter(|i| !active.contains(i)).map(|i| qp.b[i] - (0..n).map(|j| a[(i, j)] * solved[j]).sum::<f64>()).fold(f64::INFINITY, f64::min);
+        assert!(held > 0.0, "a row left out is broken by {held}");
+        let worst = active.iter().enumerate().filter(|(_, &i)| i >= equalities).map(|(row, _)| solved[n + row]).fold(f64::INFINITY, f64::min);
+        assert!(worst > -1e-6, "a binding limit with multiplier {worst}");
+    }
+
     #[test]
     fn the_plan_minimizes_the_documented_cost_within_the_limits() {
         use rand::SeedableRng;
-        let v = Vehicle::preset("neo11-tilted").unwrap();
-        let path =
-            crate::path::Path::from_toml("shape = \"spiral\"\nr = 1.0\nkappa = 0.05\nzeta = 0.5\nduration = 40.0\n[attitude]\nroll_amp_deg = 5.0\nroll_freq = 0.8\n").unwrap();
-        let law = crate::reference::TimeLaw::new(0.0, 2.0, 1.0, 40.0).unwrap();
-        let gains = Gains::uniform(4.0, 4.0).unwrap();
-        let c = Mpcc::new(&v, 9.81, Default::default(), gains, None, Reference::new(path.clone(), law), MpccOptions { horizon: 8, ..Default::default() }).unwrap();
-        // Behind its schedule (s = 3 at t = 6, σ = 5) and a little off the path, moving.
-        let chart = Chart::world();
-        let x = State::from_pose(&(path.position(3.0) + Vector3::new(0.02, -0.03, 0.01)), &path.attitude(3.0), Vector3::new(0.01, 0.0, -0.02), Vector3::new(0.3, 0.4, 0.0));
-        let z = chart.z(&x);
-        let (t, o) = (6.0, c.options);
-        let linearized: Vec<Linearized> = (1..=o.horizon)
-            .map(|k| {
-                let s_bar = 3.0 + 0.8 * k as f64 * o.step;
-                Linearized::new(&chart, &path, s_bar, law.at(t + k as f64 * o.step).s).unwrap()
-            })
-            .collect();
-        let maps = vec![Map::at(&c.body, &chart, &x).unwrap(); o.horizon];
-        let d = Vector6::new(0.01, -0.02, 0.0, 0.05, 0.0, -0.03);
-        let p = Problem { z: (z.fixed_rows::<6>(0).into_owned(), z.fixed_rows::<6>(6).into_owned()), progress: (3.0, 0.9), d, maps: &maps, path: &linearized };
+        let r = Recorded::new();
+        let (c, t, o, p) = (&r.c, r.t, r.c.options, r.problem());
+        let linearized = &r.linearized;
         // Solved to 1e-10, so that the plan's states are its inputs' to rounding.
         let sol = c.solve_qp_to(t, &p, 1e-10).unwrap().unwrap();
         let l = c.layout();
