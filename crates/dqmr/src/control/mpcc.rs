@@ -886,7 +886,7 @@ mod tests {
         let l = c.layout();
         let inputs: Vec<(Vector6<f64>, f64)> = (0..o.horizon).map(|k| (Vector6::from_fn(|i, _| sol[l.a(k, i)]), sol[l.v(k)])).collect();
         // Feasible, and the QP's own objective is the cost as documented (up to its constant).
-        let best = documented_cost(&c, &p, &inputs).expect("the plan keeps every limit");
+        let best = documented_cost(c, &p, &inputs).expect("the plan keeps every limit");
         let qp = c.assemble(&p);
         // ½ xᵀ P x from the upper triangle, each entry off the diagonal counted twice.
         let mut quadratic = 0.0;
@@ -926,10 +926,10 @@ mod tests {
                     (a, v)
                 })
                 .collect();
-            documented_cost(&c, &p, &target).expect("a plan built inside the limits keeps them");
+            documented_cost(c, &p, &target).expect("a plan built inside the limits keeps them");
             for theta in [1e-4, 1e-3, 1e-2, 0.1, 0.5, 1.0] {
                 let mixed: Vec<(Vector6<f64>, f64)> = inputs.iter().zip(&target).map(|((a, v), (at, vt))| (a + (at - a) * theta, v + (vt - v) * theta)).collect();
-                let cost = documented_cost(&c, &p, &mixed).expect("between two feasible plans, feasible");
+                let cost = documented_cost(c, &p, &mixed).expect("between two feasible plans, feasible");
                 tried += 1;
                 assert!(cost >= best - 1e-8 * (1.0 + best.abs()), "a feasible plan {theta} of the way to another costs {cost} < {best}");
             }
