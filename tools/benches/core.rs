@@ -69,32 +69,29 @@ fn paper() -> Scenario {
 /// and 2° off the reference, after 100 warm-up steps along the schedule (τ* warm).
 fn controller_benches(c: &mut Criterion) {
     let s = paper();
-    let mut g = c.benchmark_group("controller");
-    for kind in [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal] {
+    let r = s.reference();
+    let state_at = |t: f64| r.state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);
+    let warmed = |kind| {
         let mut ctl = s.controller(kind).unwrap();
-        let r = s.reference();
-        let state_at = |t: f64| r.state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);
-        for k in 0..100 {
+        for k in 0..=100 {
             let t = 19.8 + 0.002 * k as f64;
             ctl.command(t, &state_at(t)).unwrap();
         }
-        let x = state_at(20.0);
+        ctl
+    };
+    let x = state_at(20.0);
+    let mut g = c.benchmark_group("controller");
+    for kind in [ControllerKind::Tracking, ControllerKind::Pid, ControllerKind::Regulation, ControllerKind::Recovery, ControllerKind::RecoveryOptimal] {
+        let mut ctl = warmed(kind);
         g.bench_function(kind.name(), |b| b.iter(|| ctl.command(black_box(20.0), black_box(&x))));
     }
-    // MPCC: a step between solves (the tail on the last plan), and a step that solves (its
-    // sequential QP from the last plan's progress; the clone is in the time, 1% of it).
-    let mut mpcc = s.controller(ControllerKind::Mpcc).unwrap();
-    let r = s.reference();
-    let state_at = |t: f64| r.state_near(t, Vector3::new(0.05, -0.02, 0.01), [0.02, -0.03, 0.01]);
-    for k in 0..100 {
-        let t = 19.8 + 0.002 * k as f64;
-        mpcc.command(t, &state_at(t)).unwrap();
-    }
-    let x = state_at(20.0);
-    mpcc.command(20.0, &x).unwrap();
+    // MPCC (warmed up to its solve at t = 20 s): a step between solves (the tail on the last
+    // plan), and a step that solves (its sequential QP from the last plan's progress; the clone
+    // is in the time, 1% of it).
+    let mut mpcc = warmed(ControllerKind::Mpcc);
     g.bench_function("mpcc_between_solves", |b| b.iter(|| mpcc.command(black_box(20.002), black_box(&x))));
-    let x = state_at(20.1);
-    g.bench_function("mpcc_solve", |b| b.iter_batched(|| mpcc.fork().unwrap(), |mut c| c.command(black_box(20.1), black_box(&x)), BatchSize::SmallInput));
+    let later = state_at(20.1);
+    g.bench_function("mpcc_solve", |b| b.iter_batched(|| mpcc.fork().unwrap(), |mut c| c.command(black_box(20.1), black_box(&later)), BatchSize::SmallInput));
     g.finish();
 }
 
