@@ -687,12 +687,13 @@ impl Controller for Mpcc {
             self.solve(t, &chart, x, &z, d)?;
         }
         let plan = self.prediction.as_ref().expect("solved above").at(t);
-        let e = z - stack(&plan.y, &plan.y_dot);
+        let planned = stack(&plan.y, &plan.y_dot);
+        let e = z - planned;
         let mu = plan.a - d - self.gains.kp.component_mul(&e.fixed_rows::<6>(0)) - self.gains.kd.component_mul(&e.fixed_rows::<6>(6));
         let s = plan.s.clamp(0.0, s_end);
         let cmd = self.tail.command(&chart, x, mu, law.time_of(s), Timing { s, ds: plan.s_dot, dds: plan.v })?;
         if let Some(o) = &mut self.observer {
-            o.record(t, &mu, &z, &stack(&plan.y, &plan.y_dot), cmd.allocation.saturated);
+            o.record(t, &mu, &z, &planned, cmd.allocation.saturated);
         }
         Ok(cmd)
     }
