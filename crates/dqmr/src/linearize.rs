@@ -31,9 +31,7 @@ use crate::error::{Error, Result};
 use crate::vehicle::Wrench;
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
-/// Below this |q_r0| the linearization is refused: E⁻¹ grows like 1/q_r0, and 1e-3 is a
-/// rotation within 0.12° of a half turn, far outside any flight.
-pub const MIN_QR0: f64 = 1e-3;
+pub use crate::outputs::MIN_QR0;
 
 /// `E(x)`, `D(x)` and the closed-form `E(x)⁻¹` at one state.
 #[derive(Clone, Copy, Debug, PartialEq)]

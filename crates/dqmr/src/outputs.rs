@@ -4,6 +4,7 @@
 
 use crate::dq::{self, DualQuaternion};
 use crate::dynamics::State;
+use crate::error::{Error, Result};
 use nalgebra::{Matrix3, Matrix3x6, SVector, Vector3, Vector6};
 
 /// `z = [y; ẏ] ∈ R¹²`.
@@ -38,17 +39,28 @@ pub fn z_coordinates(x: &State) -> ZVector {
     z
 }
 
-/// The position of the pose whose outputs are `y`, and its Jacobian `∂p/∂y`: with
-/// `q_r0 = √(1 − |r|²)` (`r = vec q_r`, the charts keep `q_r0 >= 0`) and `q_d0 = −r·d / q_r0`
-/// (`d = vec q_d`; a unit dual quaternion's parts are orthogonal), `p = 2 vec(q_d ⊗ q_r*)`
-/// `= 2 (q_r0 d + (r·d / q_r0) r + r × d)`. `None` within [`crate::linearize::MIN_QR0`] of a
-/// half turn.
-pub fn position_of(y: &Vector6<f64>) -> Option<(Vector3<f64>, Matrix3x6<f64>)> {
+/// Below this |q_r0| the outputs are refused: the pose read off them, and E⁻¹ of the
+/// linearization, grow like 1/q_r0, and 1e-3 is a rotation within 0.12° of a half turn, far
+/// outside any flight.
+pub const MIN_QR0: f64 = 1e-3;
+
+/// The pose whose outputs are `y`: `q_r0 = √(1 − |r|²)` (`r = vec q_r`, the charts keep
+/// `q_r0 >= 0`) and `q_d0 = −r·d / q_r0` (`d = vec q_d`; a unit dual quaternion's parts are
+/// orthogonal). Refused within [`MIN_QR0`] of a half turn.
+pub fn pose_of(y: &Vector6<f64>) -> Result<DualQuaternion<f64>> {
     let (r, d) = (y.fixed_rows::<3>(0).into_owned(), y.fixed_rows::<3>(3).into_owned());
     let w = (1.0 - r.norm_squared()).max(0.0).sqrt();
-    if w < crate::linearize::MIN_QR0 {
-        return None;
+    if w < MIN_QR0 {
+        return Err(Error::Singular { q_r0: w, limit: MIN_QR0 });
     }
+    Ok(DualQuaternion::from_real_and_dual(dq::Quaternion::from_parts(w, r), dq::Quaternion::from_parts(-r.dot(&d) / w, d)))
+}
+
+/// The position of the pose whose outputs are `y` ([`pose_of`]), `p = 2 vec(q_d ⊗ q_r*)`
+/// `= 2 (q_r0 d + (r·d / q_r0) r + r × d)`, and its Jacobian `∂p/∂y`.
+pub fn position_of(y: &Vector6<f64>) -> Result<(Vector3<f64>, Matrix3x6<f64>)> {
+    let w = pose_of(y)?.real.w;
+    let (r, d) = (y.fixed_rows::<3>(0).into_owned(), y.fixed_rows::<3>(3).into_owned());
     let rd = r.dot(&d);
     let p = (d * w + r * (rd / w) + r.cross(&d)) * 2.0;
     let by_r = (-d * r.transpose() / w + r * d.transpose() / w + r * r.transpose() * (rd / w.powi(3)) + Matrix3::identity() * (rd / w) - d.cross_matrix()) * 2.0;
@@ -56,7 +68,7 @@ pub fn position_of(y: &Vector6<f64>) -> Option<(Vector3<f64>, Matrix3x6<f64>)> {
     let mut jac = Matrix3x6::zeros();
     jac.fixed_view_mut::<3, 3>(0, 0).copy_from(&by_r);
     jac.fixed_view_mut::<3, 3>(0, 3).copy_from(&by_d);
-    Some((p, jac))
+    Ok((p, jac))
 }
 
 #[cfg(test)]
@@ -71,6 +83,8 @@ mod tests {
         let y = output(&x.pose);
         let (back, jac) = position_of(&y).unwrap();
         assert!((back - p).norm() < 1e-12, "{back} vs {p}");
+        let pose = pose_of(&y).unwrap();
+        assert!((pose.real.coords - x.pose.real.coords).norm() < 1e-12 && (pose.dual.coords - x.pose.dual.coords).norm() < 1e-12);
         // Central differences in each output, against the closed form.
         for i in 0..6 {
             let h = 1e-6;
