@@ -21,11 +21,58 @@ SPEC = {
     "disturbances": [{"kind": "hold", "start": 1.0, "duration": 0.5}],
     "sensor_noise": {"position": 0.002},
 }
+#: The Crazyflie with rotors that answer at once and no rotor drag, on the same path.
+QUADROTOR = {
+    **{k: v for k, v in SPEC.items() if k not in ("disturbances", "sensor_noise")},
+    "vehicle": {"preset": "crazyflie", "tau_up": 0.0, "tau_down": 0.0, "drag": 0.0},
+    "controllers": ["se3"],
+    "observer": {"controllers": []},
+}
 
 
-@pytest.mark.parametrize("action", ["wrench", "speeds", "mu"])
-def test_gymnasiums_checker_passes(action):
-    check_env(PathFollowEnv(dqmr.Scenario(SPEC), action=action), skip_render_check=True)
+@pytest.mark.parametrize(
+    "spec, action",
+    [
+        (SPEC, "wrench"),
+        (SPEC, "thrust_rates"),
+        (SPEC, "speeds"),
+        (SPEC, "mu"),
+        (QUADROTOR, "thrust_rates"),
+        (QUADROTOR, "speeds"),
+    ],
+)
+def test_gymnasiums_checker_passes(spec, action):
+    check_env(PathFollowEnv(dqmr.Scenario(spec), action=action), skip_render_check=True)
+
+
+def test_a_quadrotor_takes_collective_thrust_and_body_rates_as_documented():
+    # Rotors that answer at once: a₀ = 0.5 is 1.5 m g along body z (the Crazyflie makes 1.95 m g
+    # at most), level, so v_z = g t / 2 exactly;
+    # a roll-rate action a₁ = 0.1 asks for 0.1 π rad/s through the rate loop ω̇ = K (ω_d − ω),
+    # held over each control step: ω_k = ω_d (1 − (1 − K dt)^k) (about one principal axis
+    # ω × J ω = 0), with K = [rate_loop] gains[0] = 16/s.
+    s = dqmr.Scenario(QUADROTOR)
+    env = PathFollowEnv(s, action="thrust_rates")
+    assert env.action_space.shape == (4,) and env.observation_space.shape == (OBSERVED + 4,)
+    env.reset(seed=0)
+    for k in range(1, 51):
+        obs, *_ = env.step(np.array([0.5, 0, 0, 0], np.float32))
+        assert obs[5] == pytest.approx(s.gravity * k * s.control_dt / 2, rel=1e-9)
+    env.reset(seed=0)
+    wanted, dt, k_x = float(np.float32(0.1)) * np.pi, s.control_dt, s.resolved["rate_loop"]["gains"][0]
+    for k in range(1, 51):
+        obs, *_ = env.step(np.array([0, 0.1, 0, 0], np.float32))
+        assert obs[9] == pytest.approx(wanted * (1 - (1 - k_x * dt) ** k), rel=1e-9)
+        assert abs(obs[10]) < 1e-12 and abs(obs[11]) < 1e-12
+
+
+@pytest.mark.parametrize("action", ["wrench", "mu"])
+def test_a_quadrotor_is_refused_an_action_its_rotors_cannot_give(action):
+    with pytest.raises(
+        dqmr.ScenarioError,
+        match=rf"action = '{action}': vehicle 'crazyflie' is not fully actuated .*expected one of thrust_rates, speeds",
+    ):
+        PathFollowEnv(dqmr.Scenario(QUADROTOR), action=action)
 
 
 def test_the_registered_ids_make_the_environments():
@@ -189,7 +236,7 @@ def test_a_vector_environment_of_no_vehicles_is_refused(num_envs):
         PathFollowVectorEnv(num_envs=num_envs)
 
 
-@pytest.mark.parametrize("action", ["wrench", "speeds", "mu"])
+@pytest.mark.parametrize("action", ["wrench", "thrust_rates", "speeds", "mu"])
 def test_a_nan_action_ends_the_episode_naming_the_entry(action):
     env = PathFollowEnv(dqmr.Scenario(SPEC), action=action)
     env.reset(seed=0)

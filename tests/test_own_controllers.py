@@ -112,8 +112,8 @@ def test_an_exception_or_a_wrong_output_stops_the_flight_with_why_and_keeps_the_
     assert len(f["t"]) == round(1.0 / scenario.control_dt)
     for output, expected in [
         ({"wrench": [0.0, 0.0]}, "command\\(t, x\\)\\['wrench'\\]: expected 6 numbers, got 2"),
-        ({"speed": hover}, "expected one key, 'speeds', 'wrench' or 'mu'"),
-        ({1: hover}, r"dict with keys \[1\]: expected one key, 'speeds', 'wrench' or 'mu'"),
+        ({"speed": hover}, "expected one key, 'speeds', 'wrench', 'thrust_rates', 'mu'"),
+        ({1: hover}, r"dict with keys \[1\]: expected one key, 'speeds', 'wrench', 'thrust_rates', 'mu'"),
         ("fast", "command\\(t, x\\)\\['speeds'\\]: expected a 1-D array of numbers"),
         ({"speeds": [np.nan] * 6}, "speeds\\[0\\] = NaN: expected a finite rotor speed"),
     ]:

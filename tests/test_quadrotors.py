@@ -135,3 +135,98 @@ def test_the_attitude_error_is_the_angle_to_the_paths_attitude_at_the_foot_point
     assert m["attitude_error_max_deg"] == pytest.approx(angle.max(), abs=1e-6)
     assert m["attitude_error_rms_deg"] == pytest.approx(np.sqrt(np.mean(angle**2)), rel=1e-6)  # arccos near 1
     assert (m["attitude_error_rms_deg"] > 3.0) == (name == "paper-quadrotor")
+
+
+def _rotation(q: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a unit quaternion [w, x, y, z] (body to world)."""
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+class _HoverByRates:
+    """A thrust-and-rates policy written from its definition (not dqmr's): a PD on position to
+    a force, its part along body z as the thrust, body z turned toward it (the heading kept
+    along ``heading``) by a rate proportional to the attitude error on SO(3)."""
+
+    name = "hover-by-rates"
+    K_X, K_V, K_R = 6.0, 4.0, 8.0
+
+    def __init__(self, mass: float, gravity: float, target: np.ndarray, heading: np.ndarray):
+        self.m, self.g, self.target, self.heading = mass, gravity, target, heading
+
+    def __call__(self, p: np.ndarray, v: np.ndarray, r: np.ndarray) -> np.ndarray:
+        f = self.m * (np.array([0.0, 0.0, self.g]) - self.K_X * (p - self.target) - self.K_V * v)
+        b3 = f / np.linalg.norm(f)
+        b2 = np.cross(b3, self.heading)
+        b2 /= np.linalg.norm(b2)
+        r_c = np.column_stack([np.cross(b2, b3), b2, b3])
+        e = 0.5 * (r_c.T @ r - r.T @ r_c)
+        return np.array([f @ r[:, 2], *(-self.K_R * np.array([e[2, 1], e[0, 2], e[1, 0]]))])
+
+    def command(self, t: float, x: np.ndarray) -> dict:
+        r = _rotation(x[:4])
+        w, u, dw, du = x[0], x[1:4], x[4], x[5:8]
+        p = 2 * (-dw * u + w * du - np.cross(du, u))
+        return {"thrust_rates": self(p, r @ x[11:14], r)}
+
+
+@pytest.mark.slow
+def test_thrust_and_rates_fly_the_crazyflie_as_rotorpys_rate_loop():
+    # One policy on two plants: dqmr's Crazyflie through its [rate_loop] and RotorPy's
+    # Multirotor (its numbers, aerodynamics off), 1.5 s of a 0.4 m move to a point. On RotorPy's
+    # plant the rates go (a) through the documented law τ = J K (ω_d − ω) + ω × J ω written here
+    # (`cmd_ctbm`: the same law on another plant and integrator; measured 13 µm apart) and (b)
+    # through RotorPy's own `cmd_ctbr`, which leaves out ω × J ω (0.54 mm: the term is 1% of the
+    # torque here). dqmr's physics at 20 kHz: its motors take the exact lag once per physics
+    # step, RotorPy's integrate it with the body; at 1 kHz that alone is 0.26 mm on this move.
+    pytest.importorskip("rotorpy")
+    from rotorpy.vehicles.crazyflie_params import quad_params
+    from rotorpy.vehicles.multirotor import Multirotor
+
+    gain, j = 16.0, np.diag([1.43e-5, 1.43e-5, 2.89e-5])
+    spec = copy.deepcopy(dqmr.Scenario.bundled("circle-heading").resolved)
+    spec.update(
+        vehicle={"preset": "crazyflie", "inertia": np.diag(j).tolist(), "drag": 0.0},
+        controllers=["se3"],
+        disturbances=[],
+        observer={"controllers": []},
+        duration=1.5,
+        rate_loop={"gains": [gain] * 3},
+        rates={"physics_hz": 20000.0, "control_hz": 500.0},
+    )
+    s = dqmr.Scenario(spec)
+    start, attitude = s.path.position(np.array([0.0]))[0], s.path.attitude(np.array([0.0]))[0]
+    policy = _HoverByRates(s.vehicle.mass, s.gravity, start + [0.3, -0.2, 0.2], _rotation(attitude)[:, 0])
+    f = s.fly(policy)
+    assert f["status"] == "ok" and np.linalg.norm(f["position"][-1] - policy.target) < 0.05, f["error"]
+
+    def rotorpy(abstraction: str, control) -> np.ndarray:
+        params = {**quad_params, "k_w": gain}
+        vehicle = Multirotor(params, control_abstraction=abstraction, aero=False)
+        w, x, y, z = f["attitude"][0]
+        hover = np.sqrt(quad_params["mass"] * s.gravity / (4 * quad_params["k_eta"]))
+        state = {
+            "x": f["position"][0].copy(),
+            "v": np.zeros(3),
+            "q": np.array([x, y, z, w]),
+            "w": np.zeros(3),
+            "wind": np.zeros(3),
+            "rotor_speeds": np.full(4, hover),
+        }
+        positions = np.zeros_like(f["position"])
+        for k in range(len(f["t"])):
+            positions[k] = state["x"]
+            qx, qy, qz, qw = state["q"]
+            c = policy(state["x"], state["v"], _rotation(np.array([qw, qx, qy, qz])))
+            state = vehicle.step(state, control(c, state["w"]), s.control_dt)
+        return np.linalg.norm(positions - f["position"], axis=1).max()
+
+    law = rotorpy("cmd_ctbm", lambda c, w: {"cmd_thrust": c[0], "cmd_moment": j @ (gain * (c[1:] - w)) + np.cross(w, j @ w)})
+    theirs = rotorpy("cmd_ctbr", lambda c, w: {"cmd_thrust": c[0], "cmd_w": c[1:]})
+    assert law < 3e-5 and theirs < 1e-3, (law, theirs)

@@ -18,9 +18,12 @@ its w_max.
 
 **Action** (float32 in [-1, 1], by ``action``): ``"wrench"`` (6): body force and torque about
 the hover wrench, ``hover + a · [F, F, F, T, T, T]`` with F = m g / 2 and T = 0.5 N m, allocated
-within the rotor limits; ``"speeds"`` (n): ``w_min + (a + 1)/2 (w_max − w_min)`` per rotor;
-``"mu"`` (6): the paper's linearizing input μ = 2 a (world-frame outputs), through dqmr's
-linearization.
+within the rotor limits; ``"thrust_rates"`` (4): collective thrust along body z and body rates,
+``[m g (1 + a₀), a₁..₃ · (π, π, π/2) rad/s]``, through the core's body-rate loop (the scenario's
+``[rate_loop]``) and the allocation, as a quadrotor's flight controller takes them;
+``"speeds"`` (n): ``w_min + (a + 1)/2 (w_max − w_min)`` per rotor; ``"mu"`` (6): the paper's
+linearizing input μ = 2 a (world-frame outputs), through dqmr's linearization. A vehicle that is
+not fully actuated (a quadrotor, a coplanar airframe) flies ``"thrust_rates"`` or ``"speeds"``.
 
 **Reward**: ``−(k_λ λ + k_Δ |Δ| + k_u u)`` per step, ``u`` the mean of (w/w_max)² over the
 rotors, weights ``reward_weights = (1, 0.1, 0.01)``; a crash costs ``crash_penalty`` (1) for
@@ -49,13 +52,17 @@ from .errors import ScenarioError
 from .scenario import Scenario
 
 #: Action kinds.
-ACTIONS = ("wrench", "speeds", "mu")
+ACTIONS = ("wrench", "thrust_rates", "speeds", "mu")
+#: Action kinds a vehicle that is not fully actuated can fly.
+UNDERACTUATED_ACTIONS = ("thrust_rates", "speeds")
 #: Observed entries before the rotor speeds (see the module docstring), the core's.
 OBSERVED = _core.OBSERVED
 #: Torque scale of the "wrench" action, N m.
 TORQUE_SCALE = 0.5
 #: μ scale of the "mu" action.
 MU_SCALE = 2.0
+#: Body-rate scale of the "thrust_rates" action (roll, pitch, yaw), rad/s.
+RATE_SCALE = np.array([np.pi, np.pi, np.pi / 2])
 
 
 class _Setup:
@@ -69,8 +76,16 @@ class _Setup:
                 f"scenario = {scenario!r}: expected a dqmr.Scenario, a bundled scenario's name or a scenario file"
             )
         self.scenario = scenario if isinstance(scenario, Scenario) else Scenario.load(scenario)
-        # Only a cheap controller is built with it (the scenario's list may hold the TOPP ones).
-        self.spec = {**copy.deepcopy(self.scenario.spec), "controllers": ["tracking"]}
+        v = self.scenario.vehicle
+        if not v.is_fully_actuated and action not in UNDERACTUATED_ACTIONS:
+            raise ScenarioError(
+                f"action = {action!r}: vehicle {v.name!r} is not fully actuated (allocation rank {v.rank}), so a "
+                f"{action} action would ask for what its rotors cannot do; expected one of {', '.join(UNDERACTUATED_ACTIONS)}"
+            )
+        # Only a cheap controller the vehicle can serve is built with it (the scenario's list may
+        # hold the TOPP ones).
+        cheap = "tracking" if v.is_fully_actuated else "se3"
+        self.spec = {**copy.deepcopy(self.scenario.spec), "controllers": [cheap]}
         self.action, self.randomize = action, randomize
         self.fixed = _core.Scenario.from_dict(self.spec)
         self.weights, penalty = floats("reward_weights", reward_weights), floats("crash_penalty", crash_penalty)
@@ -79,13 +94,13 @@ class _Setup:
         if penalty.shape != () or not np.isfinite(penalty):
             raise ScenarioError(f"crash_penalty = {crash_penalty!r}: expected a finite number")
         self.crash_penalty = float(penalty)
-        v = self.scenario.vehicle
         self.n = v.n_rotors
         self.w_min, self.w_max = (np.asarray(w, dtype=float) for w in v.speed_limits)
         weight = v.mass * self.scenario.gravity
         self.hover = np.array([0.0, 0.0, weight, 0.0, 0.0, 0.0])
         self.scale = np.array([weight / 2] * 3 + [TORQUE_SCALE] * 3)
-        width = self.n if action == "speeds" else 6
+        self.thrust_rates = np.array([weight, *RATE_SCALE])
+        width = {"speeds": self.n, "thrust_rates": 4}.get(action, 6)
         self.observation_space = spaces.Box(-np.inf, np.inf, (OBSERVED + self.n,), np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, (width,), np.float32)
 
@@ -123,6 +138,9 @@ class _Setup:
         elif self.action == "wrench":
             a *= self.scale
             a += self.hover
+        elif self.action == "thrust_rates":
+            a[:, 0] += 1.0
+            a *= self.thrust_rates
         else:
             a *= MU_SCALE
         return a

@@ -15,8 +15,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 /// A controller of one's own in Python: an object whose `command(t, x)` returns rotor speeds
-/// (an array), or a dict with one of `speeds`, `wrench` (`[f; τ]`, body frame) or `mu` (the
-/// linearizing input in the world frame's outputs); dqmr's [`Tail`] completes it. An exception
+/// (an array), or a dict with one of `speeds`, `wrench` (`[f; τ]`, body frame), `thrust_rates`
+/// (`[T, ω_d]`, body frame) or `mu` (the linearizing input in the world frame's outputs); dqmr's [`Tail`] completes it. An exception
 /// in it stops the flight with its message, the log kept; a KeyboardInterrupt (or any other
 /// BaseException that is no Exception) stops it too, and is raised again once it has stopped
 /// ([`External::interrupt`]).
@@ -76,8 +76,9 @@ impl External {
                     Some([k]) if episode::Action::NAMES.contains(&k.as_str()) => (k.clone(), d.get_item(k)?.expect("a key of d")),
                     _ => {
                         return Err(ScenarioError::new_err(format!(
-                            "command(t, x) = dict with keys [{}]: expected one key, 'speeds', 'wrench' or 'mu', or an array of rotor speeds",
-                            keys.join(", ")
+                            "command(t, x) = dict with keys [{}]: expected one key, {}, or an array of rotor speeds",
+                            keys.join(", "),
+                            episode::Action::expected()
                         )))
                     }
                 }

@@ -7,38 +7,46 @@ use dqmr::control::Output;
 use dqmr::flight::{Episode, Episodes, Standing, OBSERVED};
 use dqmr::scenario::Scenario;
 use dqmr::vehicle::{RotorVector, Wrench};
-use nalgebra::Vector6;
+use nalgebra::{Vector3, Vector6};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
 use pyo3::prelude::*;
 
-/// What an action is: rotor speeds (n, rad/s), a body wrench `[f; τ]` (6, N and N m), or μ (6).
+/// What an action is: rotor speeds (n, rad/s), a body wrench `[f; τ]` (6, N and N m), a
+/// collective thrust and body rates `[T, ω_d]` (4, N and rad/s), or μ (6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) enum Action {
     Speeds,
     Wrench,
+    ThrustRates,
     Mu,
 }
 
 impl Action {
     /// The kinds, by name.
-    pub(crate) const NAMES: [&'static str; 3] = ["speeds", "wrench", "mu"];
+    pub(crate) const NAMES: [&'static str; 4] = ["speeds", "wrench", "thrust_rates", "mu"];
 
     pub(crate) fn of(name: &str) -> PyResult<Self> {
         match name {
             "speeds" => Ok(Action::Speeds),
             "wrench" => Ok(Action::Wrench),
+            "thrust_rates" => Ok(Action::ThrustRates),
             "mu" => Ok(Action::Mu),
-            other => Err(ScenarioError::new_err(format!("action = {other:?}: expected 'speeds', 'wrench' or 'mu'"))),
+            other => Err(ScenarioError::new_err(format!("action = {other:?}: expected {}", Self::expected()))),
         }
+    }
+
+    /// The kinds as a message lists them.
+    pub(crate) fn expected() -> String {
+        Self::NAMES.map(|n| format!("'{n}'")).join(", ")
     }
 
     /// Entries of an action for a vehicle of `rotors` rotors.
     pub(crate) fn width(self, rotors: usize) -> usize {
-        if self == Action::Speeds {
-            rotors
-        } else {
-            6
+        match self {
+            Action::Speeds => rotors,
+            Action::ThrustRates => 4,
+            Action::Wrench | Action::Mu => 6,
         }
     }
 
@@ -46,6 +54,7 @@ impl Action {
         match self {
             Action::Speeds => Output::Speeds(RotorVector::from_fn(|i, _| a.get(i).copied().unwrap_or(0.0))),
             Action::Wrench => Output::Wrench(Wrench::from_force_first(&Vector6::from_column_slice(a))),
+            Action::ThrustRates => Output::ThrustRates { thrust: a[0], rates: Vector3::new(a[1], a[2], a[3]) },
             Action::Mu => Output::Mu(Vector6::from_column_slice(a)),
         }
     }

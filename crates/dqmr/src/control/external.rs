@@ -1,7 +1,8 @@
-//! Controllers of one's own: a law that gives rotor speeds, a body wrench or the linearizing
-//! input μ each step, completed by dqmr's own tail into a [`Command`] (speeds within the rotor
-//! limits, the wrench through the allocation, μ through the linearization (20) + (25) in the
-//! world frame's outputs), so that it flies the same plant, disturbances, log and metrics as the
+//! Controllers of one's own: a law that gives rotor speeds, a body wrench, a collective thrust
+//! and body rates, or the linearizing input μ each step, completed by dqmr's own tail into a
+//! [`Command`] (speeds within the rotor limits, the wrench through the allocation, the rates
+//! through the [`RateLoop`], μ through the linearization (20) + (25) in the world frame's
+//! outputs), so that it flies the same plant, disturbances, log and metrics as the
 //! built-in controllers ([`crate::flight::fly_with`]).
 //!
 //! ```
@@ -32,14 +33,14 @@
 //! assert!(flown.metrics.lambda_max_m < 1e-3);
 //! ```
 
-use super::{Command, Linearizing};
+use super::{Command, Linearizing, RateLoop};
 use crate::allocation::{Allocation, AllocationOptions, Allocator};
 use crate::chart::Chart;
 use crate::dynamics::State;
 use crate::error::{Error, Result};
 use crate::reference::TimeLaw;
 use crate::vehicle::{RotorVector, Vehicle, Wrench};
-use nalgebra::Vector6;
+use nalgebra::{Vector3, Vector6};
 
 /// What a controller of one's own gives each control step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -48,6 +49,15 @@ pub enum Output {
     Speeds(RotorVector),
     /// A body-frame wrench `[f; τ]`, N and N m, allocated within the rotor limits.
     Wrench(Wrench),
+    /// A collective thrust along body z (N) and body rates (rad/s), turned into a torque by the
+    /// tail's [`RateLoop`] at the state the controller sees, then allocated as a wrench: what a
+    /// quadrotor's flight controller takes from a learned policy.
+    ThrustRates {
+        /// N, along the body z axis.
+        thrust: f64,
+        /// Body rates wanted, rad/s.
+        rates: Vector3<f64>,
+    },
     /// The linearizing input μ of the paper's outputs read in the world frame, through (20) +
     /// (25) and the allocation, scaled down along its direction where the rotors cannot deliver
     /// it, as the built-in controllers' (a fully actuated vehicle only).
@@ -61,14 +71,16 @@ pub struct Tail {
     /// The linearizing tail, whose allocator serves every output; or, for a vehicle that has
     /// none (not fully actuated), why, and the allocator.
     linearizing: std::result::Result<Linearizing, (Error, Allocator)>,
+    rate_loop: RateLoop,
     law: TimeLaw,
 }
 
 impl Tail {
-    /// For `vehicle` under gravity `g`, the log's reference on `law` (τ = t).
-    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, law: TimeLaw) -> Self {
+    /// For `vehicle` under gravity `g`, thrust and rates through `rate_loop`, the log's
+    /// reference on `law` (τ = t).
+    pub fn new(vehicle: &Vehicle, gravity: f64, weights: AllocationOptions, rate_loop: RateLoop, law: TimeLaw) -> Self {
         let linearizing = Linearizing::new(vehicle, gravity, weights, "a controller giving μ").map_err(|why| (why, Allocator::new(vehicle, weights)));
-        Tail { vehicle: vehicle.clone(), linearizing, law }
+        Tail { vehicle: vehicle.clone(), linearizing, rate_loop, law }
     }
 
     /// The vehicle it completes commands for.
@@ -86,6 +98,14 @@ impl Tail {
                     return Err(Error::field(format!("wrench[{i}]"), w[i], "a finite body force (N, entries 0-2) or torque (N m, 3-5)"));
                 }
                 (self.allocator().allocate(&wrench), Vector6::repeat(f64::NAN))
+            }
+            Output::ThrustRates { thrust, rates } => {
+                let asked = [thrust, rates.x, rates.y, rates.z];
+                if let Some(i) = (0..4).find(|&i| !asked[i].is_finite()) {
+                    return Err(Error::field(format!("thrust_rates[{i}]"), asked[i], "a finite collective thrust (N, entry 0) or body rate (rad/s, 1-3)"));
+                }
+                let torque = self.rate_loop.torque(self.vehicle.inertia(), &x.omega, &rates);
+                (self.allocator().allocate(&Wrench { force: Vector3::z() * thrust, torque }), Vector6::repeat(f64::NAN))
             }
             Output::Mu(mu) => {
                 // The built-ins' own tail: where the rotors cannot, the largest α μ they can.
@@ -129,7 +149,7 @@ mod tests {
         // The coplanar hexarotor cannot push sideways: no μ, but a vertical wrench it can give
         // is allocated and delivered (A w² of the speeds it commands).
         let v = Vehicle::preset("hex-coplanar").unwrap();
-        let tail = Tail::new(&v, GRAVITY, AllocationOptions::default(), TimeLaw::new(1.0, 1.0, 1.0, 5.0).unwrap());
+        let tail = Tail::new(&v, GRAVITY, AllocationOptions::default(), RateLoop::default(), TimeLaw::new(1.0, 1.0, 1.0, 5.0).unwrap());
         let x = State::at_rest(nalgebra::Vector3::zeros());
         let hover = Wrench { force: nalgebra::Vector3::z() * (v.mass() * GRAVITY), torque: Default::default() };
         let cmd = tail.command(0.0, &x, Output::Wrench(hover)).unwrap();
@@ -138,5 +158,25 @@ mod tests {
         assert!(!cmd.allocation.saturated);
         let refused = tail.command(0.0, &x, Output::Mu(Vector6::zeros())).unwrap_err();
         assert!(matches!(refused, Error::NotFullyActuated { .. }), "{refused}");
+    }
+
+    #[test]
+    fn thrust_and_rates_are_delivered_as_thrust_along_body_z_and_the_rate_loops_torque() {
+        // A quadrotor turning about all three axes: its rotors deliver [0, 0, T] and the rate
+        // loop's torque (the law checked against Euler's equations in its doctest), the wrench
+        // read back from the speeds themselves; a rate that is not finite is named.
+        let v = Vehicle::preset("x500").unwrap();
+        let rate_loop = RateLoop { gains: [12.0, 14.0, 6.0] };
+        let tail = Tail::new(&v, GRAVITY, AllocationOptions::default(), rate_loop, TimeLaw::new(1.0, 1.0, 1.0, 5.0).unwrap());
+        let mut x = State::at_rest(Vector3::zeros());
+        x.omega = Vector3::new(0.2, -0.1, 0.3);
+        let (thrust, rates) = (1.1 * v.mass() * GRAVITY, Vector3::new(-0.1, 0.2, 0.0));
+        let cmd = tail.command(0.0, &x, Output::ThrustRates { thrust, rates }).unwrap();
+        let delivered = v.wrench(&cmd.speeds.map(|w| w * w));
+        let torque = rate_loop.torque(v.inertia(), &x.omega, &rates);
+        assert!(!cmd.allocation.saturated && torque.norm() > 0.01, "{torque:?}");
+        assert!((delivered.force - Vector3::z() * thrust).norm() < 1e-9 && (delivered.torque - torque).norm() < 1e-9, "{delivered:?}");
+        let nan = tail.command(0.0, &x, Output::ThrustRates { thrust, rates: Vector3::new(0.0, f64::NAN, 0.0) }).unwrap_err();
+        assert!(nan.to_string().contains("thrust_rates[2] = NaN"), "{nan}");
     }
 }

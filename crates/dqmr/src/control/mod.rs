@@ -24,6 +24,7 @@ mod observer;
 mod optimal;
 mod pid;
 mod progress;
+mod rates;
 mod regulation;
 mod se3;
 
@@ -33,6 +34,7 @@ pub use observer::Observer;
 pub use optimal::RecoveryOptimal;
 pub use pid::{Pid, PidGains};
 pub use progress::{Progress, ProgressOptions};
+pub use rates::RateLoop;
 pub use regulation::{lyapunov_p, LyapunovP, Recovery, RecoveryVariant, Regulation, RegulationOptions};
 pub use se3::{Se3, Se3Gains};
 

@@ -155,6 +155,7 @@ impl Scenario {
         let pid = spec.pid;
         pid.validate()?;
         spec.se3.validate()?;
+        spec.rate_loop.validate()?;
         spec.mpcc.validate()?;
         Atlas::new(spec.charts.max_distance)?;
         let regulation = RegulationOptions { feedforward: true, window: spec.regulation.window, newton_steps: spec.regulation.newton_steps };
@@ -322,8 +323,8 @@ impl Scenario {
     }
 
     /// dqmr's tail for a controller of one's own on this scenario's vehicle, gravity,
-    /// allocation weights and schedule.
+    /// allocation weights, rate loop and schedule.
     pub fn tail(&self) -> Tail {
-        Tail::new(&self.vehicle, self.spec.gravity, self.weights, *self.reference.time_law())
+        Tail::new(&self.vehicle, self.spec.gravity, self.weights, self.spec.rate_loop, *self.reference.time_law())
     }
 }

@@ -4,7 +4,7 @@
 
 use super::ControllerKind;
 use crate::allocation::AllocationOptions;
-use crate::control::{MpccOptions, PidGains, ProgressOptions, RegulationOptions, Se3Gains};
+use crate::control::{MpccOptions, PidGains, ProgressOptions, RateLoop, RegulationOptions, Se3Gains};
 use crate::disturbance::{Disturbance, SensorNoise};
 use crate::path::PathSpec;
 use crate::topp::{Discretization, Options, RotorMargin};
@@ -412,6 +412,10 @@ pub struct ScenarioSpec {
     /// `[allocation]`: how the rotors share a wrench they cannot all deliver.
     #[serde(default)]
     pub allocation: AllocationOptions,
+    /// `[rate_loop]`: the body-rate loop under a thrust-and-rates output (a controller of one's
+    /// own, the Gymnasium environment's `thrust_rates` action).
+    #[serde(default)]
+    pub rate_loop: RateLoop,
     /// `[[disturbances]]`: what happens to the vehicle besides its controller, by `kind`.
     #[serde(default, deserialize_with = "indexed_disturbances")]
     pub disturbances: Vec<Disturbance>,
@@ -479,6 +483,7 @@ pub(super) const TABLES: &[(&str, &[&str])] = &[
     ("se3", &[]),
     ("mpcc", &[]),
     ("allocation", &[]),
+    ("rate_loop", &[]),
     ("sensor_noise", &[]),
     ("topp", &[]),
 ];
