@@ -60,14 +60,24 @@ def test_unphysical_inertia_is_refused_clearly():
         mb.mjcf(dqmr.Vehicle.preset("neo11-tilted", inertia="rotors"))
 
 
-def test_motors_with_two_time_constants_are_refused_on_mujoco():
-    # MuJoCo's filter actuator has one time constant; a vehicle that spins down slower than it
-    # spins up would fly differently there, so it is refused rather than flown with tau_up alone.
-    inertia = [0.0609, 0.0688, 0.1297]
-    slow_down = dqmr.Vehicle.preset("neo11-tilted", inertia=inertia, tau_up=0.0125, tau_down=0.025)
-    with pytest.raises(ValueError, match=r"rotors\[0\].tau_down = 0.025: expected tau_up = 0.0125 on MuJoCo"):
-        mb.mjcf(slow_down)
-    assert "dyntype" in mb.mjcf(dqmr.Vehicle.preset("neo11-tilted", inertia=inertia, tau_up=0.02, tau_down=0.02))
+def test_motors_that_spin_down_slower_than_up_fly_as_the_native_ones_on_mujoco():
+    # PX4's X500 spins up with 12.5 ms and down with 25 ms. MuJoCo's filter actuator has one time
+    # constant, set before each step to the one of the rotor's direction: SE(3) tracking on the
+    # calm spiral is 54 µm from the native flight (measured), where the model with tau_up alone
+    # is 1.46 mm off. A lag on one way and none on the other is refused, naming the rotor.
+    spec = copy.deepcopy(dqmr.Scenario.bundled("paper-quadrotor").resolved)
+    spec.update(controllers=["se3"], disturbances=[])
+    native = dqmr.Scenario(spec).fly("se3")
+
+    def gap(vehicle: dict) -> float:
+        m = mb.fly(dqmr.Scenario({**spec, "vehicle": vehicle}), "se3")
+        assert m["error"] is None and len(m["t"]) == len(native["t"])
+        return np.linalg.norm(m["position"] - native["position"], axis=1).max()
+
+    assert "dyntype" in mb.mjcf(dqmr.Vehicle.preset("x500"))
+    assert gap({"preset": "x500"}) < 1e-4 < 1e-3 < gap({"preset": "x500", "tau_down": 0.0125})
+    with pytest.raises(ValueError, match=r"rotors\[0\].tau_up, tau_down = 0.0125, 0: expected both positive or both 0 on MuJoCo"):
+        mb.mjcf(dqmr.Vehicle.preset("x500", tau_down=0.0))
 
 
 @pytest.mark.slow

@@ -42,6 +42,7 @@ def figures(short):
         "fig3_metrics": plots.fig3_metrics(flights, s, bound=bound),
         "rotor_speeds": plots.rotor_speeds(flights, s),
         "phase_plane": plots.phase_plane(flights, s, bound=bound),
+        "attitude_errors": plots.attitude_errors(flights, s),
         "backends": compare.figure({"native": flights, "mujoco": flights}, s),
     }
     for fig in figs.values():
@@ -152,7 +153,7 @@ def _visible_points(ax, line):
     return xy[ok]
 
 
-@pytest.mark.parametrize("name", ["fig2_paths", "fig3_metrics", "rotor_speeds", "phase_plane", "backends"])
+@pytest.mark.parametrize("name", ["fig2_paths", "fig3_metrics", "rotor_speeds", "phase_plane", "attitude_errors", "backends"])
 def test_legends_hide_no_data(figures, name):
     fig = figures[name]
     renderer = fig.canvas.get_renderer()
@@ -194,7 +195,7 @@ def test_rotors_are_told_apart_and_named(figures, short):
 UNIT = re.compile(r"\[[^\]]+\]")
 
 
-@pytest.mark.parametrize("name", ["fig2_paths", "fig3_metrics", "rotor_speeds", "phase_plane", "backends"])
+@pytest.mark.parametrize("name", ["fig2_paths", "fig3_metrics", "rotor_speeds", "phase_plane", "attitude_errors", "backends"])
 def test_every_axis_with_tick_labels_has_a_unit(figures, name):
     fig = figures[name]
     checked = 0
@@ -446,7 +447,7 @@ def wide():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("size", [None, "column", "page", (6.0, 7.5)])
-@pytest.mark.parametrize("name", ["fig2_paths", "fig3_metrics", "rotor_speeds", "phase_plane"])
+@pytest.mark.parametrize("name", ["fig2_paths", "fig3_metrics", "rotor_speeds", "phase_plane", "attitude_errors"])
 def test_no_text_leaves_the_figure_or_overlaps_another_at_each_size(short, wide, name, size):
     # As a reviewer looks: at each preset and on a path ten times wider, every label, tick label,
     # title and legend inside the figure and clear of every other; the figure the size asked.

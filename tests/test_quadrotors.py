@@ -230,3 +230,27 @@ def test_thrust_and_rates_fly_the_crazyflie_as_rotorpys_rate_loop():
     law = rotorpy("cmd_ctbm", lambda c, w: {"cmd_thrust": c[0], "cmd_moment": j @ (gain * (c[1:] - w)) + np.cross(w, j @ w)})
     theirs = rotorpy("cmd_ctbr", lambda c, w: {"cmd_thrust": c[0], "cmd_w": c[1:]})
     assert law < 3e-5 and theirs < 1e-3, (law, theirs)
+
+
+def test_a_quadrotors_run_draws_each_flights_attitude_error_as_its_metric_sums_it(tmp_path):
+    # The attitude_errors figure of a quadrotor's run: each drawn line is the angle computed here
+    # from the flight's arrays, its largest value from t0 the flight's attitude_error_max_deg;
+    # written by report.write for the quadrotor, not for the fully actuated paper vehicle.
+    from dqmr import plots, report
+
+    spec = copy.deepcopy(dqmr.Scenario.bundled("paper-quadrotor").resolved)
+    spec["duration"] = 20.0
+    s = dqmr.Scenario(spec)
+    flights = s.run(["se3", "se3-regulation"])
+    fig = plots.attitude_errors(flights, s)
+    lines = {line.get_label(): line for line in fig.axes[0].get_lines()}
+    for name, f in flights.items():
+        q, q_path = f["attitude"], s.path.attitude(f["s_closest"])
+        angle = np.degrees(2 * np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", q, q_path)), 0.0, 1.0)))
+        drawn = lines[plots.LABELS[name]].get_ydata()
+        np.testing.assert_allclose(drawn, angle, atol=1e-5)
+        assert drawn[f["t"] >= s.t0].max() == pytest.approx(f["metrics"]["attitude_error_max_deg"], abs=1e-9)
+    written = {p.name for p in report.write(flights, s, report.prepare(tmp_path / "quad"))}
+    assert {"attitude_errors.png", "attitude_errors.pdf"} <= written
+    hexarotor = dqmr.Scenario({**spec, "vehicle": {"preset": "neo11-tilted"}, "controllers": ["tracking"]})
+    assert not any("attitude_errors" in p.name for p in report.write(hexarotor.run(["tracking"]), hexarotor, report.prepare(tmp_path / "hex")))

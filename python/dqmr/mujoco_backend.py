@@ -6,7 +6,9 @@ site with gear ``[0, 0, 1, 0, 0, −σ k_m]``: its force is the thrust along the
 its torque the rotor's drag torque. **Control = thrust in N**: a rotor-speed command ``w`` becomes
 ``ctrl = k_f w²``, within ``ctrlrange = [k_f w_min², k_f w_max²]``. The actuator's first-order
 ``filter`` dynamics, with the motor time constant, lag the *thrust*, where the native plant
-lags the rotor *speed* (the two agree to first order around a speed; docs/mujoco.md).
+lags the rotor *speed* (the two agree to first order around a speed; docs/mujoco.md); a rotor
+that spins up and down at different rates (``tau_up`` ≠ ``tau_down``) gets the one of its
+direction before each step, as the native motor does.
 
 The flight runs the core's closed loop (``dqmr::sim::fly_on``) with MuJoCo as its plant: the
 Rust controller, disturbances, sensor noise and log are the native flight's. The core applies
@@ -38,10 +40,10 @@ def mjcf(vehicle, gravity: float = 9.81, timestep: float = 1e-3, integrator: str
     w_min, w_max = vehicle.speed_limits
     k_f, k_m, tau = vehicle.rotor_constants
     up, down = vehicle.motor_time_constants
-    for i in np.flatnonzero(np.abs(up - down) > 1e-12 * np.maximum(up, 1.0)):
+    for i in np.flatnonzero((up > 0) != (down > 0)):
         raise ValueError(
-            f"vehicle.rotors[{i}].tau_down = {down[i]:g}: expected tau_up = {up[i]:g} on MuJoCo, whose filter actuator has "
-            "one time constant (the native plant flies spin-up and spin-down apart)"
+            f"vehicle.rotors[{i}].tau_up, tau_down = {up[i]:g}, {down[i]:g}: expected both positive or both 0 on MuJoCo, "
+            "whose filter actuator lags or does not (the native plant flies one lag and no other)"
         )
     arms = _airframe(vehicle, ".3 .3 .3 1")
     actuators = "\n".join(

@@ -493,6 +493,25 @@ def phase_plane(flights: dict, scenario, fig=None, bound: tuple[str, dict] | Non
     return fig
 
 
+def attitude_errors(flights: dict, scenario, fig=None, size=None):
+    """The attitude-profile error of every flight over time: the angle between its attitude and
+    the path's at its foot point (``attitude_error_max_deg`` and ``_rms_deg`` sum it up from t0),
+    the holds shaded: what a vehicle whose attitude is its force direction (a quadrotor) cannot
+    keep at zero while it accelerates. ``size``: :func:`figure_size`. Returns the Figure."""
+    with style():
+        fig = _figure(fig, figure_size(size, (7, 3.2), {"column": 3.6, "page": 2.8}))
+        ax = fig.add_subplot(1, 1, 1)
+        for name, f in flights.items():
+            ax.plot(f["t"], scenario.path.attitude_error_deg(f["s_closest"], f["attitude"]), **line_style(name, 1.1))
+        _shade_holds(ax, scenario.hold_windows)
+        ax.axvline(scenario.t0, color="0.5", lw=0.6, ls=":", label="motion starts")
+        ax.set_ylim(bottom=0)
+        ax.set_ylabel("attitude error [deg]")
+        ax.set_xlabel("time [s]")
+        _legend(fig, [ax], ncols=2)
+    return fig
+
+
 def rotor_styles(vehicle) -> list[dict]:
     """Line style of each rotor in :func:`rotor_speeds`: its own colour, solid for a
     counter-clockwise rotor and dashed for a clockwise one (dotted and dash-dotted from the

@@ -187,7 +187,8 @@ def write(
 ) -> list[Path]:
     """metrics.json, scenario.toml, the logs (``flights.parquet``, or ``<controller>.csv`` with
     ``format="csv"``; ``log_rate`` rows a second, None for every control step), the figures (at
-    ``figure_size``, :func:`dqmr.plots.figure_size`) and the manifest under ``out`` (see
+    ``figure_size``, :func:`dqmr.plots.figure_size`; the attitude errors for a vehicle that is not
+    fully actuated, the phase plane where a flight has a bound) and the manifest under ``out`` (see
     :func:`prepare`); returns what was written."""
     step = logs.every(log_rate, scenario.control_dt)
     metrics = {name: f["metrics"] for name, f in flights.items()}
@@ -211,6 +212,8 @@ def write(
     bound = plots.own_bound(flights, scenario)  # one flight's own bound for both figures
     written += plots.save(plots.fig3_metrics(flights, scenario, bound=bound, size=size), out, "fig3_metrics")
     written += plots.save(plots.rotor_speeds(flights, scenario, size=size), out, "rotor_speeds")
+    if not scenario.vehicle.is_fully_actuated:  # a vehicle off its path's attitude by degrees
+        written += plots.save(plots.attitude_errors(flights, scenario, size=size), out, "attitude_errors")
     if bound is not None:
         written += plots.save(plots.phase_plane(flights, scenario, bound=bound, size=size), out, "phase_plane")
     return [*written, write_manifest(out, written, scenario)]

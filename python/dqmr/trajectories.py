@@ -72,6 +72,13 @@ class Path:
         """Attitude quaternion [w, x, y, z] (body to world), shape (..., 4)."""
         return _vectorized(self._core.attitude, s)
 
+    def attitude_error_deg(self, s, attitudes):
+        """The attitude-profile error, degrees, shape (N,): the angle between each of
+        ``attitudes`` (N, 4 unit quaternions [w, x, y, z], body to world) and the path's
+        attitude at ``s`` (N,), a flight's foot points (``s_closest``)."""
+        s = np.ascontiguousarray(floats("s", s).reshape(-1))
+        return self._core.attitude_error_deg(s, np.ascontiguousarray(np.atleast_2d(floats("attitudes", attitudes))))
+
     def output_derivatives(self, s):
         """[y_d, y_d', y_d'', y_d'''] with y_d = [vec q_r; vec q_d], shape (..., 4, 6)."""
         return _vectorized(self._core.output_derivatives, s)

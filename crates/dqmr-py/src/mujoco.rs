@@ -28,6 +28,9 @@ struct Buffers {
     xfrc: *mut f64,
     eq_active: *mut bool,
     eq_data: *mut f64,
+    /// For each rotor that spins up and down at different rates: its index, its filter's time
+    /// constant (`actuator_dynprm[i][0]`, set before each step) and its `[tau_up, tau_down]`.
+    lags: Vec<(usize, *mut f64, [f64; 2])>,
     /// MuJoCo's count of "NaN, Inf or huge value in QACC": it then resets the simulation.
     bad_qacc: *const i32,
 }
@@ -97,6 +100,10 @@ impl MujocoPlant {
             xfrc: buffer(&data, "xfrc_applied", Some(body), 6)?,
             eq_active: buffer::<bool>(&data, "eq_active", None, hold + 1)?.wrapping_add(hold),
             eq_data: buffer(&model, "eq_data", Some(hold), 10)?,
+            lags: (0..n)
+                .filter(|&i| na > 0 && v.rotors()[i].tau_up != v.rotors()[i].tau_down)
+                .map(|i| Ok((i, buffer(&model, "actuator_dynprm", Some(i), 1)?, [v.rotors()[i].tau_up, v.rotors()[i].tau_down])))
+                .collect::<PyResult<_>>()?,
             bad_qacc: warning_count(&data, "mjWARN_BADQACC")?,
         };
         let model_ptr = model.getattr("_address")?.extract::<usize>()? as *const c_void;
@@ -203,6 +210,11 @@ impl Plant for MujocoPlant {
             for (i, r) in self.air.vehicle.rotors().iter().enumerate() {
                 let w = if command[i].is_nan() { r.w_min } else { command[i].clamp(r.w_min, r.w_max) };
                 *self.buf.ctrl.add(i) = self.k_f[i] * w * w;
+            }
+            // A rotor asked for more thrust than it makes spins up (tau_up), else down, as the
+            // native motor's lag switches on the sign of w_cmd − w over each step.
+            for &(i, tau, [up, down]) in &self.buf.lags {
+                *tau = if *self.buf.ctrl.add(i) > self.thrust(i) { up } else { down };
             }
             for (k, value) in [f.x, f.y, f.z, tau.x, tau.y, tau.z].into_iter().enumerate() {
                 *self.buf.xfrc.add(k) = value;

@@ -1,6 +1,6 @@
 //! `Path`, `TimeLaw` and `Reference`: the geometry, its schedule, and the two flown together.
 
-use crate::convert::{matrix, points, table, values, Arr, Arr2, VectorPair};
+use crate::convert::{matrix, points, quaternions, table, values, Arr, Arr2, VectorPair};
 use crate::errors::{core_error, ScenarioError};
 use dqmr::path::{ClosestTracker, Path, PathSpec};
 use dqmr::reference::{Reference, TimeLaw};
@@ -60,6 +60,18 @@ impl PyPath {
         let s = values("s", &s)?;
         let q: Vec<_> = s.iter().map(|&u| *self.inner.attitude(u).quaternion()).collect();
         Ok(matrix(py, s.len(), 4, |i, k| [q[i].w, q[i].i, q[i].j, q[i].k][k]))
+    }
+
+    /// The attitude-profile error in degrees, (N,): the angle between each of `attitudes` (N, 4
+    /// unit quaternions w x y z, body to world) and the path's attitude at `s` (N,), the
+    /// foot points' parameters of a flight (`s_closest`).
+    fn attitude_error_deg<'py>(&self, py: Python<'py>, s: Arr<'py>, attitudes: Arr2<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let s = values("s", &s)?;
+        let q = quaternions("attitudes", &attitudes)?;
+        if q.len() != s.len() {
+            return Err(ScenarioError::new_err(format!("attitudes: expected one per s ({}), got {}", s.len(), q.len())));
+        }
+        Ok(PyArray1::from_vec(py, s.iter().zip(&q).map(|(&u, q)| self.inner.attitude_error(u, q).to_degrees()).collect()))
     }
 
     /// y_d(s) = [vec q_r; vec q_d] and its first three derivatives in s, (N, 4, 6).

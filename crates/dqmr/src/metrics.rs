@@ -185,7 +185,7 @@ impl FlightMetrics {
             let jump = jumps.next_if(|&&j| j == k).is_some();
             let forward = || moving_on(path, errors.s_closest[k], &log.states[k].velocity_world());
             summary.path_sample(*t, errors.lambda[k], errors.delta[k], path.arc_length(errors.s_closest[k]), jump, forward);
-            summary.attitude_sample(*t, attitude_error(path, errors.s_closest[k], &log.states[k].attitude()));
+            summary.attitude_sample(*t, path.attitude_error(errors.s_closest[k], &log.states[k].attitude()));
         }
         log.speeds.iter().for_each(|w| summary.rotors(w));
         log.t.iter().zip(&log.plan).for_each(|(t, plan)| summary.plan(*t, *plan));
@@ -557,7 +557,7 @@ fn decide(path: &Path, pending: &mut VecDeque<Pending>, summary: &mut Summary, r
     let (t, arc_desired, velocity, attitude) = pending.pop_front().expect("a decided sample was pushed");
     let released = summary.release.is_some();
     summary.path_sample(t, d.foot.distance, arc_desired - d.arc, d.arc, d.jump, || moving_on(path, d.foot.s, &velocity));
-    summary.attitude_sample(t, attitude_error(path, d.foot.s, &attitude));
+    summary.attitude_sample(t, path.attitude_error(d.foot.s, &attitude));
     if let Some(release) = release.filter(|_| !released && summary.release.is_some()) {
         *release = Some(Release { index: d.index, t, s: d.foot.s, velocity });
     }
@@ -565,11 +565,6 @@ fn decide(path: &Path, pending: &mut VecDeque<Pending>, summary: &mut Summary, r
 
 /// A sample waiting for its foot point: its time, `L(s_d)`, velocity and attitude.
 type Pending = (f64, f64, Vector3<f64>, UnitQuaternion<f64>);
-
-/// The angle between `attitude` and the path's at `s`, rad.
-fn attitude_error(path: &Path, s: f64, attitude: &UnitQuaternion<f64>) -> f64 {
-    path.attitude(s).angle_to(attitude)
-}
 
 /// Whether `velocity` does not run backwards along the path at `s`, `velocity · p'(s) >= 0`
 /// (a velocity not known, not finite, counts as forward).

@@ -273,6 +273,12 @@ impl Path {
         UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
     }
 
+    /// The attitude-profile error: the angle (rad) between `attitude` and the path's at `s`,
+    /// what a vehicle whose attitude is its force direction cannot keep at zero.
+    pub fn attitude_error(&self, s: f64, attitude: &UnitQuaternion<f64>) -> f64 {
+        self.attitude(s).angle_to(attitude)
+    }
+
     /// The pose (8) `q̂ = q_r + ε ½ [0, p] ⊗ q_r` at `s` as `[q_r; q_d]`, scalar parts first, generic.
     #[inline]
     fn pose<T: Scalar>(&self, s: T) -> [T; 8] {
