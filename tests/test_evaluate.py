@@ -376,14 +376,12 @@ def test_an_argument_that_is_not_what_evaluate_takes_is_named(flown, kwargs, mes
 def test_a_ulog_of_a_quadrotor_gives_back_its_flights_metrics(tmp_path):
     # PX4's X500 flown by maneuver regulation on SE(3) through the paper's hold, written as a PX4
     # ULog (NED/FRD, float32) and scored against its scenario: the flight's own λ, Δ and metrics,
-    # as for the hexarotor. The bound is null for a quadrotor (no TOPP for it), in both.
+    # as for the hexarotor, the bound included (the thrust model's, a quadrotor turning its thrust).
     s = dqmr.Scenario.bundled("paper-quadrotor")
     f = s.fly("se3-regulation")
     write_ulog(tmp_path / "x500.ulg", px4_topics(f["t"], *to_px4(f["position"], f["attitude"], f["velocity"])))
     r = evaluate.evaluate(tmp_path / "x500.ulg", s, start=0.0)
     np.testing.assert_allclose(r["lambda"], f["lambda"], atol=1e-5)
     np.testing.assert_allclose(r["delta"], f["delta"], atol=1e-5)
-    assert f["metrics"]["catch_up_bound_s"] is None and r["metrics"]["catch_up_bound_s"] is None
-    assert_same_metrics(
-        {**r["metrics"], "catch_up_bound_s": 0.0}, {**f["metrics"], "catch_up_bound_s": 0.0}, s.control_dt, lengths=1e-5
-    )
+    assert f["metrics"]["catch_up_bound_s"] > 0.0
+    assert_same_metrics(r["metrics"], f["metrics"], s.control_dt, lengths=1e-5)

@@ -253,4 +253,7 @@ def test_a_quadrotors_run_draws_each_flights_attitude_error_as_its_metric_sums_i
     written = {p.name for p in report.write(flights, s, report.prepare(tmp_path / "quad"))}
     assert {"attitude_errors.png", "attitude_errors.pdf"} <= written
     hexarotor = dqmr.Scenario({**spec, "vehicle": {"preset": "neo11-tilted"}, "controllers": ["tracking"]})
-    assert not any("attitude_errors" in p.name for p in report.write(hexarotor.run(["tracking"]), hexarotor, report.prepare(tmp_path / "hex")))
+    assert not any(
+        "attitude_errors" in p.name
+        for p in report.write(hexarotor.run(["tracking"]), hexarotor, report.prepare(tmp_path / "hex"))
+    )

@@ -6,7 +6,7 @@ use super::Scenario;
 use crate::disturbance::Disturbance;
 use crate::error::Result;
 use crate::metrics::Release;
-use crate::topp::{CatchUp, Options, RotorMargin, Topp};
+use crate::topp::{CatchUp, Model, Options, RotorMargin, Topp};
 use nalgebra::Vector3;
 
 /// The longest stretch of path, in units of s, that `[topp] intervals` grid
@@ -31,9 +31,16 @@ impl Scenario {
 
     /// TOPP on the scenario's path between `s0` and `s1` for its vehicle, gravity and steady
     /// wind ([`Scenario::steady_wind`]), with `[topp] intervals` per [`Scenario::topp_span`] (at
-    /// least 2 intervals, at most [`ToppSpec::MAX_INTERVALS`]), with `margin` or the scenario's.
+    /// least 2 intervals, at most [`ToppSpec::MAX_INTERVALS`]), with `margin` or the scenario's,
+    /// in the vehicle's own model ([`Model::of`]: the pose for a fully actuated vehicle, the
+    /// thrust for one that is not): the model of the bound.
     pub fn topp(&self, s0: f64, s1: f64, margin: Option<RotorMargin>) -> Result<Topp> {
-        self.topp_on(s0, s1, margin, self.spec.topp.intervals)
+        self.topp_of(Model::of(&self.vehicle), s0, s1, margin)
+    }
+
+    /// [`Scenario::topp`] in `model`.
+    pub fn topp_of(&self, model: Model, s0: f64, s1: f64, margin: Option<RotorMargin>) -> Result<Topp> {
+        self.topp_on(model, s0, s1, margin, self.spec.topp.intervals)
     }
 
     /// The stretch of path parameter that `[topp] intervals` grid: the whole path, or each
@@ -43,11 +50,11 @@ impl Scenario {
         self.reference.path().duration().min(TOPP_SPAN)
     }
 
-    /// [`Scenario::topp`] on `intervals` per [`Scenario::topp_span`].
-    fn topp_on(&self, s0: f64, s1: f64, margin: Option<RotorMargin>, intervals: usize) -> Result<Topp> {
+    /// [`Scenario::topp_of`] on `intervals` per [`Scenario::topp_span`].
+    fn topp_on(&self, model: Model, s0: f64, s1: f64, margin: Option<RotorMargin>, intervals: usize) -> Result<Topp> {
         let n = ((intervals as f64 * (s1 - s0) / self.topp_span()).ceil() as usize).clamp(2, ToppSpec::MAX_INTERVALS);
         let options = Options { margin: margin.unwrap_or(self.topp_margin()), intervals: n, discretization: self.spec.topp.discretization, wind: self.steady_wind() };
-        Topp::new(self.reference.path(), &self.vehicle, self.spec.gravity, s0, s1, &options)
+        Topp::of(model, self.reference.path(), &self.vehicle, self.spec.gravity, s0, s1, &options)
     }
 
     /// The catch-ups from `ṡ = s_dot` at `s` at each of `times` ([`Topp::catch_ups`]) with
@@ -63,7 +70,7 @@ impl Scenario {
             let s1 = if s + span >= end { end } else { s + span };
             let open: Vec<usize> = (0..times.len()).filter(|&i| met[i].is_none()).collect();
             let at: Vec<f64> = open.iter().map(|&i| times[i]).collect();
-            let within = self.topp_on(s, s1, margin, intervals)?.catch_ups_within(law, &at, s_dot)?;
+            let within = self.topp_on(Model::of(&self.vehicle), s, s1, margin, intervals)?.catch_ups_within(law, &at, s_dot)?;
             for (&i, c) in open.iter().zip(within) {
                 met[i] = c.transpose();
             }

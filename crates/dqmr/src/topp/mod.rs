@@ -24,6 +24,7 @@
 
 mod catch_up;
 mod lp;
+pub mod thrust;
 mod wrench_set;
 
 #[cfg(test)]
@@ -45,6 +46,46 @@ use std::sync::Arc;
 /// Cap on `ṡ²`, so that every LP is bounded where nothing else limits the speed (a node
 /// where the path stands still). Far above any speed a multirotor reaches on a path in seconds.
 const X_CAP: f64 = 1e8;
+
+/// What the vehicle holds of the path while TOPP chooses its progress.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Model {
+    /// The whole pose (position and attitude profile), by a body wrench: a fully actuated
+    /// vehicle under the linearizing controllers ([`coefficients`], [`WrenchSet::new`]).
+    #[default]
+    Pose,
+    /// The position, the attitude free to point a thrust along body z: a quadrotor, or any
+    /// vehicle under SE(3) control ([`thrust::coefficients`], [`WrenchSet::thrust`]).
+    Thrust,
+}
+
+impl Model {
+    /// The model of the controllers that can fly `vehicle` by default: the pose where it is
+    /// fully actuated, else the thrust.
+    pub fn of(vehicle: &Vehicle) -> Self {
+        if vehicle.is_fully_actuated() {
+            Model::Pose
+        } else {
+            Model::Thrust
+        }
+    }
+
+    /// The rotors' set within `margin`.
+    pub fn wrench_set(self, vehicle: &Vehicle, margin: RotorMargin) -> Result<WrenchSet> {
+        match self {
+            Model::Pose => WrenchSet::new(vehicle, margin),
+            Model::Thrust => WrenchSet::thrust(vehicle, margin),
+        }
+    }
+
+    /// The coefficients of `W(s)` at `s`.
+    pub fn coefficients(self, path: &Path, vehicle: &Vehicle, gravity: f64, s: f64) -> Coefficients {
+        match self {
+            Model::Pose => coefficients(path, vehicle, gravity, s),
+            Model::Thrust => thrust::coefficients(path, vehicle, gravity, s),
+        }
+    }
+}
 
 /// Where the limits hold on each grid interval (the two schemes of Pham & Pham).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize, schemars::JsonSchema)]
@@ -224,8 +265,14 @@ pub struct FacetTable {
 }
 
 impl Topp {
-    /// The constraints of `path` between `s0` and `s1` on `options.intervals` equal steps.
+    /// The constraints of `path` between `s0` and `s1` on `options.intervals` equal steps, the
+    /// pose held ([`Model::Pose`]).
     pub fn new(path: &Path, vehicle: &Vehicle, gravity: f64, s0: f64, s1: f64, options: &Options) -> Result<Self> {
+        Self::of(Model::Pose, path, vehicle, gravity, s0, s1, options)
+    }
+
+    /// [`Topp::new`] for what `model` holds of the path.
+    pub fn of(model: Model, path: &Path, vehicle: &Vehicle, gravity: f64, s0: f64, s1: f64, options: &Options) -> Result<Self> {
         let intervals = options.intervals;
         positive("gravity", gravity)?;
         if !(s0.is_finite() && s1.is_finite() && 0.0 <= s0 && s0 < s1 && s1 <= path.duration() * (1.0 + 1e-12)) {
@@ -234,14 +281,20 @@ impl Topp {
         if intervals < 2 {
             return Err(Error::field("topp.intervals", intervals, "at least 2 grid intervals"));
         }
-        let set = WrenchSet::new(vehicle, options.margin)?;
+        let set = model.wrench_set(vehicle, options.margin)?;
         let s: Vec<f64> = (0..=intervals).map(|i| s0 + (s1 - s0) * i as f64 / intervals as f64).collect();
-        let calm: Vec<Coefficients> = s.iter().map(|&si| coefficients(path, vehicle, gravity, si)).collect();
+        let calm: Vec<Coefficients> = s.iter().map(|&si| model.coefficients(path, vehicle, gravity, si)).collect();
         let air: Vec<Vector6<f64>> = if options.wind == Vector3::zeros() {
             Vec::new()
         } else {
             let air = Air::new(vehicle, gravity, &options.wind);
-            s.iter().zip(&calm).map(|(&si, k)| air.at(path, si, k)).collect()
+            s.iter()
+                .zip(&calm)
+                .map(|(&si, k)| match model {
+                    Model::Pose => air.at(path, si, k),
+                    Model::Thrust => thrust::air_force(&air, path, vehicle, gravity, si),
+                })
+                .collect()
         };
         let coefficients: Vec<Coefficients> = calm.iter().zip(air.iter().chain(std::iter::repeat(&Vector6::zeros()))).map(|(k, w)| Coefficients { c: k.c - w, ..*k }).collect();
         Ok(Topp { air, ..Self::from_coefficients(s, &coefficients, &set, options.discretization)? })

@@ -430,3 +430,66 @@ fn acceleration_range_under_an_extra_wrench_is_each_rotors_range() {
         assert!(over.0 > over.1, "node {i}: just over the MVC none may");
     }
 }
+
+/// PX4's X500: four equal rotors from 0 rad/s, so its pure thrust within a margin is
+/// `margin · 4 k_f ω_max²` exactly.
+fn x500_thrust(margin: RotorMargin) -> (Vehicle, f64, f64) {
+    let v = Vehicle::preset("x500").unwrap();
+    let r = &v.rotors()[0];
+    let whole = 4.0 * r.k_f * r.w_max * r.w_max;
+    (v, margin.lo * whole, margin.hi * whole)
+}
+
+#[test]
+fn the_thrust_set_is_inside_the_thrust_sphere_and_within_two_percent_of_it() {
+    // Against |f| ≤ T_hi and f_z ≥ T_lo from the rotors' numbers: no force past the sphere is in
+    // the set, every upward force within 98.3% of it is (the hull's faces are 15° across), the
+    // straight-up thrust T_hi is on its boundary, and so is the floor.
+    let margin = RotorMargin::default();
+    let (v, t_lo, t_hi) = x500_thrust(margin);
+    let set = WrenchSet::thrust(&v, margin).unwrap();
+    let force = |f: Vector3<f64>| Vector6::new(f.x, f.y, f.z, 0.0, 0.0, 0.0);
+    let mut rng = 0x2545_f491_4f6c_dd1d_u64;
+    let mut uniform = || {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..2000 {
+        let (z, phi) = (uniform(), std::f64::consts::TAU * uniform());
+        let u = Vector3::new((1.0 - z * z).sqrt() * phi.cos(), (1.0 - z * z).sqrt() * phi.sin(), z);
+        assert!(set.violation(&force(u * t_hi * (1.0 + 1e-9))) > 0.0, "{u:?}");
+        if u.z * 0.983 * t_hi > t_lo {
+            assert!(set.violation(&force(u * (0.983 * t_hi))) <= 0.0, "{u:?}");
+        }
+    }
+    // (T_hi and T_lo come out of an LP: to its tolerance.)
+    assert!(set.violation(&force(Vector3::z() * t_hi)).abs() < 1e-6 * t_hi);
+    assert!(set.violation(&force(Vector3::z() * t_lo)).abs() < 1e-6 * t_hi);
+    assert!(WrenchSet::new(&v, margin).is_err(), "the pose's set needs full actuation");
+}
+
+#[test]
+fn a_quadrotor_climbs_a_column_in_the_bang_bang_time_of_its_thrust() {
+    // Straight up, rest to rest: full thrust, then the floor's, the analytic bang-bang
+    // t = v/a₁ + v/a₂ with v² = 2 L a₁ a₂/(a₁ + a₂), a₁ = T_hi/m − g, a₂ = g − T_lo/m. Straight up
+    // and the floor are on the set's boundary exactly: what is left is the grid's first-order
+    // error. Sideways at constant height, against √((T_hi/m)² − g²) each way: the hull's faces
+    // cost up to 1.7% of the force, so the time is a little above (measured 1.1%, the grid included).
+    let margin = RotorMargin::default();
+    let (v, t_lo, t_hi) = x500_thrust(margin);
+    let m = v.mass();
+    let length = 4.0;
+    let column = Path::from_toml(&format!("shape = \"segment\"\nstart = [0, 0, 1]\nend = [0, 0, {}]\nspeed = 1.0", 1.0 + length)).unwrap();
+    let up = Topp::of(Model::Thrust, &column, &v, G, 0.0, length, &opts(margin, 2000)).unwrap().profile(0.0, 0.0).unwrap();
+    let (a1, a2) = (t_hi / m - G, G - t_lo / m);
+    let top = (2.0 * length * a1 * a2 / (a1 + a2)).sqrt();
+    let exact = top / a1 + top / a2;
+    assert!((up.duration - exact).abs() < 2e-3 * exact, "{} vs {exact}", up.duration);
+    let side = segment(length);
+    let across = Topp::of(Model::Thrust, &side, &v, G, 0.0, length, &opts(margin, 2000)).unwrap().profile(0.0, 0.0).unwrap();
+    let a = ((t_hi / m).powi(2) - G * G).sqrt();
+    let exact = 2.0 * (length / a).sqrt();
+    assert!(across.duration >= exact * (1.0 - 1e-3) && across.duration < 1.03 * exact, "{} vs {exact}", across.duration);
+}

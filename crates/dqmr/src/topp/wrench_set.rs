@@ -105,6 +105,11 @@ impl WrenchSet {
         Ok(set)
     }
 
+    /// The set of the inequalities `nᵀW <= h` given, normals of unit length.
+    pub(super) fn from_facets(normals: Vec<Vector6<f64>>, offsets: Vec<f64>) -> Self {
+        WrenchSet { normals, offsets }
+    }
+
     /// The inequalities `(n, h)`: `nᵀW <= h`.
     pub fn facets(&self) -> impl Iterator<Item = (&Vector6<f64>, f64)> {
         self.normals.iter().zip(self.offsets.iter().copied())

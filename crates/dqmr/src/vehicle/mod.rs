@@ -338,24 +338,36 @@ impl Vehicle {
     }
 
     /// Largest horizontal body force available while hovering level with zero torque, in the
-    /// body-frame direction at angle `heading` (rad) from x: a linear program in `w²` (clarabel).
-    ///
-    /// maximize t  s.t.  A w² = [t cos h, t sin h, m g, 0, 0, 0],  w_min² <= w² <= w_max².
-    /// Returns 0 when even hovering is out of reach.
+    /// body-frame direction at angle `heading` (rad) from x ([`Self::line_extreme`] with
+    /// `base = [0, 0, m g, 0, 0, 0]`, `direction = [cos h, sin h, 0, 0, 0, 0]` over the rotors'
+    /// whole range). Returns 0 when even hovering is out of reach.
     pub fn lateral_force(&self, heading: f64, g: f64) -> f64 {
+        let (lo, hi) = self.squared_speed_bounds();
+        let base = Vector6::new(0.0, 0.0, self.mass * g, 0.0, 0.0, 0.0);
+        let direction = Vector6::new(heading.cos(), heading.sin(), 0.0, 0.0, 0.0, 0.0);
+        self.line_extreme(&base, &direction, &lo, &hi).map_or(0.0, |t| t.max(0.0))
+    }
+
+    /// The pure thrusts along body z the rotors make with `lo <= w² <= hi` (no sideways force,
+    /// no torque): `[T_lo, T_hi]`, N, or `None` if they make none.
+    pub fn thrust_range(&self, lo: &RotorVector, hi: &RotorVector) -> Option<(f64, f64)> {
+        let z = Vector6::new(0.0, 0.0, 1.0, 0.0, 0.0, 0.0);
+        let top = self.line_extreme(&Vector6::zeros(), &z, lo, hi)?;
+        let bottom = -self.line_extreme(&Vector6::zeros(), &-z, lo, hi)?;
+        (bottom <= top).then_some((bottom, top))
+    }
+
+    /// The largest `t` with `A w² = base + t direction` and `lo <= w² <= hi`: a linear program
+    /// in `w²` (clarabel), `None` where it has no solution.
+    pub fn line_extreme(&self, base: &Vector6<f64>, direction: &Vector6<f64>, lo: &RotorVector, hi: &RotorVector) -> Option<f64> {
         use clarabel::algebra::CscMatrix;
         use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, ZeroConeT};
         let n = self.n_rotors();
-        let (lo, hi) = self.squared_speed_bounds();
-        // Unknowns [s_1..s_n, t] with w_i² = s_i w_max,i² keep the problem well scaled.
+        // Unknowns [s_1..s_n, t] with w_i² = s_i hi_i keep the problem well scaled.
         let mut rows: Vec<Vec<f64>> = Vec::with_capacity(6 + 2 * n);
         for k in 0..6 {
             let mut row: Vec<f64> = (0..n).map(|i| self.a[(k, i)] * hi[i]).collect();
-            row.push(match k {
-                0 => -heading.cos(),
-                1 => -heading.sin(),
-                _ => 0.0,
-            });
+            row.push(-direction[k]);
             rows.push(row);
         }
         for sign in [1.0, -1.0] {
@@ -367,7 +379,7 @@ impl Vehicle {
         }
         let a = CscMatrix::from(rows.iter().map(|r| r.iter()));
         let mut b = vec![0.0; 6 + 2 * n];
-        b[2] = self.mass * g;
+        b[..6].copy_from_slice(base.as_slice());
         for i in 0..n {
             b[6 + i] = 1.0;
             b[6 + n + i] = -lo[i] / hi[i];
@@ -377,14 +389,9 @@ impl Vehicle {
         let p = CscMatrix::<f64>::zeros((n + 1, n + 1));
         let cones = [ZeroConeT(6), NonnegativeConeT(2 * n)];
         let settings = DefaultSettingsBuilder::default().verbose(false).build().expect("valid settings");
-        let Ok(mut solver) = DefaultSolver::new(&p, &q, &a, &b, &cones, settings) else {
-            return 0.0;
-        };
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings).ok()?;
         solver.solve();
-        match solver.solution.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => solver.solution.x[n].max(0.0),
-            _ => 0.0,
-        }
+        matches!(solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved).then(|| solver.solution.x[n])
     }
 
     /// The lateral force available at hover in every horizontal direction: the minimum of
