@@ -4,7 +4,7 @@
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
-EXTRAS := test,sweep,mujoco,gym,px4,viewers
+EXTRAS := test,docs,sweep,mujoco,gym,px4,viewers
 # .venv holds one build of the extension: the release one users run (codegen-units 1, LTO), or
 # the one the tests import, in the dev profile that `cargo test` and the C test build too, so
 # that `make test` compiles the workspace once. Each stamp says which one is there.
@@ -19,7 +19,7 @@ ifeq ($(CI),true)
 export CARGO_INCREMENTAL := 0
 endif
 
-.PHONY: demo test check format clippy header test-rust test-c c-install c-package test-python test-quick bench install clean
+.PHONY: demo test check format clippy header test-rust test-c c-install c-package test-python test-quick bench install clean docs browser
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -65,8 +65,9 @@ test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
 	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
+	$(MAKE) --no-print-directory browser > target/browser.log 2>&1 & browser=$$!; \
 	$(MAKE) --no-print-directory format test-rust; failed=$$?; \
-	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log"; do \
+	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log" "$$browser target/browser.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
 	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) && \
@@ -162,6 +163,23 @@ test-python: $(TEST_STAMP)
 test-quick: $(TEST_STAMP)
 	$(CARGO_TEST)
 	$(LINT) $(PY) -m pytest -q -n auto -m "not slow"
+
+# The documentation site (mkdocs.yml) into target/site, offline: the pages, the references made
+# from the code (the CLI's parser, the Python docstrings, rustdoc under rust/), the paper's
+# figures flown for it; strict, so a warning or a broken link fails it. Not -q: mkdocs counts the
+# warnings it logs, and -q logs none. Open it served: python3 -m http.server -d target/site.
+docs: $(STAMP)
+	RUSTDOCFLAGS="-D warnings" cargo doc --no-deps -p dqmr
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build
+	rm -rf target/site/rust && cp -r target/doc target/site/rust
+
+# A headless browser for the docs' test (tests/test_docs.py): Debian's chromium where it is
+# missing and apt can install it (CI); elsewhere that test is skipped, saying why.
+browser:
+	@if command -v chromium > /dev/null 2>&1; then exit 0; \
+	elif command -v apt-get > /dev/null 2>&1 && { $(APT) install chromium || { $(APT) update && $(APT) install chromium; }; }; then exit 0; \
+	else echo "no chromium: the docs' browser test will be skipped"; fi
+APT := DEBIAN_FRONTEND=noninteractive apt-get -y -qq
 
 bench: $(STAMP)
 	cargo bench -p dqmr-tools --bench core

@@ -16,9 +16,12 @@ _Floats: TypeAlias = NDArray[np.float64]
 _Margin: TypeAlias = tuple[float, float] | None
 
 GRAVITY: float
+"""Standard gravity, m/s², the scenarios' default."""
 PRESETS: list[str]
+"""The names of the bundled vehicle presets (``Vehicle.preset(name)``)."""
 OBSERVED: int
 STALL_S: float
+"""Seconds a vehicle behind its schedule may stand still before its flight is ``stalled``."""
 ON_SCHEDULE: float
 PARTING_FIELDS: list[str]
 MAX_COORDINATE: float

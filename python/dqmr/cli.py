@@ -324,7 +324,9 @@ def _backend_options(parser, help_text: str) -> None:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
+def parser() -> argparse.ArgumentParser:
+    """The ``dqmr`` command line: every command and option (the docs' CLI reference is made of
+    it)."""
     parser = argparse.ArgumentParser(prog="dqmr", description=__doc__)
     parser.add_argument("--version", action="version", version=f"dqmr {provenance.version()} (build {provenance.build()})")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -442,7 +444,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--debug", action="store_true", help="on an error, show the Python traceback too")
     for name, command in sub.choices.items():
         command.set_defaults(func=globals()[f"cmd_{name.replace('-', '_')}"])
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
     from . import plots
 
     plots.headless()  # the commands write figure files: Agg, unless the caller chose a backend

@@ -13,12 +13,15 @@ A file that is not there is a ``FileNotFoundError`` (an ``OSError``) naming it; 
 be read, ``PermissionError``. The classes are declared in the compiled core (crates/dqmr-py,
 ``errors.rs``, with the one mapping of the core's errors to them).
 
+```pycon
 >>> import dqmr
 >>> try:
 ...     dqmr.Vehicle.preset("neo11", mass=-1.0)
 ... except dqmr.ScenarioError as err:
 ...     print(err)
 vehicle.mass = -1: expected a finite number > 0
+
+```
 """
 
 from __future__ import annotations

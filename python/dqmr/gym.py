@@ -1,10 +1,13 @@
 """Gymnasium environments for learning path following on dqmr's plant (the ``gym`` extra).
 
+```pycon
 >>> import gymnasium, dqmr.gym
 >>> env = gymnasium.make("dqmr/PathFollow-v0", scenario="paper", action="wrench")
 >>> obs, info = env.reset(seed=1)
 >>> obs.shape
 (22,)
+
+```
 
 One step is one control period of the scenario (2 ms for the paper's 500 Hz) on the native
 plant, with the scenario's holds, wind, gusts, turbulence and sensor noise; an episode lasts the

@@ -2,6 +2,7 @@
 step, each column named with its frame and unit, and the desired pose and the foot point beside
 the flown one.
 
+```pycon
 >>> import numpy as np, dqmr
 >>> s = dqmr.Scenario({"vehicle": {"preset": "neo11-tilted"}, "duration": 1.0,
 ...                    "path": {"shape": "circle", "radius": 1.0, "zeta": 0.5, "duration": 5.0}})
@@ -10,6 +11,8 @@ the flown one.
 ['p_world_x_m', 'p_world_y_m', 'p_world_z_m']
 >>> bool(np.allclose(cols["p_ref_world_x_m"], s.path.position(cols["s_ref_s"])[:, 0]))
 True
+
+```
 """
 
 from __future__ import annotations

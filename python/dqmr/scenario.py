@@ -1,9 +1,12 @@
 """Scenarios: a whole experiment in one TOML file, flown by the Rust core.
 
+```pycon
 >>> import dqmr
 >>> s = dqmr.Scenario.paper()
 >>> s.controllers
 ['tracking', 'pid', 'regulation', 'recovery', 'recovery-paper', 'recovery-optimal']
+
+```
 """
 
 from __future__ import annotations
@@ -260,6 +263,7 @@ class Scenario:
 
     @property
     def name(self) -> str:
+        """The scenario's ``name`` (``"scenario"`` where the file gives none)."""
         return self.spec.get("name", "scenario")
 
     @property
@@ -283,6 +287,7 @@ class Scenario:
 
     @property
     def duration(self) -> float:
+        """How long a flight lasts, s (given, or the schedule's end and every hold plus 10 s to arrive)."""
         return self._core.duration
 
     @property
@@ -308,14 +313,17 @@ class Scenario:
 
     @property
     def t0(self) -> float:
+        """When the schedule starts along the path, s (``[timing] t0``): the vehicle hovers before it."""
         return self._core.t0
 
     @property
     def nominal_end_time(self) -> float:
+        """When the schedule reaches the path's end, s."""
         return self._core.nominal_end_time
 
     @property
     def hold_windows(self) -> list[tuple[float, float]]:
+        """The holds' ``(start, end)`` times, s, in order."""
         return self._core.hold_windows
 
     @property
@@ -338,10 +346,12 @@ class Scenario:
 
     @property
     def path(self) -> TrajectoryPath:
+        """The path: its geometry and attitude profile (:class:`dqmr.Path`)."""
         return TrajectoryPath._wrap(self._core.path, self.spec["path"])
 
     @property
     def vehicle(self) -> Vehicle:
+        """The vehicle that flies it (:class:`dqmr.Vehicle`)."""
         return self._core.vehicle
 
     def controller(self, name: str):

@@ -5,11 +5,14 @@ module adds what only the file loader reads (``base``, ``replace``, a vehicle or
 file, waypoints from CSV) and writes ``docs/scenario-reference.md``. ``dqmr schema`` prints the
 JSON Schema, for editors (e.g. Taplo's ``#:schema`` comment, or VS Code's Even Better TOML).
 
+```pycon
 >>> s = scenario_schema()
 >>> s["required"]
 ['vehicle', 'path']
 >>> s["$defs"]["RatesSpec"]["properties"]["control_hz"]["default"]
 500.0
+
+```
 """
 
 from __future__ import annotations
@@ -128,8 +131,11 @@ def unit(parts: list[str | int]) -> str:
     (``["disturbances", 0, "duration"]``): ``"s"``; ``""`` where the field has none, is no field, or
     its alternatives (the kinds of a disturbance) give it different ones.
 
+    ```pycon
     >>> unit(["disturbances", 0, "duration"]), unit(["disturbances", 0, "velocity", 1]), unit(["seed"])
     ('s', 'm/s', '')
+
+    ```
     """
     return _unit(tuple(parts))
 

@@ -3,10 +3,13 @@
 Every shape's parameter s is in seconds of nominal flight. Methods take a scalar or an array of
 s and return arrays shaped like the input with the trailing dimensions of the quantity.
 
+```pycon
 >>> from dqmr.trajectories import Spiral
 >>> p = Spiral(r=1.0, kappa=0.05, zeta=0.5, duration=40.0, attitude={"roll_amp_deg": 5, "roll_freq": 0.8})
 >>> p.position(0.0).round(6).tolist()
 [1.0, 0.0, 0.0]
+
+```
 """
 
 from __future__ import annotations
@@ -253,6 +256,7 @@ class TimeLaw:
 
     @property
     def end_time(self) -> float:
+        """When the schedule reaches the path's end (σ = its duration), s."""
         return self._core.end_time
 
     def at(self, t):

@@ -54,10 +54,12 @@ impl PyVehicle {
         Self::from_spec(spec_from_table(table(spec, "vehicle")?)?)
     }
 
+    /// The vehicle's name (its preset's, or the file's).
     #[getter]
     fn name(&self) -> &str {
         self.inner.name()
     }
+    /// Mass, kg.
     #[getter]
     fn mass(&self) -> f64 {
         self.inner.mass()
@@ -68,6 +70,7 @@ impl PyVehicle {
         let j = self.inner.inertia();
         matrix(py, 3, 3, |i, k| j[(i, k)])
     }
+    /// Number of rotors.
     #[getter]
     fn n_rotors(&self) -> usize {
         self.inner.n_rotors()
@@ -77,6 +80,7 @@ impl PyVehicle {
     fn rank(&self) -> usize {
         self.inner.rank()
     }
+    /// Whether the rotors make any body wrench: an allocation matrix of rank 6.
     #[getter]
     fn is_fully_actuated(&self) -> bool {
         self.inner.is_fully_actuated()

@@ -78,7 +78,7 @@ impl Error {
     }
 }
 
-/// Result with the core's [`Error`].
+/// Result with the core's [`enum@Error`].
 pub type Result<T> = std::result::Result<T, Error>;
 
 /// A finite, strictly positive number, or an error naming `field`.

@@ -15,7 +15,7 @@
 //! - [`linearize`]: E(x), D(x) and the linearizing input (20) + (25).
 //! - [`chart`]: the outputs read relative to an anchor frame, re-anchored so every attitude flies.
 //! - [`path`]: geometries, attitude profiles, arc length, closest point.
-//! - [`reference`]: time law and the desired trajectory z_d, μ_d.
+//! - [`mod@reference`]: time law and the desired trajectory z_d, μ_d.
 //! - [`metrics`]: λ (34), Δ (35) and report statistics.
 //! - [`control`]: the PD law on the linearized outputs and the controllers built on it.
 //! - [`disturbance`]: holds, wind, gusts, turbulence, pulses and sensor noise.

@@ -3,11 +3,14 @@ against a scenario with the paper's metrics λ (34) and Δ (35): read, put in dq
 (ENU world, FLU body), aligned with the scenario's clock, measured by the core
 (:func:`dqmr.metrics.flight_metrics`), written out like a run (docs/flight-logs.md).
 
+```pycon
 >>> import numpy as np, dqmr
 >>> from dqmr import evaluate
 >>> r = evaluate.from_px4([[1.0, 2.0, -3.0]], [[1.0, 0.0, 0.0, 0.0]])
 >>> r["positions"].tolist()   # north 1, east 2, 3 m up: x east, y north, z up
 [[2.0, 1.0, 3.0]]
+
+```
 """
 
 from .align import (

@@ -230,7 +230,7 @@ fn nearer(d: f64, s: f64, best_d: f64, best_s: f64, prefer: f64) -> bool {
 
 /// The foot point followed causally, one query at a time ([`Path::closest_following`] from the
 /// previous answer; the first query searches globally). The metrics of a whole flight use
-/// [`foot_points`] instead, which sees the flight's future too.
+/// [`crate::path::foot_points`] instead, which sees the flight's future too.
 ///
 /// Where a path comes back near itself (the loops of a spiral are `2π r κ/ζ` apart, 0.63 m for
 /// r = 1, κ = 0.05, ζ = 0.5), a vehicle pushed off the path can come nearer to another branch
@@ -289,7 +289,7 @@ impl ClosestTracker {
     /// whole path is looked at every [`REACQUIRE_EVERY`] queries instead of every one, so a
     /// switch to a clearly nearer branch comes up to 15 queries late (32 ms at 500 Hz). About a
     /// third of the cost near the path and a fifth 30 cm off it (an environment's step,
-    /// [`crate::episode`]).
+    /// [`crate::flight::Episode`]).
     pub fn update_near(&mut self, path: &Path, p: &Vector3<f64>) -> Closest {
         if let Some(c) = self.last.and_then(|hint| path.closest_newton(p, hint, self.window)) {
             let look_around = c.distance > REACQUIRE_ABOVE && {

@@ -84,7 +84,7 @@ impl Scenario {
 
     /// The catch-up bound from `(s, ṡ)` at time `t` on the scenario's schedule
     /// ([`Topp::catch_up`]) on the `[topp]` grid, and the bound's time after `t` converged in
-    /// the grid ([`Scenario::catch_up_times`]).
+    /// the grid (extrapolated from the grid and a half grid, docs/topp.md "A bound you can quote").
     pub fn catch_up_bound(&self, t: f64, s: f64, s_dot: f64, margin: Option<RotorMargin>) -> Result<(CatchUp, f64)> {
         let intervals = self.spec.topp.intervals;
         let grid = self.catch_ups(s, s_dot, &[t], margin, intervals)?.pop().expect("one time, one bound")?;

@@ -1,0 +1,77 @@
+# The documentation site (make docs): the pages under docs/, the CLI reference generated from the
+# command's own argparse definition and the figures from a run of `dqmr paper` at build time
+# (tools/docs_hooks.py), the Python API from the package's docstrings and type stubs
+# (mkdocstrings), the Rust API from rustdoc (copied under rust/ by make docs). Strict: a warning,
+# a broken internal link or anchor fails the build.
+site_name: dqmr
+site_description: Path following, maneuver regulation and time-optimal delay recovery for multirotors
+docs_dir: docs
+site_dir: target/site
+strict: true
+use_directory_urls: false
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - navigation.top
+    - search.highlight
+    - content.code.copy
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [python]
+          options:
+            show_source: false
+            show_root_heading: true
+            members_order: source
+            show_if_no_docstring: true
+            docstring_style: sphinx
+hooks:
+  - tools/docs_hooks.py
+validation:
+  nav:
+    omitted_files: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    unrecognized_links: warn
+markdown_extensions:
+  - tables
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.superfences
+  - pymdownx.highlight
+nav:
+  - Getting started:
+      - index.md
+      - install.md
+      - The paper in one command: paper.md
+  - Guides:
+      - Scenarios: scenarios.md
+      - Sweeps: sweeps.md
+      - Your own controller, and learning: learning.md
+      - Scoring a real flight: flight-logs.md
+      - The controllers in C: embedded.md
+      - MuJoCo: mujoco.md
+      - Foxglove and PlotJuggler: viewers.md
+  - Reference:
+      - Command line: reference/cli.md
+      - Scenario files: scenario-reference.md
+      - Sweep files: sweep-reference.md
+      - Metrics: metrics.md
+      - Python API: reference/python.md
+      - Rust API: reference/rust.md
+  - Explanation:
+      - The model: model.md
+      - Vehicles and allocation: vehicles.md
+      - Paths and the metrics λ, Δ: paths.md
+      - Controllers: control.md
+      - The TOPP bound: topp.md
+      - Architecture: architecture.md
+  - Benchmarks:
+      - Figures today: benchmarks.md
+      - History: benchmarks-history.md

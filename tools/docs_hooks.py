@@ -1,0 +1,82 @@
+"""MkDocs hooks of the documentation site (mkdocs.yml): the pages and files made at build time,
+so that none of them can be stale.
+
+- ``reference/cli.md``: every ``dqmr`` command's help, from the command's own argparse
+  definition (:func:`dqmr.cli.parser`);
+- ``benchmarks.md``: BENCHMARKS.md (which lives at the repository's root, next to the code it
+  measures), its links into ``docs/`` made the site's, and the pages' links to it;
+- ``figures/paper/*.png``: the paper's figures from a run of ``dqmr paper`` (native, about 7 s),
+  which the getting-started page shows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import tempfile
+from pathlib import Path
+
+from mkdocs.structure.files import File
+
+ROOT = Path(__file__).resolve().parent.parent
+#: The paper's figures the pages show.
+FIGURES = ("fig2_paths", "fig3_metrics", "phase_plane")
+
+
+def cli_reference() -> str:
+    """The command line reference page: the top-level help, then each command's."""
+    from dqmr import cli
+
+    parser = cli.parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    out = [
+        "# Command line",
+        "",
+        "Generated from the command's own definition (`dqmr.cli.parser`) when the site is built.",
+        "",
+        "```text",
+        parser.format_help().rstrip(),
+        "```",
+    ]
+    for name, sub in commands.choices.items():
+        out += ["", f"## `dqmr {name}`", "", "```text", sub.format_help().rstrip(), "```"]
+    return "\n".join(out) + "\n"
+
+
+def benchmarks_page() -> str:
+    """BENCHMARKS.md with its links into docs/ as the site's."""
+    text = (ROOT / "BENCHMARKS.md").read_text(encoding="utf-8")
+    return re.sub(r"\]\(docs/", "](", text)
+
+
+def paper_figures(folder: Path) -> list[Path]:
+    """The paper's figures, flown and drawn into ``folder``."""
+    import dqmr
+    from dqmr import plots, report
+
+    plots.headless()
+    s = dqmr.Scenario.paper()
+    flights = s.run()
+    bound = plots.own_bound(flights, s)
+    figures = {
+        "fig2_paths": plots.fig2_paths(flights, s),
+        "fig3_metrics": plots.fig3_metrics(flights, s, bound=bound),
+        "phase_plane": plots.phase_plane(flights, s, bound=bound),
+    }
+    del report  # the figures alone: the run's files are `dqmr paper`'s
+    return [p for name, fig in figures.items() for p in plots.save(fig, folder, name) if p.suffix == ".png"]
+
+
+def on_files(files, config):
+    files.append(File.generated(config, "reference/cli.md", content=cli_reference()))
+    files.append(File.generated(config, "benchmarks.md", content=benchmarks_page()))
+    folder = Path(tempfile.mkdtemp(prefix="dqmr-docs-"))
+    for png in paper_figures(folder):
+        files.append(File.generated(config, f"figures/paper/{png.name}", abs_src_path=str(png)))
+    return files
+
+
+def on_page_markdown(markdown, page, config, files):
+    # The pages link BENCHMARKS.md where it lives, for reading them in the repository; the site
+    # has it as a page of its own.
+    return markdown.replace("](../BENCHMARKS.md", "](benchmarks.md")
