@@ -45,6 +45,23 @@ def test_maneuver_regulation_on_se3_flies_every_bundled_scenario_on_the_path(nam
     assert regulating["lambda_max_m"] < 0.05
 
 
+def _rotorpy_start(scenario, flight: dict) -> dict:
+    """RotorPy's state of the dqmr flight's start: its pose, at rest, the rotors at hover."""
+    from rotorpy.vehicles.crazyflie_params import quad_params
+
+    w, x, y, z = flight["attitude"][0]
+    hover = np.sqrt(quad_params["mass"] * scenario.gravity / (4 * quad_params["k_eta"]))
+    zero = np.zeros(3)
+    return {
+        "x": flight["position"][0].copy(),
+        "v": zero,
+        "q": np.array([x, y, z, w]),
+        "w": zero,
+        "wind": zero,
+        "rotor_speeds": np.full(4, hover),
+    }
+
+
 def _rotorpy_flight(scenario, flight: dict) -> np.ndarray:
     """RotorPy's Crazyflie (aerodynamics off) under RotorPy's SE3Control at the scenario's
     gains, on the scenario's reference, from the dqmr flight's start: the positions at its
@@ -79,16 +96,7 @@ def _rotorpy_flight(scenario, flight: dict) -> np.ndarray:
     vehicle, control = Multirotor(quad_params, aero=False), SE3Control(quad_params)
     (k_x, k_v), (k_r, k_w) = scenario.spec["se3"]["position"], scenario.spec["se3"]["attitude"]
     control.kp_pos, control.kd_pos, control.kp_att, control.kd_att = np.full(3, k_x), np.full(3, k_v), k_r, k_w
-    w, x, y, z = flight["attitude"][0]
-    hover = np.sqrt(quad_params["mass"] * scenario.gravity / (4 * quad_params["k_eta"]))
-    state = {
-        "x": flight["position"][0].copy(),
-        "v": np.zeros(3),
-        "q": np.array([x, y, z, w]),
-        "w": np.zeros(3),
-        "wind": np.zeros(3),
-        "rotor_speeds": np.full(4, hover),
-    }
+    state = _rotorpy_start(scenario, flight)
     positions = np.zeros((len(flight["t"]), 3))
     for k, t in enumerate(flight["t"]):
         positions[k] = state["x"]
@@ -138,15 +146,11 @@ def test_the_attitude_error_is_the_angle_to_the_paths_attitude_at_the_foot_point
 
 
 def _rotation(q: np.ndarray) -> np.ndarray:
-    """The rotation matrix of a unit quaternion [w, x, y, z] (body to world)."""
+    """The rotation matrix of a unit quaternion [w, x, y, z] (body to world), by scipy."""
+    from scipy.spatial.transform import Rotation
+
     w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return Rotation.from_quat([x, y, z, w]).as_matrix()
 
 
 class _HoverByRates:
@@ -209,16 +213,7 @@ def test_thrust_and_rates_fly_the_crazyflie_as_rotorpys_rate_loop():
     def rotorpy(abstraction: str, control) -> np.ndarray:
         params = {**quad_params, "k_w": gain}
         vehicle = Multirotor(params, control_abstraction=abstraction, aero=False)
-        w, x, y, z = f["attitude"][0]
-        hover = np.sqrt(quad_params["mass"] * s.gravity / (4 * quad_params["k_eta"]))
-        state = {
-            "x": f["position"][0].copy(),
-            "v": np.zeros(3),
-            "q": np.array([x, y, z, w]),
-            "w": np.zeros(3),
-            "wind": np.zeros(3),
-            "rotor_speeds": np.full(4, hover),
-        }
+        state = _rotorpy_start(s, f)
         positions = np.zeros_like(f["position"])
         for k in range(len(f["t"])):
             positions[k] = state["x"]
