@@ -1,6 +1,6 @@
 # The documentation site (make docs): the pages under docs/, the CLI reference generated from the
-# command's own argparse definition and the figures from a run of `dqmr paper` at build time
-# (tools/docs_hooks.py), the Python API from the package's docstrings and type stubs
+# command's own argparse definition, the figures from a run of `dqmr paper` and the tutorials'
+# code run at build time (tools/docs_hooks.py), the Python API from the package's docstrings and type stubs
 # (mkdocstrings), the Rust API from rustdoc (copied under rust/ by make docs). Strict: a warning,
 # a broken internal link or anchor fails the build.
 site_name: dqmr
@@ -50,6 +50,11 @@ nav:
       - index.md
       - install.md
       - The paper in one command: paper.md
+  - Tutorials:
+      - Your own vehicle and path: tutorials/vehicle-and-path.md
+      - Your own controller: tutorials/own-controller.md
+      - A sweep and its figures: tutorials/sweep.md
+      - A Gymnasium environment for a quadrotor: tutorials/gymnasium.md
   - Guides:
       - Scenarios: scenarios.md
       - Sweeps: sweeps.md

@@ -47,12 +47,13 @@ def test_a_broken_link_fails_the_build(tmp_path):
 
 @pytest.mark.slow
 def test_the_site_builds_with_every_command_and_name_and_renders_in_a_browser(tmp_path):
-    # One build (6 s: it flies the paper for its figure), every check on it.
+    # One build (15 s: it flies the paper for its figure and runs the tutorials), every check on it.
     site = tmp_path / "site"
     _build(site)
     _cli_reference_has_every_command(site)
     _python_reference_has_every_public_name(site)
     _getting_started_figure_is_the_builds(site)
+    _tutorials_show_the_figures_they_drew(site)
     _renders_in_a_browser(site)
 
 
@@ -74,6 +75,28 @@ def _python_reference_has_every_public_name(site: Path) -> None:
     modules = {"logs", "provenance", "schema"}
     missing = [n for n in dqmr.__all__ if n not in modules and not re.search(rf'id="[\w.]*\b{re.escape(n)}"', page)]
     assert missing == [], missing
+
+
+def _tutorials_show_the_figures_they_drew(site: Path) -> None:
+    """Every image a tutorial page shows is a PNG in the site (drawn by running the page)."""
+    pages = sorted((site / "tutorials").glob("*.html"))
+    assert len(pages) >= 4
+    shown = [src for page in pages for src in re.findall(r'<img[^>]*src="([^"]+)"', page.read_text(encoding="utf-8"))]
+    assert len(shown) >= 3, shown
+    for src in shown:
+        assert (site / "tutorials" / src).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", src
+
+
+def test_a_tutorial_block_that_fails_fails_the_build_naming_it(tmp_path):
+    sys.path.insert(0, str(ROOT / "tools"))
+    try:
+        import docs_hooks
+    finally:
+        sys.path.pop(0)
+    page = tmp_path / "broken.md"
+    page.write_text("# x\n\n```python\nx = 1\n```\n\n```python\nraise ValueError('no such vehicle')\n```\n")
+    with pytest.raises(RuntimeError, match=r"broken.md: block 2 of 2 failed: ValueError: no such vehicle"):
+        docs_hooks.run_tutorial(page, tmp_path)
 
 
 def _getting_started_figure_is_the_builds(site: Path) -> None:

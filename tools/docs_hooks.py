@@ -6,12 +6,18 @@ so that none of them can be stale.
 - ``benchmarks.md``: BENCHMARKS.md (which lives at the repository's root, next to the code it
   measures), its links into ``docs/`` made the site's, and the pages' links to it;
 - ``figures/paper/*.png``: the paper's figures from a run of ``dqmr paper`` (native, about 7 s),
-  which the getting-started page shows.
+  which the getting-started page shows;
+- ``tutorials/figures/*.png``: each tutorial's Python blocks run in order in a folder of its own
+  (a failing block fails the build, naming the page and the block), and the figures they save
+  under ``figures/`` are the ones the page shows.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
+import os
 import re
 import tempfile
 from pathlib import Path
@@ -67,12 +73,40 @@ def paper_figures(folder: Path) -> list[Path]:
     return [p for name, fig in figures.items() for p in plots.save(fig, folder, name) if p.suffix == ".png"]
 
 
+def run_tutorial(page: Path, folder: Path) -> list[Path]:
+    """The Python blocks of ``page`` run in order in ``folder``, one namespace, their output
+    kept; the PNG figures they saved under ``figures/``."""
+    from dqmr import plots
+
+    plots.headless()
+    blocks = re.findall(r"^```python\n(.*?)^```", page.read_text(encoding="utf-8"), re.S | re.M)
+    namespace: dict = {"__name__": "__tutorial__"}
+    here = Path.cwd()
+    os.chdir(folder)
+    try:
+        for i, code in enumerate(blocks, 1):
+            try:
+                with contextlib.redirect_stdout(io.StringIO()):
+                    exec(compile(code, f"{page.name}, block {i}", "exec"), namespace)
+            except Exception as err:
+                raise RuntimeError(
+                    f"docs/tutorials/{page.name}: block {i} of {len(blocks)} failed: {type(err).__name__}: {err}"
+                ) from err
+    finally:
+        os.chdir(here)
+    return sorted((folder / "figures").glob("*.png"))
+
+
 def on_files(files, config):
     files.append(File.generated(config, "reference/cli.md", content=cli_reference()))
     files.append(File.generated(config, "benchmarks.md", content=benchmarks_page()))
     folder = Path(tempfile.mkdtemp(prefix="dqmr-docs-"))
     for png in paper_figures(folder):
         files.append(File.generated(config, f"figures/paper/{png.name}", abs_src_path=str(png)))
+    for page in sorted((Path(config["docs_dir"]) / "tutorials").glob("*.md")):
+        out = Path(tempfile.mkdtemp(prefix=f"dqmr-{page.stem}-"))
+        for png in run_tutorial(page, out):
+            files.append(File.generated(config, f"tutorials/figures/{png.name}", abs_src_path=str(png)))
     return files
 
 
