@@ -249,10 +249,24 @@ def test_cli_run_reports_bad_files(tmp_path):
 
 
 @pytest.mark.slow
-def test_cli_bench_prints_a_row_per_controller():
-    # Structure only, one sample each: timing belongs to `make bench`, not to the test suite.
+def test_cli_bench_prints_a_row_per_controller(tmp_path):
+    # Structure only, one sample each of a 20 s cut of the paper (its hold and release): timing belongs to `make bench`,
+    # not to the test suite.
+    (tmp_path / "short.toml").write_text('base = "paper"\nduration = 20.0\n')
     run = subprocess.run(
-        [sys.executable, "-m", "dqmr.cli", "bench", "--controllers", "tracking", "recovery", "--samples", "1"],
+        [
+            sys.executable,
+            "-m",
+            "dqmr.cli",
+            "bench",
+            "--scenario",
+            str(tmp_path / "short.toml"),
+            "--controllers",
+            "tracking",
+            "recovery",
+            "--samples",
+            "1",
+        ],
         capture_output=True,
         text=True,
     )
@@ -263,6 +277,8 @@ def test_cli_bench_prints_a_row_per_controller():
         step_us, ratio, factor = float(r[1]), float(r[3]), float(r[6].rstrip("×"))
         assert step_us > 0 and ratio > 0 and factor > 0
     assert "baseline: bare RK4 step" in run.stdout
+    if importlib.util.find_spec("rotorpy") is not None:
+        assert re.search(r"RotorPy standard example at the same 500 Hz control rate: [0-9.]+× real time", run.stdout), run.stdout
     # With MuJoCo installed, the closed-loop step on both plants, timed in the same run.
     if importlib.util.find_spec("mujoco") is not None:
         words = [line.split() for line in run.stdout.splitlines()]

@@ -114,9 +114,16 @@ def mujoco_steps(scenario: Scenario, controller: str, flights: int = 3) -> dict 
     return out
 
 
-def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | str | None = None, own: dict | None = None) -> str:
+def table(
+    rows: list[dict],
+    control_hz: float | None = None,
+    mujoco: dict | str | None = None,
+    own: dict | None = None,
+    rotorpy: float | None = None,
+) -> str:
     """The figures as text; ``mujoco``: :func:`mujoco_steps`' figures, or why there are none;
-    ``own``: :func:`python_controller_cost`'s."""
+    ``own``: :func:`python_controller_cost`'s; ``rotorpy``: :func:`rotorpy_real_time_factor` at
+    ``control_hz``, None where RotorPy is not installed."""
     lines = [
         f"{'controller':16} {'step median':>12} {'× RK4 step':>11} {'flight':>9} {'× real time':>12}",
         "-" * 64,
@@ -149,7 +156,6 @@ def table(rows: list[dict], control_hz: float | None = None, mujoco: dict | str 
                 f"  MuJoCo {integrator:<11} {us:>7.2f} µs {us / m['native_us']:>6.2f}×   "
                 f"(bare mj_step {m[f'mj_step_{integrator}_us']:.2f} µs, ×{k:.0f} = {k * m[f'mj_step_{integrator}_us']:.2f} µs)"
             )
-    rotorpy = rotorpy_real_time_factor(control_hz) if control_hz else None
     if rotorpy is None:
         lines.append("RotorPy: not installed, no side-by-side run (pip install rotorpy to add it)")
     else:

@@ -170,7 +170,10 @@ def cmd_bench(args) -> int:
     except ValueError as err:  # a scenario MuJoCo cannot fly still gets its native figures
         mj = str(err)
     own = bench.python_controller_cost(scenario, pick("tracking"), flights=min(args.samples, 3))
-    print(bench.table(rows, 1.0 / scenario.control_dt, mj, own))
+    # RotorPy's example for 5 s at the default 15 samples, a third of a second per sample.
+    rate = 1.0 / scenario.control_dt
+    rotorpy = bench.rotorpy_real_time_factor(rate, seconds=5.0 * min(args.samples, 15) / 15)
+    print(bench.table(rows, rate, mj, own, rotorpy))
     return 0
 
 
