@@ -50,6 +50,8 @@ nav:
       - index.md
       - install.md
       - The paper in one command: paper.md
+      - Commands at a glance: commands.md
+      - Python at a glance: python.md
   - Tutorials:
       - Your own vehicle and path: tutorials/vehicle-and-path.md
       - Your own controller: tutorials/own-controller.md

@@ -1,6 +1,6 @@
 """The type stubs of the compiled core (python/dqmr/_core.pyi) against the built module: every
 binding has a stub with the binding's argument names, what the stub says comes back does, and
-the README's Python examples pass mypy with them."""
+the Python at a glance (docs/python.md) passes mypy with them."""
 
 from __future__ import annotations
 
@@ -395,9 +395,9 @@ def test_the_return_checks_see_a_difference():
     assert not _conformance("x", None, ast.parse("float | None", mode="eval").body)
 
 
-# --- (b) the README's Python under mypy -------------------------------------------------------
+# --- (b) docs/python.md's Python under mypy --------------------------------------------------
 
-# The README's placeholders: a log's times, positions and scheduled path parameters.
+# The page's placeholders: a log's times, positions and scheduled path parameters.
 PRELUDE = """\
 import numpy as np
 from numpy.typing import NDArray
@@ -427,38 +427,35 @@ PROBE_SAYS = {
 MYPY_FLAGS = ["--strict", "--untyped-calls-exclude=dqmr", "--warn-unreachable", "--no-color-output", "--no-error-summary"]
 
 
-def readme_python() -> tuple[str, int]:
-    """The ```python block of the README's "Python in brief", and the README line it starts on."""
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = re.search(r"^## Python in brief\n(.*?)(?=^## |\Z)", readme, re.S | re.M)
-    assert section, 'README.md: no section "## Python in brief"'
-    block = re.search(r"^```python\n(.*?)^```", section.group(1), re.S | re.M)
-    assert block, 'README.md: no ```python block in "Python in brief"'
-    line = readme[: section.start(1) + block.start(1)].count("\n") + 1
-    return block.group(1), line
+def glance_python() -> tuple[str, int]:
+    """The ```python block of docs/python.md ("Python at a glance"), and the line it starts on."""
+    page = (ROOT / "docs" / "python.md").read_text(encoding="utf-8")
+    block = re.search(r"^```python\n(.*?)^```", page, re.S | re.M)
+    assert block, "docs/python.md: no ```python block"
+    return block.group(1), page[: block.start(1)].count("\n") + 1
 
 
 @pytest.mark.slow
-def test_the_readme_python_passes_mypy(tmp_path, request):
+def test_the_python_at_a_glance_passes_mypy(tmp_path, request):
     pytest.importorskip("mypy", reason="mypy is not installed (pip install mypy; the test extra)")
-    code, first_line = readme_python()
-    (tmp_path / "readme.py").write_text(PRELUDE + code, encoding="utf-8")
+    code, first_line = glance_python()
+    (tmp_path / "glance.py").write_text(PRELUDE + code, encoding="utf-8")
     (tmp_path / "probe.py").write_text(PROBE, encoding="utf-8")
     (tmp_path / "mypy.ini").write_text("[mypy]\n", encoding="utf-8")  # no config from elsewhere
     cache = request.config.cache.mkdir("mypy") if getattr(request.config, "cache", None) else tmp_path / "cache"
     cmd = [sys.executable, "-m", "mypy", *MYPY_FLAGS, "--config-file", "mypy.ini", "--cache-dir", str(cache)]
-    cmd += ["--python-executable", sys.executable, "readme.py", "probe.py"]
+    cmd += ["--python-executable", sys.executable, "glance.py", "probe.py"]
     run = subprocess.run(cmd, cwd=tmp_path, capture_output=True, text=True, timeout=120)
     lines = [line for line in run.stdout.splitlines() if line.strip()]
     assert run.returncode in (0, 1) and not run.stderr.strip(), f"mypy did not run:\n{run.stdout}\n{run.stderr}"
     offset = first_line - 1 - PRELUDE.count("\n")
 
-    def in_readme(line: str) -> str:
-        m = re.match(r"readme\.py:(\d+):(.*)", line)
-        return f"README.md:{int(m.group(1)) + offset}:{m.group(2)}" if m else line
+    def in_page(line: str) -> str:
+        m = re.match(r"glance\.py:(\d+):(.*)", line)
+        return f"docs/python.md:{int(m.group(1)) + offset}:{m.group(2)}" if m else line
 
-    readme = [in_readme(line) for line in lines if line.startswith("readme.py")]
-    assert not readme, "mypy on the README's Python (" + " ".join(MYPY_FLAGS) + "):\n" + "\n".join(readme)
+    page = [in_page(line) for line in lines if line.startswith("glance.py")]
+    assert not page, "mypy on docs/python.md's Python (" + " ".join(MYPY_FLAGS) + "):\n" + "\n".join(page)
     probe = [line for line in lines if line.startswith("probe.py")]
     for n, says in PROBE_SAYS.items():
         assert any(line.startswith(f"probe.py:{n}:") and says in line for line in probe), f"expected {says!r}:\n" + "\n".join(
