@@ -57,6 +57,7 @@ nav:
       - Your own controller: tutorials/own-controller.md
       - A sweep and its figures: tutorials/sweep.md
       - A Gymnasium environment for a quadrotor: tutorials/gymnasium.md
+      - Scoring a real flight: tutorials/real-flight.md
   - Guides:
       - Scenarios: scenarios.md
       - Sweeps: sweeps.md
