@@ -80,6 +80,7 @@ nav:
       - Controllers: control.md
       - The TOPP bound: topp.md
       - Architecture: architecture.md
+      - Implementation notes: implementation.md
   - Benchmarks:
       - Figures today: benchmarks.md
       - History: benchmarks-history.md
