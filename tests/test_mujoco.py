@@ -404,6 +404,27 @@ def test_se3_flights_of_a_quadrotor_and_a_coplanar_hexarotor_agree_with_the_nati
         assert m["metrics"]["completion_time_s"] == pytest.approx(n["metrics"]["completion_time_s"], abs=0.01)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["paper", "circle-heading", "helix-heading", "lemniscate-heading", "spiral-heading", "yaw-ramp"])
+def test_a_quadrotor_and_a_coplanar_hexarotor_fly_every_bundled_path_on_mujoco(name):
+    # The Crazyflie and the coplanar hexarotor, se3 and se3-regulation, on MuJoCo as natively:
+    # to the end, arriving when the native flight does, within 2 cm of it (measured: at most
+    # 1.6 cm, SE(3) tracking cutting across the held spirals after the release; 0.1 mm on the
+    # round paths).
+    for vehicle in ("crazyflie", "hex-coplanar"):
+        for controller in ("se3", "se3-regulation"):
+            spec = copy.deepcopy(dqmr.Scenario.bundled(name).resolved)
+            spec.update(vehicle={"preset": vehicle}, controllers=[controller], observer={"controllers": []})
+            s = dqmr.Scenario(spec)
+            m, n = mb.fly(s, controller), s.fly(controller)
+            assert m["status"] == "ok" and len(m["t"]) == len(n["t"]), (vehicle, controller, m["error"])
+            assert np.linalg.norm(m["position"] - n["position"], axis=1).max() < 0.02, (vehicle, controller)
+            assert m["metrics"]["completion_time_s"] == pytest.approx(n["metrics"]["completion_time_s"], abs=0.01), (
+                vehicle,
+                controller,
+            )
+
+
 def test_mpcc_holds_its_native_targets_on_mujoco():
     # crates/dqmr/tests/it/mpcc.rs's targets on the other plant: back on schedule within 1.25×
     # the bound from the flight's own state, within 12 cm of the path after the release, under
