@@ -75,9 +75,11 @@ fn documented_cost(c: &Mpcc, p: &Problem, inputs: &[(Vector6<f64>, f64)]) -> Opt
 }
 
 /// A recorded catch-up: the controller, its QP's parts, and the time: behind its schedule
-/// (s = 3 at t = 6, σ = 5) and a little off the path, moving, with a disturbance estimate.
+/// (s = 3 at t = 6, σ = 5, [`Recorded::new`]) and a little off the path, moving, with a
+/// disturbance estimate; or another such state along the spiral ([`Recorded::at`]).
 struct Recorded {
     c: Mpcc,
+    s: f64,
     z: (Vector6<f64>, Vector6<f64>),
     d: Vector6<f64>,
     maps: Vec<Map>,
@@ -87,6 +89,11 @@ struct Recorded {
 
 impl Recorded {
     fn new() -> Self {
+        Self::at(3.0, 6.0, Vector3::new(0.02, -0.03, 0.01), Vector6::new(0.01, -0.02, 0.0, 0.05, 0.0, -0.03))
+    }
+
+    /// Behind its schedule at `s` at time `t`, `offset` off the path, with the estimate `d`.
+    fn at(s: f64, t: f64, offset: Vector3<f64>, d: Vector6<f64>) -> Self {
         let v = Vehicle::preset("neo11-tilted").unwrap();
         let path =
             crate::path::Path::from_toml("shape = \"spiral\"\nr = 1.0\nkappa = 0.05\nzeta = 0.5\nduration = 40.0\n[attitude]\nroll_amp_deg = 5.0\nroll_freq = 0.8\n").unwrap();
@@ -94,17 +101,16 @@ impl Recorded {
         let gains = Gains::uniform(4.0, 4.0).unwrap();
         let c = Mpcc::new(&v, 9.81, Default::default(), gains, None, Reference::new(path.clone(), law), MpccOptions { horizon: 8, ..Default::default() }).unwrap();
         let chart = Chart::world();
-        let x = State::from_pose(&(path.position(3.0) + Vector3::new(0.02, -0.03, 0.01)), &path.attitude(3.0), Vector3::new(0.01, 0.0, -0.02), Vector3::new(0.3, 0.4, 0.0));
+        let x = State::from_pose(&(path.position(s) + offset), &path.attitude(s), Vector3::new(0.01, 0.0, -0.02), Vector3::new(0.3, 0.4, 0.0));
         let z = chart.z(&x);
-        let (t, o) = (6.0, c.qp.options);
-        let linearized = (1..=o.horizon).map(|k| Linearized::new(&chart, &path, 3.0 + 0.8 * k as f64 * o.step, law.at(t + k as f64 * o.step).s).unwrap()).collect();
+        let o = c.qp.options;
+        let linearized = (1..=o.horizon).map(|k| Linearized::new(&chart, &path, s + 0.8 * k as f64 * o.step, law.at(t + k as f64 * o.step).s).unwrap()).collect();
         let maps = vec![Map::at(&c.body, &chart, &x).unwrap(); o.horizon];
-        let d = Vector6::new(0.01, -0.02, 0.0, 0.05, 0.0, -0.03);
-        Recorded { z: (z.fixed_rows::<6>(0).into_owned(), z.fixed_rows::<6>(6).into_owned()), d, maps, linearized, t, c }
+        Recorded { z: (z.fixed_rows::<6>(0).into_owned(), z.fixed_rows::<6>(6).into_owned()), s, d, maps, linearized, t, c }
     }
 
     fn problem(&self) -> Problem<'_> {
-        Problem { z: self.z, progress: (3.0, 0.9), d: self.d, maps: &self.maps, path: &self.linearized }
+        Problem { z: self.z, progress: (self.s, 0.9), d: self.d, maps: &self.maps, path: &self.linearized }
     }
 }
 
@@ -112,8 +118,26 @@ impl Recorded {
 fn the_plan_solves_the_kkt_system_of_its_own_active_set() {
     // A second solver: with the constraints clarabel's solution holds with equality taken as
     // equalities (and no others), the KKT system is linear; its dense LU solution must be
-    // clarabel's plan, with multipliers of the sign that lets none of those constraints go.
-    let r = Recorded::new();
+    // clarabel's plan, with multipliers of the sign that lets none of those constraints go. On
+    // the recorded catch-up, and on catch-ups along the spiral (its dip in lateral authority at
+    // s ≈ 10 among them), each 2 s of path behind, off the path and with an estimate of its own.
+    assert_eq!(kkt_check(&Recorded::new()), Ok(()));
+    let mut checked = 0;
+    for (i, s) in [1.5, 6.0, 9.5, 12.0, 18.0, 25.0, 33.0].into_iter().enumerate() {
+        let k = i as f64;
+        let offset = Vector3::new(0.03 * (k - 3.0), 0.02 * (2.0 - k).abs(), -0.01 * k);
+        let d = Vector6::new(0.02, -0.01 * k, 0.01, 0.04 - 0.01 * k, 0.0, 0.02);
+        match kkt_check(&Recorded::at(s, s + 2.0, offset, d)) {
+            Ok(()) => checked += 1,
+            Err(why) => assert!(why.starts_with("ambiguous"), "at s = {s}: {why}"),
+        }
+    }
+    assert!(checked >= 5, "only {checked} of 7 catch-ups had an unambiguous active set");
+}
+
+/// The dense KKT solve of `r`'s QP on the rows clarabel's plan binds, against that plan;
+/// `Err("ambiguous ...")` where a row is too near binding to tell.
+fn kkt_check(r: &Recorded) -> std::result::Result<(), String> {
     let p = r.problem();
     let x = r.c.qp.solve_qp_to(r.t, &p, 1e-10).unwrap().unwrap();
     let qp = r.c.qp.assemble(&p);
@@ -135,11 +159,13 @@ fn the_plan_solves_the_kkt_system_of_its_own_active_set() {
         _ => unreachable!("the equalities come first"),
     };
     let slack: Vec<f64> = (0..m).map(|i| qp.b[i] - a.row(i).iter().zip(&x).map(|(a, x)| a * x).sum::<f64>()).collect();
-    // Binding: within the interior point's distance from its boundary, well apart from the
-    // rows that do not bind.
-    let active: Vec<usize> = (0..m).filter(|&i| i < equalities || slack[i].abs() < 1e-5).collect();
+    // Binding: within the interior point's distance from its boundary (measured: at most 4e-8
+    // at tolerance 1e-10), well apart from the rows that do not bind (the nearest 3e-4).
+    let active: Vec<usize> = (0..m).filter(|&i| i < equalities || slack[i].abs() < 1e-6).collect();
     let loosest = (equalities..m).filter(|i| !active.contains(i)).map(|i| slack[i]).fold(f64::INFINITY, f64::min);
-    assert!(loosest > 1e-3, "a row {loosest} from binding: the active set is ambiguous");
+    if loosest <= 1e-4 {
+        return Err(format!("ambiguous: a row {loosest} from binding"));
+    }
     assert!(active.len() > equalities, "some limit binds on a catch-up");
     assert!(slack[equalities..].iter().all(|s| *s > -1e-7), "every inequality holds");
     let k = active.len();
@@ -158,13 +184,18 @@ fn the_plan_solves_the_kkt_system_of_its_own_active_set() {
     }
     let solved = kkt.lu().solve(&rhs).expect("the active set's KKT system is regular");
     let gap = (0..n).map(|j| (solved[j] - x[j]).abs()).fold(0.0, f64::max);
-    assert!(gap < 1e-5, "dense KKT and clarabel differ by {gap}");
+    // clarabel stops at a residual of 1e-10 on an active-set system of condition 5e6 to 1.2e7
+    // (measured): agreement to 1e-4 of the plan's largest entry is what that allows (measured:
+    // 1.1e-6 at most), an assembly error is of the plan's own size.
+    let size = x.iter().fold(1.0f64, |a, v| a.max(v.abs()));
+    assert!(gap < 1e-4 * size, "dense KKT and clarabel differ by {gap} (largest entry {size})");
     // The rows left out hold there too, and Px + q + Aᵀλ = 0 with λ ≥ 0 on the binding
     // inequalities (A x ≤ b pushes back).
     let held = (equalities..m).filter(|i| !active.contains(i)).map(|i| qp.b[i] - (0..n).map(|j| a[(i, j)] * solved[j]).sum::<f64>()).fold(f64::INFINITY, f64::min);
     assert!(held > 0.0, "a row left out is broken by {held}");
     let worst = active.iter().enumerate().filter(|(_, &i)| i >= equalities).map(|(row, _)| solved[n + row]).fold(f64::INFINITY, f64::min);
     assert!(worst > -1e-6, "a binding limit with multiplier {worst}");
+    Ok(())
 }
 
 #[test]
