@@ -75,6 +75,7 @@ def _python_reference_has_every_public_name(site: Path) -> None:
     modules = {"logs", "provenance", "schema"}
     missing = [n for n in dqmr.__all__ if n not in modules and not re.search(rf'id="[\w.]*\b{re.escape(n)}"', page)]
     assert missing == [], missing
+    assert ":func:" not in page and ":class:" not in page, "a docstring's reST role shows as written"
 
 
 def _tutorials_show_the_figures_they_drew(site: Path) -> None:

@@ -9,7 +9,9 @@ so that none of them can be stale.
   which the getting-started page shows;
 - ``tutorials/figures/*.png``: each tutorial's Python blocks run in order in a folder of its own
   (a failing block fails the build, naming the page and the block), and the figures they save
-  under ``figures/`` are the ones the page shows.
+  under ``figures/`` are the ones the page shows;
+
+and the docstrings' reST roles (``:func:``, ``:class:``, ...) dropped from the API pages.
 """
 
 from __future__ import annotations
@@ -114,3 +116,13 @@ def on_page_markdown(markdown, page, config, files):
     # The pages link BENCHMARKS.md where it lives, for reading them in the repository; the site
     # has it as a page of its own.
     return markdown.replace("](../BENCHMARKS.md", "](benchmarks.md")
+
+
+#: A docstring's reST role before its code (``:func:`figure_size```), as Markdown renders it.
+ROLE = re.compile(r":(?:func|class|mod|attr|meth|data|exc|obj):<code>~?")
+
+
+def on_page_content(html, page, config, files):
+    # The package's docstrings cross-reference in Sphinx's roles (for help() and IDEs, which show
+    # them as written); the site shows the name alone.
+    return ROLE.sub("<code>", html)
