@@ -44,6 +44,8 @@ markdown_extensions:
   - toc:
       permalink: true
   - pymdownx.superfences
+  - pymdownx.snippets:
+      check_paths: true
   - pymdownx.highlight
 nav:
   - Getting started:
@@ -58,6 +60,7 @@ nav:
       - A sweep and its figures: tutorials/sweep.md
       - A Gymnasium environment for a quadrotor: tutorials/gymnasium.md
       - Scoring a real flight: tutorials/real-flight.md
+      - The controllers in C: tutorials/c-controller.md
   - Guides:
       - Scenarios: scenarios.md
       - Sweeps: sweeps.md

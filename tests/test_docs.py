@@ -54,6 +54,7 @@ def test_the_site_builds_with_every_command_and_name_and_renders_in_a_browser(tm
     _python_reference_has_every_public_name(site)
     _getting_started_figure_is_the_builds(site)
     _tutorials_show_the_figures_they_drew(site)
+    _c_tutorial_shows_the_tested_program(site)
     _renders_in_a_browser(site)
 
 
@@ -86,6 +87,18 @@ def _tutorials_show_the_figures_they_drew(site: Path) -> None:
     assert len(shown) >= 3, shown
     for src in shown:
         assert (site / "tutorials" / src).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", src
+
+
+def _c_tutorial_shows_the_tested_program(site: Path) -> None:
+    """The C tutorial's code is included from the program `make test` compiles and runs."""
+    import html
+
+    page = html.unescape(re.sub(r"<[^>]+>", "", (site / "tutorials" / "c-controller.html").read_text(encoding="utf-8")))
+    program = (ROOT / "crates" / "dqmr-ffi" / "c" / "paper_flight.c").read_text(encoding="utf-8")
+    for section in ("create", "closed-loop"):
+        body = re.search(rf"--8<-- \[start:{section}\] \*/\n(.*?)\n\s*/\* --8<-- \[end:{section}\]", program, re.S).group(1)
+        lines = [line.strip() for line in body.splitlines() if line.strip()]
+        assert lines and all(line in page for line in lines), section
 
 
 def test_a_tutorial_block_that_fails_fails_the_build_naming_it(tmp_path):

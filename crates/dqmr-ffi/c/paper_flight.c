@@ -83,6 +83,7 @@ static void fly(const char *scenario, const char *name, double same_flight) {
     char what[128], detail[512];
     DqmrController *replayed = NULL, *flown = NULL;
     DqmrSim *sim = NULL;
+    /* --8<-- [start:create] */
     if (dqmr_controller_new(scenario, name, &replayed) != DQMR_STATUS_OK || dqmr_controller_new(scenario, name, &flown) != DQMR_STATUS_OK ||
         dqmr_sim_new(scenario, &sim) != DQMR_STATUS_OK) {
         check(0, name, dqmr_last_error());
@@ -91,6 +92,7 @@ static void fly(const char *scenario, const char *name, double same_flight) {
         return;
     }
     size_t n = dqmr_controller_rotor_count(flown), steps = dqmr_sim_length(sim), rows = 0;
+    /* --8<-- [end:create] */
     double dt = dqmr_sim_control_period(sim);
     DqmrState *states = malloc(steps * sizeof(DqmrState));
     double *commands = malloc(steps * n * sizeof(double));
@@ -117,6 +119,7 @@ static void fly(const char *scenario, const char *name, double same_flight) {
     double command_gap = 0.0, position_gap = 0.0;
     DqmrState estimate, truth;
     DqmrStatus status = DQMR_STATUS_OK;
+    /* --8<-- [start:closed-loop] */
     for (k = 0; k < rows && status == DQMR_STATUS_OK; k++) {
         dqmr_sim_state(sim, &truth);
         position_gap = fmax(position_gap, gap(truth.position, states[k].position, 3));
@@ -127,6 +130,7 @@ static void fly(const char *scenario, const char *name, double same_flight) {
             status = dqmr_sim_step(sim, command.rotor_speeds, n);
         }
     }
+    /* --8<-- [end:closed-loop] */
     snprintf(what, sizeof what, "%s in closed loop", name);
     snprintf(detail, sizeof detail, "%zu steps, positions at most %.2g m (allowed %.2g) and commands at most %.2g rad/s from Rust's%s%s", k, position_gap, same_flight, command_gap,
              status == DQMR_STATUS_OK ? "" : "; ", status == DQMR_STATUS_OK ? "" : dqmr_last_error());
