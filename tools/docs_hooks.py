@@ -5,8 +5,8 @@ so that none of them can be stale.
   definition (:func:`dqmr.cli.parser`);
 - ``benchmarks.md``: BENCHMARKS.md (which lives at the repository's root, next to the code it
   measures), its links into ``docs/`` made the site's, and the pages' links to it;
-- ``figures/paper/*.png``: the paper's figures from a run of ``dqmr paper`` (native, about 7 s),
-  which the getting-started page shows;
+- ``figures/paper/*.png``: the paper's figures, its six flights flown for them (native, a few
+  seconds), which the getting-started page shows;
 - ``tutorials/figures/*.png``: each tutorial's Python blocks run in order in a folder of its own
   (a failing block fails the build, naming the page and the block), and the figures they save
   under ``figures/`` are the ones the page shows;
@@ -27,8 +27,6 @@ from pathlib import Path
 from mkdocs.structure.files import File
 
 ROOT = Path(__file__).resolve().parent.parent
-#: The paper's figures the pages show.
-FIGURES = ("fig2_paths", "fig3_metrics", "phase_plane")
 
 
 def cli_reference() -> str:
@@ -60,7 +58,7 @@ def benchmarks_page() -> str:
 def paper_figures(folder: Path) -> list[Path]:
     """The paper's figures, flown and drawn into ``folder``."""
     import dqmr
-    from dqmr import plots, report
+    from dqmr import plots
 
     plots.headless()
     s = dqmr.Scenario.paper()
@@ -71,13 +69,12 @@ def paper_figures(folder: Path) -> list[Path]:
         "fig3_metrics": plots.fig3_metrics(flights, s, bound=bound),
         "phase_plane": plots.phase_plane(flights, s, bound=bound),
     }
-    del report  # the figures alone: the run's files are `dqmr paper`'s
     return [p for name, fig in figures.items() for p in plots.save(fig, folder, name) if p.suffix == ".png"]
 
 
 def run_tutorial(page: Path, folder: Path) -> list[Path]:
-    """The Python blocks of ``page`` run in order in ``folder``, one namespace, their output
-    kept; the PNG figures they saved under ``figures/``."""
+    """The Python blocks of ``page`` run in order in ``folder``, in one namespace, what they
+    print discarded; the PNG figures they saved under ``figures/``."""
     from dqmr import plots
 
     plots.headless()
