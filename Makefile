@@ -19,7 +19,7 @@ ifeq ($(CI),true)
 export CARGO_INCREMENTAL := 0
 endif
 
-.PHONY: demo test check format clippy header test-build test-rust test-c c-install c-package test-python test-quick bench install clean docs browser
+.PHONY: demo test check format clippy header test-rust test-c c-install c-package test-python test-quick bench install clean docs browser
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -56,23 +56,21 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
-# Every test on one build: the format check, then the tests' build by clippy's compiler (LINT
+# Every test on one build: the format check, then the Rust tests, built by clippy's compiler (LINT
 # below), which lints as it compiles. The Python packages install meanwhile, and the header check
 # builds in its own target directory (cbindgen shares nothing with the core); their logs
-# (.venv/deps.log, target/header.log) are shown if they fail. Once they are in, the Rust tests,
-# the C test (it builds with CMake, a test package) and the extension's build for the Python
-# tests run side by side: cargo holds its build lock only while it builds, and the tests alone
-# leave a core idle for most of their 22 s.
+# (.venv/deps.log, target/header.log) are shown if they fail. Once they are in, the C test (it
+# builds with CMake, a test package) runs beside the extension's build for the Python tests.
 test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
 	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
 	$(MAKE) --no-print-directory browser > target/browser.log 2>&1 & browser=$$!; \
-	$(MAKE) --no-print-directory format test-build; failed=$$?; \
+	$(MAKE) --no-print-directory format test-rust; failed=$$?; \
 	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log" "$$browser target/browser.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
-	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j3 --output-sync=target test-rust test-c $(TEST_STAMP) && \
+	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) && \
 	$(MAKE) --no-print-directory test-python
 
 # The habits that keep the code readable: one format (rustfmt.toml, [tool.ruff]) and no lint.
@@ -97,9 +95,6 @@ LINT := RUSTC_WORKSPACE_WRAPPER=clippy-driver CLIPPY_ARGS=-Dwarnings
 # both), with the measuring tools (dqmr-tools: their benches run once each); dqmr-header (`make
 # header` runs it) holds no tests.
 CARGO_TEST := $(LINT) cargo test --profile dev --workspace --exclude dqmr-header
-
-test-build:
-	$(CARGO_TEST) --no-run
 
 test-rust:
 	$(CARGO_TEST)
