@@ -165,3 +165,30 @@ def test_a_time_that_goes_back_is_refused_not_a_panic():
         c.command(0.5, x)
     with pytest.raises(ValueError, match=r"t = NaN"):
         s.controller("recovery-optimal").command(float("nan"), x)
+
+
+def test_a_bound_beyond_the_margin_is_said_under_the_table_and_drawn_as_its_metric():
+    # 3 m/s toward (-1, -1), two gusts and sensor noise (tools/recovery_table.py): released at the
+    # second gust's end moving faster than the [topp] margin could brake from in that wind, the
+    # flight's bound is the governor's rotor_range's. The table says so, and the figures' bound
+    # (plots.own_bound) is that range's, the metric to 1e-9.
+    from dqmr import plots, report
+
+    d = 3.0 / np.sqrt(2.0)
+    gusts = [
+        {"kind": "gust", "start": 15.0, "duration": 2.0, "peak": [-2.0, -1.0, 0.0]},
+        {"kind": "gust", "start": 18.0, "duration": 2.0, "peak": [-1.0, -2.0, 0.0]},
+    ]
+    spec = on_paper(
+        disturbances=[*hold(9.0, 5.0), {"kind": "wind", "velocity": [-d, -d, 0.0]}, *gusts],
+        sensor_noise={"position": 0.01, "attitude": 0.005, "velocity": 0.02, "rate": 0.01},
+        observer={"controllers": ["recovery-optimal"]},
+    )
+    scenario = dqmr.Scenario(spec)
+    flights = scenario.run(["recovery-optimal"])
+    m = flights["recovery-optimal"]["metrics"]
+    lo, hi = scenario.resolved["recovery_optimal"]["rotor_range"]
+    assert (m["catch_up_bound_lo"], m["catch_up_bound_hi"]) == (lo, hi) != scenario.topp_margin
+    assert f"TOPP bound within the rotor range [{lo:g}, {hi:g}]" in report.table(flights)
+    _, bound = plots.own_bound(flights, scenario)
+    assert bound["after"] == pytest.approx(m["catch_up_bound_s"], rel=1e-9)

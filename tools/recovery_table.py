@@ -6,7 +6,9 @@ recovery-optimal and by maneuver regulation with the same disturbance observer.
     .venv/bin/python tools/recovery_table.py [--backend mujoco]
 
 Prints one markdown row per case: back on schedule / the catch-up bound from the flight's own
-state at its release (in the scenario's wind), their ratio, λ after the release (regulation's),
+state at its release (in the scenario's wind; its rotor range where the [topp] margin has no
+catch-up from that state), their ratio (and the first meeting's, where the flight fell behind
+again), λ after the release (regulation's),
 the control steps after the release that saturated, the arrival against the schedule's, and the
 longest stall. crates/dqmr/tests/it/recovery.rs holds the native cases to the targets.
 """
@@ -76,15 +78,21 @@ def cases() -> dict[str, dict]:
 
 def row(name: str, scenario: dqmr.Scenario, optimal: dict, regulation: dict) -> str:
     m = optimal["metrics"]
-    back, bound = m["delta_recovery_time_s"], m["catch_up_bound_s"]
+    back, bound, first = m["delta_recovery_time_s"], m["catch_up_bound_s"], m["delta_first_on_schedule_s"]
     after = optimal["t"] >= m["release_time_s"]
     # The schedule "arrives" where its point comes within 5 cm of the end, as a flight's completion counts.
     t = optimal["t"]
     arrival = t[np.argmax(scenario.path.length - scenario.path.arc_length(scenario.s_desired(t)) < 0.05)]
     late = None if m["completion_time_s"] is None else m["completion_time_s"] - arrival
     fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
+    # Where the flight met its schedule and fell behind again, the meeting the bound times too.
+    met = (
+        f" (first {first:.2f}: {first / bound:.2f})" if first is not None and back is not None and bound and back > first else ""
+    )
+    margin = [m["catch_up_bound_lo"], m["catch_up_bound_hi"]]
+    within = f" in [{margin[0]:g}, {margin[1]:g}]" if margin[0] is not None and margin != list(scenario.topp_margin) else ""
     return (
-        f"| {name} | {fmt(back, '.2f')} / {fmt(bound, '.2f')} s | {fmt(back / bound if back and bound else None, '.2f')} "
+        f"| {name} | {fmt(back, '.2f')} / {fmt(bound, '.2f')} s{within} | {fmt(back / bound if back and bound else None, '.2f')}{met} "
         f"| {m['lambda_max_after_release_m']:.3f} m ({regulation['metrics']['lambda_max_after_release_m']:.3f}) "
         f"| {100 * optimal['saturated'][after].mean():.2f}% | {fmt(late, '+.2f')} s | {m['stalled_s']:.2f} s |"
     )

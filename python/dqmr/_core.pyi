@@ -172,7 +172,10 @@ class FlightMetrics(TypedDict):
     ahead_max_after_release_m: float
     release_time_s: float | None
     delta_recovery_time_s: float | None
+    delta_first_on_schedule_s: float | None
     catch_up_bound_s: float | None
+    catch_up_bound_lo: float | None
+    catch_up_bound_hi: float | None
     completion_time_s: float | None
     stalled_s: float
     beyond_margin_s: float

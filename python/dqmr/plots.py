@@ -370,7 +370,8 @@ def own_bound(flights: dict, scenario, name: str | None = None) -> tuple[str, di
         i = int(np.searchsorted(f["t"], m["release_time_s"]))
         at = {"s_closest": f["s_closest"][i : i + 1], "velocity": f["velocity"][i : i + 1]}
         s_dot = max(float(foot_point_speed(at, scenario.path)[0]), 0.0)
-        return n, scenario.catch_up_bound(float(f["t"][i]), float(f["s_closest"][i]), s_dot)
+        margin = (m["catch_up_bound_lo"], m["catch_up_bound_hi"]) if m.get("catch_up_bound_lo") is not None else None
+        return n, scenario.catch_up_bound(float(f["t"][i]), float(f["s_closest"][i]), s_dot, margin)
     return None
 
 

@@ -96,11 +96,16 @@ def write_manifest(out: Path, written: list[Path], scenario=None) -> Path:
     return out / MANIFEST
 
 
+def _resolved(flight: dict) -> dict:
+    """The scenario a flight flew, every default written out (its provenance), or {}."""
+    return (flight.get("provenance") or {}).get("scenario") or {}
+
+
 def observed(flight: dict, name: str) -> str:
     """Whether the flight's controller flew with the disturbance observer (``[observer]
     controllers`` of the resolved scenario in its provenance): "yes", "no", or "-" for a
     controller of one's own or a flight without its scenario."""
-    observer = ((flight.get("provenance") or {}).get("scenario") or {}).get("observer")
+    observer = _resolved(flight).get("observer")
     if observer is None or name not in _core.CONTROLLERS:
         return "-"
     names = observer["controllers"]
@@ -151,8 +156,21 @@ def table(flights: dict) -> str:
             )
         if f["error"]:
             lines.append(f"  stopped ({f['status']}): {f['error']}")
+        first = m.get("delta_first_on_schedule_s")
+        if first is not None and back is not None and back > first:  # equal unless it fell behind again
+            ratio = f" ({first / bound:.2f}× the bound)" if bound else ""
+            lines.append(f"  first on schedule {first:.2f} s after the release{ratio}, then behind it again")
         if m["stalled_s"] > STALL_S:
             lines.append(f"  stalled: {m['stalled_s']:.1f} s behind its schedule without moving along the path")
+        margin, (lo, hi) = (
+            (m.get("catch_up_bound_lo"), m.get("catch_up_bound_hi")),
+            _resolved(f).get("topp", {}).get("margin", (None, None)),
+        )
+        if margin[0] is not None and list(margin) != [lo, hi]:
+            lines.append(
+                f"  TOPP bound within the rotor range [{margin[0]:g}, {margin[1]:g}]: its state at the release has no catch-up "
+                f"within the [topp] margin [{lo:g}, {hi:g}]"
+            )
         if m["beyond_margin_s"] > 0:
             lines.append(
                 f"  planned beyond the rotor margin for {m['beyond_margin_s']:.1f} s, where the margin (less its reserve) "

@@ -110,6 +110,16 @@ pub const ON_PATH: f64 = 0.1;
 /// |Δ| under which the vehicle counts as back on schedule, m.
 pub const ON_SCHEDULE: f64 = 0.1;
 
+/// A flight's catch-up bound, s after its release, and the rotor range it holds in
+/// ([`FlightMetrics::catch_up_bound_lo`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Bound {
+    /// s after the release.
+    pub after_s: f64,
+    /// Fractions of ω_max², `[lo, hi]`.
+    pub margin: [f64; 2],
+}
+
 /// The numbers a report gives for one flight. Its field names are the metrics' names wherever
 /// they appear (metrics.json, the Python dicts, sweeps' tables), through its `Serialize`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
@@ -134,12 +144,23 @@ pub struct FlightMetrics {
     pub release_time_s: Option<f64>,
     /// From the release until |Δ| stays below [`ON_SCHEDULE`], s.
     pub delta_recovery_time_s: Option<f64>,
+    /// From the release until |Δ| first comes below [`ON_SCHEDULE`], s: the meeting with the
+    /// schedule that the catch-up bound times. Sooner than `delta_recovery_time_s` where the
+    /// flight fell behind again (a stretch whose pace the rotors cannot keep, a gust).
+    pub delta_first_on_schedule_s: Option<f64>,
     /// The catch-up bound from the flight's state at its release ([`crate::topp`]), in the
     /// scenario's steady wind and converged in the grid: the earliest the rotors could have had
-    /// the vehicle back on schedule within the `[topp]` margin, s after the release; `None`
+    /// the vehicle back on schedule within `catch_up_bound_lo..=catch_up_bound_hi`, s after the release; `None`
     /// where nothing sets the vehicle back, it is not behind the schedule then, or no catch-up
-    /// within the margin exists (`Scenario::bound_after`).
+    /// exists even within the rotors' whole range (`Scenario::bound_after`).
     pub catch_up_bound_s: Option<f64>,
+    /// The lower end of the rotor range of `catch_up_bound_s`, a fraction of ω_max²: the
+    /// `[topp]` margin's, or where no catch-up within the margin exists from the flight's state
+    /// (a strong wind), that of the first wider range that has one: `recovery_optimal.rotor_range`,
+    /// then `[0, 1]` (two numbers, not a pair: every metric is one number, a column of a sweep).
+    pub catch_up_bound_lo: Option<f64>,
+    /// The upper end of that range.
+    pub catch_up_bound_hi: Option<f64>,
     /// When the foot point reaches the path's end with the vehicle on the path, s.
     pub completion_time_s: Option<f64>,
     /// The longest time after the release that the vehicle, [`ON_SCHEDULE`] or more behind its
@@ -177,7 +198,7 @@ impl FlightMetrics {
     /// (as [`path_errors`] of the log gives), and its catch-up bound (computed from the state
     /// at the last release, or `None`).
     #[allow(clippy::too_many_arguments)]
-    pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, setbacks: &[(f64, f64)], vehicle: &Vehicle, catch_up_bound_s: Option<f64>) -> Self {
+    pub fn compute(log: &Log, errors: &PathErrors, path: &Path, law: &TimeLaw, setbacks: &[(f64, f64)], vehicle: &Vehicle, bound: Option<Bound>) -> Self {
         let mut summary = Summary::new(path, law, setbacks, vehicle);
         let mut jumps = errors.jumps.iter().peekable();
         for (k, t) in log.t.iter().enumerate() {
@@ -190,7 +211,7 @@ impl FlightMetrics {
         log.speeds.iter().for_each(|w| summary.rotors(w));
         log.t.iter().zip(&log.plan).for_each(|(t, plan)| summary.plan(*t, *plan));
         summary.saturated += log.saturated.iter().filter(|s| **s).count();
-        summary.finish(log.len(), catch_up_bound_s)
+        summary.finish(log.len(), bound)
     }
 }
 
@@ -216,6 +237,8 @@ struct Summary {
     /// next sample on schedule starts a new candidate.
     settled: Option<f64>,
     unsettled: bool,
+    /// The first sample on schedule since the release.
+    met: Option<f64>,
     completion: Option<f64>,
     /// Where and when the foot point was last [`ON_SCHEDULE`] along the path from the previous
     /// such point (behind the schedule, after the release), and the longest time since one.
@@ -259,6 +282,7 @@ impl Summary {
             ahead_max_after_release: 0.0,
             settled: None,
             unsettled: true,
+            met: None,
             completion: None,
             progress_mark: None,
             stalled: 0.0,
@@ -294,6 +318,7 @@ impl Summary {
                 (self.settled, self.unsettled) = (None, true);
             } else if self.unsettled {
                 (self.settled, self.unsettled) = (Some(t), false);
+                self.met.get_or_insert(t);
             }
         }
         if t >= self.t0 {
@@ -346,7 +371,7 @@ impl Summary {
         w.iter().take(self.n_rotors).for_each(|w| (*lo, *hi) = (lo.min(*w), hi.max(*w)));
     }
 
-    fn finish(&self, rows: usize, catch_up_bound_s: Option<f64>) -> FlightMetrics {
+    fn finish(&self, rows: usize, bound: Option<Bound>) -> FlightMetrics {
         let (lo, hi) = self.speed_range;
         FlightMetrics {
             lambda_max_after_release_m: self.lambda_max_after_release,
@@ -357,7 +382,10 @@ impl Summary {
             ahead_max_after_release_m: self.ahead_max_after_release,
             release_time_s: self.release,
             delta_recovery_time_s: self.settled.zip(self.release).map(|(s, r)| s - r),
-            catch_up_bound_s,
+            delta_first_on_schedule_s: self.met.zip(self.release).map(|(s, r)| s - r),
+            catch_up_bound_s: bound.map(|b| b.after_s),
+            catch_up_bound_lo: bound.map(|b| b.margin[0]),
+            catch_up_bound_hi: bound.map(|b| b.margin[1]),
             completion_time_s: self.completion,
             stalled_s: self.stalled,
             beyond_margin_s: self.beyond_margin,
@@ -523,9 +551,9 @@ pub struct Measured {
 }
 
 impl Measured {
-    /// The flight's metrics, `catch_up_bound_s` its catch-up bound.
-    pub fn with_bound(self, catch_up_bound_s: Option<f64>) -> FlightMetrics {
-        self.summary.finish(self.rows, catch_up_bound_s)
+    /// The flight's metrics, with its catch-up bound.
+    pub fn with_bound(self, bound: Option<Bound>) -> FlightMetrics {
+        self.summary.finish(self.rows, bound)
     }
 }
 

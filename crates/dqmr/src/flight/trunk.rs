@@ -6,7 +6,7 @@ use super::FlightResult;
 use crate::control::Controller;
 use crate::disturbance::Disturbances;
 use crate::error::Result;
-use crate::metrics::{Measured, Meter, Release};
+use crate::metrics::{Bound, Measured, Meter, Release};
 use crate::scenario::{ControllerKind, Scenario};
 use crate::sim::{self, NativePlant};
 
@@ -147,7 +147,7 @@ impl Landed {
     }
 
     /// The flight's result, with `bound` its catch-up bound.
-    pub(super) fn bounded(self, bound: Option<f64>) -> FlightResult {
+    pub(super) fn bounded(self, bound: Option<Bound>) -> FlightResult {
         FlightResult::metrics_only(self.controller, self.outcome, self.measured.with_bound(bound), self.seconds)
     }
 }

@@ -5,7 +5,7 @@ use super::spec::ToppSpec;
 use super::Scenario;
 use crate::disturbance::Disturbance;
 use crate::error::Result;
-use crate::metrics::Release;
+use crate::metrics::{Bound, Release};
 use crate::topp::{CatchUp, Model, Options, RotorMargin, Topp};
 use nalgebra::Vector3;
 
@@ -100,26 +100,38 @@ impl Scenario {
     /// (Richardson), within 0.1% of a 32-times finer grid's limit on the paper's flights. Where
     /// the two differ by more than 5%, or the coarser is the lower (the grid too coarse to be
     /// in that regime), the grid's own time.
-    fn catch_up_times(&self, s: f64, s_dot: f64, times: &[f64]) -> Result<Vec<Result<f64>>> {
+    fn catch_up_times(&self, s: f64, s_dot: f64, times: &[f64], margin: RotorMargin) -> Result<Vec<Result<f64>>> {
         let intervals = self.spec.topp.intervals;
-        let grid = self.catch_ups(s, s_dot, times, None, intervals)?;
+        let grid = self.catch_ups(s, s_dot, times, Some(margin), intervals)?;
         // The half grid only refines: where it has no answer, the grid's own time stands.
-        let half = self.catch_ups(s, s_dot, times, None, intervals / 2).ok();
+        let half = self.catch_ups(s, s_dot, times, Some(margin), intervals / 2).ok();
         let half_at = |i: usize, t: f64| half.as_ref().and_then(|h| h[i].as_ref().ok()).map(|h| h.time - t);
         Ok(grid.into_iter().zip(times).enumerate().map(|(i, (g, t))| g.map(|g| converged(g.time - t, half_at(i, *t)))).collect())
     }
 
     /// The catch-up bound from a flight's state at its release, s from the release: TOPP from
-    /// its foot point on the path with the foot point's speed `v·p'/|p'|²`. `None` where the
-    /// vehicle is not behind the schedule then, or its velocity is not known (not finite).
-    pub fn bound_after(&self, release: &Release) -> Option<f64> {
+    /// its foot point on the path with the foot point's speed `v·p'/|p'|²`, within the first of
+    /// [`Scenario::bound_margins`] that has a catch-up from that state. `None` where the vehicle
+    /// is not behind the schedule then, its velocity is not known (not finite), or no range has
+    /// one.
+    pub fn bound_after(&self, release: &Release) -> Option<Bound> {
         self.bounds_after(&[*release])[0]
+    }
+
+    /// The rotor ranges a flight's catch-up bound is sought in, in turn: the `[topp]` margin;
+    /// `recovery_optimal.rotor_range`, the range the time-optimal governor falls back on where
+    /// the margin cannot keep the schedule's pace; the rotors' whole range. A state outside the
+    /// margin's controllable set (a vehicle blown faster than the margin could brake from, in a
+    /// strong wind) has no catch-up within the margin, and a wider range may still have one.
+    pub fn bound_margins(&self) -> [RotorMargin; 3] {
+        let [lo, hi] = self.spec.recovery_optimal.rotor_range;
+        [self.topp_margin(), RotorMargin { lo, hi }, RotorMargin { lo: 0.0, hi: 1.0 }]
     }
 
     /// [`Scenario::bound_after`] of many flights, with one TOPP for those released at one point
     /// with one velocity (flights held for different lengths there) and each profile to a node
     /// computed once for them ([`Topp::catch_ups`]).
-    pub fn bounds_after(&self, releases: &[Release]) -> Vec<Option<f64>> {
+    pub fn bounds_after(&self, releases: &[Release]) -> Vec<Option<Bound>> {
         let mut bounds = vec![None; releases.len()];
         let mut done = vec![false; releases.len()];
         for (i, r) in releases.iter().enumerate() {
@@ -131,10 +143,16 @@ impl Scenario {
             alike.iter().for_each(|&j| done[j] = true);
             let tangent = self.reference.path().position_jet(r.s).d1;
             let s_dot = (r.velocity.dot(&tangent) / tangent.norm_squared()).max(0.0);
-            let times: Vec<f64> = alike.iter().map(|&j| releases[j].t).collect();
-            let Ok(after) = self.catch_up_times(r.s, s_dot, &times) else { continue };
-            for (&j, after) in alike.iter().zip(after) {
-                bounds[j] = after.ok();
+            for margin in self.bound_margins() {
+                let open: Vec<usize> = alike.iter().copied().filter(|&j| bounds[j].is_none()).collect();
+                if open.is_empty() {
+                    break;
+                }
+                let times: Vec<f64> = open.iter().map(|&j| releases[j].t).collect();
+                let Ok(after) = self.catch_up_times(r.s, s_dot, &times, margin) else { continue };
+                for (&j, after) in open.iter().zip(after) {
+                    bounds[j] = after.ok().map(|after_s| Bound { after_s, margin: [margin.lo, margin.hi] });
+                }
             }
         }
         bounds

@@ -168,6 +168,8 @@ fn delta_recovery_is_the_final_settling_after_release() {
     });
     let m = s.metrics(&[(3.0, 5.0)]);
     assert!(close(m.delta_recovery_time_s.unwrap(), 2.2), "{:?}", m.delta_recovery_time_s);
+    // The first meeting is the dip, 1.0 s after the release.
+    assert!(close(m.delta_first_on_schedule_s.unwrap(), 1.0), "{:?}", m.delta_first_on_schedule_s);
     assert!(close(m.delta_max_m, 2.5) && close(m.delta_final_m, 0.02), "{m:?}");
     // The lead after the release is the 3 m ahead; one before it does not count.
     assert!(close(m.ahead_max_after_release_m, 3.0), "{m:?}");
@@ -178,10 +180,12 @@ fn delta_recovery_is_the_final_settling_after_release() {
     *s.errors.delta.last_mut().unwrap() = 0.3;
     let m = s.metrics(&[(3.0, 5.0)]);
     assert_eq!(m.delta_recovery_time_s, None);
+    assert!(close(m.delta_first_on_schedule_s.unwrap(), 1.0), "met, then behind again at the end");
     assert!(close(m.delta_final_m, 0.3));
     // Never behind at all: back on schedule at the release itself, 0 s (counted from the
     // release, not from t0, which would make it −3 s).
-    assert_eq!(Synthetic::new().metrics(&[(3.0, 5.0)]).delta_recovery_time_s, Some(0.0));
+    let never = Synthetic::new().metrics(&[(3.0, 5.0)]);
+    assert_eq!((never.delta_recovery_time_s, never.delta_first_on_schedule_s), (Some(0.0), Some(0.0)));
 }
 
 #[test]

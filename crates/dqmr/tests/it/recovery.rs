@@ -189,3 +189,56 @@ fn where_the_margin_cannot_keep_the_pace_the_flight_says_so() {
     assert!(checked > 20_000, "{checked} steps of 30 000 checked");
     assert!((f.metrics.beyond_margin_s - beyond).abs() < 1e-9 && (f.metrics.below_pace_s - below).abs() < 1e-9);
 }
+
+/// 3 m/s toward `(sx, sy)`, a 5 s hold, two gusts during the catch-up and sensor noise
+/// (tools/recovery_table.py's strong-wind rows): released at the second gust's end, 20 s.
+fn strong_wind(sx: f64, sy: f64) -> Scenario {
+    let d = 3.0 / 2f64.sqrt();
+    let mut text = paper_text();
+    text.truncate(text.find("[[disturbances]]").unwrap());
+    text += "[[disturbances]]\nkind = \"hold\"\nstart = 9.0\nduration = 5.0\n";
+    text += &format!("[[disturbances]]\nkind = \"wind\"\nvelocity = [{}, {}, 0.0]\n", sx * d, sy * d);
+    text += &format!("[[disturbances]]\nkind = \"gust\"\nstart = 15.0\nduration = 2.0\npeak = [{}, {}, 0.0]\n", 2.0 * sx, sy);
+    text += &format!("[[disturbances]]\nkind = \"gust\"\nstart = 18.0\nduration = 2.0\npeak = [{sx}, {}, 0.0]\n", 2.0 * sy);
+    text += "[sensor_noise]\nposition = 0.01\nattitude = 0.005\nvelocity = 0.02\nrate = 0.01\n";
+    observed(text)
+}
+
+#[test]
+fn a_release_the_margin_cannot_brake_from_is_bounded_in_the_governors_range() {
+    // Toward −x −y the vehicle is blown along, at its release, faster than the [topp] margin
+    // could brake from in that wind, so no catch-up within the margin exists from its state.
+    // The bound is the next range's of the ladder, recovery_optimal.rotor_range, TOPP's own
+    // answer from that state, and the flight is back within 1.25× of it.
+    let s = strong_wind(-1.0, -1.0);
+    let f = flight::fly(&s, ControllerKind::RecoveryOptimal).unwrap();
+    let m = &f.metrics;
+    let [lo, hi] = s.spec().recovery_optimal.rotor_range;
+    assert_eq!((m.catch_up_bound_lo, m.catch_up_bound_hi), (Some(lo), Some(hi)));
+    // The release's state, as the metric takes it: the foot point and its speed along the path.
+    let release = m.release_time_s.unwrap();
+    let i = f.flight.log.t.iter().position(|t| *t >= release).unwrap();
+    let (s_foot, v) = (f.errors.s_closest[i], f.flight.log.states[i].velocity_world());
+    let tangent = s.reference().path().position_jet(s_foot).d1;
+    let s_dot = (v.dot(&tangent) / tangent.norm_squared()).max(0.0);
+    assert!(s.catch_up_bound(release, s_foot, s_dot, None).is_err(), "a catch-up within the margin");
+    let (_, after) = s.catch_up_bound(release, s_foot, s_dot, Some(RotorMargin { lo, hi })).unwrap();
+    let (back, bound) = (m.delta_recovery_time_s.unwrap(), m.catch_up_bound_s.unwrap());
+    assert!((bound - after).abs() < 1e-12, "metric {bound}, TOPP {after}");
+    assert!(back >= bound && back <= 1.25 * bound, "back on schedule {back:.2} s after the release, bound {bound:.2} s");
+}
+
+#[test]
+fn where_not_even_the_whole_rotor_range_keeps_the_pace_the_flight_meets_its_schedule_and_falls_behind_there() {
+    // Toward −x +y the catch-up meets the schedule within 1.25× the bound (the margin's own),
+    // and then, where the spiral's pace needs more than every rotor gives in that wind (s ≈ 29
+    // to 31), falls behind again: back on schedule for good only after that stretch, with the
+    // time planned below the pace said.
+    let s = strong_wind(-1.0, 1.0);
+    let m = flight::fly(&s, ControllerKind::RecoveryOptimal).unwrap().metrics;
+    let [lo, hi] = s.spec().topp.margin;
+    assert_eq!((m.catch_up_bound_lo, m.catch_up_bound_hi), (Some(lo), Some(hi)));
+    let (first, back, bound) = (m.delta_first_on_schedule_s.unwrap(), m.delta_recovery_time_s.unwrap(), m.catch_up_bound_s.unwrap());
+    assert!(first >= bound && first <= 1.25 * bound, "first on schedule {first:.2} s after the release, bound {bound:.2} s");
+    assert!(back > first + 5.0 && m.below_pace_s > 1.0, "back {back:.2} s, below the pace {:.2} s", m.below_pace_s);
+}
