@@ -427,7 +427,8 @@ def test_a_quadrotor_and_a_coplanar_hexarotor_fly_every_bundled_path_on_mujoco(n
 
 def test_mpcc_holds_its_native_targets_on_mujoco():
     # crates/dqmr/tests/it/mpcc.rs's targets on the other plant: back on schedule within 1.25×
-    # the bound from the flight's own state, within 12 cm of the path after the release, under
+    # the bound from the flight's own state, after the release at most twice as far from the path
+    # as maneuver regulation on the same plant (measured 1.5 cm against 1.8), under
     # 0.5% of the steps after it saturated, at the end with the schedule; and at each solve the
     # command inside the rotor range the QP planned in (MuJoCo lags the thrust where the native
     # plant lags the rotor speed, so the plan meets another plant than its own model).
@@ -436,7 +437,8 @@ def test_mpcc_holds_its_native_targets_on_mujoco():
     m = flight["metrics"]
     assert flight["error"] is None
     assert m["delta_recovery_time_s"] <= 1.25 * m["catch_up_bound_s"], m
-    assert m["lambda_max_after_release_m"] < 0.12, m
+    regulation = scenario.fly("regulation", backend="mujoco")["metrics"]["lambda_max_after_release_m"]
+    assert m["lambda_max_after_release_m"] <= 2.0 * regulation, (m, regulation)
     after = flight["t"] >= scenario.after_release
     assert flight["saturated"][after].mean() < 0.005
     assert m["completion_time_s"] <= scenario.nominal_end_time + 0.05, m

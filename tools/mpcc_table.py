@@ -6,7 +6,7 @@ the disturbance observer; then MPCC's horizon and solve rate swept on the paper'
     .venv/bin/python tools/mpcc_table.py [--backend mujoco] [--sweep]
 
 Prints markdown rows: back on schedule / the catch-up bound from the flight's own state at its
-release (ratio), λ after the release, the control steps after the release that saturated, the
+release (ratio, and the first meeting's where the flight fell behind again), λ after the release, the control steps after the release that saturated, the
 arrival against the schedule's, and the flight's wall time on this machine.
 """
 
@@ -60,8 +60,11 @@ def row(name: str, scenario: dqmr.Scenario, flight: dict, seconds: float) -> str
     late = None if m["completion_time_s"] is None else m["completion_time_s"] - arrival
     fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
     ratio = back / bound if back is not None and bound else None
+    # Where the flight met its schedule and fell behind again, the meeting's ratio too.
+    first = m["delta_first_on_schedule_s"]
+    met = f" (first {first / bound:.2f})" if first is not None and back is not None and bound and back > first else ""
     return (
-        f"| {name} | {flight['controller']} | {fmt(back, '.2f')} / {fmt(bound, '.2f')} s | {fmt(ratio, '.2f')} "
+        f"| {name} | {flight['controller']} | {fmt(back, '.2f')} / {fmt(bound, '.2f')} s | {fmt(ratio, '.2f')}{met} "
         f"| {m['lambda_max_after_release_m']:.3f} m | {100 * flight['saturated'][after].mean():.2f}% "
         f"| {fmt(late, '+.2f')} s | {seconds:.1f} s |"
     )

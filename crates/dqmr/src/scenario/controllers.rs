@@ -129,7 +129,11 @@ impl Scenario {
             ControllerKind::RecoveryOptimal => Box::new(RecoveryOptimal::new(v, g, w, self.gains, observer, r.clone(), self.progress()?)?.with_atlas(atlas)),
             ControllerKind::Se3 => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?),
             ControllerKind::Se3Regulation => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?.regulating(self.regulation)?),
-            ControllerKind::Mpcc => Box::new(Mpcc::new(v, g, w, self.gains, observer, r.clone(), self.spec.mpcc)?.with_atlas(atlas)),
+            ControllerKind::Mpcc => {
+                let [lo, hi] = self.spec.mpcc.rotor_range;
+                let planned = self.topp(0.0, self.reference.path().duration(), Some(RotorMargin { lo, hi }))?;
+                Box::new(Mpcc::new(v, g, w, self.gains, observer, r.clone(), self.spec.mpcc)?.with_speed_cap(&planned).with_atlas(atlas))
+            }
         })
     }
 

@@ -5,6 +5,7 @@
 
 use dqmr::flight;
 use dqmr::scenario::{ControllerKind, Scenario};
+use dqmr::topp::Interval;
 
 fn paper() -> Scenario {
     Scenario::from_toml(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap()).unwrap()
@@ -44,11 +45,27 @@ fn mpcc_catches_up_within_its_rotor_range_and_arrives_on_time() {
     let lead = |t: f64| log.progress[at(t)].s - f.errors.s_closest[at(t)];
     assert!((lead(15.9) - lead(12.0)).abs() < 1e-2 && lead(15.9) < 0.5, "lead {} then {}", lead(12.0), lead(15.9));
     // After it: back on schedule within 1.25× the catch-up bound from its own released state,
-    // within 12 cm of the path, and at the end when the schedule is.
+    // at most twice as far from the path as maneuver regulation, and at the end when the
+    // schedule is.
     let m = &f.metrics;
     let (back, bound) = (m.delta_recovery_time_s.unwrap(), m.catch_up_bound_s.unwrap());
     assert!(back <= 1.25 * bound, "back on schedule {back:.2} s, bound {bound:.2} s");
-    assert!(m.lambda_max_after_release_m < 0.12, "λ after the release {}", m.lambda_max_after_release_m);
+    let regulation = flight::fly(&s, ControllerKind::Regulation).unwrap().metrics.lambda_max_after_release_m;
+    assert!(m.lambda_max_after_release_m <= 2.0 * regulation, "λ after the release {}, regulation's {regulation}", m.lambda_max_after_release_m);
+    // The reference's path speed within the TOPP speed cap (the controllable sets to rest at the
+    // end within the [topp] margin), which the QP holds at its linearization points: to 2%, and
+    // 5 mm/s where √K_hi falls steeply to the end's rest, between them.
+    let topp = s.topp(0.0, s.reference().path().duration(), None).unwrap();
+    let grid = topp.grid();
+    let cap: Vec<f64> = topp.controllable_sets(Interval { lo: 0.0, hi: 0.0 }).iter().map(|k| k.unwrap().hi.sqrt()).collect();
+    let cap_at = |x: f64| {
+        let i = grid.partition_point(|g| *g <= x).clamp(1, grid.len() - 1) - 1;
+        cap[i] + (cap[i + 1] - cap[i]) * ((x - grid[i]) / (grid[i + 1] - grid[i])).clamp(0.0, 1.0)
+    };
+    for (t, p) in log.t.iter().zip(&log.progress) {
+        let cap = cap_at(p.s).min(options.max_pace);
+        assert!(p.ds <= 1.02 * cap + 5e-3, "at t = {t}, s = {}: the reference at ṡ = {}, the speed cap {cap}", p.s, p.ds);
+    }
     assert!(m.delta_final_m.abs() < 1e-3, "Δ at the end {}", m.delta_final_m);
     let released = log.t.iter().zip(&log.saturated).filter(|(t, _)| **t >= s.after_release()).collect::<Vec<_>>();
     let saturated = released.iter().filter(|(_, s)| **s).count() as f64 / released.len() as f64;

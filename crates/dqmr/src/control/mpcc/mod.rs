@@ -51,10 +51,12 @@ use crate::linearize;
 use crate::outputs::ZVector;
 use crate::path::JetMemo;
 use crate::reference::{PoseJet, Reference, Timing};
+use crate::topp::{Interval, Topp};
 use crate::vehicle::Vehicle;
 use nalgebra::Vector6;
 use qp::{Formulation, Linearized, Map, Problem};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 mod qp;
 
@@ -212,6 +214,15 @@ pub struct Mpcc {
     /// When the last QP was solved.
     solved_at: f64,
     memo: JetMemo,
+    speed_cap: Option<SpeedCap>,
+}
+
+/// The TOPP speed cap ([`Mpcc::with_speed_cap`]): `√K_hi` at each node of its grid, shared by
+/// clones.
+#[derive(Clone, Debug)]
+struct SpeedCap {
+    grid: Arc<[f64]>,
+    s_dot: Arc<[f64]>,
 }
 
 impl Mpcc {
@@ -231,7 +242,32 @@ impl Mpcc {
             prediction: None,
             solved_at: f64::NEG_INFINITY,
             memo: JetMemo::default(),
+            speed_cap: None,
         })
+    }
+
+    /// The same, its horizon's path speed capped by the controllable sets of `planned` (TOPP on
+    /// the QP's rotor range) to rest at the path's end, `√K_hi`: the speed from which the vehicle
+    /// can still brake along the path within that range for whatever lies ahead. A horizon of 2 s
+    /// does not see far enough to brake for the dip of lateral authority on the paper's spiral
+    /// (s ≈ 10): without the cap the plan enters it too fast and leaves the path there by 8 cm
+    /// (docs/control.md, "Model predictive contouring control"). Where the range admits no
+    /// speed at a node, the cap there is 0.
+    pub fn with_speed_cap(mut self, planned: &Topp) -> Self {
+        let sets = planned.controllable_sets(Interval { lo: 0.0, hi: 0.0 });
+        let s_dot = sets.iter().map(|k| k.map_or(0.0, |k| k.hi.max(0.0).sqrt())).collect();
+        self.speed_cap = Some(SpeedCap { grid: planned.grid().into(), s_dot });
+        self
+    }
+
+    /// The largest path speed at `s`: `max_pace`, or the speed cap there where lower (linear
+    /// between its nodes).
+    fn pace_at(&self, s: f64) -> f64 {
+        let max = self.qp.options.max_pace;
+        let Some(SpeedCap { grid, s_dot: caps }) = &self.speed_cap else { return max };
+        let i = grid.partition_point(|g| *g <= s).clamp(1, grid.len() - 1) - 1;
+        let theta = ((s - grid[i]) / (grid[i + 1] - grid[i])).clamp(0.0, 1.0);
+        max.min(caps[i] + theta * (caps[i + 1] - caps[i]))
     }
 
     /// The same, starting in `atlas` (its distance; see [`crate::chart`]).
@@ -276,10 +312,11 @@ impl Mpcc {
             let (mut linearized, mut maps): (Vec<Linearized>, Vec<Map>) = (Vec::with_capacity(o.horizon), vec![now]);
             for k in 0..o.horizon {
                 let (s_bar, cap) = (bar[k + 1].0, law.at(times[k]).s);
-                let read = Linearized::new(chart, path, s_bar, cap).ok().filter(|l| l.y.fixed_rows::<3>(0).norm() < MAX_READ);
+                let pace = self.pace_at(s_bar);
+                let read = Linearized::new(chart, path, s_bar, cap, pace).ok().filter(|l| l.y.fixed_rows::<3>(0).norm() < MAX_READ);
                 let step = match (read, linearized.last()) {
                     (Some(l), _) => l,
-                    (None, Some(last)) => Linearized { y: last.y + last.tangent * (s_bar - last.s_bar), s_bar, cap, ..*last },
+                    (None, Some(last)) => Linearized { y: last.y + last.tangent * (s_bar - last.s_bar), s_bar, cap, pace, ..*last },
                     (None, None) => return Err(Error::Singular { q_r0: 0.0, limit: linearize::MIN_QR0 }),
                 };
                 linearized.push(step);

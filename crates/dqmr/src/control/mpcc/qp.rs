@@ -174,16 +174,18 @@ pub(super) struct Linearized {
     pub(super) position_tangent: Vector3<f64>,
     pub(super) s_bar: f64,
     pub(super) cap: f64,
+    /// The largest `ṡ` after the step: `max_pace`, or the TOPP speed cap at `s̄` where lower.
+    pub(super) pace: f64,
     pub(super) jacobian: Matrix3x6<f64>,
 }
 
 impl Linearized {
     /// The path at `s_bar` read in `chart`, the position read off the outputs about the path's
-    /// own, the cap `cap`.
-    pub(super) fn new(chart: &Chart, path: &Path, s_bar: f64, cap: f64) -> Result<Self> {
+    /// own, the cap `cap`, the largest speed `pace`.
+    pub(super) fn new(chart: &Chart, path: &Path, s_bar: f64, cap: f64, pace: f64) -> Result<Self> {
         let jet = chart.output_jet(&path.pose_jet(s_bar));
         let (_, jacobian) = position_of(&jet.value)?;
-        Ok(Linearized { y: jet.value, tangent: jet.d1, position_tangent: jacobian * jet.d1, s_bar, cap, jacobian })
+        Ok(Linearized { y: jet.value, tangent: jet.d1, position_tangent: jacobian * jet.d1, s_bar, cap, pace, jacobian })
     }
 
     /// The errors `e = G [y; s] − c` whose weighted squares the step costs: position (3, metres)
@@ -298,7 +300,7 @@ impl Formulation {
             }
             let r = row(&mut b, 0.0);
             rows.push(r, l.s_dot(k), -1.0);
-            let r = row(&mut b, o.max_pace);
+            let r = row(&mut b, p.path[k].pace);
             rows.push(r, l.s_dot(k), 1.0);
             let r = row(&mut b, p.path[k].cap);
             rows.push(r, l.s(k), 1.0);

@@ -104,7 +104,7 @@ impl Recorded {
         let x = State::from_pose(&(path.position(s) + offset), &path.attitude(s), Vector3::new(0.01, 0.0, -0.02), Vector3::new(0.3, 0.4, 0.0));
         let z = chart.z(&x);
         let o = c.qp.options;
-        let linearized = (1..=o.horizon).map(|k| Linearized::new(&chart, &path, s + 0.8 * k as f64 * o.step, law.at(t + k as f64 * o.step).s).unwrap()).collect();
+        let linearized = (1..=o.horizon).map(|k| Linearized::new(&chart, &path, s + 0.8 * k as f64 * o.step, law.at(t + k as f64 * o.step).s, o.max_pace).unwrap()).collect();
         let maps = vec![Map::at(&c.body, &chart, &x).unwrap(); o.horizon];
         Recorded { z: (z.fixed_rows::<6>(0).into_owned(), z.fixed_rows::<6>(6).into_owned()), s, d, maps, linearized, t, c }
     }
