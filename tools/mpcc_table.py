@@ -3,7 +3,7 @@ time-optimal recovery on the paper's spiral and hold and on the recovery tests' 
 eight rotors, a push, two holds), on a helix and a lemniscate with a hold, each controller with
 the disturbance observer; then MPCC's horizon and solve rate swept on the paper's experiment.
 
-    .venv/bin/python tools/mpcc_table.py [--backend mujoco] [--sweep]
+    .venv/bin/python tools/mpcc_table.py [--backend mujoco] [--sweep | --horizon STEPS]
 
 Prints markdown rows: back on schedule / the catch-up bound from the flight's own state at its
 release (ratio, and the first meeting's where the flight fell behind again), λ after the release, the control steps after the release that saturated, the
@@ -80,6 +80,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--backend", default="native", choices=["native", "mujoco"])
     parser.add_argument("--sweep", action="store_true", help="MPCC's horizon and rate on the paper's experiment instead")
+    parser.add_argument("--horizon", type=int, help="MPCC's horizon, steps, on every case (MPCC's rows only)")
     args = parser.parse_args()
     header = "| case | controller | back / bound | ratio | λ after release | saturated after release | arrival vs schedule | wall time |"
     print(header)
@@ -94,8 +95,8 @@ def main() -> None:
                 print(row(f"{steps} × {step} s at {rate:g} Hz", scenario, flight, seconds), flush=True)
         return
     for name, spec in cases().items():
-        scenario = dqmr.Scenario(spec)
-        for controller in CONTROLLERS:
+        scenario = dqmr.Scenario(spec if args.horizon is None else {**spec, "mpcc": {"horizon": args.horizon}})
+        for controller in CONTROLLERS if args.horizon is None else ("mpcc",):
             flight, seconds = fly(scenario, controller, args.backend)
             print(row(name, scenario, flight, seconds), flush=True)
 
