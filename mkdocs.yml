@@ -61,14 +61,14 @@ nav:
       - A Gymnasium environment for a quadrotor: tutorials/gymnasium.md
       - Scoring a real flight: tutorials/real-flight.md
       - The controllers in C: tutorials/c-controller.md
-  - Guides:
-      - Scenarios: scenarios.md
-      - Sweeps: sweeps.md
-      - Your own controller, and learning: learning.md
-      - Scoring a real flight: flight-logs.md
-      - The controllers in C: embedded.md
-      - MuJoCo: mujoco.md
-      - Foxglove and PlotJuggler: viewers.md
+  - How-to guides:
+      - Write and check a scenario: scenarios.md
+      - Run a sweep and read its figures: sweeps.md
+      - Fly a controller of your own, or learn one: learning.md
+      - Score a real flight's log: flight-logs.md
+      - Run the controllers in C, from PX4 or ROS 2: embedded.md
+      - Check a flight on MuJoCo: mujoco.md
+      - Replay flights in Foxglove and PlotJuggler: viewers.md
   - Reference:
       - Command line: reference/cli.md
       - Scenario files: scenario-reference.md
