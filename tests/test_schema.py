@@ -74,7 +74,9 @@ def test_every_default_the_schema_states_is_the_one_the_core_flies():
     for table in ("timing", "rates", "gains", "regulation", "pid"):
         for key, value in paper[table].items():
             assert resolved[table][key] == value, f"{table}.{key}"
-    assert resolved["controllers"] == paper["controllers"]
+    # The paper's file flies the field's baseline beside the default controllers, which are the
+    # paper's own and recovery-optimal.
+    assert paper["controllers"] == [*resolved["controllers"], "mpcc"]
 
 
 def test_the_default_duration_leaves_every_hold_and_ten_seconds_after_the_schedule():

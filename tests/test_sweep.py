@@ -320,7 +320,7 @@ def test_a_damaged_row_is_named_with_its_run_and_left_alone(tmp_path, column, va
         (
             '[[parameters]]\npath = "gains.kp"\ngrid = { start = 1, stop = 2, num = 2000 }\n'
             '[[parameters]]\npath = "gains.kd"\ngrid = { start = 1, stop = 2, num = 2000 }\n',
-            "4000000 runs",
+            f"{4_000_000 * len(dqmr.Scenario.paper().controllers)} runs",
         ),
         ('controllers = "tracking"\n', "sweep.controllers = 'tracking': expected a list"),
         ('controllers = ["tracking", "tracking"]\n', "given twice"),

@@ -5,7 +5,7 @@ so that none of them can be stale.
   definition (:func:`dqmr.cli.parser`);
 - ``benchmarks.md``: BENCHMARKS.md (which lives at the repository's root, next to the code it
   measures), its links into ``docs/`` made the site's, and the pages' links to it;
-- ``figures/paper/*.png``: the paper's figures, its six flights flown for them (native, a few
+- ``figures/paper/*.png``: the paper's figures, its flights flown for them (native, ten
   seconds), which the getting-started page shows;
 - ``tutorials/figures/*.png``: each tutorial's Python blocks run in order in a folder of its own
   (a failing block fails the build, naming the page and the block), and the figures they save

@@ -1,4 +1,4 @@
-"""What `dqmr paper` costs beside its flights: the six flights of the paper's scenario flown from
+"""What `dqmr paper` costs beside its flights: the flights of the paper's scenario flown from
 Python with their logs (the baseline), then written as `dqmr paper` writes them (metrics, logs,
 figures), alternating in one process.
 
@@ -37,7 +37,7 @@ def main() -> None:
             times["write"].append(time.perf_counter() - start)
             size = sum(f.stat().st_size for f in Path(out).iterdir())
     fly = statistics.median(times["fly"])
-    print(f"fly six flights with logs: {fly:.2f} s (median of {args.rounds})")
+    print(f"fly {len(scenario.controllers)} flights with logs: {fly:.2f} s (median of {args.rounds})")
     write = statistics.median(times["write"])
     print(
         f"write metrics, logs, figures: {write:.2f} s, {write / fly:.1f}× the flights; the whole command {(fly + write) / fly:.1f}×"

@@ -115,6 +115,10 @@ def observed(flight: dict, name: str) -> str:
 #: |Δ| under this, m, is on schedule (the core's threshold of "back on schedule").
 ON_SCHEDULE = _core.ON_SCHEDULE
 
+#: How close the TOPP bound is to its converged value (docs/topp.md, "A bound you can quote"): a
+#: flight back sooner by more than this left the path; within it, it met the bound.
+BOUND_ACCURACY = 0.005
+
 #: A flight that stood still behind its schedule for longer than this, s, says so under the table
 #: (and never arriving, is "stalled").
 STALL_S = _core.STALL_S
@@ -136,7 +140,9 @@ def table(flights: dict) -> str:
         # that ran ahead did not catch up with its schedule but overtook it.
         ahead = m["ahead_max_after_release_m"] >= ON_SCHEDULE
         ratio = (
-            "-" if back is None or not bound else f"{back / bound:.2f}" + ("*" if back < bound else "") + ("^" if ahead else "")
+            "-"
+            if back is None or not bound
+            else f"{back / bound:.2f}" + ("*" if back < (1.0 - BOUND_ACCURACY) * bound else "") + ("^" if ahead else "")
         )
         lines.append(
             f"{name:16} {fmt(m['lambda_max_after_release_m']):>23} {fmt(m['lambda_rms_m']):>9} "

@@ -4,7 +4,7 @@
 >>> import dqmr
 >>> s = dqmr.Scenario.paper()
 >>> s.controllers
-['tracking', 'pid', 'regulation', 'recovery', 'recovery-paper', 'recovery-optimal']
+['tracking', 'pid', 'regulation', 'recovery', 'recovery-paper', 'recovery-optimal', 'mpcc']
 
 ```
 """

@@ -85,10 +85,14 @@ pub fn window_stats(t: &[f64], x: &[f64], from: f64, to: f64) -> Option<WindowSt
         return None;
     }
     let n = xs.len() as f64;
+    let max_abs = xs.iter().fold(0.0, |m: f64, x| m.max(x.abs()));
+    // In units of the largest |x|, so that neither the squares nor the sum overflow for a
+    // finite signal (a square of 1e155 is not a finite number).
+    let scale = if max_abs > 0.0 && max_abs.is_finite() { max_abs } else { 1.0 };
     Some(WindowStats {
-        rms: (xs.iter().map(|x| x * x).sum::<f64>() / n).sqrt(),
-        max_abs: xs.iter().fold(0.0, |m, x| m.max(x.abs())),
-        mean: xs.iter().sum::<f64>() / n,
+        rms: scale * (xs.iter().map(|x| (x / scale).powi(2)).sum::<f64>() / n).sqrt(),
+        max_abs,
+        mean: scale * (xs.iter().map(|x| x / scale).sum::<f64>() / n),
         samples: xs.len(),
     })
 }
@@ -472,6 +476,9 @@ mod tests {
         let ones = vec![-2.0; 101];
         let s = window_stats(&t, &ones, 1.0, 2.0).unwrap();
         assert!((s.rms - 2.0).abs() < 1e-15 && (s.mean + 2.0).abs() < 1e-15);
+        // A signal whose squares are not finite numbers still has a finite RMS: |x|/√3, mean x/3.
+        let huge = window_stats(&[0.0, 1.0, 2.0], &[0.0, 0.0, 1.34e154], 0.0, 2.0).unwrap();
+        assert!((huge.rms / (1.34e154 / 3f64.sqrt()) - 1.0).abs() < 1e-15 && (huge.mean / (1.34e154 / 3.0) - 1.0).abs() < 1e-15, "{huge:?}");
     }
 
     #[test]

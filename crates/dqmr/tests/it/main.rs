@@ -15,3 +15,12 @@ mod recovery;
 mod regulation;
 mod scenario_format;
 mod se3;
+
+/// The bundled paper scenario's text with its controllers set to `controllers` (TOML, e.g.
+/// `["se3"]`).
+fn paper_flying(controllers: &str) -> String {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
+    let start = text.find("\ncontrollers = [").expect("the paper lists its controllers") + 1;
+    let end = start + text[start..].find('\n').unwrap();
+    format!("{}controllers = {controllers}{}", &text[..start], &text[end..])
+}

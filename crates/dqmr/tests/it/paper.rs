@@ -143,11 +143,8 @@ fn optimal_recovery_is_back_on_schedule_near_the_bound_on_the_path_and_on_time()
 /// The paper scenario without its hold, flown by `controller` alone, with `vehicle_extra` lines
 /// added to its `[vehicle]` table.
 fn undisturbed(controller: &str, vehicle_extra: &str) -> Scenario {
-    let text = paper_text();
-    let text = &text[..text.find("[[disturbances]]").unwrap()];
-    let text = text
-        .replace(r#"controllers = ["tracking", "pid", "regulation", "recovery", "recovery-paper", "recovery-optimal"]"#, &format!("controllers = [\"{controller}\"]"))
-        .replace("cant_deg = 20.0\n", &format!("cant_deg = 20.0\n{vehicle_extra}\n"));
+    let text = crate::paper_flying(&format!("[\"{controller}\"]"));
+    let text = text[..text.find("[[disturbances]]").unwrap()].replace("cant_deg = 20.0\n", &format!("cant_deg = 20.0\n{vehicle_extra}\n"));
     Scenario::from_toml(&text).unwrap()
 }
 

@@ -13,8 +13,7 @@ fn paper_text() -> String {
 /// The paper's scenario as text on `vehicle` (TOML keys of `[vehicle]`), flown by se3; without
 /// its hold where not `held`.
 fn text(vehicle: &str, held: bool) -> String {
-    let text = paper_text().replace("preset = \"neo11-tilted\"\ncant_deg = 20.0", vehicle);
-    let text = text.replace("controllers = [\"tracking\", \"pid\", \"regulation\", \"recovery\", \"recovery-paper\", \"recovery-optimal\"]", "controllers = [\"se3\"]");
+    let text = crate::paper_flying("[\"se3\"]").replace("preset = \"neo11-tilted\"\ncant_deg = 20.0", vehicle);
     if held {
         text
     } else {
