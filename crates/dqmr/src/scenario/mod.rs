@@ -8,7 +8,7 @@
 //! ```
 //! let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap();
 //! let scenario = dqmr::scenario::Scenario::from_toml(&text).unwrap();
-//! assert_eq!(scenario.controllers().len(), 6);
+//! assert_eq!(scenario.controllers().len(), 7); // the paper's five, recovery-optimal and mpcc
 //! ```
 
 use crate::allocation::AllocationOptions;
