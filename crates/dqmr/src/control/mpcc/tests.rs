@@ -92,14 +92,20 @@ impl Recorded {
         Self::at(3.0, 6.0, Vector3::new(0.02, -0.03, 0.01), Vector6::new(0.01, -0.02, 0.0, 0.05, 0.0, -0.03))
     }
 
-    /// Behind its schedule at `s` at time `t`, `offset` off the path, with the estimate `d`.
+    /// Behind its schedule at `s` at time `t`, `offset` off the path, with the estimate `d`, on a
+    /// horizon of 8 steps.
     fn at(s: f64, t: f64, offset: Vector3<f64>, d: Vector6<f64>) -> Self {
+        Self::with(s, t, offset, d, MpccOptions { horizon: 8, ..Default::default() })
+    }
+
+    /// The same with `options`.
+    fn with(s: f64, t: f64, offset: Vector3<f64>, d: Vector6<f64>, options: MpccOptions) -> Self {
         let v = Vehicle::preset("neo11-tilted").unwrap();
         let path =
             crate::path::Path::from_toml("shape = \"spiral\"\nr = 1.0\nkappa = 0.05\nzeta = 0.5\nduration = 40.0\n[attitude]\nroll_amp_deg = 5.0\nroll_freq = 0.8\n").unwrap();
         let law = crate::reference::TimeLaw::new(0.0, 2.0, 1.0, 40.0).unwrap();
         let gains = Gains::uniform(4.0, 4.0).unwrap();
-        let c = Mpcc::new(&v, 9.81, Default::default(), gains, None, Reference::new(path.clone(), law), MpccOptions { horizon: 8, ..Default::default() }).unwrap();
+        let c = Mpcc::new(&v, 9.81, Default::default(), gains, None, Reference::new(path.clone(), law), options).unwrap();
         let chart = Chart::world();
         let x = State::from_pose(&(path.position(s) + offset), &path.attitude(s), Vector3::new(0.01, 0.0, -0.02), Vector3::new(0.3, 0.4, 0.0));
         let z = chart.z(&x);
@@ -258,4 +264,27 @@ fn the_plan_minimizes_the_documented_cost_within_the_limits() {
         }
     }
     assert_eq!(tried, 1200);
+}
+
+/// The catch-ups of `the_plan_solves_the_kkt_system_of_its_own_active_set` on the default horizon,
+/// their QPs written as JSON (`P`, `A` in compressed columns, `q`, `b`, the equalities first) to
+/// the file `DQMR_QP_DUMP` names, for the solver comparison of BENCHMARKS.md ("MPCC"):
+/// `DQMR_QP_DUMP=/tmp/qps.json cargo test --release -p dqmr --lib -- --ignored write_the_catch_ups_qps`.
+#[test]
+#[ignore = "writes a file for tools/solver_comparison"]
+fn write_the_catch_ups_qps() {
+    let csc = |m: &CscMatrix<f64>| format!("{{\"m\":{},\"n\":{},\"colptr\":{:?},\"rowval\":{:?},\"nzval\":{:?}}}", m.m, m.n, m.colptr, m.rowval, m.nzval);
+    let qps: Vec<String> = [3.0, 1.5, 6.0, 9.5, 12.0, 18.0, 25.0, 33.0]
+        .into_iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let k = i as f64;
+            let (offset, d) = (Vector3::new(0.03 * (k - 3.0), 0.02 * (2.0 - k).abs(), -0.01 * k), Vector6::new(0.02, -0.01 * k, 0.01, 0.04 - 0.01 * k, 0.0, 0.02));
+            let r = Recorded::with(s, s + 2.0, offset, d, MpccOptions::default());
+            let qp = r.c.qp.assemble(&r.problem());
+            let ZeroConeT(eq) = qp.cones[0] else { panic!("the equalities first") };
+            format!("{{\"P\":{},\"q\":{:?},\"A\":{},\"b\":{:?},\"eq\":{eq}}}", csc(&qp.p), qp.q, csc(&qp.a), qp.b)
+        })
+        .collect();
+    std::fs::write(std::env::var("DQMR_QP_DUMP").expect("DQMR_QP_DUMP names the file"), format!("[{}]", qps.join(","))).unwrap();
 }
