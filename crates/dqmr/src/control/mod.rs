@@ -29,7 +29,7 @@ mod regulation;
 mod se3;
 
 pub use external::{Output, Tail};
-pub use mpcc::{Mpcc, MpccOptions};
+pub use mpcc::{Mpcc, MpccOptions, CAP_RESERVE as MPCC_CAP_RESERVE};
 pub use observer::Observer;
 pub use optimal::RecoveryOptimal;
 pub use pid::{Pid, PidGains};

@@ -3,7 +3,9 @@
 
 use super::{RecoveryOptimalSpec, Scenario, TimingSpec, ToppSpec};
 use crate::chart::Atlas;
-use crate::control::{Controller, Mpcc, Pid, Progress, ProgressOptions, Recovery, RecoveryOptimal, RecoveryVariant, Regulation, RegulationOptions, Se3, Tracking};
+use crate::control::{
+    Controller, Mpcc, Pid, Progress, ProgressOptions, Recovery, RecoveryOptimal, RecoveryVariant, Regulation, RegulationOptions, Se3, Tracking, MPCC_CAP_RESERVE,
+};
 use crate::error::{Error, Result};
 use crate::path::PathSpec;
 use crate::topp::{RotorMargin, WrenchSet};
@@ -131,7 +133,7 @@ impl Scenario {
             ControllerKind::Se3Regulation => Box::new(Se3::new(v, g, w, self.spec.se3, r.clone())?.regulating(self.regulation)?),
             ControllerKind::Mpcc => {
                 let [lo, hi] = self.spec.mpcc.rotor_range;
-                let planned = self.topp(0.0, self.reference.path().duration(), Some(RotorMargin { lo, hi }))?;
+                let planned = self.topp(0.0, self.reference.path().duration(), Some(RotorMargin { lo, hi }.reserve(MPCC_CAP_RESERVE)))?;
                 Box::new(Mpcc::new(v, g, w, self.gains, observer, r.clone(), self.spec.mpcc)?.with_speed_cap(&planned).with_atlas(atlas))
             }
         })

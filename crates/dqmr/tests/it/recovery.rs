@@ -242,3 +242,16 @@ fn where_not_even_the_whole_rotor_range_keeps_the_pace_the_flight_meets_its_sche
     assert!(first >= bound && first <= 1.25 * bound, "first on schedule {first:.2} s after the release, bound {bound:.2} s");
     assert!(back > first + 5.0 && m.below_pace_s > 1.0, "back {back:.2} s, below the pace {:.2} s", m.below_pace_s);
 }
+
+#[test]
+fn mpcc_flies_the_strong_wind_it_would_crash_in_at_its_own_ranges_speed_cap() {
+    // Toward −x −y, capped at its QP's own range's controllable sets, MPCC flew into the first
+    // gust at that range's edge and hit the ground at 17.7 s; capped within the range less
+    // mpcc::CAP_RESERVE it flies to the end, on time, near the path.
+    let s = strong_wind(-1.0, -1.0);
+    let f = flight::fly(&s, ControllerKind::Mpcc).unwrap();
+    assert!(f.flight.outcome.is_ok(), "{:?}", f.flight.outcome);
+    let (done, end) = (f.metrics.completion_time_s.unwrap(), s.reference().time_law().end_time());
+    assert!(done <= end + 0.05, "at the end at {done:.2} s, the schedule at {end:.2} s");
+    assert!(f.metrics.lambda_max_after_release_m < 0.05, "λ after the release {}", f.metrics.lambda_max_after_release_m);
+}

@@ -217,6 +217,12 @@ pub struct Mpcc {
     speed_cap: Option<SpeedCap>,
 }
 
+/// How much narrower at both ends than the QP's rotor range the range of the speed cap is
+/// ([`Mpcc::with_speed_cap`]), a fraction of ω_max²: room for the feedback and what the steady
+/// wind's plan leaves out (in 3 m/s with gusts, the plan at the QP's own range's cap lost the
+/// vehicle in the first gust toward (−1, −1); docs/control.md).
+pub const CAP_RESERVE: f64 = 0.02;
+
 /// The TOPP speed cap ([`Mpcc::with_speed_cap`]): `√K_hi` at each node of its grid, shared by
 /// clones.
 #[derive(Clone, Debug)]
@@ -247,15 +253,19 @@ impl Mpcc {
     }
 
     /// The same, its horizon's path speed capped by the controllable sets of `planned` (TOPP on
-    /// the QP's rotor range) to rest at the path's end, `√K_hi`: the speed from which the vehicle
+    /// the QP's rotor range less [`CAP_RESERVE`]) to rest at the path's end, `√K_hi`: the speed from which the vehicle
     /// can still brake along the path within that range for whatever lies ahead. A horizon of 2 s
     /// does not see far enough to brake for the dip of lateral authority on the paper's spiral
     /// (s ≈ 10): without the cap the plan enters it too fast and leaves the path there by 8 cm
-    /// (docs/control.md, "Model predictive contouring control"). Where the range admits no
-    /// speed at a node, the cap there is 0.
+    /// (docs/control.md, "Model predictive contouring control"). Where the range cannot hold the
+    /// path somewhere at any speed (a strong wind), the backward pass gives no speed before that
+    /// point either: the horizon is then left uncapped, as without this, rather than held still.
     pub fn with_speed_cap(mut self, planned: &Topp) -> Self {
         let sets = planned.controllable_sets(Interval { lo: 0.0, hi: 0.0 });
-        let s_dot = sets.iter().map(|k| k.map_or(0.0, |k| k.hi.max(0.0).sqrt())).collect();
+        if sets.iter().any(Option::is_none) {
+            return self;
+        }
+        let s_dot = sets.iter().flatten().map(|k| k.hi.max(0.0).sqrt()).collect();
         self.speed_cap = Some(SpeedCap { grid: planned.grid().into(), s_dot });
         self
     }
