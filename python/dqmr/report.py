@@ -164,14 +164,12 @@ def table(flights: dict) -> str:
             lines.append(f"  stopped ({f['status']}): {f['error']}")
         first = m.get("delta_first_on_schedule_s")
         if first is not None and back is not None and back > first:  # equal unless it fell behind again
-            ratio = f" ({first / bound:.2f}× the bound)" if bound else ""
-            lines.append(f"  first on schedule {first:.2f} s after the release{ratio}, then behind it again")
+            share = f" ({first / bound:.2f}× the bound)" if bound else ""
+            lines.append(f"  first on schedule {first:.2f} s after the release{share}, then behind it again")
         if m["stalled_s"] > STALL_S:
             lines.append(f"  stalled: {m['stalled_s']:.1f} s behind its schedule without moving along the path")
-        margin, (lo, hi) = (
-            (m.get("catch_up_bound_lo"), m.get("catch_up_bound_hi")),
-            _resolved(f).get("topp", {}).get("margin", (None, None)),
-        )
+        margin = (m.get("catch_up_bound_lo"), m.get("catch_up_bound_hi"))
+        lo, hi = _resolved(f).get("topp", {}).get("margin", (None, None))
         if margin[0] is not None and list(margin) != [lo, hi]:
             lines.append(
                 f"  TOPP bound within the rotor range [{margin[0]:g}, {margin[1]:g}]: its state at the release has no catch-up "
