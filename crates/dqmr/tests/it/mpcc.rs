@@ -3,9 +3,10 @@
 //! within the rotor range it plans in, and it arrives on time (docs/control.md, "Model
 //! predictive contouring control", has the measured tables).
 
+use dqmr::control::MPCC_CAP_RESERVE;
 use dqmr::flight;
 use dqmr::scenario::{ControllerKind, Scenario};
-use dqmr::topp::Interval;
+use dqmr::topp::{Interval, RotorMargin};
 
 fn paper() -> Scenario {
     Scenario::from_toml(&std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper.toml")).unwrap()).unwrap()
@@ -53,9 +54,11 @@ fn mpcc_catches_up_within_its_rotor_range_and_arrives_on_time() {
     let regulation = flight::fly(&s, ControllerKind::Regulation).unwrap().metrics.lambda_max_after_release_m;
     assert!(m.lambda_max_after_release_m <= 2.0 * regulation, "λ after the release {}, regulation's {regulation}", m.lambda_max_after_release_m);
     // The reference's path speed within the TOPP speed cap (the controllable sets to rest at the
-    // end within the [topp] margin), which the QP holds at its linearization points: to 2%, and
-    // 5 mm/s where √K_hi falls steeply to the end's rest, between them.
-    let topp = s.topp(0.0, s.reference().path().duration(), None).unwrap();
+    // end within the QP's rotor range less mpcc's reserve), which the QP holds at its
+    // linearization points: to 2%, and 5 mm/s where √K_hi falls steeply to the end's rest,
+    // between them.
+    let range = RotorMargin { lo, hi }.reserve(MPCC_CAP_RESERVE);
+    let topp = s.topp(0.0, s.reference().path().duration(), Some(range)).unwrap();
     let grid = topp.grid();
     let cap: Vec<f64> = topp.controllable_sets(Interval { lo: 0.0, hi: 0.0 }).iter().map(|k| k.unwrap().hi.sqrt()).collect();
     let cap_at = |x: f64| {
