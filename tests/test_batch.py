@@ -34,6 +34,19 @@ def test_a_batch_equals_each_flight_alone():
     assert every["metrics"] == alone[0]["metrics"]
 
 
+def test_flights_sharing_their_start_carry_its_estimators_state():
+    # The same seed and holds of 2 s and 3 s: one flight until the shorter hold ends, which the
+    # batch flies once and copies. The copy carries the [estimator]'s state along; restarted, it
+    # would take the estimate from the measurement again and the flight would differ.
+    scenarios = [dqmr.Scenario(short(0, hold).spec | {"estimator": {"jerk": 2.0}}) for hold in (2.0, 3.0)]
+    alone = [s.fly("recovery-optimal") for s in scenarios]
+    for f, a in zip(dqmr.fly_many(scenarios, "recovery-optimal", keep="full"), alone):
+        for key in ("t", "x", "mu", "rotor_commands"):
+            np.testing.assert_array_equal(f[key], a[key])
+    raw = short(0, 3.0).fly("recovery-optimal")
+    assert np.abs(raw["rotor_commands"] - alone[1]["rotor_commands"]).max() > 1.0
+
+
 def _fly_in_child(scenario_spec, queue):
     queue.put(dqmr.fly_many([dqmr.Scenario(scenario_spec)], "regulation", threads=2)[0]["metrics"])
 

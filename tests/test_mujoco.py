@@ -352,17 +352,29 @@ def _octorotor():
     return {"mass": 4.2, "inertia": [0.09, 0.09, 0.17], **constants, "rotors": rotors}
 
 
-@pytest.mark.parametrize("case", ["octorotor", "wind from 270°", "a push"])
+@pytest.mark.parametrize("case", ["octorotor", "wind from 270°", "a push", "3 m/s toward (-1, -1)"])
 def test_recovery_holds_its_targets_on_mujoco(case):
     # The native table of crates/dqmr/tests/it/recovery.rs on the other plant: back on schedule
     # within 1.25× the bound from the flight's own state, λ after the release at most twice
     # regulation's, under 0.5% of the steps after the release saturated, at the end on time.
+    # The strong wind with gusts and sensor noise through the [estimator] (without it, measured:
+    # 2.8% saturated, and back for good only 2.34× the bound after falling behind again).
     spec = copy.deepcopy(dqmr.Scenario.paper().spec)
     spec["observer"] = {"controllers": ["regulation", "recovery-optimal"]}
     if case == "octorotor":
         spec["vehicle"] = _octorotor()
     elif case == "wind from 270°":
         spec["disturbances"].append({"kind": "wind", "velocity": [0.0, -1.5, 0.0]})
+    elif case.startswith("3 m/s"):
+        d = 3.0 / np.sqrt(2.0)
+        spec["disturbances"] = [
+            {"kind": "hold", "start": 9.0, "duration": 5.0},
+            {"kind": "wind", "velocity": [-d, -d, 0.0]},
+            {"kind": "gust", "start": 15.0, "duration": 2.0, "peak": [-2.0, -1.0, 0.0]},
+            {"kind": "gust", "start": 18.0, "duration": 2.0, "peak": [-1.0, -2.0, 0.0]},
+        ]
+        spec["sensor_noise"] = {"position": 0.01, "attitude": 0.005, "velocity": 0.02, "rate": 0.01}
+        spec["estimator"] = {}
     else:
         paper = dqmr.Scenario.paper()
         s9 = float(paper.s_desired(9.0))

@@ -168,7 +168,7 @@ def test_a_time_that_goes_back_is_refused_not_a_panic():
 
 
 def test_a_bound_beyond_the_margin_is_said_under_the_table_and_drawn_as_its_metric():
-    # 3 m/s toward (-1, -1), two gusts and sensor noise (tools/recovery_table.py): released at the
+    # 3 m/s toward (-1, -1), two gusts and sensor noise, filtered (tools/recovery_table.py): released at the
     # second gust's end moving faster than the [topp] margin could brake from in that wind, the
     # flight's bound is the governor's rotor_range's. The table says so, and the figures' bound
     # (plots.own_bound) is that range's, the metric to 1e-9.
@@ -182,6 +182,7 @@ def test_a_bound_beyond_the_margin_is_said_under_the_table_and_drawn_as_its_metr
     spec = on_paper(
         disturbances=[*hold(9.0, 5.0), {"kind": "wind", "velocity": [-d, -d, 0.0]}, *gusts],
         sensor_noise={"position": 0.01, "attitude": 0.005, "velocity": 0.02, "rate": 0.01},
+        estimator={},
         observer={"controllers": ["recovery-optimal"]},
     )
     scenario = dqmr.Scenario(spec)

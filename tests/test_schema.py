@@ -57,10 +57,11 @@ def _leaves(node, defs, path=""):
 
 
 def test_every_default_the_schema_states_is_the_one_the_core_flies():
-    # The smallest scenario, resolved by the core, against each default of the schema.
-    resolved = dqmr.Scenario(
-        {"vehicle": {"preset": "neo11-tilted"}, "path": {"shape": "circle", "radius": 2.0, "zeta": 0.5, "duration": 20.0}}
-    ).resolved
+    # The smallest scenario, resolved by the core, against each default of the schema; with the
+    # one table that is off unless written, [estimator], written empty so that its defaults show.
+    smallest = {"vehicle": {"preset": "neo11-tilted"}, "path": {"shape": "circle", "radius": 2.0, "zeta": 0.5, "duration": 20.0}}
+    assert "estimator" not in dqmr.Scenario(smallest).resolved
+    resolved = dqmr.Scenario({**smallest, "estimator": {}}).resolved
     checked = 0
     for key, default in _leaves(SCHEMA, SCHEMA["$defs"]):
         value = resolved

@@ -1,9 +1,10 @@
 """The table of docs/control.md, "Recovery in wind, on many rotors, after a push": the paper's
 spiral and hold in a steady 1.5 m/s wind from each heading of the compass, in 3 m/s with gusts
-and sensor noise, on eight and twelve rotors, after a push and after two holds, flown by
-recovery-optimal and by maneuver regulation with the same disturbance observer.
+and sensor noise (filtered by the `[estimator]`; ``--raw``: seen as it is), on eight and twelve
+rotors, after a push and after two holds, flown by recovery-optimal and by maneuver regulation
+with the same disturbance observer.
 
-    .venv/bin/python tools/recovery_table.py [--backend mujoco]
+    .venv/bin/python tools/recovery_table.py [--backend mujoco] [--raw]
 
 Prints one markdown row per case: back on schedule / the catch-up bound from the flight's own
 state at its release (in the scenario's wind; its rotor range where the [topp] margin has no
@@ -37,7 +38,8 @@ def airframe(n: int, mass: float) -> dict:
     return {"name": f"{n} rotors", "mass": mass, "inertia": [0.09, 0.09, 0.17], **constants, "rotors": rotors}
 
 
-def cases() -> dict[str, dict]:
+def cases(estimator: dict | None = None) -> dict[str, dict]:
+    """The table's cases; ``estimator`` the strong-wind rows' ``[estimator]`` (None: without one)."""
     paper = dqmr.Scenario.paper()
     base = copy.deepcopy(paper.spec)
     base["observer"] = {"controllers": ["regulation", "recovery-optimal"]}
@@ -55,6 +57,7 @@ def cases() -> dict[str, dict]:
             [HOLD, {"kind": "wind", "velocity": [1.5 * math.cos(a), 1.5 * math.sin(a), 0.0]}]
         )
     d = 3.0 / math.sqrt(2)
+    filtered = {} if estimator is None else {"estimator": estimator}
     for sx, sy in [(1, 1), (-1, 1), (-1, -1), (1, -1)]:
         gusts = [
             {"kind": "gust", "start": 15.0, "duration": 2.0, "peak": [2.0 * sx, 1.0 * sy, 0.0]},
@@ -63,7 +66,7 @@ def cases() -> dict[str, dict]:
         hold = {"kind": "hold", "start": 9.0, "duration": 5.0}
         noise = {"position": 0.01, "attitude": 0.005, "velocity": 0.02, "rate": 0.01}
         wind = {"kind": "wind", "velocity": [sx * d, sy * d, 0.0]}
-        out[f"3 m/s toward ({sx:+d}, {sy:+d}), two gusts, noise"] = case([hold, wind, *gusts], sensor_noise=noise)
+        out[f"3 m/s toward ({sx:+d}, {sy:+d}), two gusts, noise"] = case([hold, wind, *gusts], sensor_noise=noise, **filtered)
     out["8 rotors"] = case(vehicle=airframe(8, 4.2))
     out["12 rotors"] = case(vehicle=airframe(12, 4.8))
     s9 = float(paper.s_desired(9.0))
@@ -101,12 +104,13 @@ def row(name: str, scenario: dqmr.Scenario, optimal: dict, regulation: dict) -> 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--backend", default="native", choices=["native", "mujoco"])
+    parser.add_argument("--raw", action="store_true", help="the strong-wind rows without their [estimator]")
     args = parser.parse_args()
     print(
         "| case | back / bound | ratio | λ after release (regulation's) | saturated after release | arrival vs schedule | stalled |"
     )
     print("| --- | --- | --- | --- | --- | --- | --- |")
-    for name, spec in cases().items():
+    for name, spec in cases(None if args.raw else {}).items():
         try:
             scenario = dqmr.Scenario(spec)
         except dqmr.InfeasibleError as err:

@@ -5,6 +5,7 @@
 use crate::dq;
 use crate::dynamics::{Environment, State};
 use crate::error::{finite, non_negative, positive, Error, Result};
+use crate::estimator::{Estimator, EstimatorSpec};
 use nalgebra::{Matrix2, Matrix4, UnitQuaternion, Vector2, Vector3, Vector4};
 use rand::rngs::ChaCha8Rng;
 use rand::SeedableRng;
@@ -261,11 +262,12 @@ pub struct Disturbances {
     noise: SensorNoise,
     rng: ChaCha8Rng,
     turbulence: Vec<[ShapingFilter; 3]>,
+    estimator: Option<Estimator>,
 }
 
 impl Clone for Disturbances {
     fn clone(&self) -> Self {
-        Disturbances { list: self.list.clone(), noise: self.noise, rng: fork(&self.rng), turbulence: self.turbulence.clone() }
+        Disturbances { list: self.list.clone(), noise: self.noise, rng: fork(&self.rng), turbulence: self.turbulence.clone(), estimator: self.estimator.clone() }
     }
 }
 
@@ -293,19 +295,28 @@ impl Disturbances {
             })
             .map(|(sigma, t)| [false, true, true].map(|lateral| ShapingFilter::new(lateral, sigma, t, dt, &mut rng)))
             .collect();
-        Ok(Disturbances { list, noise, rng, turbulence })
+        Ok(Disturbances { list, noise, rng, turbulence, estimator: None })
+    }
+
+    /// These disturbances with the sensors' measurements filtered by the estimator of `spec`
+    /// before the controller sees them, updated every `control_dt` s ([`measure`](Self::measure)
+    /// once per control step).
+    pub fn with_estimator(self, spec: &EstimatorSpec, control_dt: f64) -> Result<Self> {
+        let n = self.noise;
+        let estimator = Estimator::new(spec, [n.position, n.velocity], [n.attitude, n.rate], control_dt)?;
+        Ok(Disturbances { estimator: Some(estimator), ..self })
     }
 
     /// No disturbance at all.
     pub fn none() -> Self {
-        Disturbances { list: Vec::new(), noise: SensorNoise::default(), rng: ChaCha8Rng::seed_from_u64(0), turbulence: Vec::new() }
+        Disturbances { list: Vec::new(), noise: SensorNoise::default(), rng: ChaCha8Rng::seed_from_u64(0), turbulence: Vec::new(), estimator: None }
     }
 
     /// `other`'s list and noise carried on from where these disturbances are: their random
-    /// stream and turbulence filters, for a flight continued as another that they act the same
+    /// stream, turbulence filters and estimator, for a flight continued as another that they act the same
     /// on so far ([`shared_until`]).
     pub(crate) fn continued_as(&self, other: Disturbances) -> Disturbances {
-        Disturbances { rng: fork(&self.rng), turbulence: self.turbulence.clone(), ..other }
+        Disturbances { rng: fork(&self.rng), turbulence: self.turbulence.clone(), estimator: self.estimator.clone(), ..other }
     }
 
     /// Whether the vehicle is held at time `t`.
@@ -337,8 +348,18 @@ impl Disturbances {
         env
     }
 
-    /// The state as the controller's sensors report it.
+    /// The state the controller gets: as the sensors report it, through the estimator if there
+    /// is one.
     pub fn measure(&mut self, x: &State) -> State {
+        let z = self.sensed(x);
+        match &mut self.estimator {
+            Some(e) => e.update(&z),
+            None => z,
+        }
+    }
+
+    /// The state as the sensors report it.
+    fn sensed(&mut self, x: &State) -> State {
         let n = self.noise;
         if n == SensorNoise::default() {
             return *x;

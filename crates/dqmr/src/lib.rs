@@ -34,6 +34,7 @@ pub mod disturbance;
 pub mod dq;
 pub mod dynamics;
 pub mod error;
+pub mod estimator;
 pub mod flight;
 pub mod frames;
 pub mod jet;

@@ -297,7 +297,11 @@ impl Scenario {
 
     /// The scenario's disturbances, their random draws from `seed` instead of the file's.
     pub fn disturbances_seeded(&self, seed: u64) -> Result<Disturbances> {
-        Disturbances::new(self.spec.disturbances.clone(), self.spec.sensor_noise, self.duration(), self.rates.physics_dt, seed)
+        let d = Disturbances::new(self.spec.disturbances.clone(), self.spec.sensor_noise, self.duration(), self.rates.physics_dt, seed)?;
+        match &self.spec.estimator {
+            Some(spec) => d.with_estimator(spec, self.rates.control_dt()),
+            None => Ok(d),
+        }
     }
 
     /// The scenario's disturbances, their random draws from the file's `seed`.

@@ -6,6 +6,7 @@ use super::ControllerKind;
 use crate::allocation::AllocationOptions;
 use crate::control::{MpccOptions, PidGains, ProgressOptions, RateLoop, RegulationOptions, Se3Gains};
 use crate::disturbance::{Disturbance, SensorNoise};
+use crate::estimator::EstimatorSpec;
 use crate::path::PathSpec;
 use crate::topp::{Discretization, Options, RotorMargin};
 use crate::vehicle::{VehicleSpec, GRAVITY};
@@ -422,6 +423,10 @@ pub struct ScenarioSpec {
     /// `[sensor_noise]`: Gaussian noise on the state the controllers see.
     #[serde(default)]
     pub sensor_noise: SensorNoise,
+    /// `[estimator]`: a Kalman filter between the sensors and the controllers; without the table,
+    /// the controllers see the measurement as it is.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub estimator: Option<EstimatorSpec>,
     #[serde(default)]
     #[allow(missing_docs)]
     pub topp: ToppSpec,
@@ -485,5 +490,6 @@ pub(super) const TABLES: &[(&str, &[&str])] = &[
     ("allocation", &[]),
     ("rate_loop", &[]),
     ("sensor_noise", &[]),
+    ("estimator", &[]),
     ("topp", &[]),
 ];

@@ -190,9 +190,15 @@ fn where_the_margin_cannot_keep_the_pace_the_flight_says_so() {
     assert!((f.metrics.beyond_margin_s - beyond).abs() < 1e-9 && (f.metrics.below_pace_s - below).abs() < 1e-9);
 }
 
-/// 3 m/s toward `(sx, sy)`, a 5 s hold, two gusts during the catch-up and sensor noise
-/// (tools/recovery_table.py's strong-wind rows): released at the second gust's end, 20 s.
+/// 3 m/s toward `(sx, sy)`, a 5 s hold, two gusts during the catch-up and sensor noise, which
+/// the `[estimator]` filters (tools/recovery_table.py's strong-wind rows): released at the
+/// second gust's end, 20 s.
 fn strong_wind(sx: f64, sy: f64) -> Scenario {
+    observed(strong_wind_text(sx, sy) + "[estimator]\n")
+}
+
+/// [`strong_wind`] without its estimator: the controllers see the sensors' noise as it is.
+fn strong_wind_text(sx: f64, sy: f64) -> String {
     let d = 3.0 / 2f64.sqrt();
     let mut text = paper_text();
     text.truncate(text.find("[[disturbances]]").unwrap());
@@ -201,7 +207,21 @@ fn strong_wind(sx: f64, sy: f64) -> Scenario {
     text += &format!("[[disturbances]]\nkind = \"gust\"\nstart = 15.0\nduration = 2.0\npeak = [{}, {}, 0.0]\n", 2.0 * sx, sy);
     text += &format!("[[disturbances]]\nkind = \"gust\"\nstart = 18.0\nduration = 2.0\npeak = [{sx}, {}, 0.0]\n", 2.0 * sy);
     text += "[sensor_noise]\nposition = 0.01\nattitude = 0.005\nvelocity = 0.02\nrate = 0.01\n";
-    observed(text)
+    text
+}
+
+#[test]
+fn in_strong_wind_with_noise_and_its_estimator_the_targets_hold() {
+    // Toward +x +y and −x −y the targets hold with the estimator. Without it the noise alone
+    // saturates the rotors (the feedback's k_d on 2 cm/s of velocity noise makes every rotor's
+    // command jitter by 0.025 ω_max², and in this wind the catch-up runs a rotor near its floor).
+    for (sx, sy) in [(1.0, 1.0), (-1.0, -1.0)] {
+        let s = strong_wind(sx, sy);
+        assert_targets(&format!("3 m/s toward ({sx}, {sy})"), &s, &fly(&s));
+    }
+    let raw = observed(strong_wind_text(-1.0, -1.0));
+    let saturated = saturated_after_release(&raw, &flight::fly(&raw, ControllerKind::RecoveryOptimal).unwrap());
+    assert!(saturated > 0.01, "without the estimator {:.2}% saturated", 100.0 * saturated);
 }
 
 #[test]
@@ -235,7 +255,10 @@ fn where_not_even_the_whole_rotor_range_keeps_the_pace_the_flight_meets_its_sche
     // to 31), falls behind again: back on schedule for good only after that stretch, with the
     // time planned below the pace said.
     let s = strong_wind(-1.0, 1.0);
-    let m = flight::fly(&s, ControllerKind::RecoveryOptimal).unwrap().metrics;
+    let f = flight::fly(&s, ControllerKind::RecoveryOptimal).unwrap();
+    let saturated = saturated_after_release(&s, &f);
+    assert!(saturated < 0.005, "{:.2}% of the steps after the release saturated", 100.0 * saturated);
+    let m = f.metrics;
     let [lo, hi] = s.spec().topp.margin;
     assert_eq!((m.catch_up_bound_lo, m.catch_up_bound_hi), (Some(lo), Some(hi)));
     let (first, back, bound) = (m.delta_first_on_schedule_s.unwrap(), m.delta_recovery_time_s.unwrap(), m.catch_up_bound_s.unwrap());
