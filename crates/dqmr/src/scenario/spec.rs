@@ -420,7 +420,8 @@ pub struct ScenarioSpec {
     /// `[[disturbances]]`: what happens to the vehicle besides its controller, by `kind`.
     #[serde(default, deserialize_with = "indexed_disturbances")]
     pub disturbances: Vec<Disturbance>,
-    /// `[sensor_noise]`: Gaussian noise on the state the controllers see.
+    /// `[sensor_noise]`: Gaussian noise on the state the sensors measure, which the controllers
+    /// see as it is or through the `[estimator]`.
     #[serde(default)]
     pub sensor_noise: SensorNoise,
     /// `[estimator]`: a Kalman filter between the sensors and the controllers; without the table,
