@@ -1,6 +1,7 @@
 //! What happens to the vehicle besides its controller: the forced stop of the paper's experiment,
-//! wind, gusts, turbulence, force and torque pulses, and sensor noise. All random draws come
-//! from one seeded ChaCha8 stream, so a scenario and its seed give the same flight everywhere.
+//! wind, gusts, turbulence, force and torque pulses, and sensor noise, which reaches the
+//! controller as it is or through the [`crate::estimator`]. All random draws come from one
+//! seeded ChaCha8 stream, so a scenario and its seed give the same flight everywhere.
 
 use crate::dq;
 use crate::dynamics::{Environment, State};
@@ -313,8 +314,8 @@ impl Disturbances {
     }
 
     /// `other`'s list and noise carried on from where these disturbances are: their random
-    /// stream, turbulence filters and estimator, for a flight continued as another that they act the same
-    /// on so far ([`shared_until`]).
+    /// stream, turbulence filters and estimator, for a flight continued as another that they act
+    /// the same on so far ([`shared_until`]).
     pub(crate) fn continued_as(&self, other: Disturbances) -> Disturbances {
         Disturbances { rng: fork(&self.rng), turbulence: self.turbulence.clone(), estimator: self.estimator.clone(), ..other }
     }
