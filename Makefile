@@ -57,18 +57,18 @@ demo: $(STAMP)
 	$(VENV)/bin/dqmr paper --out out/paper
 
 # Every test on one build: the format check, then the Rust tests, built by clippy's compiler (LINT
-# below), which lints as it compiles. The Python packages install meanwhile, and the header and
-# API documentation checks build in a target directory of their own (cbindgen shares nothing
-# with the core, and rustdoc reads its dependencies' metadata, not the tests' build); their logs
-# (.venv/deps.log, target/side.log) are shown if they fail. Once they are in, the C test (it
-# builds with CMake, a test package) runs beside the extension's build for the Python tests.
+# below), which lints as it compiles, and the API documentation on their build's proc macros.
+# The Python packages install meanwhile, and the header check builds in its own target directory
+# (cbindgen shares nothing with the core); their logs (.venv/deps.log, target/header.log) are
+# shown if they fail. Once they are in, the C test (it builds with CMake, a test package) runs
+# beside the extension's build for the Python tests.
 test: $(TOOLS)
 	@mkdir -p target; \
 	$(MAKE) --no-print-directory $(DEPS) > $(VENV)/deps.log 2>&1 & deps=$$!; \
-	$(MAKE) --no-print-directory header rustdoc > target/side.log 2>&1 & side=$$!; \
+	$(MAKE) --no-print-directory header > target/header.log 2>&1 & header=$$!; \
 	$(MAKE) --no-print-directory browser > target/browser.log 2>&1 & browser=$$!; \
-	$(MAKE) --no-print-directory format test-rust; failed=$$?; \
-	for job in "$$deps $(VENV)/deps.log" "$$side target/side.log" "$$browser target/browser.log"; do \
+	$(MAKE) --no-print-directory format test-rust rustdoc; failed=$$?; \
+	for job in "$$deps $(VENV)/deps.log" "$$header target/header.log" "$$browser target/browser.log"; do \
 		set -- $$job; wait $$1 || { cat $$2; failed=1; }; \
 	done; \
 	[ $$failed -eq 0 ] && $(MAKE) --no-print-directory -j2 --output-sync=target test-c $(TEST_STAMP) && \
@@ -100,17 +100,17 @@ CARGO_TEST := $(LINT) cargo test --profile dev --workspace --exclude dqmr-header
 test-rust:
 	$(CARGO_TEST)
 
-# Builds beside the tests' build, unoptimised: what they compile only parses code.
-SIDE := CARGO_TARGET_DIR=target/side CARGO_PROFILE_DEV_OPT_LEVEL=0
-
 # crates/dqmr-ffi/include/dqmr.h is what cbindgen makes of the C ABI (tools/header). It parses one
 # file: unoptimised, cbindgen and what it needs build in 26 s of CPU instead of 55.
 header:
-	$(LINT) $(SIDE) cargo run --quiet -p dqmr-header
+	$(LINT) CARGO_TARGET_DIR=target/header CARGO_PROFILE_DEV_OPT_LEVEL=0 cargo run --quiet -p dqmr-header
 
-# The core's API documentation (the site's rust/), failing on a warning such as a broken link.
+# The core's API documentation (the site's rust/), failing on a warning such as a broken link. It
+# reads the dependencies' metadata, which the tests' build does not make: after that build, whose
+# proc macros it shares, 35 s of wall time from a fresh clone; in a directory of its own beside it,
+# 47 s more (BENCHMARKS.md, "The test loop").
 rustdoc:
-	RUSTDOCFLAGS="-D warnings" $(SIDE) cargo doc --quiet --no-deps -p dqmr
+	RUSTDOCFLAGS="-D warnings" cargo doc --quiet --no-deps -p dqmr
 
 # The C library as users install it (docs/embedded.md), under PREFIX: include/dqmr.h,
 # lib/libdqmr_ffi.a without its debug info, lib/pkgconfig/dqmr.pc and lib/cmake/dqmr (the
@@ -178,7 +178,7 @@ test-quick: $(TEST_STAMP)
 # warnings it logs, and -q logs none. Open it served: python3 -m http.server -d target/site.
 docs: $(STAMP) rustdoc
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build
-	rm -rf target/site/rust && cp -r target/side/doc target/site/rust
+	rm -rf target/site/rust && cp -r target/doc target/site/rust
 
 # A headless browser for the docs' test (tests/test_docs.py): Debian's chromium where it is
 # missing and apt can install it (CI); elsewhere that test is skipped, saying why.
