@@ -193,3 +193,17 @@ def test_a_bound_beyond_the_margin_is_said_under_the_table_and_drawn_as_its_metr
     assert f"TOPP bound within the rotor range [{lo:g}, {hi:g}]" in report.table(flights)
     _, bound = plots.own_bound(flights, scenario)
     assert bound["after"] == pytest.approx(m["catch_up_bound_s"], rel=1e-9)
+
+
+def test_the_bundled_windy_paper_holds_what_its_file_says():
+    # scenarios/paper-wind.toml: back within 1.25× the bound in that wind (its file: 1.10×),
+    # under 0.5% of the steps after the release saturated (0.03%), and without its [estimator]
+    # the noise, seen as it is, saturates more than that (0.71%).
+    scenario = dqmr.Scenario.bundled("paper-wind")
+    flight = scenario.fly("recovery-optimal")
+    m = flight["metrics"]
+    assert m["catch_up_bound_s"] <= m["delta_recovery_time_s"] <= 1.25 * m["catch_up_bound_s"], m
+    after = flight["t"] >= scenario.after_release
+    assert flight["saturated"][after].mean() < 0.005
+    raw = dqmr.Scenario({k: v for k, v in scenario.spec.items() if k != "estimator"}).fly("recovery-optimal")
+    assert raw["saturated"][raw["t"] >= scenario.after_release].mean() > 0.005

@@ -33,6 +33,7 @@ BUNDLED = (
     "paper",
     "paper-rotors",
     "paper-quadrotor",
+    "paper-wind",
     "circle-heading",
     "helix-heading",
     "lemniscate-heading",
