@@ -162,10 +162,11 @@ test-c: $(DEPS)
 		|| { cat target/c/cmake.log; exit 1; }
 	target/c/cmake/paper_flight scenarios/paper.toml regulation > target/c/cmake_flight.log && tail -1 target/c/cmake_flight.log
 
-# On every core (pytest-xdist); the slowest tests carry the `slow` mark. The wheel's test
-# (tests/test_install.py) packages the tests' build: with their compiler, or the core compiles again.
+# On every core (pytest-xdist); the slowest tests carry the `slow` mark, and the run ends with the
+# 15 slowest of this machine. The wheel's test (tests/test_install.py) packages the tests' build:
+# with their compiler, or the core compiles again.
 test-python: $(TEST_STAMP)
-	$(LINT) $(PY) -m pytest -q -n auto --dist worksteal
+	$(LINT) $(PY) -m pytest -q -n auto --dist worksteal --durations=15
 
 # The edit loop: the Rust tests and the Python tests but the slow ones.
 test-quick: $(TEST_STAMP)
