@@ -10,7 +10,8 @@
 ```
 
 One step is one control period of the scenario (2 ms for the paper's 500 Hz) on the native
-plant, with the scenario's holds, wind, gusts, turbulence and sensor noise; an episode lasts the
+plant, with the scenario's holds, wind, gusts, turbulence and sensor noise (filtered by its
+``[estimator]``, if it has one, before the observation is made of it); an episode lasts the
 scenario's ``duration`` (truncated) unless the vehicle crashes by its ``[limits]`` (terminated).
 
 **Observation** (float64, 16 + n): position error p − p_d and velocity error v − v_d against the
