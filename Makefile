@@ -107,7 +107,7 @@ header:
 
 # The core's API documentation (the site's rust/), failing on a warning such as a broken link. It
 # reads the dependencies' metadata, which the tests' build does not make: after that build, whose
-# proc macros it shares, 35 s of wall time from a fresh clone; in a directory of its own beside it,
+# proc macros it shares, 33 s of wall time from a fresh clone; in a directory of its own beside it,
 # 47 s more (BENCHMARKS.md, "The test loop").
 rustdoc:
 	RUSTDOCFLAGS="-D warnings" cargo doc --quiet --no-deps -p dqmr

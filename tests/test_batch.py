@@ -35,16 +35,15 @@ def test_a_batch_equals_each_flight_alone():
 
 
 def test_flights_sharing_their_start_carry_its_estimators_state():
-    # The same seed and holds of 2 s and 3 s: one flight until the shorter hold ends, which the
-    # batch flies once and copies. The copy carries the [estimator]'s state along; restarted, it
-    # would take the estimate from the measurement again and the flight would differ.
+    # The same seed and holds of 2 s and 3 s: one flight until the shorter hold ends, which a
+    # batch keeping metrics only flies once and copies (flight::batch's families). The copy
+    # carries the [estimator]'s state along; restarted, it would take the estimate from the
+    # measurement again and the flight would differ.
     scenarios = [dqmr.Scenario(short(0, hold).spec | {"estimator": {"jerk": 2.0}}) for hold in (2.0, 3.0)]
-    alone = [s.fly("recovery-optimal") for s in scenarios]
-    for f, a in zip(dqmr.fly_many(scenarios, "recovery-optimal", keep="full"), alone):
-        for key in ("t", "x", "mu", "rotor_commands"):
-            np.testing.assert_array_equal(f[key], a[key])
-    raw = short(0, 3.0).fly("recovery-optimal")
-    assert np.abs(raw["rotor_commands"] - alone[1]["rotor_commands"]).max() > 1.0
+    alone = [s.fly("recovery-optimal")["metrics"] for s in scenarios]
+    assert [f["metrics"] for f in dqmr.fly_many(scenarios, "recovery-optimal")] == alone
+    raw = short(0, 3.0).fly("recovery-optimal")["metrics"]
+    assert raw["lambda_rms_m"] != alone[1]["lambda_rms_m"]
 
 
 def _fly_in_child(scenario_spec, queue):

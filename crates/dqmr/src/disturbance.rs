@@ -256,7 +256,8 @@ pub fn hold_windows(list: &[Disturbance]) -> Vec<(f64, f64)> {
         .collect()
 }
 
-/// Runtime state of a scenario's disturbances, stepped once per physics step of `dt`.
+/// Runtime state of a scenario's disturbances, stepped once per physics step of `dt`, and of its
+/// sensors, measured once per control step.
 #[derive(Debug)]
 pub struct Disturbances {
     list: Vec<Disturbance>,

@@ -157,7 +157,8 @@ impl Episode {
     pub fn ended(&self) -> Option<&Error> {
         self.ended.as_ref()
     }
-    /// What the controller sees this step (sensor noise included).
+    /// What the controller sees this step (sensor noise included, through the scenario's
+    /// estimator if it has one).
     pub fn estimate(&self) -> &State {
         &self.estimate
     }

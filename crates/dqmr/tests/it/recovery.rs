@@ -198,6 +198,10 @@ fn strong_wind(sx: f64, sy: f64) -> Scenario {
 }
 
 /// [`strong_wind`] without its estimator: the controllers see the sensors' noise as it is.
+fn strong_wind_unfiltered(sx: f64, sy: f64) -> Scenario {
+    observed(strong_wind_text(sx, sy))
+}
+
 fn strong_wind_text(sx: f64, sy: f64) -> String {
     let d = 3.0 / 2f64.sqrt();
     let mut text = paper_text();
@@ -213,13 +217,13 @@ fn strong_wind_text(sx: f64, sy: f64) -> String {
 #[test]
 fn in_strong_wind_with_noise_and_its_estimator_the_targets_hold() {
     // Toward +x +y and −x −y the targets hold with the estimator. Without it the noise alone
-    // saturates the rotors (the feedback's k_d on 2 cm/s of velocity noise makes every rotor's
-    // command jitter by 0.025 ω_max², and in this wind the catch-up runs a rotor near its floor).
+    // saturates the rotors: every rotor's command jitters by 0.025 ω_max² (0.020 of it the PD's
+    // k_d on 2 cm/s of velocity noise), and in this wind the catch-up runs a rotor near its floor.
     for (sx, sy) in [(1.0, 1.0), (-1.0, -1.0)] {
         let s = strong_wind(sx, sy);
         assert_targets(&format!("3 m/s toward ({sx}, {sy})"), &s, &fly(&s));
     }
-    let raw = observed(strong_wind_text(-1.0, -1.0));
+    let raw = strong_wind_unfiltered(-1.0, -1.0);
     let saturated = saturated_after_release(&raw, &flight::fly(&raw, ControllerKind::RecoveryOptimal).unwrap());
     assert!(saturated > 0.01, "without the estimator {:.2}% saturated", 100.0 * saturated);
 }
@@ -270,8 +274,8 @@ fn where_not_even_the_whole_rotor_range_keeps_the_pace_the_flight_meets_its_sche
 fn mpcc_flies_the_strong_wind_it_would_crash_in_at_its_own_ranges_speed_cap() {
     // Toward −x −y, capped at its QP's own range's controllable sets, MPCC flew into the first
     // gust at that range's edge and hit the ground at 17.7 s; capped within the range less
-    // mpcc::CAP_RESERVE it flies to the end, on time, near the path.
-    let s = strong_wind(-1.0, -1.0);
+    // mpcc::CAP_RESERVE it flies to the end, on time, near the path (the noise seen as it is).
+    let s = strong_wind_unfiltered(-1.0, -1.0);
     let f = flight::fly(&s, ControllerKind::Mpcc).unwrap();
     assert!(f.flight.outcome.is_ok(), "{:?}", f.flight.outcome);
     let (done, end) = (f.metrics.completion_time_s.unwrap(), s.reference().time_law().end_time());
