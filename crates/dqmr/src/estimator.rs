@@ -32,9 +32,9 @@ pub struct EstimatorSpec {
 }
 
 impl EstimatorSpec {
-    /// The range of `jerk` and `angular_jerk`: beyond it, Q's entries (`jerk² dt⁵/20` at a
-    /// 1 kHz step) leave the floating-point range, and the filter would believe only its
-    /// sensors or only its model.
+    /// The range of `jerk` and `angular_jerk`: below it the filter believes its model alone
+    /// (it would take hours to follow a turn), above it its sensors alone, and far beyond either
+    /// Q's entries (`jerk² dt⁵/20`) leave the floating-point range.
     pub const MIN_JERK: f64 = 1e-6;
     /// See [`EstimatorSpec::MIN_JERK`].
     pub const MAX_JERK: f64 = 1e6;
